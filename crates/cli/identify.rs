@@ -1,0 +1,1 @@
+//! `scoutflow identify` (placeholder, filled in by the vehicle-model work).

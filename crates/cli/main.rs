@@ -1,0 +1,2 @@
+//! The `scoutflow` command line.
+fn main() {}

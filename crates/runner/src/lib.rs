@@ -1,0 +1,1 @@
+//! Scoutflow's in-process lockstep runner.

@@ -1,0 +1,1 @@
+//! The global-planner operator of Scoutflow's dataflow.

@@ -1,0 +1,1 @@
+//! The local-planner operator of Scoutflow's dataflow.

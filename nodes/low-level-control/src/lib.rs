@@ -1,0 +1,1 @@
+//! The low-level-control operator of Scoutflow's dataflow.

@@ -1,0 +1,1 @@
+//! The map-manager operator of Scoutflow's dataflow.

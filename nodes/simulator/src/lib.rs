@@ -1,0 +1,1 @@
+//! The simulator operator of Scoutflow's dataflow.
