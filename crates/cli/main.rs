@@ -1,2 +1,62 @@
-//! The `scoutflow` command line.
-fn main() {}
+//! The `scoutflow` command line: check maps, fly missions, draw them, identify vehicle models.
+//!
+//! Every subcommand is a thin layer over the library crates; `--help` on each explains it.
+
+mod check_map;
+mod identify;
+mod render;
+mod run;
+
+use clap::{Parser, Subcommand};
+
+/// Scoutflow: one or many UAVs search the rooms of a building.
+///
+/// A building map (maps/*.yaml) is split into rooms of 0.5 m cells. A global planner picks the
+/// next room, a map manager keeps the R-tree of unexplored cells and lays transit paths, a local
+/// planner steers a simulated 3DR Iris. Start with:
+///
+///   scoutflow check-map maps/case3-four-rooms.yaml
+///   scoutflow run --map maps/case3-four-rooms.yaml --trace out/run.jsonl
+///   scoutflow render --map maps/case3-four-rooms.yaml --trace out/run.jsonl --out out/run.png
+#[derive(Parser, Debug)]
+#[command(name = "scoutflow", version, about, long_about, verbatim_doc_comment)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Check map files: print a summary of each, or every problem found (exit status 1).
+    CheckMap(check_map::CheckMapArgs),
+    /// Fly one whole search mission in process (simulated time, as fast as the machine allows).
+    Run(run::RunArgs),
+    /// Draw the map-management view of a map, or of a run from its trace, as PNG.
+    Render(render::RenderArgs),
+    /// Identify the approximate model's response table from the iris model's step responses.
+    Identify(identify::IdentifyArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::CheckMap(args) => check_map::run(args),
+        Command::Run(args) => run::run(args),
+        Command::Render(args) => render::run(args),
+        Command::Identify(args) => identify::run(args).map(|()| std::process::ExitCode::SUCCESS),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -7,6 +7,30 @@
 //! beyond reading the file in [`load_map`].
 //!
 //! Coordinates are world-frame metres (x right, y up), yaw in radians counter-clockwise from +x.
+//!
+//! ```
+//! let text = "
+//! name: one room
+//! rooms:
+//!   - {id: r0, min: [0, 0], max: [10, 10]}
+//! starts:
+//!   - {position: [5, 5]}
+//! ";
+//! let map = scoutflow_map::parse_map(text, "example.yaml").unwrap();
+//! assert_eq!(map.walls.len(), 4);
+//! assert_eq!(map.explorable_cells(0).len(), 400);
+//! ```
 
+mod error;
+mod geom;
+mod load;
 mod model;
+mod query;
+mod shape_repr;
+mod validate;
+mod walls;
+
+pub use error::{MapError, Problem};
+pub use load::{load_map, parse_map};
 pub use model::*;
+pub use validate::{MAX_ELEMENTS, MAX_STARTS, MAX_WALL_THICKNESS_M, START_CLEARANCE_M};

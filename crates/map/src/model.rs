@@ -6,7 +6,9 @@ use serde::{Deserialize, Serialize};
 pub type Vec2 = [f64; 2];
 
 /// The kind of a room: picks the search policy the local planner uses there.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum RoomKind {
     /// No obstacle inside the room.
@@ -57,8 +59,15 @@ pub struct WallSpec {
 }
 
 /// The shape of an obstacle.
+///
+/// In a file it is a mapping with exactly one key, `box` or `polygon`
+/// (`shape: {box: {center: [5, 5], size: [2, 2]}}`), the same in YAML and JSON (serde's
+/// derived YAML form would be a `!box` tag, which JSON-schema tools cannot read).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "snake_case")]
+#[serde(
+    try_from = "crate::shape_repr::ShapeRepr",
+    into = "crate::shape_repr::ShapeRepr"
+)]
 pub enum ShapeSpec {
     /// A rectangle of `size` (x, y) metres centred at `center`, rotated by `yaw_rad`.
     Box {

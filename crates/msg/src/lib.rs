@@ -42,13 +42,19 @@ impl Pose2 {
     /// Rotates a body-frame vector into the world frame (`world_from_body` rotation only).
     pub fn rotate_to_world(&self, v_in_body: [f64; 2]) -> [f64; 2] {
         let (s, c) = self.yaw_rad.sin_cos();
-        [c * v_in_body[0] - s * v_in_body[1], s * v_in_body[0] + c * v_in_body[1]]
+        [
+            c * v_in_body[0] - s * v_in_body[1],
+            s * v_in_body[0] + c * v_in_body[1],
+        ]
     }
 
     /// Rotates a world-frame vector into the body frame (`body_from_world` rotation only).
     pub fn rotate_to_body(&self, v_in_world: [f64; 2]) -> [f64; 2] {
         let (s, c) = self.yaw_rad.sin_cos();
-        [c * v_in_world[0] + s * v_in_world[1], -s * v_in_world[0] + c * v_in_world[1]]
+        [
+            c * v_in_world[0] + s * v_in_world[1],
+            -s * v_in_world[0] + c * v_in_world[1],
+        ]
     }
 }
 
@@ -68,7 +74,11 @@ pub struct BodyVelocity {
 impl BodyVelocity {
     /// A velocity from its parts.
     pub const fn new(vx_mps: f64, vy_mps: f64, yaw_rate_radps: f64) -> Self {
-        Self { vx_mps, vy_mps, yaw_rate_radps }
+        Self {
+            vx_mps,
+            vy_mps,
+            yaw_rate_radps,
+        }
     }
 
     /// The three components as an array `[vx, vy, yaw_rate]`.
@@ -99,6 +109,16 @@ pub struct LocalAction {
 pub type SearchObservation = [f32; SEARCH_OBS_LEN];
 /// The transit observation vector, in SPEC.md's order.
 pub type TransitObservation = [f32; TRANSIT_OBS_LEN];
+
+/// What the global planner sees (the paper's global observation without the static room map):
+/// where the vehicle is and which rooms are searched.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct GlobalObservation {
+    /// Index of the room the vehicle is in.
+    pub location: usize,
+    /// For each room, whether it is searched (or, in a swarm, claimed by another vehicle).
+    pub searched: Vec<bool>,
+}
 
 /// Wraps an angle into [-pi, pi].
 pub fn wrap_angle(a_rad: f64) -> f64 {

@@ -9,8 +9,19 @@
 //! The inputs are plain data, so that any runner (in-process, launched graph, ground station)
 //! can draw without depending on the world model.
 //!
-//! SKELETON: signatures fixed by the lead; bodies are filled in by the rendering work.
+//! Text is DejaVu Sans, embedded (licence: `assets/DejaVuSans-LICENSE.txt`). The same scene
+//! always gives the same bytes.
 
+mod chart;
+mod draw;
+mod legend;
+mod map_view;
+pub mod palette;
+mod text;
+mod ticks;
+mod vehicle;
+
+pub use map_view::{MARGIN_PX, MAX_SIDE_PX, TITLE_BAND_PX, map_size_px};
 use scoutflow_map::{Map, Vec2};
 use scoutflow_msg::Pose2;
 
@@ -116,14 +127,25 @@ pub enum RenderError {
     Encode(String),
 }
 
+fn encode(pixmap: &tiny_skia::Pixmap) -> Result<Vec<u8>, RenderError> {
+    pixmap
+        .encode_png()
+        .map_err(|e| RenderError::Encode(e.to_string()))
+}
+
 /// Draws a map scene; returns the PNG bytes.
+///
+/// The picture is [`map_size_px`] big: the map's extent times `scene.px_per_m`, a margin, and a
+/// title band when the title is not empty. World x runs right, world y up.
 pub fn render_map(scene: &MapScene<'_>) -> Result<Vec<u8>, RenderError> {
-    let _ = scene;
-    todo!()
+    encode(&map_view::draw_map(scene)?)
 }
 
 /// Draws a line chart; returns the PNG bytes.
+///
+/// Ranges fit every finite point with a little padding; non-finite points are skipped (they
+/// break the line), a lone point is drawn as a dot. Sides of 0 or over [`MAX_SIDE_PX`] are
+/// refused with [`RenderError::BadSize`].
 pub fn render_chart(chart: &Chart) -> Result<Vec<u8>, RenderError> {
-    let _ = chart;
-    todo!()
+    encode(&chart::draw_chart(chart)?)
 }

@@ -1,1 +1,16 @@
-//! Scoutflow's in-process lockstep runner.
+//! Scoutflow's in-process lockstep runner: one mission, every operator in one thread.
+//!
+//! The runner wires the operators of `nodes/` exactly as the dataflow graph does, without
+//! transports: a 20 Hz clock tick drives the simulator and the map manager, every second tick
+//! the local planner (10 Hz), the global planner whenever a macro action completes. Time is
+//! simulated, so a mission runs as fast as the machine allows, and one seed gives one result:
+//! the trace it writes is the same byte for byte on every run.
+
+mod mission;
+mod trace;
+
+pub use mission::{
+    MissionConfig, MissionSummary, RoomSummary, RunnerError, mission_bound_s, room_distances,
+    run_mission,
+};
+pub use trace::{TraceHeader, TraceRecord, TraceSample, read_trace};

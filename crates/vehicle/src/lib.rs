@@ -9,7 +9,26 @@
 //! Plus pose noise and the identification procedure that derives a response table from the
 //! `iris` model's step responses.
 //!
-//! SKELETON: signatures fixed by the lead; bodies are filled in by the vehicle-model work.
+//! The models are one enum, [`VehicleModel`], stepped at the local planner's rate (0.1 s) with
+//! [`VehicleModel::step`]. Equations, parameters and the interpretation choices are written up in
+//! `docs/vehicle-models.md`.
+
+mod approximate;
+mod error;
+pub mod identify;
+mod iris;
+mod kinematics;
+mod model;
+mod noise;
+mod table;
+
+pub use approximate::{ApproximateModel, TABLE_STEP_S};
+pub use error::VehicleError;
+pub use iris::{IrisModel, IrisParams};
+pub use kinematics::integrate_pose;
+pub use model::VehicleModel;
+pub use noise::PoseNoise;
+pub use table::{ResponseTable, TableRow};
 
 use scoutflow_msg::{BodyVelocity, Pose2};
 
@@ -24,7 +43,10 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        Self { max_vel_xy_mps: 0.5, max_yaw_rate_radps: 0.5 }
+        Self {
+            max_vel_xy_mps: 0.5,
+            max_yaw_rate_radps: 0.5,
+        }
     }
 }
 
@@ -34,7 +56,8 @@ impl Limits {
         BodyVelocity::new(
             v.vx_mps.clamp(-self.max_vel_xy_mps, self.max_vel_xy_mps),
             v.vy_mps.clamp(-self.max_vel_xy_mps, self.max_vel_xy_mps),
-            v.yaw_rate_radps.clamp(-self.max_yaw_rate_radps, self.max_yaw_rate_radps),
+            v.yaw_rate_radps
+                .clamp(-self.max_yaw_rate_radps, self.max_yaw_rate_radps),
         )
     }
 }
@@ -58,4 +81,66 @@ pub enum ModelKind {
     Approximate,
     /// PX4-like cascade, the evaluation model.
     Iris,
+}
+
+impl ModelKind {
+    /// Every model kind, in the order `basic`, `approximate`, `iris`.
+    pub const ALL: [ModelKind; 3] = [ModelKind::Basic, ModelKind::Approximate, ModelKind::Iris];
+
+    /// The model's name as used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::Basic => "basic",
+            ModelKind::Approximate => "approximate",
+            ModelKind::Iris => "iris",
+        }
+    }
+}
+
+impl std::fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for ModelKind {
+    type Err = VehicleError;
+
+    /// Parses `basic`, `approximate` or `iris` (ASCII case and surrounding blanks ignored).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let wanted = s.trim();
+        ModelKind::ALL
+            .into_iter()
+            .find(|k| k.name().eq_ignore_ascii_case(wanted))
+            .ok_or_else(|| VehicleError::UnknownModel(s.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod kind_tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip() {
+        for kind in ModelKind::ALL {
+            assert_eq!(kind.to_string().parse::<ModelKind>().unwrap(), kind);
+        }
+        assert_eq!(" Iris ".parse::<ModelKind>().unwrap(), ModelKind::Iris);
+    }
+
+    #[test]
+    fn unknown_name_lists_the_valid_ones() {
+        let err = "gazebo".parse::<ModelKind>().unwrap_err().to_string();
+        assert!(err.contains("gazebo"), "{err}");
+        for name in ["basic", "approximate", "iris"] {
+            assert!(err.contains(name), "{err}");
+        }
+    }
+
+    #[test]
+    fn serde_names_match_display() {
+        for kind in ModelKind::ALL {
+            assert_eq!(serde_json::to_string(&kind).unwrap(), format!("\"{kind}\""));
+        }
+    }
 }

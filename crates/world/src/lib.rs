@@ -9,12 +9,31 @@
 //! - [`search_observation`] and [`transit_observation`]: the 47- and 48-value vectors of SPEC.md.
 //! - [`bounds`]: the kinematic lower bounds of SPEC.md.
 //!
-//! SKELETON: signatures fixed by the lead; bodies are filled in by the world-model work.
+//! Conventions (see each item): body angles counter-clockwise from body x; exploration sector k
+//! holds body angles [45k - 22.5, 45k + 22.5) degrees ([`sector_index`]); a transit sector
+//! with no cell reads [`World::transit_empty_sector_m`]. Bad input (indices out of range,
+//! non-finite poses) never panics.
 
+use rstar::RTree;
 use scoutflow_map::{Map, Vec2};
-use scoutflow_msg::{BodyVelocity, Pose2, SearchObservation, TransitObservation};
+use scoutflow_msg::{HAZARD_RAYS, Pose2, SECTORS};
 
 pub mod bounds;
+mod cells;
+mod exploration;
+mod geometry;
+mod observation;
+mod sectors;
+mod transit;
+
+pub use observation::{search_observation, transit_observation};
+pub use sectors::sector_index;
+
+use cells::RoomCells;
+use exploration::RoomExploration;
+use geometry::Solids;
+use sectors::CellPoint;
+use transit::Grid;
 
 /// Tunable quantities of the world model (SPEC.md defaults in [`WorldConfig::default`]).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -27,7 +46,7 @@ pub struct WorldConfig {
     pub search_ray_max_m: f64,
     /// Clip distance of transit hazard rays, metres (default 2.5).
     pub transit_ray_max_m: f64,
-    /// Extra clearance a transit path keeps beyond the body radius, metres (default 0.2).
+    /// Extra clearance a transit path keeps beyond the body radius, metres (default 0.1).
     pub transit_margin_m: f64,
 }
 
@@ -38,7 +57,7 @@ impl Default for WorldConfig {
             body_radius_m: 0.30,
             search_ray_max_m: 6.0,
             transit_ray_max_m: 2.5,
-            transit_margin_m: 0.2,
+            transit_margin_m: 0.1,
         }
     }
 }
@@ -77,12 +96,62 @@ pub enum TransitError {
 pub struct World {
     map: Map,
     config: WorldConfig,
+    solids: Solids,
+    rooms: Vec<RoomCells>,
+    grid: Grid,
+    /// Body-frame unit directions of the 36 standard hazard rays.
+    dirs_36: [Vec2; HAZARD_RAYS],
 }
+
+/// Rays cast per batch (stack buffers).
+const RAY_BATCH: usize = 64;
 
 impl World {
     /// Builds the world of a validated map.
     pub fn new(map: Map, config: WorldConfig) -> Self {
-        Self { map, config }
+        let solids = Solids::new(&map);
+        let rooms = map
+            .rooms
+            .iter()
+            .map(|r| RoomCells::new(r, &solids))
+            .collect();
+        let grid = Grid::new(
+            &map,
+            &solids,
+            config.body_radius_m + config.transit_margin_m,
+        );
+        let mut dirs_36 = [[0.0; 2]; HAZARD_RAYS];
+        for (k, d) in dirs_36.iter_mut().enumerate() {
+            let (s, c) = (k as f64 * std::f64::consts::TAU / HAZARD_RAYS as f64).sin_cos();
+            *d = [c, s];
+        }
+        Self {
+            map,
+            config,
+            solids,
+            rooms,
+            grid,
+            dirs_36,
+        }
+    }
+
+    pub(crate) fn solids(&self) -> &Solids {
+        &self.solids
+    }
+
+    pub(crate) fn room_cells(&self, room: usize) -> Option<&RoomCells> {
+        self.rooms.get(room)
+    }
+
+    /// Cells (columns along x, rows along y) of room `room`; (0, 0) out of range.
+    pub fn grid_size(&self, room: usize) -> (usize, usize) {
+        self.rooms.get(room).map_or((0, 0), |r| (r.nx, r.ny))
+    }
+
+    /// The value of a transit sector that holds no remaining cell: the largest room diagonal the
+    /// map allows, `max_room_size_m * sqrt(2)` (14.14 m for the default 10 m sub-maps).
+    pub fn transit_empty_sector_m(&self) -> f64 {
+        self.map.max_room_size_m * std::f64::consts::SQRT_2
     }
 
     /// The map it was built from.
@@ -96,159 +165,291 @@ impl World {
     }
 
     /// Every cell of room `room`, row-major from the room's lower-left corner.
+    /// Out of range: empty.
     pub fn cells(&self, room: usize) -> &[Cell] {
-        let _ = room;
-        todo!()
+        self.rooms.get(room).map_or(&[], |r| r.cells.as_slice())
     }
 
     /// Number of explorable cells of room `room`.
+    /// Out of range: 0.
     pub fn explorable_count(&self, room: usize) -> usize {
-        let _ = room;
-        todo!()
+        self.rooms.get(room).map_or(0, |r| r.explorable)
     }
 
     /// Distances along `n` rays from `pose` at body angles `k * 360 / n` degrees to the first wall,
     /// obstacle or other vehicle's disc (centres in `others_in_world`), clipped to `max_m`.
+    ///
+    /// A ray starting inside a solid reads 0. A negative or NaN `max_m` counts as 0; a
+    /// non-finite pose gives 0 on every ray. `others_in_world` must not hold the vehicle itself.
     pub fn hazard_rays(&self, pose: &Pose2, others_in_world: &[Vec2], max_m: f64, out: &mut [f32]) {
-        let _ = (pose, others_in_world, max_m, out);
-        todo!()
+        let max_m = max_m.max(0.0);
+        let origin = pose.position();
+        if !(origin[0].is_finite() && origin[1].is_finite() && pose.yaw_rad.is_finite()) {
+            out.fill(0.0);
+            return;
+        }
+        let n = out.len();
+        let (s, c) = pose.yaw_rad.sin_cos();
+        let radius = self.config.body_radius_m;
+        for (b, chunk) in out.chunks_mut(RAY_BATCH).enumerate() {
+            let mut dirs = [[0.0; 2]; RAY_BATCH];
+            for (k, d) in dirs.iter_mut().enumerate().take(chunk.len()) {
+                let idx = b * RAY_BATCH + k;
+                let body = if n == HAZARD_RAYS {
+                    self.dirs_36[idx]
+                } else {
+                    let (sa, ca) = (idx as f64 * std::f64::consts::TAU / n as f64).sin_cos();
+                    [ca, sa]
+                };
+                *d = [c * body[0] - s * body[1], s * body[0] + c * body[1]];
+            }
+            let mut dist = [0.0; RAY_BATCH];
+            let m = chunk.len();
+            self.solids.cast_rays(
+                origin,
+                &dirs[..m],
+                others_in_world,
+                radius,
+                max_m,
+                &mut dist[..m],
+            );
+            for (o, d) in chunk.iter_mut().zip(dist.iter()) {
+                *o = *d as f32;
+            }
+        }
     }
 
     /// Whether a body disc at `position` touches a wall, an obstacle or another vehicle's disc.
+    ///
+    /// Touching counts (distance <= radius). `others_in_world` must not hold the vehicle itself.
+    /// A non-finite position collides.
     pub fn collides(&self, position: Vec2, others_in_world: &[Vec2]) -> bool {
-        let _ = (position, others_in_world);
-        todo!()
+        if !(position[0].is_finite() && position[1].is_finite()) {
+            return true;
+        }
+        let r = self.config.body_radius_m.max(0.0);
+        let r2 = 4.0 * r * r;
+        self.solids.clearance_below(position, r + 1.0) <= r
+            || others_in_world.iter().any(|o| {
+                let (dx, dy) = (o[0] - position[0], o[1] - position[1]);
+                dx * dx + dy * dy <= r2
+            })
     }
 
     /// Distance from `position` to the nearest wall or obstacle surface, metres (0 inside one).
+    /// `f64::INFINITY` for a map without walls and obstacles; 0 for a non-finite position.
     pub fn clearance_m(&self, position: Vec2) -> f64 {
-        let _ = position;
-        todo!()
+        if !(position[0].is_finite() && position[1].is_finite()) {
+            return 0.0;
+        }
+        self.solids.clearance_below(position, f64::INFINITY)
     }
 
     /// Whether the straight segment from `a` to `b` crosses a wall (obstacles do not block the
     /// downward camera).
+    ///
+    /// A wall here is its centre line extended by half the thickness at each end (the same
+    /// extent as its rectangle), touching counts, and the test is exact (orientation signs), so a
+    /// line of sight through the point where two walls meet is blocked. Door openings, cut out
+    /// of the walls, let it pass.
     pub fn wall_between(&self, a: Vec2, b: Vec2) -> bool {
-        let _ = (a, b);
-        todo!()
+        self.solids.wall_between(a, b, 0..self.solids.walls.len())
     }
 
     /// The L1 transit path of SPEC.md: cell centres of a 4-connected shortest path over the
     /// free cells of the whole map (clearance at least body radius plus margin), from the cell
     /// holding `from` to a cell inside room `to_room`, at least the clearance away from its
     /// boundary where possible. Among shortest paths, the one with the fewest turns.
+    ///
+    /// The grid covers the map's bounds in 0.5 m cells aligned with the room grid; a cell is free
+    /// when its centre lies in a room with `clearance_m >= body_radius_m + transit_margin_m`.
+    /// The path starts at the cell holding `from` or, if that one is not free, at the nearest
+    /// free cell within 1 m (else [`TransitError::StartNotFree`]); it ends at the first cell
+    /// reached among the free cells of the target room whose centre lies at least the clearance
+    /// inside the room's rectangle (any free cell of the room if none does). Both ends are
+    /// included. Deterministic: equal (length, turns) ties go to the lower cell index.
     pub fn transit_path(&self, from: Vec2, to_room: usize) -> Result<Vec<Vec2>, TransitError> {
-        let _ = (from, to_room);
-        todo!()
+        self.grid.path(&self.map, from, to_room)
     }
 }
 
 /// What is explored: per room, a flag per cell and an R-tree of the unexplored explorable cells.
 #[derive(Debug, Clone)]
-pub struct Exploration {}
+pub struct Exploration {
+    rooms: Vec<RoomExploration>,
+}
 
 impl Exploration {
     /// Nothing explored yet.
     pub fn new(world: &World) -> Self {
-        let _ = world;
-        todo!()
+        Self {
+            rooms: (0..world.map.rooms.len())
+                .map(|r| RoomExploration::new(world, r))
+                .collect(),
+        }
     }
 
     /// Marks explored every explorable cell, of any room, whose centre is within the view radius
     /// of `position` and not behind a wall; returns how many were newly explored.
+    ///
+    /// "Within" includes the boundary (distance <= view radius). The position may lie outside
+    /// every room (a noisy pose). `world` must be the world this was made from; a non-finite
+    /// position marks nothing.
     pub fn mark_seen(&mut self, world: &World, position: Vec2) -> usize {
-        let _ = (world, position);
-        todo!()
+        if !(position[0].is_finite() && position[1].is_finite()) {
+            return 0;
+        }
+        self.rooms
+            .iter_mut()
+            .enumerate()
+            .map(|(room, state)| exploration::mark_seen_room(state, world, room, position))
+            .sum()
     }
 
     /// Marks one cell explored (index into [`World::cells`]); true if it was not yet.
+    /// Cells that are not explorable, and indices out of range, are left alone (false).
     pub fn mark_cell(&mut self, room: usize, cell: usize) -> bool {
-        let _ = (room, cell);
-        todo!()
+        let Some(state) = self.rooms.get_mut(room) else {
+            return false;
+        };
+        let Some(flag) = state.explored.get_mut(cell) else {
+            return false;
+        };
+        if *flag {
+            return false;
+        }
+        // Only explorable cells are in the tree; removing one proves it explorable.
+        let Some(center) = state.centres.get(cell) else {
+            return false;
+        };
+        let found = state
+            .unexplored
+            .remove(&CellPoint::new(*center, cell))
+            .is_some();
+        if found {
+            *flag = true;
+            state.explored_count += 1;
+        }
+        found
     }
 
     /// Whether cell `cell` of room `room` is explored.
+    /// Out of range, or not explorable: false.
     pub fn is_explored(&self, room: usize, cell: usize) -> bool {
-        let _ = (room, cell);
-        todo!()
+        self.rooms
+            .get(room)
+            .and_then(|s| s.explored.get(cell))
+            .copied()
+            .unwrap_or(false)
     }
 
     /// Number of explored explorable cells of room `room`.
+    /// Out of range: 0.
     pub fn explored_count(&self, room: usize) -> usize {
-        let _ = room;
-        todo!()
+        self.rooms.get(room).map_or(0, |s| s.explored_count)
+    }
+
+    /// Number of unexplored explorable cells of room `room` (out of range: 0).
+    pub fn unexplored_count(&self, room: usize) -> usize {
+        self.rooms.get(room).map_or(0, |s| s.unexplored.size())
     }
 
     /// Explored explorable cells / explorable cells of room `room`, in [0, 1].
+    /// A room without explorable cells counts as fully searched (1); out of range: 0.
     pub fn area_fraction(&self, room: usize) -> f64 {
-        let _ = room;
-        todo!()
+        match self.rooms.get(room) {
+            Some(s) if s.explorable == 0 => 1.0,
+            Some(s) => s.explored_count as f64 / s.explorable as f64,
+            None => 0.0,
+        }
     }
 
     /// For each of the 8 sectors (centred on body angle 45 k degrees, 45 degrees wide), the
     /// distance from `pose` to the nearest unexplored explorable cell centre of room `room`, or
     /// the room's diagonal where the sector has none.
+    ///
+    /// Sector k holds body angles [45k - 22.5, 45k + 22.5) degrees (see [`sector_index`]).
+    /// Room out of range: all 0. A non-finite pose: all the diagonal.
     pub fn sector_distances(&self, world: &World, room: usize, pose: &Pose2, out: &mut [f32; 8]) {
-        let _ = (world, room, pose, out);
-        todo!()
+        let (Some(state), Some(r)) = (self.rooms.get(room), world.map.rooms.get(room)) else {
+            out.fill(0.0);
+            return;
+        };
+        sectors::fill_sectors(&state.unexplored, pose, r.diagonal_m() as f32, out);
     }
 }
 
 /// A transit sub-map: the remaining cells of a transit path, in an R-tree.
 #[derive(Debug, Clone)]
-pub struct TransitCells {}
+pub struct TransitCells {
+    cells: Vec<Vec2>,
+    consumed: Vec<bool>,
+    tree: RTree<CellPoint>,
+    target_room: usize,
+}
 
 impl TransitCells {
     /// A transit sub-map from a path's cell centres.
     pub fn new(path: &[Vec2], target_room: usize) -> Self {
-        let _ = (path, target_room);
-        todo!()
+        let points = path
+            .iter()
+            .enumerate()
+            .map(|(i, p)| CellPoint::new(*p, i))
+            .collect();
+        Self {
+            cells: path.to_vec(),
+            consumed: vec![false; path.len()],
+            tree: RTree::bulk_load(points),
+            target_room,
+        }
     }
 
     /// The room the path leads to.
     pub fn target_room(&self) -> usize {
-        todo!()
+        self.target_room
     }
 
     /// Removes the cells within the view radius of `position`; returns how many.
+    ///
+    /// "Within" includes the boundary; no line-of-sight test (the path keeps clear of walls).
     pub fn consume_seen(&mut self, view_radius_m: f64, position: Vec2) -> usize {
-        let _ = (view_radius_m, position);
-        todo!()
+        let r2 = view_radius_m * view_radius_m;
+        if !(position[0].is_finite() && position[1].is_finite() && view_radius_m >= 0.0) {
+            return 0;
+        }
+        let mut n = 0;
+        for p in self.tree.drain_within_distance(position, r2) {
+            if let Some(flag) = self.consumed.get_mut(p.data) {
+                *flag = true;
+                n += 1;
+            }
+        }
+        n
     }
 
     /// Cells not yet consumed.
     pub fn remaining(&self) -> usize {
-        todo!()
+        self.tree.size()
     }
 
     /// Centres of the cells not yet consumed, in path order.
     pub fn remaining_cells(&self) -> Vec<Vec2> {
-        todo!()
+        self.cells
+            .iter()
+            .zip(&self.consumed)
+            .filter(|(_, c)| !**c)
+            .map(|(p, _)| *p)
+            .collect()
     }
-}
 
-/// The 47-value search observation of SPEC.md for a vehicle at `pose` (the believed pose)
-/// searching room `room`, with measured velocity `vel` and other vehicles at `others_in_world`.
-pub fn search_observation(
-    world: &World,
-    exploration: &Exploration,
-    room: usize,
-    pose: &Pose2,
-    vel: &BodyVelocity,
-    others_in_world: &[Vec2],
-) -> SearchObservation {
-    let _ = (world, exploration, room, pose, vel, others_in_world);
-    todo!()
-}
-
-/// The 48-value transit observation of SPEC.md.
-pub fn transit_observation(
-    world: &World,
-    transit: &TransitCells,
-    pose: &Pose2,
-    vel: &BodyVelocity,
-    others_in_world: &[Vec2],
-) -> TransitObservation {
-    let _ = (world, transit, pose, vel, others_in_world);
-    todo!()
+    /// Per sector, the distance from `pose` to the nearest remaining cell in it (`empty_m` where
+    /// none); returns the nearest remaining cell, if any.
+    pub fn sector_distances(
+        &self,
+        pose: &Pose2,
+        empty_m: f32,
+        out: &mut [f32; SECTORS],
+    ) -> Option<Vec2> {
+        sectors::fill_sectors(&self.tree, pose, empty_m, out)
+    }
 }

@@ -1,0 +1,261 @@
+//! `scoutflow render`: the map-management view as PNG.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+use scoutflow_map::Vec2;
+use scoutflow_msg::{HAZARD_RAYS, Pose2, SECTORS};
+use scoutflow_render::{CellMark, CellState, MapScene, PathMark, VehicleMark, render_map};
+use scoutflow_runner::{TraceRecord, TraceSample, read_trace};
+use scoutflow_world::{Exploration, TransitCells, World, WorldConfig};
+
+/// Draw the map-management view as PNG (the paper's Figures 2, 3 and 10).
+///
+/// Unexplored cells green, explored white, transit cells orange, the vehicle grey with its view
+/// circle (blue), heading, exploration rays (grey, to the nearest unexplored cell of each
+/// sector) and hazard rays (red). Without a trace: the vehicle at start pose 0, nothing
+/// explored. With `--trace`: the flown path and the true coverage, at the end of the run or at
+/// `--at` seconds.
+#[derive(clap::Args, Debug)]
+pub struct RenderArgs {
+    /// Map file.
+    #[arg(long)]
+    pub map: PathBuf,
+    /// Output PNG file.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Trace of a run (`scoutflow run --trace FILE`).
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// Draw the run as it was at this simulated time, seconds (default: its end).
+    #[arg(long, requires = "trace")]
+    pub at: Option<f64>,
+    /// Without a trace: also draw the transit sub-map from start pose 0 to this room (by id).
+    #[arg(long, conflicts_with = "trace")]
+    pub transit_to: Option<String>,
+    /// Pixels per metre.
+    #[arg(long, default_value_t = 32.0)]
+    pub px_per_m: f32,
+}
+
+/// Runs the subcommand.
+pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
+    let map = scoutflow_map::load_map(&args.map)?;
+    let mut config = WorldConfig::default();
+    let records = match &args.trace {
+        Some(path) => {
+            let f = File::open(path).with_context(|| format!("opening {}", path.display()))?;
+            let recs = read_trace(BufReader::new(f))
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            if let Some(TraceRecord::Header(h)) = recs.first() {
+                if h.map != map.name {
+                    bail!(
+                        "trace {} is of map {:?}, not {:?}",
+                        path.display(),
+                        h.map,
+                        map.name
+                    );
+                }
+                config.view_radius_m = h.view_radius_m;
+                config.body_radius_m = h.body_radius_m;
+            }
+            recs
+        }
+        None => Vec::new(),
+    };
+    let world = World::new(map, config);
+    let scene_parts = if args.trace.is_some() {
+        from_trace(&world, &records, args.at)?
+    } else {
+        at_start(&world, args.transit_to.as_deref())?
+    };
+    let (truth, transit, vehicle, path, title) = scene_parts;
+    let cells = cell_marks(&world, &truth);
+    let scene = MapScene {
+        map: world.map(),
+        cells,
+        transit_cells: transit
+            .as_ref()
+            .map(|t| t.remaining_cells())
+            .unwrap_or_default(),
+        vehicles: vec![vehicle_mark(&world, &truth, transit.as_ref(), &vehicle)],
+        paths: if path.is_empty() {
+            vec![]
+        } else {
+            vec![PathMark {
+                points: path,
+                color: 0,
+            }]
+        },
+        title,
+        px_per_m: args.px_per_m,
+    };
+    let png = render_map(&scene)?;
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    std::fs::write(&args.out, png).with_context(|| format!("writing {}", args.out.display()))?;
+    println!("wrote {}", args.out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Exploration, transit sub-map, vehicle (pose and the room it works on), path, title.
+type Parts = (
+    Exploration,
+    Option<TransitCells>,
+    (Pose2, usize),
+    Vec<Vec2>,
+    String,
+);
+
+fn at_start(world: &World, transit_to: Option<&str>) -> anyhow::Result<Parts> {
+    let map = world.map();
+    let Some(start) = map.starts.first() else {
+        bail!("map {:?} has no start pose", map.name)
+    };
+    let pose = Pose2::new(start.position[0], start.position[1], start.yaw_rad);
+    let room = map.room_at(start.position).unwrap_or(0);
+    let mut ex = Exploration::new(world);
+    ex.mark_seen(world, start.position);
+    let transit = match transit_to {
+        Some(id) => {
+            let Some(target) = map.room_index(id) else {
+                bail!("map {:?} has no room {id:?}", map.name)
+            };
+            let path = world.transit_path(start.position, target)?;
+            Some(TransitCells::new(&path, target))
+        }
+        None => None,
+    };
+    Ok((
+        ex,
+        transit,
+        (pose, room),
+        Vec::new(),
+        format!("{}: start", map.name),
+    ))
+}
+
+fn from_trace(world: &World, records: &[TraceRecord], at: Option<f64>) -> anyhow::Result<Parts> {
+    let until = at.unwrap_or(f64::INFINITY);
+    let samples: Vec<&TraceSample> = records
+        .iter()
+        .filter_map(|r| match r {
+            TraceRecord::Sample(s) if s.t <= until + 1e-9 => Some(s),
+            _ => None,
+        })
+        .collect();
+    let Some(last) = samples.last() else {
+        bail!("the trace holds no sample before {until} s")
+    };
+    let mut truth = Exploration::new(world);
+    let mut path = Vec::with_capacity(samples.len());
+    for s in &samples {
+        let p = [s.pose[0], s.pose[1]];
+        truth.mark_seen(world, p);
+        path.push(p);
+    }
+    // The transit sub-map in force at that time: laid at the last move, consumed since.
+    let mut transit = None;
+    if last.mode == 2 {
+        let move_t = records.iter().rev().find_map(|r| match r {
+            TraceRecord::Event {
+                t,
+                what,
+                room: Some(room),
+            } if what == "move" && *t <= last.t => Some((*t, *room)),
+            _ => None,
+        });
+        if let Some((t0, room)) = move_t {
+            let from = samples
+                .iter()
+                .find(|s| s.t >= t0 - 1e-9)
+                .map_or([last.est[0], last.est[1]], |s| [s.est[0], s.est[1]]);
+            if let Ok(cells) = world.transit_path(from, room) {
+                let mut tc = TransitCells::new(&cells, room);
+                for s in samples.iter().filter(|s| s.t >= t0 - 1e-9) {
+                    tc.consume_seen(world.config().view_radius_m, [s.est[0], s.est[1]]);
+                }
+                transit = Some(tc);
+            }
+        }
+    }
+    let pose = Pose2::new(last.pose[0], last.pose[1], last.pose[2]);
+    let map = world.map();
+    let areas: Vec<String> = (0..map.rooms.len())
+        .map(|r| format!("{} {:.0}%", map.rooms[r].id, 100.0 * truth.area_fraction(r)))
+        .collect();
+    let title = format!(
+        "{}  t = {:.1} s  true area: {}",
+        map.name,
+        last.t,
+        areas.join("  ")
+    );
+    Ok((truth, transit, (pose, last.room), path, title))
+}
+
+fn cell_marks(world: &World, ex: &Exploration) -> Vec<CellMark> {
+    let mut out = Vec::new();
+    for room in 0..world.map().rooms.len() {
+        for (i, c) in world.cells(room).iter().enumerate() {
+            let state = if !c.explorable {
+                CellState::Blocked
+            } else if ex.is_explored(room, i) {
+                CellState::Explored
+            } else {
+                CellState::Unexplored
+            };
+            out.push(CellMark {
+                center: c.center,
+                state,
+            });
+        }
+    }
+    out
+}
+
+fn vehicle_mark(
+    world: &World,
+    ex: &Exploration,
+    transit: Option<&TransitCells>,
+    v: &(Pose2, usize),
+) -> VehicleMark {
+    let (pose, room) = *v;
+    let cfg = world.config();
+    let ray_end = |angle_in_body: f64, d: f64| {
+        let dir = pose.rotate_to_world([angle_in_body.cos(), angle_in_body.sin()]);
+        [pose.x_m + d * dir[0], pose.y_m + d * dir[1]]
+    };
+    let max = if transit.is_some() {
+        cfg.transit_ray_max_m
+    } else {
+        cfg.search_ray_max_m
+    };
+    let mut hazards = [0f32; HAZARD_RAYS];
+    world.hazard_rays(&pose, &[], max, &mut hazards);
+    let hazard_ray_ends = hazards
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| ray_end((i as f64 * 10.0).to_radians(), f64::from(d)))
+        .collect();
+    let mut sectors = [0f32; SECTORS];
+    let diag = world.map().rooms.get(room).map_or(0.0, |r| r.diagonal_m());
+    ex.sector_distances(world, room, &pose, &mut sectors);
+    let exploration_ray_ends = sectors
+        .iter()
+        .enumerate()
+        .filter(|(_, d)| f64::from(**d) < diag - 1e-3)
+        .map(|(k, &d)| ray_end((k as f64 * 45.0).to_radians(), f64::from(d)))
+        .collect();
+    VehicleMark {
+        pose,
+        body_radius_m: cfg.body_radius_m,
+        view_radius_m: cfg.view_radius_m,
+        exploration_ray_ends,
+        hazard_ray_ends,
+        label: "uav0".to_string(),
+    }
+}

@@ -1,0 +1,153 @@
+//! `scoutflow run`: one whole search mission, in process.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use scoutflow_global_planner::GlobalPlannerKind;
+use scoutflow_runner::{MissionConfig, MissionSummary, run_mission};
+use scoutflow_vehicle::{ModelKind, PoseNoise};
+
+/// Fly one whole search mission in process.
+///
+/// The vehicle searches each room until its believed area reaches the threshold, then the
+/// global planner sends it to the next room along a transit path, until every room is searched.
+/// Time is simulated: the mission runs as fast as the machine allows, and one seed gives one
+/// result. Ends with a summary line (sim time, wall time, true area per room, collisions), or
+/// with `--json` one JSON object. Exit status 2 when the mission did not complete.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Map file.
+    #[arg(long, default_value = "maps/case3-four-rooms.yaml")]
+    pub map: PathBuf,
+    /// Local planner: `scripted` (the classical baseline).
+    #[arg(long, default_value = "scripted")]
+    pub planner: Planner,
+    /// Global planner: `exact` (dynamic programming) or `greedy` (nearest room).
+    #[arg(long, default_value = "exact")]
+    pub global: GlobalPlannerKind,
+    /// Vehicle model: basic, approximate or iris.
+    #[arg(long, default_value = "iris")]
+    pub model: ModelKind,
+    /// Add pose noise (SPEC.md: sigma 0.10 m per axis, 0.05 rad yaw).
+    #[arg(long)]
+    pub noisy: bool,
+    /// Seed of every random draw.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Which start pose of the map.
+    #[arg(long, default_value_t = 0)]
+    pub start: usize,
+    /// Believed area fraction at which a room counts as searched.
+    #[arg(long, default_value_t = 0.5, value_parser = fraction)]
+    pub threshold: f64,
+    /// View radius of the downward camera, metres.
+    #[arg(long, default_value_t = 1.0, value_parser = positive)]
+    pub view_radius: f64,
+    /// Mission time limit, simulated seconds.
+    #[arg(long, default_value_t = 1800.0, value_parser = positive)]
+    pub time_limit: f64,
+    /// Write the run's trace (JSON Lines) here, for `scoutflow render --trace`.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Local planners `run` offers.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Planner {
+    /// Nearest-unexplored-sector search and bearing-following transit, with braking-distance
+    /// hazard avoidance.
+    Scripted,
+}
+
+fn fraction(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v > 0.0 && v <= 1.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not in (0, 1]"))
+    }
+}
+
+fn positive(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not a positive number"))
+    }
+}
+
+/// Runs the subcommand.
+pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let map = scoutflow_map::load_map(&args.map)?;
+    let mut cfg = MissionConfig::new(map);
+    cfg.start = args.start;
+    cfg.model = args.model;
+    cfg.noise = if args.noisy {
+        PoseNoise::default()
+    } else {
+        PoseNoise::none()
+    };
+    cfg.seed = args.seed;
+    cfg.global_planner = args.global;
+    cfg.map_manager.search_threshold = args.threshold;
+    cfg.world.view_radius_m = args.view_radius;
+    cfg.time_limit_s = args.time_limit;
+    let summary = match &args.trace {
+        Some(path) => {
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            let file =
+                File::create(path).with_context(|| format!("creating {}", path.display()))?;
+            let mut w = BufWriter::new(file);
+            let s = run_mission(&cfg, Some(&mut w))?;
+            w.flush()
+                .with_context(|| format!("writing {}", path.display()))?;
+            s
+        }
+        None => run_mission(&cfg, None)?,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        println!("{}", summary_line(&summary));
+    }
+    Ok(if summary.completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    })
+}
+
+fn summary_line(s: &MissionSummary) -> String {
+    let rooms: Vec<String> = s
+        .rooms
+        .iter()
+        .map(|r| format!("{} {:.1}%", r.id, r.area_pct))
+        .collect();
+    format!(
+        "{} {}: {} in {:.1} s sim ({:.3} s wall, {:.0}x real time; bound {:.1} s), true area {}, {} collision{}",
+        s.map,
+        if s.noisy { "noisy" } else { "clean" },
+        if s.completed {
+            "completed"
+        } else {
+            "NOT completed"
+        },
+        s.sim_time_s,
+        s.wall_time_s,
+        s.realtime_factor,
+        s.bound_s,
+        rooms.join(", "),
+        s.collisions,
+        if s.collisions == 1 { "" } else { "s" },
+    )
+}

@@ -1,0 +1,422 @@
+//! One mission, run in process and in lockstep.
+
+use std::io::Write;
+use std::sync::Arc;
+use std::time::Instant;
+
+use scoutflow_global_planner::{GlobalPlanner, GlobalPlannerError, GlobalPlannerKind, best_order};
+use scoutflow_local_planner::{LocalInput, LocalPlanner, LocalPlannerError};
+use scoutflow_low_level_control::{LowLevelConfig, LowLevelControl};
+use scoutflow_map::{CELL_SIZE_M, Map, Vec2};
+use scoutflow_map_manager::{Completed, LocalObservation, MapManager, MapManagerConfig, Task};
+use scoutflow_msg::Pose2;
+use scoutflow_simulator::{SimConfig, Simulator};
+use scoutflow_vehicle::{Limits, ModelKind, PoseNoise};
+use scoutflow_world::{World, WorldConfig, bounds};
+use serde::Serialize;
+
+use crate::trace::{TraceHeader, TraceRecord, TraceSample};
+
+/// Everything that defines one mission. Same config and seed, same mission.
+#[derive(Debug, Clone)]
+pub struct MissionConfig {
+    /// The validated map.
+    pub map: Map,
+    /// Index into the map's start poses.
+    pub start: usize,
+    /// Vehicle model.
+    pub model: ModelKind,
+    /// Pose noise of the pose estimates; [`PoseNoise::none`] for clean-pose runs.
+    pub noise: PoseNoise,
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// World model settings (view radius, body radius, ray ranges).
+    pub world: WorldConfig,
+    /// Velocity limits.
+    pub limits: Limits,
+    /// Map manager settings (search threshold).
+    pub map_manager: MapManagerConfig,
+    /// Global planner.
+    pub global_planner: GlobalPlannerKind,
+    /// Mission time limit, simulated seconds.
+    pub time_limit_s: f64,
+    /// Clock tick, seconds (the map manager's 20 Hz); the local planner runs every second tick.
+    pub dt_s: f64,
+}
+
+impl MissionConfig {
+    /// The SPEC.md defaults for `map`: iris model, clean pose, seed 0, first start pose,
+    /// threshold 0.5, exact global planner, 1800 s limit.
+    pub fn new(map: Map) -> Self {
+        Self {
+            map,
+            start: 0,
+            model: ModelKind::Iris,
+            noise: PoseNoise::none(),
+            seed: 0,
+            world: WorldConfig::default(),
+            limits: Limits::default(),
+            map_manager: MapManagerConfig::default(),
+            global_planner: GlobalPlannerKind::Exact,
+            time_limit_s: 1800.0,
+            dt_s: 0.05,
+        }
+    }
+
+    fn noisy(&self) -> bool {
+        self.noise.sigma_xy_m > 0.0 || self.noise.sigma_yaw_rad > 0.0
+    }
+}
+
+/// Per-room result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RoomSummary {
+    /// Room id from the map.
+    pub id: String,
+    /// Room index.
+    pub index: usize,
+    /// Room kind.
+    pub kind: String,
+    /// True area searched, percent of explorable cells (from the true trajectory).
+    pub area_pct: f64,
+    /// Area the vehicle believed searched, percent.
+    pub belief_area_pct: f64,
+    /// When the room reached the threshold, simulated seconds.
+    pub searched_at_s: Option<f64>,
+}
+
+/// The result of one mission.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MissionSummary {
+    /// Map name.
+    pub map: String,
+    /// Vehicle model.
+    pub model: String,
+    /// Whether pose noise was on.
+    pub noisy: bool,
+    /// Seed.
+    pub seed: u64,
+    /// Local planner.
+    pub planner: String,
+    /// Global planner.
+    pub global_planner: String,
+    /// Whether every room reached the threshold.
+    pub completed: bool,
+    /// Simulated time at the end, seconds.
+    pub sim_time_s: f64,
+    /// Wall-clock time the run took, seconds.
+    pub wall_time_s: f64,
+    /// Simulated seconds per wall second.
+    pub realtime_factor: f64,
+    /// Collisions (a collision ends the mission, so 0 or 1).
+    pub collisions: u32,
+    /// Kinematic lower bound of the mission (SPEC.md), seconds.
+    pub bound_s: f64,
+    /// Per-room results.
+    pub rooms: Vec<RoomSummary>,
+}
+
+/// Why a mission could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunnerError {
+    /// The start index names no start pose of the map.
+    #[error("map {map:?} has {count} start poses; start {index} does not exist")]
+    NoSuchStart {
+        /// Map name.
+        map: String,
+        /// Start poses in the map.
+        count: usize,
+        /// Index asked for.
+        index: usize,
+    },
+    /// The start pose is in no room.
+    #[error("start pose ({0:.2}, {1:.2}) is in no room")]
+    StartOutside(f64, f64),
+    /// The global planner refused.
+    #[error("global planner: {0}")]
+    Global(#[from] GlobalPlannerError),
+    /// The local planner refused.
+    #[error("local planner: {0}")]
+    Local(#[from] LocalPlannerError),
+    /// No transit path could be laid, again and again.
+    #[error("map manager: {0}")]
+    Transit(String),
+    /// Writing the trace failed.
+    #[error("writing the trace: {0}")]
+    Trace(#[from] std::io::Error),
+}
+
+/// A point of each room to measure transit distances from: the free cell centre nearest the
+/// room's centre (free: clearance of body radius plus transit margin).
+fn anchors(world: &World) -> Vec<Vec2> {
+    let cfg = world.config();
+    let need = cfg.body_radius_m + cfg.transit_margin_m;
+    (0..world.map().rooms.len())
+        .map(|r| {
+            let c = world.map().rooms[r].center();
+            let d = |p: Vec2| (p[0] - c[0]).hypot(p[1] - c[1]);
+            world
+                .cells(r)
+                .iter()
+                .filter(|cell| cell.explorable && world.clearance_m(cell.center) >= need)
+                .map(|cell| cell.center)
+                .min_by(|a, b| d(*a).total_cmp(&d(*b)))
+                .unwrap_or(c)
+        })
+        .collect()
+}
+
+/// Transit path lengths between rooms, metres: `d[i][j]` is the length of the L1 path the map
+/// manager would lay from room i's anchor to room j (`INFINITY` where none exists).
+pub fn room_distances(world: &World) -> Vec<Vec<f64>> {
+    let a = anchors(world);
+    let n = a.len();
+    (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| match (i == j, world.transit_path(a[i], j)) {
+                    (true, _) => 0.0,
+                    (false, Ok(path)) => path.len().saturating_sub(1) as f64 * CELL_SIZE_M,
+                    (false, Err(_)) => f64::INFINITY,
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The kinematic lower bound of SPEC.md: sweeping `threshold` of each room's explorable area,
+/// plus the transit paths of the best room order from `start_room`, at v_diag.
+pub fn mission_bound_s(
+    world: &World,
+    dist_m: &[Vec<f64>],
+    start_room: usize,
+    threshold: f64,
+    limits: &Limits,
+) -> f64 {
+    let r = world.config().view_radius_m;
+    let v = limits.max_vel_xy_mps;
+    let cell_area = CELL_SIZE_M * CELL_SIZE_M;
+    let sweep: f64 = (0..world.map().rooms.len())
+        .map(|room| {
+            bounds::sweep_bound_s(
+                threshold * world.explorable_count(room) as f64 * cell_area,
+                r,
+                v,
+            )
+        })
+        .sum();
+    let others: Vec<usize> = (0..dist_m.len()).filter(|&x| x != start_room).collect();
+    let transit = best_order(dist_m, start_room, &others).map_or(f64::INFINITY, |(len, _)| len);
+    sweep + transit / bounds::v_diag_mps(v)
+}
+
+struct TraceWriter<'a> {
+    out: Option<&'a mut dyn Write>,
+}
+
+impl TraceWriter<'_> {
+    fn write(&mut self, rec: &TraceRecord) -> std::io::Result<()> {
+        if let Some(w) = self.out.as_mut() {
+            serde_json::to_writer(&mut **w, rec)?;
+            w.write_all(b"\n")?;
+        }
+        Ok(())
+    }
+
+    fn event(&mut self, t: f64, what: &str, room: Option<usize>) -> std::io::Result<()> {
+        self.write(&TraceRecord::Event {
+            t,
+            what: what.to_string(),
+            room,
+        })
+    }
+}
+
+fn pose_array(p: &Pose2) -> [f64; 3] {
+    [p.x_m, p.y_m, p.yaw_rad]
+}
+
+/// Runs one mission to completion, collision or the time limit; writes the trace to `trace`
+/// if given.
+pub fn run_mission(
+    cfg: &MissionConfig,
+    trace: Option<&mut dyn Write>,
+) -> Result<MissionSummary, RunnerError> {
+    let wall = Instant::now();
+    let map = &cfg.map;
+    let start = *map
+        .starts
+        .get(cfg.start)
+        .ok_or_else(|| RunnerError::NoSuchStart {
+            map: map.name.clone(),
+            count: map.starts.len(),
+            index: cfg.start,
+        })?;
+    let start_pose = Pose2::new(start.position[0], start.position[1], start.yaw_rad);
+    let start_room = map
+        .room_at(start.position)
+        .ok_or(RunnerError::StartOutside(
+            start.position[0],
+            start.position[1],
+        ))?;
+    let world = Arc::new(World::new(map.clone(), cfg.world));
+    let dist = room_distances(&world);
+    let bound_s = mission_bound_s(
+        &world,
+        &dist,
+        start_room,
+        cfg.map_manager.search_threshold,
+        &cfg.limits,
+    );
+
+    let sim_cfg = SimConfig {
+        model: cfg.model,
+        dt_s: cfg.dt_s,
+        noise: cfg.noise,
+    };
+    let mut sim = Simulator::new(world.clone(), sim_cfg, &[start_pose], cfg.seed);
+    let mut mm = MapManager::new(world.clone(), cfg.map_manager, start_room);
+    let gp = GlobalPlanner::new(cfg.global_planner, dist)?;
+    let mut lp = LocalPlanner::scripted(cfg.limits);
+    let mut llc = LowLevelControl::new(LowLevelConfig {
+        limits: cfg.limits,
+        ..LowLevelConfig::default()
+    });
+    let planner = "scripted".to_string();
+    let global_name = format!("{:?}", cfg.global_planner).to_lowercase();
+
+    let mut tw = TraceWriter { out: trace };
+    tw.write(&TraceRecord::Header(TraceHeader {
+        version: 1,
+        map: map.name.clone(),
+        model: cfg.model.to_string(),
+        noisy: cfg.noisy(),
+        seed: cfg.seed,
+        planner: planner.clone(),
+        global_planner: global_name.clone(),
+        dt_s: cfg.dt_s,
+        view_radius_m: cfg.world.view_radius_m,
+        body_radius_m: cfg.world.body_radius_m,
+        search_threshold: cfg.map_manager.search_threshold,
+    }))?;
+
+    let n_rooms = map.rooms.len();
+    let mut searched_at: Vec<Option<f64>> = vec![None; n_rooms];
+    let max_ticks = (cfg.time_limit_s / cfg.dt_s).round() as u64;
+    let (mut need_action, mut completed, mut collisions, mut transit_failures) =
+        (true, false, 0u32, 0u32);
+    for tick in 0..max_ticks {
+        let t = sim.time_s();
+        let Some(m) = sim.measure(0) else { break };
+        let out = mm.on_pose(&m.pose_estimate, &m.vel, &[]);
+        match out.completed {
+            Some(Completed::Searched(r)) => {
+                searched_at[r] = Some(t);
+                tw.event(t, "searched", Some(r))?;
+                need_action = true;
+            }
+            Some(Completed::Arrived(r)) => {
+                tw.event(t, "arrived", Some(r))?;
+                need_action = true;
+            }
+            None => {}
+        }
+        if need_action {
+            match gp.decide(&mm.global_observation())? {
+                None => {
+                    completed = mm.global_observation().searched.iter().all(|&s| s);
+                    tw.event(t, if completed { "done" } else { "stuck" }, None)?;
+                    break;
+                }
+                Some(r) => match mm.on_global_action(r, &m.pose_estimate) {
+                    Ok(()) => {
+                        let what = if r == mm.global_observation().location {
+                            "search"
+                        } else {
+                            "move"
+                        };
+                        tw.event(t, what, Some(r))?;
+                        need_action = false;
+                    }
+                    Err(e) => {
+                        transit_failures += 1;
+                        if transit_failures > 200 {
+                            return Err(RunnerError::Transit(e.to_string()));
+                        }
+                    }
+                },
+            }
+        }
+        if tick % 2 == 0 {
+            let input = match &out.local {
+                LocalObservation::Search { kind, obs } => LocalInput::Search { kind: *kind, obs },
+                LocalObservation::Transit { obs } => LocalInput::Transit { obs },
+                LocalObservation::Hover => LocalInput::Hover,
+            };
+            let sp = lp.step(&input)?;
+            llc.on_setpoint(t, sp);
+        }
+        let cmd = llc.command(t);
+        let (room, mode) = match mm.task() {
+            Task::Idle => (mm.global_observation().location, 0),
+            Task::Search { room } => (*room, 1),
+            Task::Transit { cells } => (cells.target_room(), 2),
+        };
+        let truth = sim.vehicles()[0].state();
+        tw.write(&TraceRecord::Sample(TraceSample {
+            t,
+            pose: pose_array(&truth.pose),
+            est: pose_array(&m.pose_estimate),
+            vel: truth.vel.to_array(),
+            sp: cmd.setpoint.to_array(),
+            room,
+            mode,
+        }))?;
+        let collided = sim.step(&[cmd.setpoint]);
+        if !collided.is_empty() {
+            collisions += collided.len() as u32;
+            tw.event(
+                sim.time_s(),
+                "collision",
+                map.room_at(sim.vehicles()[0].state().pose.position()),
+            )?;
+            break;
+        }
+    }
+
+    let rooms = (0..n_rooms)
+        .map(|r| RoomSummary {
+            id: map.rooms[r].id.clone(),
+            index: r,
+            kind: map.rooms[r].kind.as_str().to_string(),
+            area_pct: 100.0 * sim.truth().area_fraction(r),
+            belief_area_pct: 100.0 * mm.belief().area_fraction(r),
+            searched_at_s: searched_at[r],
+        })
+        .collect();
+    let mut summary = MissionSummary {
+        map: map.name.clone(),
+        model: cfg.model.to_string(),
+        noisy: cfg.noisy(),
+        seed: cfg.seed,
+        planner,
+        global_planner: global_name,
+        completed,
+        sim_time_s: sim.time_s(),
+        wall_time_s: 0.0,
+        realtime_factor: 0.0,
+        collisions,
+        bound_s,
+        rooms,
+    };
+    // The trace holds no wall-clock figure, so that it is the same on every run.
+    let mut value = serde_json::to_value(&summary).map_err(std::io::Error::other)?;
+    if let Some(obj) = value.as_object_mut() {
+        obj.remove("wall_time_s");
+        obj.remove("realtime_factor");
+    }
+    tw.write(&TraceRecord::Summary(value))?;
+    summary.wall_time_s = wall.elapsed().as_secs_f64();
+    summary.realtime_factor = summary.sim_time_s / summary.wall_time_s.max(1e-9);
+    Ok(summary)
+}

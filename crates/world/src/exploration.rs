@@ -1,0 +1,112 @@
+//! Per-room explored flags and R-trees of the unexplored explorable cells.
+
+use crate::World;
+use crate::geometry::Solids;
+use crate::sectors::CellPoint;
+use rstar::{AABB, RTree, SelectionFunction};
+use scoutflow_map::Vec2;
+
+/// The exploration state of one room.
+#[derive(Debug, Clone)]
+pub(crate) struct RoomExploration {
+    pub explored: Vec<bool>,
+    /// Centre of every cell (to find one in the tree).
+    pub centres: Vec<Vec2>,
+    pub explored_count: usize,
+    pub explorable: usize,
+    pub unexplored: RTree<CellPoint>,
+}
+
+impl RoomExploration {
+    pub fn new(world: &World, room: usize) -> Self {
+        let cells = world.cells(room);
+        let points = cells
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.explorable)
+            .map(|(i, c)| CellPoint::new(c.center, i))
+            .collect::<Vec<_>>();
+        Self {
+            explored: vec![false; cells.len()],
+            centres: cells.iter().map(|c| c.center).collect(),
+            explored_count: 0,
+            explorable: points.len(),
+            unexplored: RTree::bulk_load(points),
+        }
+    }
+}
+
+/// Selects the cells within the view radius that no wall hides from the viewpoint.
+struct Seen<'a> {
+    center: Vec2,
+    r2: f64,
+    solids: &'a Solids,
+    /// The walls to test, or `None` for every wall.
+    walls: Option<&'a [usize]>,
+}
+
+impl SelectionFunction<CellPoint> for Seen<'_> {
+    fn should_unpack_parent(&self, envelope: &AABB<[f64; 2]>) -> bool {
+        envelope.distance_2(&self.center) <= self.r2
+    }
+
+    fn should_unpack_leaf(&self, leaf: &CellPoint) -> bool {
+        let q = *leaf.geom();
+        let (dx, dy) = (q[0] - self.center[0], q[1] - self.center[1]);
+        if dx * dx + dy * dy > self.r2 {
+            return false;
+        }
+        !match self.walls {
+            Some(ws) => self.solids.wall_between(self.center, q, ws.iter().copied()),
+            None => self
+                .solids
+                .wall_between(self.center, q, 0..self.solids.walls.len()),
+        }
+    }
+}
+
+/// Marks the cells of `room` seen from `position`; returns how many were new.
+pub(crate) fn mark_seen_room(
+    state: &mut RoomExploration,
+    world: &World,
+    room: usize,
+    position: Vec2,
+) -> usize {
+    let r = world.config().view_radius_m;
+    let Some(rc) = world.room_cells(room) else {
+        return 0;
+    };
+    let r2 = r * r;
+    if r2.is_nan() || rc.centres.distance_2(position) > r2 || state.unexplored.size() == 0 {
+        return 0;
+    }
+    // A vehicle inside the room sees its cells unless an interior wall is in the way; boundary
+    // walls cannot hide a cell of the room from a point of the room.
+    let inside = world
+        .map()
+        .rooms
+        .get(room)
+        .is_some_and(|rm| rm.contains(position));
+    let walls = if inside {
+        Some(rc.interior_walls.as_slice())
+    } else {
+        None
+    };
+    let selection = Seen {
+        center: position,
+        r2,
+        solids: world.solids(),
+        walls,
+    };
+    let mut newly = 0;
+    for point in state.unexplored.drain_with_selection_function(selection) {
+        if let Some(flag) = state.explored.get_mut(point.data)
+            && !*flag
+        {
+            *flag = true;
+            newly += 1;
+        }
+    }
+    state.explored_count += newly;
+    newly
+}
