@@ -241,9 +241,20 @@ fn vehicle_mark(
         .enumerate()
         .map(|(i, &d)| ray_end((i as f64 * 10.0).to_radians(), f64::from(d)))
         .collect();
+    // Exploration rays: to the nearest unexplored cell of each sector, or in transit to the
+    // nearest remaining transit cell of each sector (sectors with none are not drawn).
     let mut sectors = [0f32; SECTORS];
-    let diag = world.map().rooms.get(room).map_or(0.0, |r| r.diagonal_m());
-    ex.sector_distances(world, room, &pose, &mut sectors);
+    let diag = match transit {
+        Some(t) => {
+            let empty = world.transit_empty_sector_m();
+            t.sector_distances(&pose, empty as f32, &mut sectors);
+            empty
+        }
+        None => {
+            ex.sector_distances(world, room, &pose, &mut sectors);
+            world.map().rooms.get(room).map_or(0.0, |r| r.diagonal_m())
+        }
+    };
     let exploration_ray_ends = sectors
         .iter()
         .enumerate()

@@ -420,3 +420,61 @@ pub fn run_mission(
     summary.realtime_factor = summary.sim_time_s / summary.wall_time_s.max(1e-9);
     Ok(summary)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load(name: &str) -> Map {
+        let path = format!("{}/../../maps/{name}.yaml", env!("CARGO_MANIFEST_DIR"));
+        scoutflow_map::load_map(std::path::Path::new(&path)).unwrap()
+    }
+
+    #[test]
+    fn bound_of_one_empty_room_is_the_sweep_bound() {
+        let world = World::new(load("case1-empty"), WorldConfig::default());
+        let d = room_distances(&world);
+        let b = mission_bound_s(&world, &d, 0, 0.5, &Limits::default());
+        // Half of 100 m2 at r = 1 m and v_diag = 0.7071 m/s: 50 / 1.4142 = 35.36 s.
+        assert!((b - 50.0 / (2.0 * 0.5 * std::f64::consts::SQRT_2)).abs() < 1e-9, "{b}");
+    }
+
+    #[test]
+    fn room_distances_follow_the_ring_of_case3a() {
+        let world = World::new(load("case3-four-rooms"), WorldConfig::default());
+        let d = room_distances(&world);
+        // r0 adjoins r1 and r2; r3 is across the ring, through one of them.
+        assert!(d[0][1].is_finite() && d[0][2].is_finite());
+        assert!(d[0][3] > d[0][1] && d[0][3] > d[0][2], "{d:?}");
+        for i in 0..4 {
+            assert_eq!(d[i][i], 0.0);
+            for j in 0..4 {
+                assert!((d[i][j] - d[j][i]).abs() <= 1.0, "{d:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn clean_runs_believe_the_truth_and_noisy_runs_are_reproducible() {
+        let mut cfg = MissionConfig::new(load("case1-one-obstacle"));
+        cfg.time_limit_s = 30.0;
+        let s = run_mission(&cfg, None).unwrap();
+        for r in &s.rooms {
+            assert_eq!(r.area_pct, r.belief_area_pct);
+        }
+        cfg.noise = PoseNoise::default();
+        cfg.seed = 5;
+        let (a, b) = (run_mission(&cfg, None).unwrap(), run_mission(&cfg, None).unwrap());
+        assert_eq!(a.rooms, b.rooms);
+        assert_eq!(a.sim_time_s, b.sim_time_s);
+        assert!(a.noisy);
+    }
+
+    #[test]
+    fn a_start_that_does_not_exist_is_refused() {
+        let mut cfg = MissionConfig::new(load("case1-empty"));
+        cfg.start = 3;
+        let err = run_mission(&cfg, None).unwrap_err();
+        assert_eq!(err.to_string(), "map \"case1-empty\" has 1 start poses; start 3 does not exist");
+    }
+}

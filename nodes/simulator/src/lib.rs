@@ -88,7 +88,7 @@ pub struct Simulator {
     config: SimConfig,
     vehicles: Vec<SimVehicle>,
     truth: Exploration,
-    time_s: f64,
+    ticks: u64,
     rng: ChaCha8Rng,
 }
 
@@ -115,14 +115,14 @@ impl Simulator {
             config,
             vehicles,
             truth,
-            time_s: 0.0,
+            ticks: 0,
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
     }
 
-    /// Simulated time, seconds.
+    /// Simulated time, seconds: steps taken times the step length (no summed rounding).
     pub fn time_s(&self) -> f64 {
-        self.time_s
+        self.ticks as f64 * self.config.dt_s
     }
 
     /// The configuration.
@@ -151,7 +151,7 @@ impl Simulator {
         let v = self.vehicles.get(i)?;
         let pose_estimate = self.config.noise.sample(&v.state.pose, &mut self.rng);
         Some(Measurement {
-            time_s: self.time_s,
+            time_s: self.time_s(),
             pose_estimate,
             vel: v.state.vel,
         })
@@ -167,7 +167,8 @@ impl Simulator {
                 v.model.step(&mut v.state, cmd, dt);
             }
         }
-        self.time_s += dt;
+        self.ticks += 1;
+        let now_s = self.time_s();
         let positions: Vec<[f64; 2]> = self
             .vehicles
             .iter()
@@ -187,13 +188,101 @@ impl Simulator {
                 .collect();
             self.truth.mark_seen(&self.world, p);
             if self.world.collides(p, &others) {
-                v.status = VehicleStatus::Collided {
-                    time_s: self.time_s,
-                };
+                v.status = VehicleStatus::Collided { time_s: now_s };
                 v.state.vel = BodyVelocity::default();
                 collided.push(i);
             }
         }
         collided
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scoutflow_map::parse_map;
+    use scoutflow_world::WorldConfig;
+
+    fn room_world() -> Arc<World> {
+        let map = parse_map(
+            "name: box\nrooms:\n  - {id: r, min: [0, 0], max: [10, 10]}\nstarts:\n  - {position: [5, 5]}\n",
+            "test",
+        )
+        .unwrap();
+        Arc::new(World::new(map, WorldConfig::default()))
+    }
+
+    #[test]
+    fn flying_into_a_wall_is_a_collision_and_stops_the_vehicle() {
+        let world = room_world();
+        let cfg = SimConfig {
+            model: ModelKind::Basic,
+            ..SimConfig::default()
+        };
+        let mut sim = Simulator::new(world, cfg, &[Pose2::new(5.0, 5.0, 0.0)], 1);
+        let forward = BodyVelocity::new(0.5, 0.0, 0.0);
+        let mut hit = None;
+        for _ in 0..400 {
+            if !sim.step(&[forward]).is_empty() {
+                hit = Some(sim.time_s());
+                break;
+            }
+        }
+        // The wall's face is at x = 9.95; the disc (0.3 m) touches it at x = 9.65, 4.65 m away:
+        // 9.3 s at 0.5 m/s (the basic model reaches the setpoint in its first step).
+        let t = hit.expect("the vehicle hits the wall");
+        assert!((t - 9.3).abs() <= 0.051, "collision at {t} s");
+        let v = &sim.vehicles()[0];
+        assert!(matches!(v.status(), VehicleStatus::Collided { .. }));
+        let x = v.state().pose.x_m;
+        sim.step(&[forward]);
+        assert_eq!(
+            sim.vehicles()[0].state().pose.x_m,
+            x,
+            "a collided vehicle stays put"
+        );
+    }
+
+    #[test]
+    fn two_vehicles_that_meet_both_collide() {
+        let world = room_world();
+        let cfg = SimConfig {
+            model: ModelKind::Basic,
+            ..SimConfig::default()
+        };
+        let starts = [
+            Pose2::new(3.0, 5.0, 0.0),
+            Pose2::new(7.0, 5.0, std::f64::consts::PI),
+        ];
+        let mut sim = Simulator::new(world, cfg, &starts, 1);
+        let forward = BodyVelocity::new(0.5, 0.0, 0.0);
+        let mut collided = Vec::new();
+        for _ in 0..100 {
+            collided = sim.step(&[forward, forward]);
+            if !collided.is_empty() {
+                break;
+            }
+        }
+        assert_eq!(collided, vec![0, 1]);
+        // Discs of 0.3 m touch when the centres are 0.6 m apart: each flew 1.7 m.
+        assert!((sim.time_s() - 3.4).abs() <= 0.051, "{}", sim.time_s());
+    }
+
+    #[test]
+    fn clean_measurements_are_the_truth_and_noisy_ones_are_seeded() {
+        let world = room_world();
+        let start = [Pose2::new(5.0, 5.0, 0.3)];
+        let mut clean = Simulator::new(world.clone(), SimConfig::default(), &start, 1);
+        assert_eq!(clean.measure(0).unwrap().pose_estimate, start[0]);
+        assert!(clean.measure(1).is_none());
+        let noisy = SimConfig {
+            noise: PoseNoise::default(),
+            ..SimConfig::default()
+        };
+        let mut a = Simulator::new(world.clone(), noisy, &start, 9);
+        let mut b = Simulator::new(world, noisy, &start, 9);
+        let (ma, mb) = (a.measure(0).unwrap(), b.measure(0).unwrap());
+        assert_eq!(ma, mb);
+        assert_ne!(ma.pose_estimate, start[0]);
     }
 }
