@@ -436,7 +436,10 @@ mod tests {
         let d = room_distances(&world);
         let b = mission_bound_s(&world, &d, 0, 0.5, &Limits::default());
         // Half of 100 m2 at r = 1 m and v_diag = 0.7071 m/s: 50 / 1.4142 = 35.36 s.
-        assert!((b - 50.0 / (2.0 * 0.5 * std::f64::consts::SQRT_2)).abs() < 1e-9, "{b}");
+        assert!(
+            (b - 50.0 / (2.0 * 0.5 * std::f64::consts::SQRT_2)).abs() < 1e-9,
+            "{b}"
+        );
     }
 
     #[test]
@@ -464,7 +467,10 @@ mod tests {
         }
         cfg.noise = PoseNoise::default();
         cfg.seed = 5;
-        let (a, b) = (run_mission(&cfg, None).unwrap(), run_mission(&cfg, None).unwrap());
+        let (a, b) = (
+            run_mission(&cfg, None).unwrap(),
+            run_mission(&cfg, None).unwrap(),
+        );
         assert_eq!(a.rooms, b.rooms);
         assert_eq!(a.sim_time_s, b.sim_time_s);
         assert!(a.noisy);
@@ -475,6 +481,9 @@ mod tests {
         let mut cfg = MissionConfig::new(load("case1-empty"));
         cfg.start = 3;
         let err = run_mission(&cfg, None).unwrap_err();
-        assert_eq!(err.to_string(), "map \"case1-empty\" has 1 start poses; start 3 does not exist");
+        assert_eq!(
+            err.to_string(),
+            "map \"case1-empty\" has 1 start poses; start 3 does not exist"
+        );
     }
 }
