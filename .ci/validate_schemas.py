@@ -18,6 +18,10 @@ import yaml
 # (schema, glob of files it must accept). Later issues add rows.
 SCHEMAS = [
     ("maps/map.schema.json", "maps/*.yaml"),
+    ("policies/policy.schema.json", "policies/search-*.json"),
+    ("policies/policy.schema.json", "policies/transit*.json"),
+    ("policies/policy.schema.json", "policies/global-*.json"),
+    ("policies/policy.schema.json", "tests/policies/search-*.json"),
 ]
 
 ROOT = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))

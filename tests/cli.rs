@@ -186,3 +186,113 @@ fn bad_command_lines_are_refused_with_a_message() {
         );
     }
 }
+
+#[test]
+fn eval_cases_print_their_json_rows() {
+    let out = scoutflow(&[
+        "eval",
+        "case1",
+        "--trials",
+        "2",
+        "--json",
+        "--scripted-only",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = json(&out);
+    assert_eq!(v["case"], "case1");
+    let rows = v["rows"].as_array().unwrap();
+    // The scripted planner in both environments, clean and noisy.
+    assert_eq!(rows.len(), 4);
+    for r in rows {
+        for key in [
+            "policy",
+            "environment",
+            "pose",
+            "trials",
+            "mean_time_s",
+            "mean_area_pct",
+            "collisions",
+            "time_to_90_s",
+            "bound_s",
+        ] {
+            assert!(r.get(key).is_some(), "row lacks {key}: {r}");
+        }
+        assert_eq!(r["trials"], 2);
+        assert!(r["bound_s"].as_f64().unwrap() > 60.0);
+    }
+    let out = scoutflow(&[
+        "eval",
+        "case2",
+        "--trials",
+        "2",
+        "--json",
+        "--scripted-only",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = json(&out);
+    assert_eq!(v["case"], "case2");
+    for r in v["rows"].as_array().unwrap() {
+        for key in ["pose", "trials", "reached", "mean_time_s"] {
+            assert!(r.get(key).is_some(), "row lacks {key}: {r}");
+        }
+    }
+    let out = scoutflow(&["eval", "case1", "--trials", "0"]);
+    assert!(!out.status.success());
+}
+
+#[test]
+fn shipped_policies_fly_and_a_broken_one_is_refused() {
+    // A shipped learned policy runs a mission through the ONNX runtime.
+    let out = scoutflow(&[
+        "run",
+        "--map",
+        "maps/case1-empty.yaml",
+        "--search-policy",
+        "policies/search-iris-dart.onnx",
+        "--threshold",
+        "1",
+        "--time-limit",
+        "30",
+        "--json",
+    ]);
+    assert!(
+        out.status.code().is_some(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = json(&out);
+    assert_eq!(s["planner"], "search-iris-dart");
+    assert!(s["rooms"][0]["area_pct"].as_f64().unwrap() > 10.0, "{s}");
+    // A truncated copy is refused before any mission starts, naming the file.
+    let dir = tmp("broken-policy");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bytes = std::fs::read("policies/search-iris-dart.onnx").unwrap();
+    std::fs::write(dir.join("search-iris-dart.onnx"), &bytes[..bytes.len() / 2]).unwrap();
+    std::fs::copy(
+        "policies/search-iris-dart.json",
+        dir.join("search-iris-dart.json"),
+    )
+    .unwrap();
+    let bad = dir.join("search-iris-dart.onnx");
+    let out = scoutflow(&[
+        "run",
+        "--map",
+        "maps/case1-empty.yaml",
+        "--search-policy",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("search-iris-dart") && out.stdout.is_empty(),
+        "{err}"
+    );
+}

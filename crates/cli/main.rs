@@ -3,9 +3,12 @@
 //! Every subcommand is a thin layer over the library crates; `--help` on each explains it.
 
 mod check_map;
+mod eval;
 mod identify;
+mod policies;
 mod render;
 mod run;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -35,6 +38,10 @@ enum Command {
     Render(render::RenderArgs),
     /// Identify the approximate model's response table from the iris model's step responses.
     Identify(identify::IdentifyArgs),
+    /// Run an evaluation case (case1: search, case2: transit) beside the paper's figures.
+    Eval(eval::EvalArgs),
+    /// Train a policy from its config (policies/configs/*.toml): ONNX, sidecar, learning curve.
+    Train(train::TrainArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -48,6 +55,8 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::CheckMap(args) => check_map::run(args),
+        Command::Eval(args) => eval::run(args),
+        Command::Train(args) => train::run(args),
         Command::Run(args) => run::run(args),
         Command::Render(args) => render::run(args),
         Command::Identify(args) => identify::run(args).map(|()| std::process::ExitCode::SUCCESS),

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use scoutflow_global_planner::GlobalPlannerKind;
-use scoutflow_runner::{MissionConfig, MissionSummary, run_mission};
+use scoutflow_runner::{MissionConfig, MissionSummary, run_mission_with};
 use scoutflow_vehicle::{ModelKind, PoseNoise};
 
 /// Fly one whole search mission in process.
@@ -49,6 +49,13 @@ pub struct RunArgs {
     /// Mission time limit, simulated seconds.
     #[arg(long, default_value_t = 1800.0, value_parser = positive)]
     pub time_limit: f64,
+    /// A search policy (ONNX with its sidecar) for the room kinds its sidecar names; repeat for
+    /// more kinds. Rooms of other kinds use the scripted planner.
+    #[arg(long)]
+    pub search_policy: Vec<PathBuf>,
+    /// A transit policy (ONNX with its sidecar) instead of the scripted transit.
+    #[arg(long)]
+    pub transit_policy: Option<PathBuf>,
     /// Write the run's trace (JSON Lines) here, for `scoutflow render --trace`.
     #[arg(long)]
     pub trace: Option<PathBuf>,
@@ -99,6 +106,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     cfg.map_manager.search_threshold = args.threshold;
     cfg.world.view_radius_m = args.view_radius;
     cfg.time_limit_s = args.time_limit;
+    let (planner, name) = crate::policies::planner(
+        &args.search_policy,
+        args.transit_policy.as_deref(),
+        cfg.limits,
+    )?;
     let summary = match &args.trace {
         Some(path) => {
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -108,12 +120,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             let file =
                 File::create(path).with_context(|| format!("creating {}", path.display()))?;
             let mut w = BufWriter::new(file);
-            let s = run_mission(&cfg, Some(&mut w))?;
+            let s = run_mission_with(&cfg, planner, &name, Some(&mut w))?;
             w.flush()
                 .with_context(|| format!("writing {}", path.display()))?;
             s
         }
-        None => run_mission(&cfg, None)?,
+        None => run_mission_with(&cfg, planner, &name, None)?,
     };
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);

@@ -6,11 +6,12 @@
 //! simulated, so a mission runs as fast as the machine allows, and one seed gives one result:
 //! the trace it writes is the same byte for byte on every run.
 
+pub mod dataset;
 mod mission;
 mod trace;
 
 pub use mission::{
-    MissionConfig, MissionSummary, RoomSummary, RunnerError, mission_bound_s, room_distances,
-    run_mission,
+    Goal, MissionConfig, MissionSummary, RoomSummary, RunnerError, mission_bound_s, room_distances,
+    run_mission, run_mission_with,
 };
 pub use trace::{TraceHeader, TraceRecord, TraceSample, read_trace};

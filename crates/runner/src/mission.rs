@@ -42,6 +42,21 @@ pub struct MissionConfig {
     pub time_limit_s: f64,
     /// Clock tick, seconds (the map manager's 20 Hz); the local planner runs every second tick.
     pub dt_s: f64,
+    /// What the mission is for.
+    pub goal: Goal,
+    /// Start here instead of at start pose `start` of the map (evaluation trials draw their
+    /// start poses from their seeds).
+    pub start_pose: Option<Pose2>,
+}
+
+/// What a mission is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Goal {
+    /// Search every room to the threshold (the paper's Case 3).
+    SearchAll,
+    /// Fly to this room and stop there (the paper's Case 2).
+    TransitTo(usize),
 }
 
 impl MissionConfig {
@@ -60,6 +75,8 @@ impl MissionConfig {
             global_planner: GlobalPlannerKind::Exact,
             time_limit_s: 1800.0,
             dt_s: 0.05,
+            goal: Goal::SearchAll,
+            start_pose: None,
         }
     }
 
@@ -83,6 +100,8 @@ pub struct RoomSummary {
     pub belief_area_pct: f64,
     /// When the room reached the threshold, simulated seconds.
     pub searched_at_s: Option<f64>,
+    /// When the true area first reached 90 %, simulated seconds.
+    pub time_to_90_s: Option<f64>,
 }
 
 /// The result of one mission.
@@ -114,6 +133,12 @@ pub struct MissionSummary {
     pub bound_s: f64,
     /// Per-room results.
     pub rooms: Vec<RoomSummary>,
+    /// True area of the whole map, percent, once per simulated second: `[t_s, pct]`.
+    #[serde(skip)]
+    pub area_timeline: Vec<[f64; 2]>,
+    /// True positions, once per tick.
+    #[serde(skip)]
+    pub path: Vec<[f64; 2]>,
 }
 
 /// Why a mission could not run.
@@ -236,38 +261,67 @@ fn pose_array(p: &Pose2) -> [f64; 3] {
     [p.x_m, p.y_m, p.yaw_rad]
 }
 
-/// Runs one mission to completion, collision or the time limit; writes the trace to `trace`
-/// if given.
+/// Runs one mission with the scripted local planner; writes the trace to `trace` if given.
 pub fn run_mission(
     cfg: &MissionConfig,
     trace: Option<&mut dyn Write>,
 ) -> Result<MissionSummary, RunnerError> {
+    run_mission_with(cfg, LocalPlanner::scripted(cfg.limits), "scripted", trace)
+}
+
+/// Where the mission starts: the pose, and the room it lies in.
+fn start_of(cfg: &MissionConfig) -> Result<(Pose2, usize), RunnerError> {
+    let map = &cfg.map;
+    let pose = match cfg.start_pose {
+        Some(p) => p,
+        None => {
+            let s = *map
+                .starts
+                .get(cfg.start)
+                .ok_or_else(|| RunnerError::NoSuchStart {
+                    map: map.name.clone(),
+                    count: map.starts.len(),
+                    index: cfg.start,
+                })?;
+            Pose2::new(s.position[0], s.position[1], s.yaw_rad)
+        }
+    };
+    let room = map
+        .room_at(pose.position())
+        .ok_or(RunnerError::StartOutside(pose.x_m, pose.y_m))?;
+    Ok((pose, room))
+}
+
+/// Runs one mission to completion, collision or the time limit with the given local planner
+/// (named `planner_name` in the summary and trace); writes the trace to `trace` if given.
+pub fn run_mission_with(
+    cfg: &MissionConfig,
+    mut lp: LocalPlanner,
+    planner_name: &str,
+    trace: Option<&mut dyn Write>,
+) -> Result<MissionSummary, RunnerError> {
     let wall = Instant::now();
     let map = &cfg.map;
-    let start = *map
-        .starts
-        .get(cfg.start)
-        .ok_or_else(|| RunnerError::NoSuchStart {
-            map: map.name.clone(),
-            count: map.starts.len(),
-            index: cfg.start,
-        })?;
-    let start_pose = Pose2::new(start.position[0], start.position[1], start.yaw_rad);
-    let start_room = map
-        .room_at(start.position)
-        .ok_or(RunnerError::StartOutside(
-            start.position[0],
-            start.position[1],
-        ))?;
+    let (start_pose, start_room) = start_of(cfg)?;
     let world = Arc::new(World::new(map.clone(), cfg.world));
     let dist = room_distances(&world);
-    let bound_s = mission_bound_s(
-        &world,
-        &dist,
-        start_room,
-        cfg.map_manager.search_threshold,
-        &cfg.limits,
-    );
+    let bound_s = match cfg.goal {
+        Goal::SearchAll => mission_bound_s(
+            &world,
+            &dist,
+            start_room,
+            cfg.map_manager.search_threshold,
+            &cfg.limits,
+        ),
+        Goal::TransitTo(room) => {
+            let len = world
+                .transit_path(start_pose.position(), room)
+                .map_or(f64::INFINITY, |p| {
+                    p.len().saturating_sub(1) as f64 * CELL_SIZE_M
+                });
+            len / bounds::v_diag_mps(cfg.limits.max_vel_xy_mps)
+        }
+    };
 
     let sim_cfg = SimConfig {
         model: cfg.model,
@@ -277,13 +331,14 @@ pub fn run_mission(
     let mut sim = Simulator::new(world.clone(), sim_cfg, &[start_pose], cfg.seed);
     let mut mm = MapManager::new(world.clone(), cfg.map_manager, start_room);
     let gp = GlobalPlanner::new(cfg.global_planner, dist)?;
-    let mut lp = LocalPlanner::scripted(cfg.limits);
     let mut llc = LowLevelControl::new(LowLevelConfig {
         limits: cfg.limits,
         ..LowLevelConfig::default()
     });
-    let planner = "scripted".to_string();
-    let global_name = format!("{:?}", cfg.global_planner).to_lowercase();
+    let global_name = match cfg.goal {
+        Goal::SearchAll => format!("{:?}", cfg.global_planner).to_lowercase(),
+        Goal::TransitTo(_) => "none".to_string(),
+    };
 
     let mut tw = TraceWriter { out: trace };
     tw.write(&TraceRecord::Header(TraceHeader {
@@ -292,7 +347,7 @@ pub fn run_mission(
         model: cfg.model.to_string(),
         noisy: cfg.noisy(),
         seed: cfg.seed,
-        planner: planner.clone(),
+        planner: planner_name.to_string(),
         global_planner: global_name.clone(),
         dt_s: cfg.dt_s,
         view_radius_m: cfg.world.view_radius_m,
@@ -301,12 +356,33 @@ pub fn run_mission(
     }))?;
 
     let n_rooms = map.rooms.len();
+    let explorable: Vec<usize> = (0..n_rooms).map(|r| world.explorable_count(r)).collect();
+    let total_explorable = explorable.iter().sum::<usize>().max(1) as f64;
     let mut searched_at: Vec<Option<f64>> = vec![None; n_rooms];
+    let mut time_to_90: Vec<Option<f64>> = vec![None; n_rooms];
+    let mut area_timeline = Vec::new();
+    let mut path = Vec::new();
+    let ticks_per_s = (1.0 / cfg.dt_s).round().max(1.0) as u64;
     let max_ticks = (cfg.time_limit_s / cfg.dt_s).round() as u64;
     let (mut need_action, mut completed, mut collisions, mut transit_failures) =
         (true, false, 0u32, 0u32);
-    for tick in 0..max_ticks {
+    let mut tick = 0u64;
+    loop {
         let t = sim.time_s();
+        let truth = sim.truth();
+        for (r, reached) in time_to_90.iter_mut().enumerate() {
+            if reached.is_none() && truth.area_fraction(r) >= 0.9 {
+                *reached = Some(t);
+            }
+        }
+        if tick.is_multiple_of(ticks_per_s) {
+            let explored: usize = (0..n_rooms).map(|r| truth.explored_count(r)).sum();
+            area_timeline.push([t, 100.0 * explored as f64 / total_explorable]);
+        }
+        path.push(sim.vehicles()[0].state().pose.position());
+        if tick >= max_ticks {
+            break;
+        }
         let Some(m) = sim.measure(0) else { break };
         let out = mm.on_pose(&m.pose_estimate, &m.vel, &[]);
         match out.completed {
@@ -318,11 +394,20 @@ pub fn run_mission(
             Some(Completed::Arrived(r)) => {
                 tw.event(t, "arrived", Some(r))?;
                 need_action = true;
+                if cfg.goal == Goal::TransitTo(r) {
+                    completed = true;
+                    tw.event(t, "done", None)?;
+                    break;
+                }
             }
             None => {}
         }
         if need_action {
-            match gp.decide(&mm.global_observation())? {
+            let decision = match cfg.goal {
+                Goal::SearchAll => gp.decide(&mm.global_observation())?,
+                Goal::TransitTo(r) => Some(r),
+            };
+            match decision {
                 None => {
                     completed = mm.global_observation().searched.iter().all(|&s| s);
                     tw.event(t, if completed { "done" } else { "stuck" }, None)?;
@@ -347,7 +432,7 @@ pub fn run_mission(
                 },
             }
         }
-        if tick % 2 == 0 {
+        if tick.is_multiple_of(2) {
             let input = match &out.local {
                 LocalObservation::Search { kind, obs } => LocalInput::Search { kind: *kind, obs },
                 LocalObservation::Transit { obs } => LocalInput::Transit { obs },
@@ -373,13 +458,12 @@ pub fn run_mission(
             mode,
         }))?;
         let collided = sim.step(&[cmd.setpoint]);
+        tick += 1;
         if !collided.is_empty() {
             collisions += collided.len() as u32;
-            tw.event(
-                sim.time_s(),
-                "collision",
-                map.room_at(sim.vehicles()[0].state().pose.position()),
-            )?;
+            let at = sim.vehicles()[0].state().pose.position();
+            tw.event(sim.time_s(), "collision", map.room_at(at))?;
+            path.push(at);
             break;
         }
     }
@@ -392,6 +476,7 @@ pub fn run_mission(
             area_pct: 100.0 * sim.truth().area_fraction(r),
             belief_area_pct: 100.0 * mm.belief().area_fraction(r),
             searched_at_s: searched_at[r],
+            time_to_90_s: time_to_90[r],
         })
         .collect();
     let mut summary = MissionSummary {
@@ -399,7 +484,7 @@ pub fn run_mission(
         model: cfg.model.to_string(),
         noisy: cfg.noisy(),
         seed: cfg.seed,
-        planner,
+        planner: planner_name.to_string(),
         global_planner: global_name,
         completed,
         sim_time_s: sim.time_s(),
@@ -408,6 +493,8 @@ pub fn run_mission(
         collisions,
         bound_s,
         rooms,
+        area_timeline,
+        path,
     };
     // The trace holds no wall-clock figure, so that it is the same on every run.
     let mut value = serde_json::to_value(&summary).map_err(std::io::Error::other)?;

@@ -6,6 +6,7 @@
 //! limits. Policies implement [`LocalPolicy`]; the classical [`scripted`] planner lives here, the
 //! learned ONNX policies plug in through the same trait.
 
+pub mod recording;
 pub mod scripted;
 
 use std::collections::BTreeMap;

@@ -1,0 +1,175 @@
+//! `scoutflow eval`: the paper's evaluation cases on a stricter protocol.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use scoutflow_eval::{
+    Case1Options, Case2Options, Contender, PaperReference, eval_case1, eval_case2,
+};
+use scoutflow_local_planner::LocalPlanner;
+use scoutflow_map::RoomKind;
+use scoutflow_vehicle::{Limits, ModelKind};
+
+/// Run an evaluation case (SPEC.md "Evaluation cases") and print its table beside the paper's.
+///
+/// case1: every search planner in the 10 m x 10 m room, empty and with one central obstacle,
+/// clean and noisy pose, `--trials` seeded trials each (start poses drawn from the seeds); a trial
+/// ends at 180 s, at a collision, or when every cell is explored. case2: transit across the
+/// Figure 7 world from sub-map-1 to sub-map-2, half the trials clean, half noisy. True coverage,
+/// iris model. The scripted planner runs in every table as the classical baseline.
+#[derive(clap::Args, Debug)]
+pub struct EvalArgs {
+    /// Which case: case1 or case2.
+    pub case: Case,
+    /// Trials per cell (case1) or in all (case2).
+    #[arg(long, default_value_t = 20)]
+    pub trials: usize,
+    /// Seed of the first trial (trial i uses seed + i).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// View radius of the camera, metres (case1).
+    #[arg(long, default_value_t = 1.0)]
+    pub view_radius: f64,
+    /// Vehicle model the trials fly.
+    #[arg(long, default_value = "iris")]
+    pub model: ModelKind,
+    /// Folder with the case maps.
+    #[arg(long, default_value = "maps")]
+    pub maps: PathBuf,
+    /// The paper's figures, to print beside ours.
+    #[arg(long, default_value = "data/paper/walker2019.json")]
+    pub paper: PathBuf,
+    /// Folder of policies: every search policy (case1) or transit policy (case2) in it joins.
+    #[arg(long, default_value = "policies")]
+    pub policies: PathBuf,
+    /// Only the scripted planner (no policies).
+    #[arg(long)]
+    pub scripted_only: bool,
+    /// Write the report (markdown), the JSON and the pictures into this folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object `{"case": ..., "rows": [...]}` instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The evaluation cases.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Case {
+    /// Search policies in one room.
+    Case1,
+    /// Transit between rooms.
+    Case2,
+}
+
+fn scripted() -> Contender {
+    Contender {
+        name: "scripted".to_string(),
+        room_kinds: vec![RoomKind::Empty, RoomKind::OneObstacle],
+        make: Box::new(|| Ok(LocalPlanner::scripted(Limits::default()))),
+    }
+}
+
+/// Runs the subcommand.
+pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    anyhow::ensure!(
+        args.view_radius.is_finite() && args.view_radius > 0.0,
+        "--view-radius must be positive"
+    );
+    let paper = match PaperReference::load(&args.paper) {
+        Ok(p) => Some(p),
+        Err(e) => {
+            eprintln!("warning: no paper figures beside ours: {e}");
+            None
+        }
+    };
+    let mut contenders = vec![scripted()];
+    if !args.scripted_only {
+        let kind = match args.case {
+            Case::Case1 => scoutflow_policy::PolicyKind::Search,
+            Case::Case2 => scoutflow_policy::PolicyKind::Transit,
+        };
+        for p in crate::policies::discover(&args.policies, kind) {
+            contenders.push(crate::policies::contender(p, Limits::default()));
+        }
+    }
+    let quiet = args.json;
+    let (markdown, json, pictures) = match args.case {
+        Case::Case1 => {
+            let opts = Case1Options {
+                trials: args.trials,
+                seed: args.seed.unwrap_or(Case1Options::default().seed),
+                view_radius_m: args.view_radius,
+                model: args.model,
+                maps_dir: args.maps.clone(),
+                ..Case1Options::default()
+            };
+            let report = eval_case1(&contenders, &opts, &mut |r| {
+                if !quiet {
+                    eprintln!(
+                        "  {:<24} {:<12} {:<5} {:>3} trials: area {:5.1} %, {} collisions",
+                        r.policy, r.environment, r.pose, r.trials, r.mean_area_pct, r.collisions
+                    );
+                }
+            })?;
+            let pics = args
+                .out
+                .as_ref()
+                .map(|d| report.write_pictures(&d.join("case1"), &args.maps));
+            (
+                report.markdown(paper.as_ref()),
+                serde_json::to_string(&report)?,
+                pics,
+            )
+        }
+        Case::Case2 => {
+            let opts = Case2Options {
+                trials: args.trials,
+                seed: args.seed.unwrap_or(Case2Options::default().seed),
+                model: args.model,
+                maps_dir: args.maps.clone(),
+                ..Case2Options::default()
+            };
+            let report = eval_case2(&contenders, &opts, &mut |r| {
+                if !quiet {
+                    eprintln!(
+                        "  {:<24} {:<5} {:>3} trials: {} reached",
+                        r.policy, r.pose, r.trials, r.reached
+                    );
+                }
+            })?;
+            let pics = args
+                .out
+                .as_ref()
+                .map(|d| report.write_pictures(&d.join("case2"), &args.maps));
+            (
+                report.markdown(paper.as_ref()),
+                serde_json::to_string(&report)?,
+                pics,
+            )
+        }
+    };
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let name = match args.case {
+            Case::Case1 => "case1",
+            Case::Case2 => "case2",
+        };
+        std::fs::write(dir.join(format!("{name}.md")), &markdown)?;
+        std::fs::write(dir.join(format!("{name}.json")), &json)?;
+        if let Some(p) = pictures {
+            let files = p.map_err(|e| anyhow::anyhow!(e))?;
+            if !quiet {
+                eprintln!("wrote {} pictures under {}", files.len(), dir.display());
+            }
+        }
+    }
+    if args.json {
+        println!("{json}");
+    } else {
+        print!("{markdown}");
+    }
+    Ok(ExitCode::SUCCESS)
+}

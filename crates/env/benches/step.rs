@@ -1,0 +1,63 @@
+//! Env steps per second on one core: search (basic and iris models) and a VecEnv of 16.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use scoutflow_env::{Env, LocalOptions, SearchConfig, SearchEnv, VecEnv};
+use scoutflow_vehicle::ModelKind;
+
+fn search(model: ModelKind) -> SearchEnv {
+    let cfg = SearchConfig {
+        local: LocalOptions {
+            model,
+            ..LocalOptions::default()
+        },
+        ..SearchConfig::default()
+    };
+    let Ok(env) = SearchEnv::new(cfg) else {
+        panic!("config")
+    };
+    env
+}
+
+/// A fixed, gently turning action: the vehicle flies arcs, collides now and then, resets.
+const ACTION: [f32; 3] = [0.05, 0.0, 0.03];
+
+fn bench_single(c: &mut Criterion) {
+    let mut g = c.benchmark_group("search_step");
+    g.throughput(Throughput::Elements(1));
+    for model in [ModelKind::Basic, ModelKind::Iris] {
+        let mut env = search(model);
+        let mut obs = vec![0.0; env.obs_len()];
+        env.reset_into(Some(1), &mut obs).ok();
+        g.bench_function(model.name(), |b| {
+            b.iter(|| match env.step_into(&ACTION, &mut obs) {
+                Ok(out) if !(out.terminated || out.truncated) => {}
+                _ => {
+                    env.reset_into(None, &mut obs).ok();
+                }
+            })
+        });
+    }
+    g.finish();
+}
+
+fn bench_vec(c: &mut Criterion) {
+    const N: usize = 16;
+    let mut g = c.benchmark_group("search_vec16_step");
+    g.throughput(Throughput::Elements(N as u64));
+    for model in [ModelKind::Basic, ModelKind::Iris] {
+        let Ok(mut venv) = VecEnv::new((0..N).map(|_| search(model)).collect()) else {
+            panic!("vec env")
+        };
+        let mut obs = vec![0.0; N * venv.obs_len()];
+        venv.reset_into(Some(1), &mut obs).ok();
+        let actions: Vec<f32> = (0..N).flat_map(|_| ACTION).collect();
+        let (mut rew, mut term, mut trunc) = (vec![0.0; N], vec![false; N], vec![false; N]);
+        g.bench_function(model.name(), |b| {
+            b.iter(|| venv.step_into(&actions, &mut obs, &mut rew, &mut term, &mut trunc))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_single, bench_vec);
+criterion_main!(benches);

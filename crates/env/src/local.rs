@@ -1,0 +1,116 @@
+//! The loop both local envs share: the runner's ticks with the simulator and the map manager.
+
+use std::sync::Arc;
+
+use scoutflow_local_planner::apply_action;
+use scoutflow_map_manager::{MapManager, MapManagerConfig, MapManagerOutput};
+use scoutflow_msg::{BodyVelocity, LocalAction, Pose2};
+use scoutflow_simulator::{Measurement, SimConfig, Simulator};
+use scoutflow_world::World;
+
+use crate::{EnvError, LocalOptions};
+
+/// Simulator and map-manager ticks per env step (0.05 s each: the local planner's 0.1 s).
+pub(crate) const TICKS_PER_STEP: usize = 2;
+/// The clock tick, seconds (the map manager's 20 Hz).
+pub(crate) const TICK_S: f64 = 0.05;
+
+/// One vehicle's operators for one episode.
+#[derive(Debug, Clone)]
+pub(crate) struct LocalCore {
+    pub world: Arc<World>,
+    pub sim: Simulator,
+    pub mm: MapManager,
+    pub setpoint: BodyVelocity,
+    pub opts: LocalOptions,
+    /// The measurement of the latest tick.
+    pub last: Measurement,
+}
+
+/// What the ticks of one step saw.
+pub(crate) struct TickReport {
+    /// The map-manager output of the last tick.
+    pub out: MapManagerOutput,
+    /// Whether the vehicle collided.
+    pub collided: bool,
+}
+
+impl LocalCore {
+    /// Operators for a vehicle at `start` in room `room`; `seed` fixes the pose noise. The map
+    /// manager never declares a search complete (the env decides when the episode ends).
+    pub fn new(
+        world: Arc<World>,
+        opts: LocalOptions,
+        start: Pose2,
+        room: usize,
+        seed: u64,
+    ) -> Result<Self, EnvError> {
+        let sim_cfg = SimConfig {
+            model: opts.model,
+            dt_s: TICK_S,
+            noise: opts.noise(),
+        };
+        let mut sim = Simulator::new(world.clone(), sim_cfg, &[start], seed);
+        let mm_cfg = MapManagerConfig {
+            search_threshold: f64::INFINITY,
+            ..MapManagerConfig::default()
+        };
+        let mm = MapManager::new(world.clone(), mm_cfg, room);
+        let last = sim
+            .measure(0)
+            .ok_or_else(|| EnvError::NoEpisode("the simulator has no vehicle".into()))?;
+        Ok(Self {
+            world,
+            sim,
+            mm,
+            setpoint: BodyVelocity::default(),
+            opts,
+            last,
+        })
+    }
+
+    /// The map manager's tick on the latest measurement.
+    pub fn observe(&mut self) -> MapManagerOutput {
+        self.mm
+            .on_pose(&self.last.pose_estimate, &self.last.vel, &[])
+    }
+
+    /// One env step: the new setpoint, then two ticks of simulator and map manager, stopping
+    /// early on a collision or when the map manager completes a macro action (an arrival). `on_tick` sees each tick's pose estimate (before the map manager).
+    pub fn step(&mut self, action: &[f32; 3], mut on_tick: impl FnMut(&Pose2)) -> TickReport {
+        let a = LocalAction {
+            dvx_mps: action[0],
+            dvy_mps: action[1],
+            dyaw_rate_radps: action[2],
+        };
+        self.setpoint = apply_action(&self.opts.limits, &self.setpoint, &a);
+        let mut collided = false;
+        let mut out = None;
+        for _ in 0..TICKS_PER_STEP {
+            collided = !self.sim.step(&[self.setpoint]).is_empty();
+            if let Some(m) = self.sim.measure(0) {
+                self.last = m;
+            }
+            on_tick(&self.last.pose_estimate);
+            let o = self.observe();
+            let completed = o.completed.is_some();
+            out = Some(o);
+            if collided || completed {
+                break;
+            }
+        }
+        let out = out.unwrap_or_else(|| self.observe());
+        TickReport { out, collided }
+    }
+}
+
+/// Reads a 3-value action.
+pub(crate) fn action3(action: &[f32]) -> Result<[f32; 3], EnvError> {
+    match action {
+        [a, b, c] => Ok([*a, *b, *c]),
+        _ => Err(EnvError::BadAction(format!(
+            "a local action has 3 values, got {}",
+            action.len()
+        ))),
+    }
+}

@@ -1,0 +1,353 @@
+//! Unit tests of the envs: reward accounting, ends, seeds, room generation, global MDP, VecEnv.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use scoutflow_local_planner::LocalPolicy;
+use scoutflow_local_planner::scripted::ScriptedTransit;
+use scoutflow_map::RoomKind;
+use scoutflow_vehicle::{Limits, ModelKind};
+use scoutflow_world::{World, WorldConfig};
+
+use crate::roomgen::FREE_RING_M;
+use crate::*;
+
+fn search_cfg(model: ModelKind, room_gen: RoomGen) -> SearchConfig {
+    SearchConfig {
+        local: LocalOptions {
+            model,
+            ..LocalOptions::default()
+        },
+        room_gen,
+        ..SearchConfig::default()
+    }
+}
+
+fn explored(env: &SearchEnv) -> usize {
+    let w = env.world().unwrap();
+    (w.explorable_count(0) as f64 * env.true_area_fraction()).round() as usize
+}
+
+#[test]
+fn search_rewards_ten_per_true_cell_and_minus_500_on_collision() {
+    let mut env = SearchEnv::new(search_cfg(ModelKind::Basic, RoomGen::Empty)).unwrap();
+    env.reset(Some(3)).unwrap();
+    // Hovering explores nothing new: reward 0.
+    let out = env.step(&[0.0, 0.0, 0.0]).unwrap();
+    assert_eq!(out.reward, 0.0);
+    assert!(!out.terminated && !out.truncated);
+    let start = explored(&env);
+    let mut total = 0.0f64;
+    let mut last = None;
+    // Full speed ahead: the vehicle reaches a wall of the 10 m room within 200 steps (20 s).
+    for _ in 0..200 {
+        let before = explored(&env);
+        let out = env.step(&[0.25, 0.0, 0.0]).unwrap();
+        let new = explored(&env) - before;
+        let expected = 10.0 * new as f32 + if out.info.collision { -500.0 } else { 0.0 };
+        assert_eq!(out.reward, expected);
+        assert_eq!(out.info.new_cells as usize, new);
+        total += f64::from(out.reward);
+        if out.terminated {
+            last = Some(out);
+            break;
+        }
+    }
+    let last = last.expect("the vehicle hits a wall");
+    assert!(last.info.collision && !last.truncated && !last.info.success);
+    assert_eq!(total, 10.0 * (explored(&env) - start) as f64 - 500.0);
+    assert_eq!(env.step(&[0.0; 3]).unwrap_err(), EnvError::NeedsReset);
+}
+
+#[test]
+fn search_truncates_at_max_steps_and_terminates_when_all_is_explored() {
+    let mut cfg = search_cfg(ModelKind::Basic, RoomGen::Empty);
+    cfg.local.max_steps = 5;
+    let mut env = SearchEnv::new(cfg).unwrap();
+    env.reset(Some(1)).unwrap();
+    for k in 1..=5 {
+        let out = env.step(&[0.0; 3]).unwrap();
+        assert_eq!(out.truncated, k == 5, "step {k}");
+        assert!(!out.terminated);
+        assert_eq!(out.info.steps, k);
+        assert!((out.info.time_s - 0.1 * f64::from(k)).abs() < 1e-9);
+    }
+    // A view radius of 15 m sees the whole room from the start: the first step ends it.
+    cfg.local.view_radius_m = 15.0;
+    let mut env = SearchEnv::new(cfg).unwrap();
+    env.reset(Some(1)).unwrap();
+    let out = env.step(&[0.0; 3]).unwrap();
+    assert!(out.terminated && out.info.success && !out.truncated);
+    assert_eq!(out.reward, 0.0);
+    assert_eq!(out.info.progress, 1.0);
+}
+
+#[test]
+fn same_seed_same_episode() {
+    let mut cfg = search_cfg(ModelKind::Iris, RoomGen::General);
+    cfg.local.noisy = true;
+    cfg.random_size = true;
+    cfg.random_shapes = true;
+    let run = |seed: u64| {
+        let mut env = SearchEnv::new(cfg).unwrap();
+        let mut trace = env.reset(Some(seed)).unwrap();
+        for k in 0..150 {
+            let a = [0.1 * ((k % 7) as f32 - 3.0) / 3.0, 0.05, -0.02];
+            match env.step(&a) {
+                Ok(out) => {
+                    trace.extend_from_slice(env.observation());
+                    trace.push(out.reward);
+                    if out.terminated {
+                        break;
+                    }
+                }
+                Err(e) => panic!("{e}"),
+            }
+        }
+        trace
+    };
+    assert_eq!(run(11), run(11));
+    assert_ne!(run(11), run(12));
+}
+
+#[test]
+fn generated_rooms_are_valid_and_starts_clear() {
+    for room_gen in [RoomGen::General, RoomGen::Empty, RoomGen::OneObstacle] {
+        for (random_size, random_shapes) in
+            [(false, false), (true, false), (false, true), (true, true)]
+        {
+            let cfg = SearchConfig {
+                room_gen,
+                random_size,
+                random_shapes,
+                ..SearchConfig::default()
+            };
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let mut kinds = [0usize; 2];
+            for _ in 0..150 {
+                let map = generate_room(&mut rng, &cfg).unwrap();
+                let room = &map.rooms[0];
+                let [w, h] = room.size();
+                for s in [w, h] {
+                    assert!((4.0..=10.0).contains(&s) && (s * 2.0).fract() == 0.0, "{s}");
+                    if !random_size {
+                        assert_eq!(s, 10.0);
+                    }
+                }
+                let one = map.obstacles.len() == 1;
+                assert_eq!(
+                    room.kind,
+                    if one {
+                        RoomKind::OneObstacle
+                    } else {
+                        RoomKind::Empty
+                    }
+                );
+                kinds[usize::from(one)] += 1;
+                for v in map.obstacles.iter().flat_map(|o| &o.polygon) {
+                    assert!(
+                        v[0] >= FREE_RING_M - 1e-9 && v[0] <= w - FREE_RING_M + 1e-9,
+                        "{v:?}"
+                    );
+                    assert!(
+                        v[1] >= FREE_RING_M - 1e-9 && v[1] <= h - FREE_RING_M + 1e-9,
+                        "{v:?}"
+                    );
+                }
+                if one && !random_shapes && w.fract() == 0.0 && h.fract() == 0.0 {
+                    assert_eq!(map.explorable_cells(0).len(), (4.0 * w * h) as usize - 16);
+                }
+                let world = World::new(map, WorldConfig::default());
+                let start = sample_start(&mut rng, &world, 0).unwrap();
+                assert!(world.clearance_m(start.position()) >= START_CLEARANCE_M);
+                assert!(world.map().hazard_clearance_m(start.position()) >= START_CLEARANCE_M);
+            }
+            match room_gen {
+                RoomGen::Empty => assert_eq!(kinds[1], 0),
+                RoomGen::OneObstacle => assert_eq!(kinds[0], 0),
+                RoomGen::General => assert!(kinds[0] > 40 && kinds[1] > 40, "{kinds:?}"),
+            }
+        }
+    }
+}
+
+#[test]
+fn transit_rewards_consumed_cells_and_ends_on_arrival() {
+    let mut env = TransitEnv::new(TransitConfig::default()).unwrap();
+    let mut policy = ScriptedTransit::new(Limits::default());
+    let mut arrived = 0;
+    for seed in 0..3 {
+        env.reset(Some(seed)).unwrap();
+        let (from, to) = env.rooms();
+        assert_ne!(from, to);
+        let mut obs = env.observation().to_vec();
+        for _ in 0..1800 {
+            let before = env.remaining();
+            let a = policy.act(&obs, &env.setpoint());
+            let out = env
+                .step(&[a.dvx_mps, a.dvy_mps, a.dyaw_rate_radps])
+                .unwrap();
+            let consumed = before - env.remaining();
+            let expected = 10.0 * consumed as f32 + if out.info.collision { -500.0 } else { 0.0 };
+            assert_eq!(out.reward, expected);
+            obs = env.observation().to_vec();
+            assert_eq!(obs.len(), 48);
+            if out.terminated || out.truncated {
+                arrived += usize::from(out.info.success);
+                break;
+            }
+        }
+    }
+    assert!(
+        arrived >= 2,
+        "scripted transit arrived {arrived} of 3 times"
+    );
+}
+
+#[test]
+fn transit_refuses_one_room_maps() {
+    let map = scoutflow_map::parse_map(
+        "name: one\nrooms:\n  - {id: r, min: [0, 0], max: [5, 5]}\nstarts:\n  - {position: [2, 2]}\n",
+        "one.yaml",
+    )
+    .unwrap();
+    let err = TransitEnv::with_map(map, TransitConfig::default()).unwrap_err();
+    assert!(err.to_string().contains("at least 2"), "{err}");
+}
+
+fn path_env(cost: MoveCost) -> GlobalEnv {
+    let adj = four_room_adjacency(0).unwrap();
+    let dist = crate::graphs::hop_distances(&adj);
+    let cfg = GlobalConfig {
+        cost,
+        ..GlobalConfig::default()
+    };
+    GlobalEnv::from_graph(adj, dist, cfg, 0.1, 20).unwrap()
+}
+
+#[test]
+fn global_transitions_and_rewards_of_the_paper() {
+    let mut env = path_env(MoveCost::Paper);
+    env.reset(Some(0)).unwrap();
+    env.set_state(0, &[false; 4]).unwrap();
+    // Observation: adjacency of the path 0-1-2-3, location, searched flags.
+    assert_eq!(
+        env.observation(),
+        &[1., 0., 0., 1., 0., 1., 0., 0., 0., 0., 0.]
+    );
+    let s = env.step(&[0.0]).unwrap();
+    assert_eq!((s.reward, s.terminated), (1.0, false));
+    let s = env.step(&[0.0]).unwrap();
+    assert_eq!(s.reward, -1.0);
+    // A move to a room that is not adjacent costs the same 0.1 in the paper's form.
+    let s = env.step(&[3.0]).unwrap();
+    assert!((s.reward + 0.1).abs() < 1e-6);
+    assert_eq!(env.state().0, 3);
+    assert_eq!(env.observation()[6..], [3., 1., 0., 0., 0.]);
+    for a in [3.0, 1.0, 1.0, 2.0] {
+        env.step(&[a]).unwrap();
+    }
+    let s = env.step(&[2.0]).unwrap();
+    assert!(s.terminated && s.info.success && s.reward == 1.0);
+    assert!(env.step(&[0.0]).is_err());
+    assert!(env.step(&[4.0]).unwrap_err().to_string().contains("0..4"));
+    assert!(env.step(&[0.5]).is_err());
+    // Distance-aware: 0 -> 3 on the path is three hops, 0.3.
+    let mut env = path_env(MoveCost::Distance);
+    env.reset(Some(0)).unwrap();
+    env.set_state(0, &[false; 4]).unwrap();
+    assert!((env.step(&[3.0]).unwrap().reward + 0.3).abs() < 1e-6);
+}
+
+#[test]
+fn global_truncates_after_twenty_actions_and_solves_exactly() {
+    let mut env = GlobalEnv::four_room(GlobalConfig::default()).unwrap();
+    env.reset(Some(4)).unwrap();
+    let loc = env.state().0 as f32;
+    env.step(&[loc]).unwrap();
+    for k in 2..=20 {
+        let s = env.step(&[loc]).unwrap();
+        assert_eq!(s.reward, -1.0);
+        assert_eq!(s.truncated, k == 20);
+    }
+    // Paper form: 4 searches and 3 moves, 3.7, from any start on any graph.
+    for seed in 0..12 {
+        let mut env = GlobalEnv::four_room(GlobalConfig {
+            permute: true,
+            ..GlobalConfig::default()
+        })
+        .unwrap();
+        env.reset(Some(seed)).unwrap();
+        let q = env.q_values();
+        let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        assert!((best - 3.7).abs() < 1e-9, "{q:?}");
+        assert!(
+            (q[env.state().0] - 3.7).abs() < 1e-9,
+            "searching first is optimal"
+        );
+    }
+    // Distance form on the star (0 at the centre) from leaf 1: 1, move 1 hop to the centre,
+    // search, then two leaves at 1 hop each way: 4 - 0.1 * (1 + 1 + 2) = 3.6.
+    let adj = four_room_adjacency(1).unwrap();
+    let dist = crate::graphs::hop_distances(&adj);
+    let cfg = GlobalConfig {
+        cost: MoveCost::Distance,
+        ..GlobalConfig::default()
+    };
+    let mut env = GlobalEnv::from_graph(adj, dist, cfg, 0.1, 20).unwrap();
+    env.reset(Some(0)).unwrap();
+    env.set_state(1, &[false; 4]).unwrap();
+    let q = env.q_values();
+    assert!((q[1] - 3.6).abs() < 1e-9, "{q:?}");
+    let mut mask = [false; 4];
+    env.action_mask_into(&mut mask);
+    assert_eq!(mask, [true; 4]);
+    env.set_state(1, &[true, true, false, false]).unwrap();
+    env.action_mask_into(&mut mask);
+    assert_eq!(mask, [false, false, true, true]);
+}
+
+#[test]
+fn global_from_a_map_uses_its_rooms_and_distances() {
+    let map = scoutflow_map::parse_map(CASE2_TRANSIT_YAML, "case2").unwrap();
+    let mut env = GlobalEnv::from_map(map, GlobalConfig::default()).unwrap();
+    assert_eq!(env.rooms(), 4);
+    assert_eq!(env.obs_len(), 6 + 1 + 4);
+    env.reset(Some(2)).unwrap();
+    // Doors: (0,1), (1,3), (2,3).
+    assert_eq!(env.observation()[..6], [1., 0., 0., 0., 1., 1.]);
+}
+
+#[test]
+fn vec_env_auto_resets_and_keeps_the_final_observation() {
+    let mut cfg = search_cfg(ModelKind::Basic, RoomGen::General);
+    cfg.local.max_steps = 3;
+    let n = 4;
+    let mut venv = VecEnv::new((0..n).map(|_| SearchEnv::new(cfg).unwrap()).collect()).unwrap();
+    let mut obs = vec![0.0; n * 47];
+    venv.reset_into(Some(100), &mut obs).unwrap();
+    let actions = vec![0.1; n * 3];
+    let (mut r, mut te, mut tr) = (vec![0.0; n], vec![false; n], vec![false; n]);
+    for k in 1..=3 {
+        venv.step_into(&actions, &mut obs, &mut r, &mut te, &mut tr)
+            .unwrap();
+        assert_eq!(tr, vec![k == 3; n]);
+    }
+    for i in 0..n {
+        // The same episode played by a lone env seeded 100 + i.
+        let mut env = SearchEnv::new(cfg).unwrap();
+        env.reset(Some(100 + i as u64)).unwrap();
+        for _ in 0..3 {
+            env.step(&[0.1; 3]).unwrap();
+        }
+        assert_eq!(venv.final_obs(i).unwrap(), env.observation());
+        let fresh = env.reset(None).unwrap();
+        assert_eq!(&obs[i * 47..(i + 1) * 47], fresh.as_slice());
+    }
+    venv.step_into(&actions, &mut obs, &mut r, &mut te, &mut tr)
+        .unwrap();
+    assert!(venv.final_obs(0).is_none());
+    let err = venv
+        .step_into(&actions[..3], &mut obs, &mut r, &mut te, &mut tr)
+        .unwrap_err();
+    assert_eq!(err.to_string(), "action buffer has 3 values, expected 12");
+}

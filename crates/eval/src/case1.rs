@@ -1,0 +1,244 @@
+//! Case 1: the search policies in a 10 m x 10 m room, empty or with one central obstacle,
+//! clean and noisy pose; each trial ends at 180 s, at a collision, or when every cell is explored.
+
+use std::path::Path;
+
+use scoutflow_map::{CELL_SIZE_M, RoomKind, load_map};
+use scoutflow_runner::{MissionConfig, run_mission_with};
+use scoutflow_vehicle::{ModelKind, PoseNoise};
+use scoutflow_world::bounds;
+use serde::Serialize;
+
+use crate::common::{Contender, EvalError, Trial, draw_start, fmt_opt, mean};
+use crate::paper::PaperReference;
+
+/// How to run case 1.
+#[derive(Debug, Clone)]
+pub struct Case1Options {
+    /// Trials per cell (SPEC.md: at least 20).
+    pub trials: usize,
+    /// Seed of the first trial; trial i uses `seed + i`.
+    pub seed: u64,
+    /// View radius, metres.
+    pub view_radius_m: f64,
+    /// Vehicle model (SPEC.md: iris).
+    pub model: ModelKind,
+    /// Trial limit, seconds (180).
+    pub time_limit_s: f64,
+    /// Folder holding `case1-empty.yaml` and `case1-one-obstacle.yaml`.
+    pub maps_dir: std::path::PathBuf,
+}
+
+impl Default for Case1Options {
+    fn default() -> Self {
+        Self {
+            trials: 20,
+            seed: 1000,
+            view_radius_m: 1.0,
+            model: ModelKind::Iris,
+            time_limit_s: 180.0,
+            maps_dir: "maps".into(),
+        }
+    }
+}
+
+/// One row of the case 1 table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Case1Row {
+    /// Contender.
+    pub policy: String,
+    /// `empty` or `one-obstacle`.
+    pub environment: String,
+    /// `clean` or `noisy`.
+    pub pose: String,
+    /// Trials run.
+    pub trials: usize,
+    /// Seeds used: first and last.
+    pub seeds: [u64; 2],
+    /// Mean trial time, seconds.
+    pub mean_time_s: f64,
+    /// Mean true area searched, percent.
+    pub mean_area_pct: f64,
+    /// Least true area of any trial, percent.
+    pub min_area_pct: f64,
+    /// Trials that collided.
+    pub collisions: usize,
+    /// Mean time to 90 % true area over the trials that reached it; null if none did.
+    pub time_to_90_s: Option<f64>,
+    /// Trials that reached 90 %.
+    pub reached_90: usize,
+    /// Kinematic lower bound for the whole room (SPEC.md), seconds.
+    pub bound_s: f64,
+    /// View radius, metres.
+    pub view_radius_m: f64,
+}
+
+/// The case 1 result: rows and every trial.
+#[derive(Debug, Clone, Serialize)]
+pub struct Case1Report {
+    /// `case1`.
+    pub case: &'static str,
+    /// Vehicle model.
+    pub model: String,
+    /// Rows, one per contender x environment x pose.
+    pub rows: Vec<Case1Row>,
+    /// Every trial.
+    #[serde(skip)]
+    pub trials: Vec<Trial>,
+}
+
+const ENVIRONMENTS: [(RoomKind, &str); 2] = [
+    (RoomKind::Empty, "case1-empty.yaml"),
+    (RoomKind::OneObstacle, "case1-one-obstacle.yaml"),
+];
+
+/// Runs case 1 for every contender in the environments it is meant for; `progress` is called
+/// after each row.
+pub fn eval_case1(
+    contenders: &[Contender],
+    opts: &Case1Options,
+    progress: &mut dyn FnMut(&Case1Row),
+) -> Result<Case1Report, EvalError> {
+    let mut rows = Vec::new();
+    let mut trials = Vec::new();
+    for (kind, file) in ENVIRONMENTS {
+        let map = load_map(&opts.maps_dir.join(file))?;
+        let explorable: usize =
+            scoutflow_world::World::new(map.clone(), Default::default()).explorable_count(0);
+        let area = explorable as f64 * CELL_SIZE_M * CELL_SIZE_M;
+        let bound_s = bounds::sweep_bound_s(area, opts.view_radius_m, 0.5);
+        for c in contenders.iter().filter(|c| c.room_kinds.contains(&kind)) {
+            for noisy in [false, true] {
+                let mut cell = Vec::with_capacity(opts.trials);
+                for i in 0..opts.trials {
+                    let seed = opts.seed + i as u64;
+                    let start = draw_start(&map, 0, seed, 1.0)?;
+                    let mut cfg = MissionConfig::new(map.clone());
+                    cfg.model = opts.model;
+                    cfg.noise = if noisy {
+                        PoseNoise::default()
+                    } else {
+                        PoseNoise::none()
+                    };
+                    cfg.seed = seed;
+                    cfg.world.view_radius_m = opts.view_radius_m;
+                    cfg.map_manager.search_threshold = 1.0;
+                    cfg.time_limit_s = opts.time_limit_s;
+                    cfg.start_pose = Some(start);
+                    let planner = (c.make)().map_err(|reason| EvalError::Planner {
+                        name: c.name.clone(),
+                        reason,
+                    })?;
+                    let s = run_mission_with(&cfg, planner, &c.name, None).map_err(|error| {
+                        EvalError::Trial {
+                            name: c.name.clone(),
+                            seed,
+                            error,
+                        }
+                    })?;
+                    let room = &s.rooms[0];
+                    cell.push(Trial {
+                        policy: c.name.clone(),
+                        environment: kind.as_str().to_string(),
+                        pose: pose_name(noisy).to_string(),
+                        seed,
+                        start: [start.x_m, start.y_m, start.yaw_rad],
+                        view_radius_m: opts.view_radius_m,
+                        time_s: s.sim_time_s,
+                        area_pct: room.area_pct,
+                        collided: s.collisions > 0,
+                        completed: s.completed,
+                        time_to_90_s: room.time_to_90_s,
+                        timeline: s.area_timeline,
+                        path: s.path,
+                    });
+                }
+                let reached: Vec<f64> = cell.iter().filter_map(|t| t.time_to_90_s).collect();
+                let row = Case1Row {
+                    policy: c.name.clone(),
+                    environment: kind.as_str().to_string(),
+                    pose: pose_name(noisy).to_string(),
+                    trials: cell.len(),
+                    seeds: [opts.seed, opts.seed + opts.trials.saturating_sub(1) as u64],
+                    mean_time_s: mean(cell.iter().map(|t| t.time_s)),
+                    mean_area_pct: mean(cell.iter().map(|t| t.area_pct)),
+                    min_area_pct: cell
+                        .iter()
+                        .map(|t| t.area_pct)
+                        .fold(f64::INFINITY, f64::min),
+                    collisions: cell.iter().filter(|t| t.collided).count(),
+                    time_to_90_s: if reached.is_empty() {
+                        None
+                    } else {
+                        Some(mean(reached.iter().copied()))
+                    },
+                    reached_90: reached.len(),
+                    bound_s,
+                    view_radius_m: opts.view_radius_m,
+                };
+                progress(&row);
+                rows.push(row);
+                trials.extend(cell);
+            }
+        }
+    }
+    Ok(Case1Report {
+        case: "case1",
+        model: opts.model.to_string(),
+        rows,
+        trials,
+    })
+}
+
+pub(crate) fn pose_name(noisy: bool) -> &'static str {
+    if noisy { "noisy" } else { "clean" }
+}
+
+impl Case1Report {
+    /// The markdown table, with the paper's figures for the same policy, environment and pose.
+    pub fn markdown(&self, paper: Option<&PaperReference>) -> String {
+        let mut s = String::from(
+            "| policy | environment | pose | trials | mean time (s) | mean true area (%) | min area (%) | collisions | time to 90 % (s) | reached 90 % | bound (s) | paper: time / area / collisions |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        );
+        for r in &self.rows {
+            let p = paper.and_then(|p| p.case1_row(&r.policy, &r.environment, &r.pose));
+            let paper_cell = p.map_or("-".to_string(), |p| {
+                format!(
+                    "{:.1} / {:.1} / {} of {}",
+                    p.mean_time_s, p.mean_area_pct, p.collisions, p.trials
+                )
+            });
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {} | {} | {}/{} | {:.1} | {} |\n",
+                r.policy,
+                r.environment,
+                r.pose,
+                r.trials,
+                r.mean_time_s,
+                r.mean_area_pct,
+                r.min_area_pct,
+                r.collisions,
+                fmt_opt(r.time_to_90_s, 1),
+                r.reached_90,
+                r.trials,
+                r.bound_s,
+                paper_cell
+            ));
+        }
+        s
+    }
+
+    /// Writes the pictures of the report into `dir`: coverage over time per environment and
+    /// pose, and the first trial's trajectory of each row.
+    pub fn write_pictures(
+        &self,
+        dir: &Path,
+        maps_dir: &Path,
+    ) -> Result<Vec<std::path::PathBuf>, String> {
+        crate::pictures::write_case_pictures(&self.trials, dir, maps_dir, |env| match env {
+            "empty" => Some("case1-empty.yaml"),
+            "one-obstacle" => Some("case1-one-obstacle.yaml"),
+            _ => None,
+        })
+    }
+}

@@ -1,0 +1,19 @@
+//! Scoutflow's evaluation cases: the paper's section 5 on a stricter protocol (SPEC.md).
+//!
+//! Every trial is seeded; its start pose is drawn from its seed (uniform in the start room, at
+//! least 1 m from every hazard, any heading), and every contender flies the same seeds, so rows are
+//! paired comparisons. Coverage is true coverage (from the true trajectory), on the `iris` model
+//! unless told otherwise. The paper's figures come from `data/paper/walker2019.json`, labelled as
+//! reference data.
+
+mod case1;
+mod case2;
+mod common;
+mod paper;
+mod pictures;
+
+pub use case1::{Case1Options, Case1Report, Case1Row, eval_case1};
+pub use case2::{Case2Options, Case2Report, Case2Row, eval_case2};
+pub use common::{Contender, EvalError, PlannerFactory, Trial, draw_start};
+pub use paper::{PaperCase1, PaperCase2, PaperReference};
+pub use pictures::{coverage_chart, trajectory_picture};

@@ -1,0 +1,332 @@
+//! [`Policy`]: an ONNX file and its sidecar, checked and optimised into a tract plan.
+
+use std::collections::{BTreeMap, HashMap};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use prost::Message;
+use sha2::{Digest, Sha256};
+use tract_onnx::pb;
+use tract_onnx::prelude::*;
+
+use crate::error::PolicyError;
+use crate::graph_check::{BatchDim, CheckError, check_interface};
+use crate::sidecar::{PolicyKind, Sidecar};
+
+/// Lower-case hex sha256 of `bytes` (the sidecar's `sha256`).
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The sidecar path of a policy ONNX file: same name, `.json` extension.
+pub fn sidecar_path(onnx_path: &Path) -> PathBuf {
+    onnx_path.with_extension("json")
+}
+
+/// A loaded, checked policy ready to run (deterministic action, no state between calls).
+#[derive(Debug, Clone)]
+pub struct Policy {
+    onnx_path: PathBuf,
+    sidecar: Sidecar,
+    plans: Plans,
+}
+
+impl Policy {
+    /// Loads `onnx_path` and the sidecar beside it, refusing the pair on any disagreement
+    /// (`docs/policy-format.md`, "Refusal"). Never panics on bad files.
+    pub fn load(onnx_path: impl AsRef<Path>) -> Result<Self, PolicyError> {
+        let onnx_path = onnx_path.as_ref().to_path_buf();
+        let bytes = std::fs::read(&onnx_path).map_err(|source| PolicyError::MissingOnnx {
+            path: onnx_path.clone(),
+            source,
+        })?;
+        let json_path = sidecar_path(&onnx_path);
+        let json = std::fs::read(&json_path).map_err(|source| PolicyError::MissingSidecar {
+            path: json_path.clone(),
+            source,
+        })?;
+        let sidecar = parse_sidecar(&json_path, &json, &onnx_path)?;
+        let actual = sha256_hex(&bytes);
+        if !actual.eq_ignore_ascii_case(&sidecar.sha256) {
+            return Err(PolicyError::ShaMismatch {
+                path: onnx_path,
+                expected: sidecar.sha256,
+                actual,
+            });
+        }
+        let bad = |reason: String| PolicyError::BadOnnx {
+            path: onnx_path.clone(),
+            reason,
+        };
+        let proto = pb::ModelProto::decode(bytes.as_slice()).map_err(|e| {
+            bad(format!(
+                "protobuf decoding failed ({e}); truncated or not ONNX"
+            ))
+        })?;
+        let batch = check_interface(
+            &proto,
+            &sidecar.input.name,
+            sidecar.input.size,
+            &sidecar.output.name,
+            sidecar.output.size,
+        )
+        .map_err(|e| match e {
+            CheckError::NotAModel(m) => bad(m.0),
+            CheckError::Mismatch(m) => PolicyError::ShapeMismatch {
+                path: onnx_path.clone(),
+                what: m.what,
+                expected: m.expected,
+                got: m.got,
+            },
+        })?;
+        let plans = catch_unwind(AssertUnwindSafe(|| {
+            build_plans(&proto, sidecar.input.size, batch)
+        }))
+        .map_err(|_| bad("tract panicked while building the plan".to_string()))?
+        .map_err(|e| bad(format!("tract could not build a plan: {e:#}")))?;
+        let policy = Policy {
+            onnx_path,
+            sidecar,
+            plans,
+        };
+        policy.probe()?;
+        Ok(policy)
+    }
+
+    /// Runs one zero observation and checks the output's shape, so a bad graph fails at load.
+    fn probe(&self) -> Result<(), PolicyError> {
+        let n = self.sidecar.input.size;
+        // Batch 1 runs the concrete plan, batch 2 the symbolic one (when there is one).
+        let batches: &[usize] = if self.plans.any.is_some() {
+            &[1, 2]
+        } else {
+            &[1]
+        };
+        for &batch in batches {
+            let out = self
+                .run_raw(&vec![0.0; n * batch], batch)
+                .map_err(|e| match e {
+                    PolicyError::Inference { path, reason } => {
+                        PolicyError::BadOnnx { path, reason }
+                    }
+                    other => other,
+                })?;
+            if out.len() != batch * self.sidecar.output.size {
+                return Err(PolicyError::ShapeMismatch {
+                    path: self.onnx_path.clone(),
+                    what: format!("output of a batch of {batch}"),
+                    expected: format!("{} values", batch * self.sidecar.output.size),
+                    got: format!("{} values", out.len()),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The sidecar, as loaded and validated.
+    pub fn sidecar(&self) -> &Sidecar {
+        &self.sidecar
+    }
+
+    /// The policy's kind.
+    pub fn kind(&self) -> PolicyKind {
+        self.sidecar.kind
+    }
+
+    /// The policy's name (from the sidecar).
+    pub fn name(&self) -> &str {
+        &self.sidecar.name
+    }
+
+    /// The ONNX file it was loaded from.
+    pub fn onnx_path(&self) -> &Path {
+        &self.onnx_path
+    }
+
+    /// Features per observation.
+    pub fn input_size(&self) -> usize {
+        self.sidecar.input.size
+    }
+
+    /// Values per output (3 for local policies, rooms for global ones).
+    pub fn output_size(&self) -> usize {
+        self.sidecar.output.size
+    }
+
+    /// The deterministic output for one observation of `input_size()` values.
+    pub fn act(&self, obs: &[f32]) -> Result<Vec<f32>, PolicyError> {
+        self.act_batch(obs, 1)
+    }
+
+    /// The outputs for `batch` observations laid out row after row; returns
+    /// `batch * output_size()` values. A graph with a fixed batch of 1 is run row by row.
+    pub fn act_batch(&self, obs: &[f32], batch: usize) -> Result<Vec<f32>, PolicyError> {
+        let n = self.sidecar.input.size;
+        let expected = batch.saturating_mul(n);
+        if obs.len() != expected {
+            return Err(PolicyError::ObservationLength {
+                path: self.onnx_path.clone(),
+                expected,
+                got: obs.len(),
+            });
+        }
+        let out = if batch == 0 {
+            Vec::new()
+        } else if self.plans.any.is_none() && batch > 1 {
+            let mut all = Vec::with_capacity(batch * self.sidecar.output.size);
+            for row in obs.chunks_exact(n) {
+                all.extend(self.run_raw(row, 1)?);
+            }
+            all
+        } else {
+            self.run_raw(obs, batch)?
+        };
+        if out.len() != batch * self.sidecar.output.size {
+            return Err(PolicyError::Inference {
+                path: self.onnx_path.clone(),
+                reason: format!(
+                    "graph returned {} values for a batch of {batch}, expected {}",
+                    out.len(),
+                    batch * self.sidecar.output.size
+                ),
+            });
+        }
+        if let Some((index, value)) = out.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(PolicyError::NonFiniteOutput {
+                path: self.onnx_path.clone(),
+                index,
+                value: *value,
+            });
+        }
+        Ok(out)
+    }
+
+    fn run_raw(&self, obs: &[f32], batch: usize) -> Result<Vec<f32>, PolicyError> {
+        let fail = |e: TractError| PolicyError::Inference {
+            path: self.onnx_path.clone(),
+            reason: format!("{e:#}"),
+        };
+        let input = Tensor::from_shape(&[batch, self.sidecar.input.size], obs).map_err(fail)?;
+        let plan = self.plans.plan_for(batch);
+        let outputs = plan.run(tvec!(input.into())).map_err(fail)?;
+        let first = outputs.first().ok_or_else(|| PolicyError::Inference {
+            path: self.onnx_path.clone(),
+            reason: "the plan returned no output".into(),
+        })?;
+        let values = first
+            .try_as_plain_ram()
+            .and_then(|v| v.as_slice::<f32>().map(|s| s.to_vec()))
+            .map_err(fail)?;
+        Ok(values)
+    }
+}
+
+fn parse_sidecar(json_path: &Path, json: &[u8], onnx_path: &Path) -> Result<Sidecar, PolicyError> {
+    let invalid = |field: String, reason: String| PolicyError::InvalidSidecar {
+        path: json_path.to_path_buf(),
+        field,
+        reason,
+    };
+    let text = std::str::from_utf8(json)
+        .map_err(|e| invalid("(json)".into(), format!("is not UTF-8 text: {e}")))?;
+    let sidecar = Sidecar::from_json_str(text).map_err(|i| invalid(i.field, i.reason))?;
+    sidecar.validate().map_err(|i| invalid(i.field, i.reason))?;
+    let file_name = onnx_path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if sidecar.onnx != file_name {
+        return Err(invalid(
+            "onnx".into(),
+            format!("is {:?} but the file loaded is {file_name:?}", sidecar.onnx),
+        ));
+    }
+    Ok(sidecar)
+}
+
+/// Most batch sizes that get a plan of their own (others share the symbolic plan).
+const MAX_CONCRETE_PLANS: usize = 8;
+
+type Plan = Arc<TypedRunnableModel>;
+
+/// The optimised plans of one graph.
+#[derive(Debug, Clone)]
+struct Plans {
+    /// Batch fixed to 1 (the latency path of `act`).
+    one: Plan,
+    /// Symbolic batch, when the graph allows it.
+    any: Option<Plan>,
+    /// The decluttered model with its batch symbol, to make plans for other batch sizes.
+    generic: Option<(Arc<TypedModel>, Symbol)>,
+    /// Plans made for other batch sizes, shared by clones.
+    concrete: Arc<Mutex<BTreeMap<usize, Plan>>>,
+}
+
+impl Plans {
+    /// The plan for `batch`: batch 1's, a cached concrete one, or the symbolic one.
+    fn plan_for(&self, batch: usize) -> Plan {
+        let Some(any) = &self.any else {
+            return self.one.clone();
+        };
+        if batch == 1 {
+            return self.one.clone();
+        }
+        let (Some((typed, sym)), Ok(mut cache)) = (&self.generic, self.concrete.lock()) else {
+            return any.clone();
+        };
+        if let Some(p) = cache.get(&batch) {
+            return p.clone();
+        }
+        if cache.len() < MAX_CONCRETE_PLANS
+            && let Ok(Ok(p)) = catch_unwind(AssertUnwindSafe(|| concrete_plan(typed, sym, batch)))
+        {
+            cache.insert(batch, p.clone());
+            return p;
+        }
+        any.clone()
+    }
+}
+
+/// A plan with the batch symbol set to `batch`: its kernels are picked at build time.
+fn concrete_plan(typed: &TypedModel, sym: &Symbol, batch: usize) -> TractResult<Plan> {
+    let subs = HashMap::from([(sym.clone(), TDim::Val(batch as i64))]);
+    typed.set_symbols(&subs)?.into_optimized()?.into_runnable()
+}
+
+fn build_plans(proto: &pb::ModelProto, in_size: usize, batch: BatchDim) -> TractResult<Plans> {
+    // Our own checks cover the declared outputs; tract infers them (value_info of other
+    // exporters carries symbols that would clash with ours, see FACTS.md).
+    let framework = tract_onnx::onnx()
+        .with_ignore_output_shapes(true)
+        .with_ignore_value_info(true);
+    let mut model = framework.model_for_proto_model(proto)?;
+    let concrete = Arc::new(Mutex::new(BTreeMap::new()));
+    if batch == BatchDim::One {
+        model = model.with_input_fact(0, f32::fact([1, in_size]).into())?;
+        let one = model.into_optimized()?.into_runnable()?;
+        return Ok(Plans {
+            one,
+            any: None,
+            generic: None,
+            concrete,
+        });
+    }
+    let b = model.symbols.sym("batch");
+    let fact = f32::fact(&[b.to_dim(), in_size.to_dim()]);
+    let typed = model
+        .with_input_fact(0, fact.into())?
+        .into_typed()?
+        .into_decluttered()?;
+    let one = concrete_plan(&typed, &b, 1)?;
+    let any = typed.clone().into_optimized()?.into_runnable()?;
+    Ok(Plans {
+        one,
+        any: Some(any),
+        generic: Some((Arc::new(typed), b)),
+        concrete,
+    })
+}

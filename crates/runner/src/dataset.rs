@@ -1,0 +1,298 @@
+//! Imitation data sets (DART, Laskey et al. 2017): missions flown by the scripted search expert
+//! with noise injected into its actions, every visited observation labelled with the expert's
+//! clean action.
+//!
+//! File format (`PREFIX.bin` + `PREFIX.json`): the binary file is rows of little-endian f32,
+//! each the observation (`obs_len` values) then the action (3 values, in [-0.25, 0.25]); the
+//! JSON header beside it gives the counts, the seed, the noise and the command.
+
+use std::io::Write;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use scoutflow_local_planner::LocalPlanner;
+use scoutflow_local_planner::recording::{ActionNoise, RecordBuffer, Recorder};
+use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit};
+use scoutflow_map::{Map, MapSpec, ObstacleSpec, RoomKind, RoomSpec, ShapeSpec, StartPoseSpec};
+use scoutflow_msg::Pose2;
+use scoutflow_vehicle::{ModelKind, PoseNoise};
+use scoutflow_world::{World, WorldConfig};
+use serde::Serialize;
+
+use crate::{MissionConfig, MissionSummary, RunnerError, run_mission_with};
+
+/// How far a drawn start pose keeps from every wall and obstacle, metres.
+pub const START_CLEARANCE_M: f64 = 0.6;
+/// Free ring between a generated obstacle and the walls, metres.
+pub const OBSTACLE_RING_M: f64 = 1.5;
+
+/// A random single room: sides 4..10 m on the 0.5 m grid, with probability one half one box
+/// obstacle (sides 1..3 m, random yaw) that keeps a [`OBSTACLE_RING_M`] free ring to the walls.
+/// `None` when the map validator refuses the draw.
+pub fn random_room(rng: &mut ChaCha8Rng) -> Option<Map> {
+    let side = |rng: &mut ChaCha8Rng| 4.0 + 0.5 * f64::from(rng.random_range(0..=12u32));
+    let (w, h) = (side(rng), side(rng));
+    let mut obstacles = Vec::new();
+    if rng.random_bool(0.5) {
+        let size = [rng.random_range(1.0..=3.0), rng.random_range(1.0..=3.0)];
+        let half_diag = 0.5 * f64::hypot(size[0], size[1]);
+        let (lo_x, hi_x) = (OBSTACLE_RING_M + half_diag, w - OBSTACLE_RING_M - half_diag);
+        let (lo_y, hi_y) = (OBSTACLE_RING_M + half_diag, h - OBSTACLE_RING_M - half_diag);
+        // Too small a room for this box: the room stays empty.
+        if lo_x <= hi_x && lo_y <= hi_y {
+            obstacles.push(ObstacleSpec {
+                id: "box".into(),
+                shape: ShapeSpec::Box {
+                    center: [rng.random_range(lo_x..=hi_x), rng.random_range(lo_y..=hi_y)],
+                    size,
+                    yaw_rad: rng.random_range(0.0..std::f64::consts::PI),
+                },
+            });
+        }
+    }
+    let kind = if obstacles.is_empty() {
+        RoomKind::Empty
+    } else {
+        RoomKind::OneObstacle
+    };
+    let spec = MapSpec {
+        name: format!("dart-{w}x{h}"),
+        description: String::new(),
+        wall_thickness_m: 0.1,
+        max_room_size_m: 10.0,
+        rooms: vec![RoomSpec {
+            id: "room".into(),
+            min: [0.0, 0.0],
+            max: [w, h],
+            kind,
+        }],
+        walls: Vec::new(),
+        obstacles,
+        doors: Vec::new(),
+        starts: vec![StartPoseSpec {
+            position: [0.75, 0.75],
+            yaw_rad: 0.0,
+        }],
+    };
+    Map::from_spec(spec, "generated room").ok()
+}
+
+/// A start pose uniform over room 0 of `map`, at least [`START_CLEARANCE_M`] from every hazard,
+/// heading uniform; `None` when 10 000 draws find no such point.
+pub fn random_start(rng: &mut ChaCha8Rng, map: &Map) -> Option<Pose2> {
+    let r = map.rooms.first()?;
+    let world = World::new(map.clone(), WorldConfig::default());
+    let c = START_CLEARANCE_M;
+    if r.max[0] - r.min[0] <= 2.0 * c || r.max[1] - r.min[1] <= 2.0 * c {
+        return None;
+    }
+    for _ in 0..10_000 {
+        let p = [
+            rng.random_range(r.min[0] + c..r.max[0] - c),
+            rng.random_range(r.min[1] + c..r.max[1] - c),
+        ];
+        if world.clearance_m(p) >= c {
+            let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+            return Some(Pose2::new(p[0], p[1], yaw));
+        }
+    }
+    None
+}
+
+/// One episode to collect.
+#[derive(Debug, Clone)]
+pub struct Episode {
+    /// The room (a one-room map).
+    pub map: Map,
+    /// Start pose.
+    pub start: Pose2,
+    /// Whether the pose estimates are noisy ([`PoseNoise::default`]).
+    pub noisy_pose: bool,
+    /// Seed of the mission and of the action noise.
+    pub seed: u64,
+}
+
+/// Draws `count` episodes from `seed`: every `shipped_every`-th one (0: never) in one of the
+/// `shipped` rooms in turn, the others in [`random_room`]s; pose noise on every second one.
+pub fn draw_episodes(
+    seed: u64,
+    count: usize,
+    shipped: &[Map],
+    shipped_every: usize,
+) -> Vec<Episode> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::with_capacity(count);
+    let mut tries = 0usize;
+    while out.len() < count && tries < 100 * count.max(1) {
+        tries += 1;
+        let i = out.len();
+        let use_shipped = !shipped.is_empty() && shipped_every > 0 && i % shipped_every == 0;
+        let map = if use_shipped {
+            Some(shipped[(i / shipped_every) % shipped.len()].clone())
+        } else {
+            random_room(&mut rng)
+        };
+        let Some(map) = map else { continue };
+        let Some(start) = random_start(&mut rng, &map) else {
+            continue;
+        };
+        out.push(Episode {
+            map,
+            start,
+            noisy_pose: i % 2 == 1,
+            seed: rng.random_range(0..u64::MAX),
+        });
+    }
+    out
+}
+
+/// Flies one episode with the scripted search expert wrapped in a [`Recorder`]; returns the
+/// mission summary and the recorded pairs.
+pub fn collect_episode(
+    ep: &Episode,
+    sigma: [f32; 3],
+    time_limit_s: f64,
+) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
+    let mut cfg = MissionConfig::new(ep.map.clone());
+    cfg.model = ModelKind::Iris;
+    cfg.noise = if ep.noisy_pose {
+        PoseNoise::default()
+    } else {
+        PoseNoise::none()
+    };
+    cfg.seed = ep.seed;
+    cfg.time_limit_s = time_limit_s;
+    cfg.map_manager.search_threshold = 1.0;
+    cfg.start_pose = Some(ep.start);
+    let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
+    let noise = ActionNoise {
+        sigma,
+        seed: ep.seed ^ 0xDA27_0000_0000_0001,
+    };
+    let expert = Recorder::new(ScriptedSearch::new(cfg.limits), buffer.clone(), noise);
+    let lp = LocalPlanner::new(
+        cfg.limits,
+        Box::new(expert),
+        Box::new(ScriptedTransit::new(cfg.limits)),
+    );
+    let summary = run_mission_with(&cfg, lp, "dart-scripted-search", None)?;
+    let mut guard = match buffer.lock() {
+        Ok(b) => b,
+        Err(poisoned) => poisoned.into_inner(),
+    };
+    Ok((summary, std::mem::take(&mut *guard)))
+}
+
+/// The JSON header written beside a data set.
+#[derive(Debug, Clone, Serialize)]
+pub struct DatasetHeader {
+    /// `scoutflow-dart/1`.
+    pub format: String,
+    /// Rows (observation, action pairs).
+    pub rows: usize,
+    /// Observation values per row.
+    pub obs_len: usize,
+    /// Action values per row (3).
+    pub action_len: usize,
+    /// Byte order and type of the values.
+    pub dtype: String,
+    /// Episodes flown.
+    pub episodes: usize,
+    /// Seed of the episode draw.
+    pub seed: u64,
+    /// Action noise sigma per component.
+    pub sigma: [f32; 3],
+    /// The expert that labelled the rows.
+    pub expert: String,
+    /// Vehicle model.
+    pub vehicle_model: String,
+    /// Mean true area of the noisy-action episodes, percent.
+    pub mean_area_pct: f64,
+    /// Episodes that ended in a collision.
+    pub collisions: u32,
+    /// Wall time of the collection, seconds.
+    pub wall_time_s: f64,
+    /// The command that made it.
+    pub command: String,
+}
+
+/// Writes `buf` to `PREFIX.bin` and `header` to `PREFIX.json`.
+pub fn write_dataset(
+    prefix: &Path,
+    buf: &RecordBuffer,
+    header: &DatasetHeader,
+) -> std::io::Result<()> {
+    let bin = prefix.with_extension("bin");
+    let mut w = std::io::BufWriter::new(std::fs::File::create(&bin)?);
+    for (obs, act) in buf
+        .obs
+        .chunks_exact(buf.obs_len.max(1))
+        .zip(buf.actions.chunks_exact(3))
+    {
+        for v in obs.iter().chain(act) {
+            w.write_all(&v.to_le_bytes())?;
+        }
+    }
+    w.flush()?;
+    let json = serde_json::to_string_pretty(header).map_err(std::io::Error::other)?;
+    std::fs::write(prefix.with_extension("json"), json + "\n")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rooms_and_starts_are_valid_and_deterministic() {
+        let a = draw_episodes(5, 12, &[], 0);
+        let b = draw_episodes(5, 12, &[], 0);
+        assert_eq!(a.len(), 12);
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.seed, y.seed);
+            assert_eq!(x.start, y.start);
+            let r = &x.map.rooms[0];
+            let (w, h) = (r.max[0] - r.min[0], r.max[1] - r.min[1]);
+            assert!((4.0..=10.0).contains(&w) && (4.0..=10.0).contains(&h));
+            assert_eq!((w * 2.0).fract(), 0.0);
+        }
+        assert!(a.iter().any(|e| e.map.obstacles.is_empty()));
+        assert!(a.iter().any(|e| !e.map.obstacles.is_empty()));
+        assert_eq!(a.iter().filter(|e| e.noisy_pose).count(), 6);
+    }
+
+    #[test]
+    fn a_short_episode_records_one_row_per_planner_step() {
+        let eps = draw_episodes(1, 1, &[], 0);
+        let (summary, buf) = collect_episode(&eps[0], [0.05; 3], 5.0).unwrap();
+        assert_eq!(buf.obs_len, scoutflow_msg::SEARCH_OBS_LEN);
+        // 5 s at 10 Hz: 50 planner steps (one fewer if the mission ends on the last tick).
+        assert!((49..=50).contains(&buf.len()), "{}", buf.len());
+        assert_eq!(summary.collisions, 0);
+        let dir = std::env::temp_dir().join(format!("sf-dart-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let header = DatasetHeader {
+            format: "scoutflow-dart/1".into(),
+            rows: buf.len(),
+            obs_len: buf.obs_len,
+            action_len: 3,
+            dtype: "<f4".into(),
+            episodes: 1,
+            seed: 1,
+            sigma: [0.05; 3],
+            expert: "scripted-search".into(),
+            vehicle_model: "iris".into(),
+            mean_area_pct: 0.0,
+            collisions: 0,
+            wall_time_s: 0.0,
+            command: "test".into(),
+        };
+        write_dataset(&dir.join("d"), &buf, &header).unwrap();
+        let bytes = std::fs::read(dir.join("d.bin")).unwrap();
+        assert_eq!(bytes.len(), buf.len() * 50 * 4);
+        let first = f32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]);
+        assert_eq!(first, buf.obs[0]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,36 @@
+//! Scoutflow's transports, in one home (STYLE points 2 and 12).
+//!
+//! - On board, between the operators of one vehicle: iceoryx2 shared-memory publish-subscribe of
+//!   the fixed-size `#[repr(C)]` payloads in [`payload`], through the typed ports of
+//!   [`onboard`] (event-based waiting, one iceoryx2 domain per vehicle), with [`cleanup`] to
+//!   leave nothing in `/dev/shm`.
+//! - Off board, to the ground station and between vehicles: Zenoh ([`offboard`]) carrying the
+//!   serde messages of [`wire`], encoded with postcard behind one strict [`wire::decode`].
+//! - [`probe`]: pose-to-command round trips over both, for the latency bench and health checks.
+//!
+//! Key expressions and service names, payload layouts and codec rules: `docs/transport.md`.
+
+pub mod cleanup;
+pub mod offboard;
+pub mod onboard;
+pub mod payload;
+pub mod probe;
+pub mod wire;
+
+pub use cleanup::{CleanupError, CleanupReport, clean_domain, leftover_files};
+pub use offboard::{
+    MissionKeys, OffboardError, Presence, StateQueryable, VehicleWatcher, WirePublisher,
+    WireSubscriber, ZenohOptions, declare_alive, query_state,
+};
+pub use onboard::{
+    OnboardError, OnboardNode, OnboardPublisher, OnboardSubscriber, VehicleScope,
+    init_iceoryx2_logging,
+};
+pub use payload::{
+    ActionCommand, ClockTick, ObservationMode, ObservationSample, ObservationView, OnboardPayload,
+    PayloadError, PoseSample, TickAck, VelocitySetpoint,
+};
+pub use wire::{
+    CodecError, DropCounter, DropCounts, GlobalPlan, MapUpdate, MissionPhase, MissionState,
+    VehicleMode, VehicleStatus, WireMessage, decode, encode,
+};

@@ -1,0 +1,387 @@
+//! Off-board transport: Zenoh sessions, key expressions, typed publishers and subscribers of
+//! [`crate::wire`] messages, a liveliness token per vehicle and a mission-state queryable.
+//!
+//! Everything here is synchronous (`zenoh::Wait`); zenoh runs its own runtime threads, so a
+//! node needs no async code. Every receive is bounded by a timeout.
+
+use std::marker::PhantomData;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::query::{Query, Queryable};
+use zenoh::sample::{Sample, SampleKind};
+use zenoh::{Config, Session, Wait};
+
+use crate::wire::{CodecError, DropCounter, DropCounts, MAX_FRAME_BYTES, WireMessage, encode};
+
+/// Why an off-board operation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum OffboardError {
+    /// The Zenoh configuration was refused.
+    #[error("invalid zenoh configuration {key}: {source}")]
+    Config {
+        /// The configuration key.
+        key: String,
+        /// Zenoh's reason.
+        source: zenoh::Error,
+    },
+    /// A zenoh operation failed.
+    #[error("zenoh {what} failed: {source}")]
+    Zenoh {
+        /// What was attempted.
+        what: String,
+        /// Zenoh's reason.
+        source: zenoh::Error,
+    },
+    /// A message could not be encoded.
+    #[error(transparent)]
+    Codec(#[from] CodecError),
+    /// The shared state lock was poisoned by a panicking thread.
+    #[error("the mission state lock is poisoned")]
+    Poisoned,
+}
+
+fn zerr(what: impl Into<String>) -> impl FnOnce(zenoh::Error) -> OffboardError {
+    let what = what.into();
+    move |source| OffboardError::Zenoh { what, source }
+}
+
+/// How a process joins the Zenoh network.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct ZenohOptions {
+    /// Endpoints to listen on, for example `tcp/127.0.0.1:7447`.
+    pub listen: Vec<String>,
+    /// Endpoints to connect to, for example `tcp/HOST:7447`.
+    pub connect: Vec<String>,
+    /// Whether multicast scouting finds peers by itself (off for loopback tests).
+    pub multicast_scouting: bool,
+}
+
+impl ZenohOptions {
+    /// The peer-mode configuration of these options.
+    pub fn to_config(&self) -> Result<Config, OffboardError> {
+        let mut config = Config::default();
+        let mut set = |key: &str, value: String| {
+            config
+                .insert_json5(key, &value)
+                .map_err(|source| OffboardError::Config {
+                    key: key.to_string(),
+                    source,
+                })
+        };
+        let list = |v: &[String]| {
+            let quoted: Vec<String> = v.iter().map(|s| format!("{s:?}")).collect();
+            format!("[{}]", quoted.join(","))
+        };
+        set("mode", "\"peer\"".to_string())?;
+        set("listen/endpoints", list(&self.listen))?;
+        set("connect/endpoints", list(&self.connect))?;
+        set(
+            "scouting/multicast/enabled",
+            self.multicast_scouting.to_string(),
+        )?;
+        Ok(config)
+    }
+
+    /// Opens a session with these options.
+    pub fn open(&self) -> Result<Session, OffboardError> {
+        zenoh::open(self.to_config()?)
+            .wait()
+            .map_err(zerr("open session"))
+    }
+}
+
+/// The key expressions of one mission (STYLE point 12).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MissionKeys {
+    mission: String,
+}
+
+impl MissionKeys {
+    /// The keys of `mission` (1-32 characters of `[A-Za-z0-9_-]`, as for [`crate::VehicleScope`]).
+    pub fn new(mission: &str) -> Result<Self, crate::OnboardError> {
+        crate::VehicleScope::new(mission, 0)?;
+        Ok(Self {
+            mission: mission.to_string(),
+        })
+    }
+
+    /// `scoutflow/<mission>/uav/<id>/status`.
+    pub fn status(&self, vehicle_id: u32) -> String {
+        format!("scoutflow/{}/uav/{vehicle_id}/status", self.mission)
+    }
+
+    /// `scoutflow/<mission>/uav/<id>/map`.
+    pub fn map(&self, vehicle_id: u32) -> String {
+        format!("scoutflow/{}/uav/{vehicle_id}/map", self.mission)
+    }
+
+    /// `scoutflow/<mission>/uav/<id>/plan`.
+    pub fn plan(&self, vehicle_id: u32) -> String {
+        format!("scoutflow/{}/uav/{vehicle_id}/plan", self.mission)
+    }
+
+    /// `scoutflow/<mission>/uav/<id>/alive`: the vehicle's liveliness token.
+    pub fn alive(&self, vehicle_id: u32) -> String {
+        format!("scoutflow/{}/uav/{vehicle_id}/alive", self.mission)
+    }
+
+    /// `scoutflow/<mission>/uav/*/<leaf>`: one leaf of every vehicle.
+    pub fn every_vehicle(&self, leaf: &str) -> String {
+        format!("scoutflow/{}/uav/*/{leaf}", self.mission)
+    }
+
+    /// `scoutflow/<mission>/state`: the mission-state queryable.
+    pub fn state(&self) -> String {
+        format!("scoutflow/{}/state", self.mission)
+    }
+
+    /// The vehicle id in a key `scoutflow/<mission>/uav/<id>/...`, if it is one.
+    pub fn vehicle_of(&self, key: &str) -> Option<u32> {
+        let rest = key
+            .strip_prefix("scoutflow/")?
+            .strip_prefix(&self.mission)?;
+        let rest = rest.strip_prefix("/uav/")?;
+        rest.split('/').next()?.parse().ok()
+    }
+}
+
+/// Publishes `T` frames on one key.
+#[derive(Debug)]
+pub struct WirePublisher<T: WireMessage> {
+    publisher: Publisher<'static>,
+    _msg: PhantomData<T>,
+}
+
+impl<T: WireMessage> WirePublisher<T> {
+    /// Declares a publisher on `key`.
+    pub fn declare(session: &Session, key: &str) -> Result<Self, OffboardError> {
+        let publisher = session
+            .declare_publisher(key.to_string())
+            .wait()
+            .map_err(zerr(format!("declare publisher {key}")))?;
+        Ok(Self {
+            publisher,
+            _msg: PhantomData,
+        })
+    }
+
+    /// Encodes and sends one message.
+    pub fn send(&self, msg: &T) -> Result<(), OffboardError> {
+        let frame = encode(msg)?;
+        self.publisher
+            .put(frame)
+            .wait()
+            .map_err(zerr(format!("put on {}", self.publisher.key_expr())))
+    }
+
+    /// Whether at least one subscriber matches the key now.
+    pub fn has_subscribers(&self) -> Result<bool, OffboardError> {
+        self.publisher
+            .matching_status()
+            .wait()
+            .map(|s| s.matching())
+            .map_err(zerr("matching status"))
+    }
+}
+
+/// Receives `T` frames on a key expression; garbage is dropped and counted.
+#[derive(Debug)]
+pub struct WireSubscriber<T: WireMessage> {
+    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    drops: Arc<DropCounter>,
+    _msg: PhantomData<T>,
+}
+
+fn decode_payload<T: WireMessage>(drops: &DropCounter, sample: &Sample) -> Option<T> {
+    let payload = sample.payload();
+    if payload.len() > MAX_FRAME_BYTES {
+        drops.count(&CodecError::Oversize(payload.len()));
+        return None;
+    }
+    drops.decode::<T>(&payload.to_bytes())
+}
+
+impl<T: WireMessage> WireSubscriber<T> {
+    /// Declares a subscriber on `key` (wildcards allowed).
+    pub fn declare(session: &Session, key: &str) -> Result<Self, OffboardError> {
+        let subscriber = session
+            .declare_subscriber(key.to_string())
+            .wait()
+            .map_err(zerr(format!("declare subscriber {key}")))?;
+        Ok(Self {
+            subscriber,
+            drops: Arc::new(DropCounter::default()),
+            _msg: PhantomData,
+        })
+    }
+
+    /// The next valid message and the key it came on, waiting at most `timeout`; frames that
+    /// fail to decode are counted and skipped.
+    pub fn recv_timeout(&self, timeout: Duration) -> Result<Option<(String, T)>, OffboardError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let Some(sample) = self
+                .subscriber
+                .recv_timeout(left)
+                .map_err(zerr("receive"))?
+            else {
+                return Ok(None);
+            };
+            if sample.kind() != SampleKind::Put {
+                continue;
+            }
+            if let Some(msg) = decode_payload::<T>(&self.drops, &sample) {
+                return Ok(Some((sample.key_expr().to_string(), msg)));
+            }
+            if deadline <= Instant::now() {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// Frames dropped so far, by reason.
+    pub fn drops(&self) -> DropCounts {
+        self.drops.snapshot()
+    }
+}
+
+/// Declares the liveliness token of a vehicle; it lives until dropped or the process dies.
+pub fn declare_alive(
+    session: &Session,
+    keys: &MissionKeys,
+    vehicle_id: u32,
+) -> Result<LivelinessToken, OffboardError> {
+    let key = keys.alive(vehicle_id);
+    session
+        .liveliness()
+        .declare_token(key.clone())
+        .wait()
+        .map_err(zerr(format!("declare token {key}")))
+}
+
+/// A vehicle came or went.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Presence {
+    /// Vehicle id.
+    pub vehicle_id: u32,
+    /// `true` when it appeared, `false` when it left (or died).
+    pub alive: bool,
+}
+
+/// Watches the liveliness tokens of every vehicle of a mission.
+#[derive(Debug)]
+pub struct VehicleWatcher {
+    keys: MissionKeys,
+    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+}
+
+impl VehicleWatcher {
+    /// Starts watching; vehicles already alive are reported first.
+    pub fn declare(session: &Session, keys: &MissionKeys) -> Result<Self, OffboardError> {
+        let subscriber = session
+            .liveliness()
+            .declare_subscriber(keys.every_vehicle("alive"))
+            .history(true)
+            .wait()
+            .map_err(zerr("declare liveliness subscriber"))?;
+        Ok(Self {
+            keys: keys.clone(),
+            subscriber,
+        })
+    }
+
+    /// The next change, waiting at most `timeout`.
+    pub fn recv_timeout(&self, timeout: Duration) -> Result<Option<Presence>, OffboardError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let Some(sample) = self
+                .subscriber
+                .recv_timeout(left)
+                .map_err(zerr("receive liveliness"))?
+            else {
+                return Ok(None);
+            };
+            if let Some(vehicle_id) = self.keys.vehicle_of(sample.key_expr().as_str()) {
+                let alive = sample.kind() == SampleKind::Put;
+                return Ok(Some(Presence { vehicle_id, alive }));
+            }
+        }
+    }
+}
+
+/// Answers queries on a key with the current value of a shared message.
+#[derive(Debug)]
+pub struct StateQueryable<T: WireMessage + Send + 'static> {
+    state: Arc<Mutex<T>>,
+    _queryable: Queryable<()>,
+}
+
+impl<T: WireMessage + Send + 'static> StateQueryable<T> {
+    /// Declares a queryable on `key` answering with `initial` until [`Self::set`] changes it.
+    pub fn declare(session: &Session, key: &str, initial: T) -> Result<Self, OffboardError> {
+        let state = Arc::new(Mutex::new(initial));
+        let shared = Arc::clone(&state);
+        let queryable = session
+            .declare_queryable(key.to_string())
+            .callback(move |query: Query| {
+                let frame = match shared.lock() {
+                    Ok(guard) => encode(&*guard),
+                    Err(_) => return,
+                };
+                match frame {
+                    Ok(frame) => {
+                        let key = query.key_expr().clone();
+                        if let Err(e) = query.reply(key, frame).wait() {
+                            tracing::debug!(error = %e, "could not answer a query");
+                        }
+                    }
+                    Err(e) => tracing::warn!(error = %e, "could not encode the state"),
+                }
+            })
+            .wait()
+            .map_err(zerr(format!("declare queryable {key}")))?;
+        Ok(Self {
+            state,
+            _queryable: queryable,
+        })
+    }
+
+    /// Replaces the value answered from now on.
+    pub fn set(&self, value: T) -> Result<(), OffboardError> {
+        *self.state.lock().map_err(|_| OffboardError::Poisoned)? = value;
+        Ok(())
+    }
+}
+
+/// Asks the queryable on `key` for its value; `None` when no valid answer came within
+/// `timeout` (invalid answers are counted in `drops`).
+pub fn query_state<T: WireMessage>(
+    session: &Session,
+    key: &str,
+    timeout: Duration,
+    drops: &DropCounter,
+) -> Result<Option<T>, OffboardError> {
+    let replies = session
+        .get(key.to_string())
+        .timeout(timeout)
+        .wait()
+        .map_err(zerr(format!("get {key}")))?;
+    let deadline = Instant::now() + timeout;
+    loop {
+        // `Err` means every reply is in (the channel closed): no valid answer.
+        let Ok(Some(reply)) = replies.recv_deadline(deadline) else {
+            return Ok(None);
+        };
+        if let Ok(sample) = reply.result()
+            && let Some(msg) = decode_payload::<T>(drops, sample)
+        {
+            return Ok(Some(msg));
+        }
+    }
+}

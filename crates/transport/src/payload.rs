@@ -1,0 +1,385 @@
+//! On-board payloads: fixed-size `#[repr(C)]` `Copy` structs that travel through iceoryx2 shared
+//! memory unchanged (zero-copy), with conversions to and from the `scoutflow-msg` types.
+//!
+//! Every field is a plain number or an array of numbers, so each struct is `ZeroCopySend` (no
+//! pointers, no heap). Enumerations travel as `u8` codes and are checked when read back
+//! ([`ObservationSample::view`]): shared memory is trusted for layout, not for meaning.
+// The `ZeroCopySend` derive expands to an `unsafe impl`; its soundness is what `#[repr(C)]` and
+// plain-number fields guarantee, which the derive itself checks field by field.
+#![allow(unsafe_code)]
+
+use iceoryx2::prelude::ZeroCopySend;
+use scoutflow_map::RoomKind;
+use scoutflow_msg::{
+    BodyVelocity, LocalAction, Pose2, SearchObservation, TRANSIT_OBS_LEN, TransitObservation,
+};
+
+/// Capacity of [`ObservationSample::values`] (the longer of the two observation vectors).
+pub const OBSERVATION_CAPACITY: usize = TRANSIT_OBS_LEN;
+
+/// A type that can be sent over an on-board (iceoryx2) service.
+pub trait OnboardPayload: ZeroCopySend + Copy + core::fmt::Debug + Send + 'static {
+    /// The topic this payload uses by default (last part of the service name).
+    const TOPIC: &'static str;
+}
+
+/// One pose sample: the pose estimate and the measured body velocity of a vehicle at a time.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("scoutflow::PoseSample")]
+#[repr(C)]
+pub struct PoseSample {
+    /// Time of the sample (simulated or real), seconds.
+    pub time_s: f64,
+    /// Estimated position x in the world frame, metres.
+    pub x_m: f64,
+    /// Estimated position y in the world frame, metres.
+    pub y_m: f64,
+    /// Estimated heading, radians counter-clockwise from world +x.
+    pub yaw_rad: f64,
+    /// Measured forward speed in the body frame, metres per second.
+    pub vx_mps: f64,
+    /// Measured leftward speed in the body frame, metres per second.
+    pub vy_mps: f64,
+    /// Measured yaw rate, radians per second.
+    pub yaw_rate_radps: f64,
+    /// Sequence number, counting from 0 per publisher.
+    pub seq: u64,
+    /// Vehicle id.
+    pub vehicle_id: u32,
+    /// Explicit padding (keeps the layout free of hidden bytes); always 0.
+    pub reserved: u32,
+}
+
+impl PoseSample {
+    /// A sample from the message types.
+    pub fn new(time_s: f64, vehicle_id: u32, seq: u64, pose: Pose2, vel: BodyVelocity) -> Self {
+        Self {
+            time_s,
+            x_m: pose.x_m,
+            y_m: pose.y_m,
+            yaw_rad: pose.yaw_rad,
+            vx_mps: vel.vx_mps,
+            vy_mps: vel.vy_mps,
+            yaw_rate_radps: vel.yaw_rate_radps,
+            seq,
+            vehicle_id,
+            reserved: 0,
+        }
+    }
+
+    /// The pose estimate.
+    pub fn pose(&self) -> Pose2 {
+        Pose2::new(self.x_m, self.y_m, self.yaw_rad)
+    }
+
+    /// The measured body velocity.
+    pub fn velocity(&self) -> BodyVelocity {
+        BodyVelocity::new(self.vx_mps, self.vy_mps, self.yaw_rate_radps)
+    }
+}
+
+impl OnboardPayload for PoseSample {
+    const TOPIC: &'static str = "pose";
+}
+
+/// What an [`ObservationSample`] holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum ObservationMode {
+    /// No task: hover (no values).
+    Hover = 0,
+    /// Search observation (47 values) for a room of a kind.
+    Search = 1,
+    /// Transit observation (48 values).
+    Transit = 2,
+}
+
+/// The wire code of a room kind in [`ObservationSample::room_kind`].
+pub fn room_kind_code(kind: RoomKind) -> u8 {
+    match kind {
+        RoomKind::Empty => 0,
+        RoomKind::OneObstacle => 1,
+        RoomKind::General => 2,
+    }
+}
+
+/// The room kind of a wire code, if the code is known.
+pub fn room_kind_from_code(code: u8) -> Option<RoomKind> {
+    match code {
+        0 => Some(RoomKind::Empty),
+        1 => Some(RoomKind::OneObstacle),
+        2 => Some(RoomKind::General),
+        _ => None,
+    }
+}
+
+/// The local planner's input: a search or transit observation vector, or hover.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("scoutflow::ObservationSample")]
+#[repr(C)]
+pub struct ObservationSample {
+    /// Time the observation was made, seconds.
+    pub time_s: f64,
+    /// Sequence number of the pose sample this observation was computed from.
+    pub pose_seq: u64,
+    /// Vehicle id.
+    pub vehicle_id: u32,
+    /// [`ObservationMode`] code.
+    pub mode: u8,
+    /// Room kind code ([`room_kind_code`]); meaningful in search mode only, else 0.
+    pub room_kind: u8,
+    /// Number of valid entries in `values` (47 search, 48 transit, 0 hover).
+    pub len: u16,
+    /// The observation vector in SPEC.md's order; entries from `len` on are 0.
+    pub values: [f32; OBSERVATION_CAPACITY],
+}
+
+impl Default for ObservationSample {
+    fn default() -> Self {
+        Self::hover(0.0, 0, 0)
+    }
+}
+
+/// A checked view of an [`ObservationSample`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum ObservationView {
+    /// Hover.
+    Hover,
+    /// Search a room of this kind.
+    Search {
+        /// Kind of the room being searched.
+        kind: RoomKind,
+        /// The 47-value observation.
+        obs: SearchObservation,
+    },
+    /// Follow the transit sub-map.
+    Transit {
+        /// The 48-value observation.
+        obs: TransitObservation,
+    },
+}
+
+/// Why an on-board payload could not be read back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum PayloadError {
+    /// The mode code is unknown.
+    #[error("unknown observation mode code {0}")]
+    UnknownMode(u8),
+    /// The room kind code is unknown.
+    #[error("unknown room kind code {0}")]
+    UnknownRoomKind(u8),
+    /// The length does not match the mode.
+    #[error("observation length {len} does not fit mode {mode}")]
+    BadLength {
+        /// Mode code.
+        mode: u8,
+        /// Stated length.
+        len: u16,
+    },
+}
+
+impl ObservationSample {
+    fn empty(time_s: f64, vehicle_id: u32, pose_seq: u64, mode: ObservationMode) -> Self {
+        Self {
+            time_s,
+            pose_seq,
+            vehicle_id,
+            mode: mode as u8,
+            room_kind: 0,
+            len: 0,
+            values: [0.0; OBSERVATION_CAPACITY],
+        }
+    }
+
+    /// A hover sample (no values).
+    pub fn hover(time_s: f64, vehicle_id: u32, pose_seq: u64) -> Self {
+        Self::empty(time_s, vehicle_id, pose_seq, ObservationMode::Hover)
+    }
+
+    /// A search sample for a room of `kind`.
+    pub fn search(
+        time_s: f64,
+        vehicle_id: u32,
+        pose_seq: u64,
+        kind: RoomKind,
+        obs: &SearchObservation,
+    ) -> Self {
+        let mut s = Self::empty(time_s, vehicle_id, pose_seq, ObservationMode::Search);
+        s.room_kind = room_kind_code(kind);
+        s.len = obs.len() as u16;
+        s.values[..obs.len()].copy_from_slice(obs);
+        s
+    }
+
+    /// A transit sample.
+    pub fn transit(time_s: f64, vehicle_id: u32, pose_seq: u64, obs: &TransitObservation) -> Self {
+        let mut s = Self::empty(time_s, vehicle_id, pose_seq, ObservationMode::Transit);
+        s.len = obs.len() as u16;
+        s.values.copy_from_slice(obs);
+        s
+    }
+
+    /// Reads the sample back, checking mode, kind and length.
+    pub fn view(&self) -> Result<ObservationView, PayloadError> {
+        let bad_len = PayloadError::BadLength {
+            mode: self.mode,
+            len: self.len,
+        };
+        match self.mode {
+            0 if self.len == 0 => Ok(ObservationView::Hover),
+            1 => {
+                let kind = room_kind_from_code(self.room_kind)
+                    .ok_or(PayloadError::UnknownRoomKind(self.room_kind))?;
+                let mut obs: SearchObservation = [0.0; scoutflow_msg::SEARCH_OBS_LEN];
+                if usize::from(self.len) != obs.len() {
+                    return Err(bad_len);
+                }
+                obs.copy_from_slice(&self.values[..scoutflow_msg::SEARCH_OBS_LEN]);
+                Ok(ObservationView::Search { kind, obs })
+            }
+            2 if usize::from(self.len) == TRANSIT_OBS_LEN => {
+                Ok(ObservationView::Transit { obs: self.values })
+            }
+            0..=2 => Err(bad_len),
+            m => Err(PayloadError::UnknownMode(m)),
+        }
+    }
+}
+
+impl OnboardPayload for ObservationSample {
+    const TOPIC: &'static str = "observation";
+}
+
+/// The local planner's command: the change of the velocity setpoint (SPEC.md's action).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("scoutflow::ActionCommand")]
+#[repr(C)]
+pub struct ActionCommand {
+    /// Time the command was made, seconds.
+    pub time_s: f64,
+    /// Sequence number of the pose sample this command answers.
+    pub pose_seq: u64,
+    /// Vehicle id.
+    pub vehicle_id: u32,
+    /// Change of the body-x setpoint, metres per second.
+    pub dvx_mps: f32,
+    /// Change of the body-y setpoint, metres per second.
+    pub dvy_mps: f32,
+    /// Change of the yaw-rate setpoint, radians per second.
+    pub dyaw_rate_radps: f32,
+}
+
+impl ActionCommand {
+    /// A command from the message type.
+    pub fn new(time_s: f64, vehicle_id: u32, pose_seq: u64, action: LocalAction) -> Self {
+        Self {
+            time_s,
+            pose_seq,
+            vehicle_id,
+            dvx_mps: action.dvx_mps,
+            dvy_mps: action.dvy_mps,
+            dyaw_rate_radps: action.dyaw_rate_radps,
+        }
+    }
+
+    /// The action as the message type.
+    pub fn action(&self) -> LocalAction {
+        LocalAction {
+            dvx_mps: self.dvx_mps,
+            dvy_mps: self.dvy_mps,
+            dyaw_rate_radps: self.dyaw_rate_radps,
+        }
+    }
+}
+
+impl OnboardPayload for ActionCommand {
+    const TOPIC: &'static str = "command";
+}
+
+/// The absolute velocity setpoint that low-level control flies (body frame).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("scoutflow::VelocitySetpoint")]
+#[repr(C)]
+pub struct VelocitySetpoint {
+    /// Time the setpoint was set, seconds.
+    pub time_s: f64,
+    /// Forward speed, metres per second.
+    pub vx_mps: f64,
+    /// Leftward speed, metres per second.
+    pub vy_mps: f64,
+    /// Yaw rate, radians per second.
+    pub yaw_rate_radps: f64,
+    /// Sequence number of the pose sample this setpoint answers.
+    pub pose_seq: u64,
+    /// Vehicle id.
+    pub vehicle_id: u32,
+    /// Explicit padding; always 0.
+    pub reserved: u32,
+}
+
+impl VelocitySetpoint {
+    /// A setpoint from the message type.
+    pub fn new(time_s: f64, vehicle_id: u32, pose_seq: u64, vel: BodyVelocity) -> Self {
+        Self {
+            time_s,
+            vx_mps: vel.vx_mps,
+            vy_mps: vel.vy_mps,
+            yaw_rate_radps: vel.yaw_rate_radps,
+            pose_seq,
+            vehicle_id,
+            reserved: 0,
+        }
+    }
+
+    /// The setpoint as the message type.
+    pub fn velocity(&self) -> BodyVelocity {
+        BodyVelocity::new(self.vx_mps, self.vy_mps, self.yaw_rate_radps)
+    }
+}
+
+impl OnboardPayload for VelocitySetpoint {
+    const TOPIC: &'static str = "setpoint";
+}
+
+/// A tick of the clock: in lockstep mode the simulator advances only when every node has
+/// answered the tick with a [`TickAck`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("scoutflow::ClockTick")]
+#[repr(C)]
+pub struct ClockTick {
+    /// Tick number, counting from 0.
+    pub tick: u64,
+    /// Simulated time at this tick, seconds.
+    pub sim_time_s: f64,
+    /// Simulated time step from this tick to the next, seconds.
+    pub dt_s: f64,
+    /// 1 when this is the last tick (nodes shut down after answering), else 0.
+    pub last: u8,
+    /// Explicit padding; always 0.
+    pub reserved: [u8; 7],
+}
+
+impl OnboardPayload for ClockTick {
+    const TOPIC: &'static str = "clock";
+}
+
+/// A node's answer to a [`ClockTick`]: it has consumed that tick's inputs and sent its outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("scoutflow::TickAck")]
+#[repr(C)]
+pub struct TickAck {
+    /// The tick answered.
+    pub tick: u64,
+    /// Index of the answering node in the graph (assigned by the launcher).
+    pub node_index: u32,
+    /// 0 when the node is fine, otherwise a node-specific failure code.
+    pub status: u32,
+}
+
+impl OnboardPayload for TickAck {
+    const TOPIC: &'static str = "clock_ack";
+}
+
+#[cfg(test)]
+#[path = "payload_tests.rs"]
+mod tests;
