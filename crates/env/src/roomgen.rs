@@ -2,9 +2,7 @@
 
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
-use scoutflow_map::{
-    Map, MapSpec, ObstacleSpec, RoomKind, RoomSpec, ShapeSpec, StartPoseSpec, Vec2,
-};
+use scoutflow_map::{Map, MapSpec, ObstacleSpec, RoomKind, ShapeSpec, Vec2};
 use scoutflow_msg::Pose2;
 use scoutflow_world::World;
 
@@ -85,30 +83,19 @@ pub fn generate_room(rng: &mut ChaCha8Rng, cfg: &SearchConfig) -> Result<Map, En
             shape,
         });
     }
-    let spec = MapSpec {
-        name: format!("generated-{w}x{h}"),
-        description: String::new(),
-        wall_thickness_m: 0.1,
-        max_room_size_m: 10.0,
-        rooms: vec![RoomSpec {
-            id: "room".into(),
-            min: [0.0, 0.0],
-            max: [w, h],
-            kind: if one {
-                RoomKind::OneObstacle
-            } else {
-                RoomKind::Empty
-            },
-        }],
-        walls: Vec::new(),
-        obstacles,
-        doors: Vec::new(),
-        // A corner placeholder: clear of the walls and, by the free ring, of the obstacle.
-        starts: vec![StartPoseSpec {
-            position: [0.5, 0.5],
-            yaw_rad: 0.0,
-        }],
+    let kind = if one {
+        RoomKind::OneObstacle
+    } else {
+        RoomKind::Empty
     };
+    // A corner placeholder start: clear of the walls and, by the free ring, of the obstacle.
+    let spec = MapSpec::single_room(
+        format!("generated-{w}x{h}"),
+        [w, h],
+        kind,
+        obstacles,
+        [0.5, 0.5],
+    );
     Map::from_spec(spec, "generated room").map_err(|e| EnvError::Map(e.to_string()))
 }
 

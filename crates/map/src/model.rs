@@ -306,3 +306,36 @@ impl Map {
 
 /// The edge length of a map cell, metres (the paper's 0.5 m).
 pub const CELL_SIZE_M: f64 = 0.5;
+
+impl MapSpec {
+    /// A map of one room from (0, 0) to `size`, of `kind`, with these obstacles and one start
+    /// position (generated rooms for training and data collection; validate with
+    /// [`Map::from_spec`](crate::Map::from_spec)).
+    pub fn single_room(
+        name: String,
+        size: Vec2,
+        kind: RoomKind,
+        obstacles: Vec<ObstacleSpec>,
+        start: Vec2,
+    ) -> Self {
+        Self {
+            name,
+            description: String::new(),
+            wall_thickness_m: default_wall_thickness(),
+            max_room_size_m: default_max_room_size(),
+            rooms: vec![RoomSpec {
+                id: "room".into(),
+                min: [0.0, 0.0],
+                max: size,
+                kind,
+            }],
+            walls: Vec::new(),
+            obstacles,
+            doors: Vec::new(),
+            starts: vec![StartPoseSpec {
+                position: start,
+                yaw_rad: 0.0,
+            }],
+        }
+    }
+}

@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use scoutflow_local_planner::LocalPlanner;
 use scoutflow_local_planner::recording::{ActionNoise, RecordBuffer, Recorder};
 use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit};
-use scoutflow_map::{Map, MapSpec, ObstacleSpec, RoomKind, RoomSpec, ShapeSpec, StartPoseSpec};
+use scoutflow_map::{Map, MapSpec, ObstacleSpec, RoomKind, ShapeSpec};
 use scoutflow_msg::Pose2;
 use scoutflow_vehicle::{ModelKind, PoseNoise};
 use scoutflow_world::{World, WorldConfig};
@@ -57,25 +57,13 @@ pub fn random_room(rng: &mut ChaCha8Rng) -> Option<Map> {
     } else {
         RoomKind::OneObstacle
     };
-    let spec = MapSpec {
-        name: format!("dart-{w}x{h}"),
-        description: String::new(),
-        wall_thickness_m: 0.1,
-        max_room_size_m: 10.0,
-        rooms: vec![RoomSpec {
-            id: "room".into(),
-            min: [0.0, 0.0],
-            max: [w, h],
-            kind,
-        }],
-        walls: Vec::new(),
+    let spec = MapSpec::single_room(
+        format!("dart-{w}x{h}"),
+        [w, h],
+        kind,
         obstacles,
-        doors: Vec::new(),
-        starts: vec![StartPoseSpec {
-            position: [0.75, 0.75],
-            yaw_rad: 0.0,
-        }],
-    };
+        [0.75, 0.75],
+    );
     Map::from_spec(spec, "generated room").ok()
 }
 
