@@ -34,6 +34,38 @@ def load(path):
         return yaml.safe_load(f)
 
 
+def validate_dataflow_graphs():
+    """The dataflow graphs (`dataflow.yaml` and the good graphs in `tests/graphs/`, not those in
+    `broken/`) against `crates/graph/dataflow.schema.json`, as the rows of SCHEMAS are checked.
+    Returns (failures, files checked)."""
+    schema_path = "crates/graph/dataflow.schema.json"
+    schema = load(os.path.join(ROOT, schema_path))
+    jsonschema.Draft202012Validator.check_schema(schema)
+    validator = jsonschema.Draft202012Validator(schema)
+    failures = 0
+    checked = 0
+    for pattern in ("dataflow.yaml", "tests/graphs/*.yaml"):
+        files = sorted(glob.glob(os.path.join(ROOT, pattern)))
+        if not files:
+            print(f"{pattern}: no file matches (schema {schema_path})", file=sys.stderr)
+            failures += 1
+        for path in files:
+            rel = os.path.relpath(path, ROOT)
+            try:
+                doc = load(path)
+            except yaml.YAMLError as e:
+                print(f"{rel}: not readable: {e}", file=sys.stderr)
+                failures += 1
+                continue
+            errors = sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))
+            for e in errors:
+                where = "/".join(str(p) for p in e.absolute_path) or "(top)"
+                print(f"{rel}: {where}: {e.message} (schema {schema_path})", file=sys.stderr)
+            failures += len(errors)
+            checked += 1
+    return failures, checked
+
+
 def main():
     failures = 0
     checked = 0
@@ -59,6 +91,9 @@ def main():
                 print(f"{rel}: {where}: {e.message} (schema {schema_path})", file=sys.stderr)
             failures += len(errors)
             checked += 1
+    graph_failures, graph_checked = validate_dataflow_graphs()
+    failures += graph_failures
+    checked += graph_checked
     if failures:
         print(f"{failures} schema error(s)", file=sys.stderr)
         return 1

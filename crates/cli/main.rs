@@ -5,6 +5,7 @@
 mod check_map;
 mod eval;
 mod identify;
+mod launch;
 mod policies;
 mod render;
 mod run;
@@ -42,17 +43,32 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Train a policy from its config (policies/configs/*.toml): ONNX, sidecar, learning curve.
     Train(train::TrainArgs),
+    /// Launch a dataflow graph (dataflow.yaml): every node a process, supervised.
+    Launch(launch::LaunchArgs),
+    /// Follow a mission over the network: vehicles coming and going, per-room progress.
+    GroundStation(launch::GroundStationArgs),
+    /// Run one node of a graph (started by `launch`).
+    #[command(hide = true)]
+    Node(launch::NodeArgs),
 }
 
 fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    // Node processes say what they do (their lines reach the launcher's output); the rest warns.
+    let default_filter = match cli.command {
+        Command::Node(_) => "warn,scoutflow_launch=info",
+        _ => "warn",
+    };
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_filter)),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_target(false)
+        .without_time()
         .init();
-    let cli = Cli::parse();
     let result = match &cli.command {
         Command::CheckMap(args) => check_map::run(args),
         Command::Eval(args) => eval::run(args),
@@ -60,6 +76,9 @@ fn main() -> std::process::ExitCode {
         Command::Run(args) => run::run(args),
         Command::Render(args) => render::run(args),
         Command::Identify(args) => identify::run(args).map(|()| std::process::ExitCode::SUCCESS),
+        Command::Launch(args) => launch::run_launch(args),
+        Command::GroundStation(args) => launch::run_ground_station(args),
+        Command::Node(args) => launch::run_node_cmd(args),
     };
     match result {
         Ok(code) => code,

@@ -8,12 +8,17 @@
 
 mod case1;
 mod case2;
+mod case3;
 mod common;
 mod paper;
 mod pictures;
 
 pub use case1::{Case1Options, Case1Report, Case1Row, eval_case1};
 pub use case2::{Case2Options, Case2Report, Case2Row, eval_case2};
+pub use case3::{
+    CASE3_RATIO_GOAL, CASE3_WORLDS, Case3Options, Case3Report, Case3Row, case3_pictures,
+    eval_case3, scripted_contender,
+};
 pub use common::{Contender, EvalError, PlannerFactory, Trial, draw_start};
-pub use paper::{PaperCase1, PaperCase2, PaperReference};
+pub use paper::{PaperCase1, PaperCase2, PaperCase3, PaperReference};
 pub use pictures::{coverage_chart, trajectory_picture};

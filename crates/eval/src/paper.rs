@@ -41,6 +41,17 @@ impl PaperCase2 {
     }
 }
 
+/// One world x pose of the paper's case 3 figures: the time until every room was searched.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct PaperCase3 {
+    /// World, in Scoutflow's map names (`case3-four-rooms`, ...).
+    pub world: String,
+    /// `clean` or `noisy`.
+    pub pose: String,
+    /// Time until every room was searched, seconds.
+    pub time_s: f64,
+}
+
 /// The reference file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct PaperReference {
@@ -50,6 +61,9 @@ pub struct PaperReference {
     pub case1: Vec<PaperCase1>,
     /// Case 2 rows.
     pub case2: Vec<PaperCase2>,
+    /// Case 3 rows (empty in a reference file that has none).
+    #[serde(default)]
+    pub case3: Vec<PaperCase3>,
 }
 
 impl PaperReference {
@@ -71,5 +85,12 @@ impl PaperReference {
     /// The paper's case 2 row for a pose.
     pub fn case2_row(&self, pose: &str) -> Option<&PaperCase2> {
         self.case2.iter().find(|r| r.pose == pose)
+    }
+
+    /// The paper's case 3 row for a world and pose.
+    pub fn case3_row(&self, world: &str, pose: &str) -> Option<&PaperCase3> {
+        self.case3
+            .iter()
+            .find(|r| r.world == world && r.pose == pose)
     }
 }

@@ -8,10 +8,12 @@
 
 pub mod dataset;
 mod mission;
+pub mod parts;
 mod trace;
 
 pub use mission::{
-    Goal, MissionConfig, MissionSummary, RoomSummary, RunnerError, mission_bound_s, room_distances,
-    run_mission, run_mission_with,
+    Goal, MissionConfig, MissionSummary, RoomSummary, RunnerError, local_input, run_mission,
+    run_mission_with,
 };
+pub use parts::{mission_bound_s, room_distances};
 pub use trace::{TraceHeader, TraceRecord, TraceSample, read_trace};

@@ -34,6 +34,7 @@ fn child(role: &str) -> BenchResult<()> {
         "ipc" => probe::ipc_echo(&scope, IDLE)?,
         _ => {
             let options = ZenohOptions {
+                mode: Default::default(),
                 listen: vec![format!("tcp/127.0.0.1:{}", std::env::var(PORT)?)],
                 ..ZenohOptions::default()
             };
@@ -101,6 +102,7 @@ fn main() -> BenchResult<()> {
         .port();
     let echo = spawn("zenoh", &mission, port)?;
     let options = ZenohOptions {
+        mode: Default::default(),
         connect: vec![format!("tcp/127.0.0.1:{port}")],
         ..ZenohOptions::default()
     };

@@ -20,17 +20,18 @@ pub mod wire;
 pub use cleanup::{CleanupError, CleanupReport, clean_domain, leftover_files};
 pub use offboard::{
     MissionKeys, OffboardError, Presence, StateQueryable, VehicleWatcher, WirePublisher,
-    WireSubscriber, ZenohOptions, declare_alive, query_state,
+    WireSubscriber, ZenohMode, ZenohOptions, declare_alive, query_state,
 };
 pub use onboard::{
     OnboardError, OnboardNode, OnboardPublisher, OnboardSubscriber, VehicleScope,
     init_iceoryx2_logging,
 };
 pub use payload::{
-    ActionCommand, ClockTick, ObservationMode, ObservationSample, ObservationView, OnboardPayload,
-    PayloadError, PoseSample, TickAck, VelocitySetpoint,
+    ActionCommand, ClockTick, GlobalObsSample, MAX_ROOMS, MapStatusSample, ObservationMode,
+    ObservationSample, ObservationView, ObservationWire, OnboardPayload, PayloadError, PlanSample,
+    PortPayload, PoseSample, TickAck, VelocitySetpoint,
 };
 pub use wire::{
     CodecError, DropCounter, DropCounts, GlobalPlan, MapUpdate, MissionPhase, MissionState,
-    VehicleMode, VehicleStatus, WireMessage, decode, encode,
+    RoomProgress, VehicleMode, VehicleStatus, WireMessage, decode, encode,
 };

@@ -49,9 +49,33 @@ fn zerr(what: impl Into<String>) -> impl FnOnce(zenoh::Error) -> OffboardError {
     move |source| OffboardError::Zenoh { what, source }
 }
 
+/// The role of a Zenoh session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ZenohMode {
+    /// A peer: talks to the peers and routers it connects to or is connected from.
+    #[default]
+    Peer,
+    /// A client: talks only through the router it connects to.
+    Client,
+    /// A router: routes between the clients and peers connected to it (the launcher runs one).
+    Router,
+}
+
+impl ZenohMode {
+    fn as_str(self) -> &'static str {
+        match self {
+            ZenohMode::Peer => "peer",
+            ZenohMode::Client => "client",
+            ZenohMode::Router => "router",
+        }
+    }
+}
+
 /// How a process joins the Zenoh network.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct ZenohOptions {
+    /// Session role.
+    pub mode: ZenohMode,
     /// Endpoints to listen on, for example `tcp/127.0.0.1:7447`.
     pub listen: Vec<String>,
     /// Endpoints to connect to, for example `tcp/HOST:7447`.
@@ -61,7 +85,7 @@ pub struct ZenohOptions {
 }
 
 impl ZenohOptions {
-    /// The peer-mode configuration of these options.
+    /// The Zenoh configuration of these options.
     pub fn to_config(&self) -> Result<Config, OffboardError> {
         let mut config = Config::default();
         let mut set = |key: &str, value: String| {
@@ -76,7 +100,7 @@ impl ZenohOptions {
             let quoted: Vec<String> = v.iter().map(|s| format!("{s:?}")).collect();
             format!("[{}]", quoted.join(","))
         };
-        set("mode", "\"peer\"".to_string())?;
+        set("mode", format!("{:?}", self.mode.as_str()))?;
         set("listen/endpoints", list(&self.listen))?;
         set("connect/endpoints", list(&self.connect))?;
         set(

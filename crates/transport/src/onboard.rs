@@ -9,7 +9,7 @@
 
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -253,6 +253,7 @@ impl OnboardNode {
             service: ports.service,
             publisher,
             notifier,
+            factory: ports.pubsub,
         })
     }
 
@@ -296,11 +297,19 @@ struct Ports<T: OnboardPayload> {
 }
 
 /// Sends `T` samples and wakes the subscribers' listeners.
-#[derive(Debug)]
 pub struct OnboardPublisher<T: OnboardPayload> {
     service: String,
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    factory: iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+}
+
+impl<T: OnboardPayload> std::fmt::Debug for OnboardPublisher<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OnboardPublisher")
+            .field("service", &self.service)
+            .finish_non_exhaustive()
+    }
 }
 
 impl<T: OnboardPayload> OnboardPublisher<T> {
@@ -320,6 +329,12 @@ impl<T: OnboardPayload> OnboardPublisher<T> {
     /// The full service name.
     pub fn service(&self) -> &str {
         &self.service
+    }
+
+    /// Subscribers connected to the service now (of every node, this one's included).
+    pub fn subscribers(&self) -> usize {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        self.factory.dynamic_config().number_of_subscribers()
     }
 }
 
@@ -368,9 +383,12 @@ impl<T: OnboardPayload> OnboardSubscriber<T> {
             if left.is_zero() {
                 return Ok(None);
             }
-            self.listener
-                .timed_wait(|_| {}, left)
-                .map_err(|e| self.recv_err(&e))?;
+            match self.listener.timed_wait(|_| {}, left) {
+                // A signal (SIGTERM to stop the node) woke the wait: look again; the caller
+                // sees its stop flag on return.
+                Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(self.recv_err(&e)),
+            }
         }
     }
 

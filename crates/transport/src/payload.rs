@@ -8,11 +8,14 @@
 // plain-number fields guarantee, which the derive itself checks field by field.
 #![allow(unsafe_code)]
 
+use crate::wire::WireMessage;
 use iceoryx2::prelude::ZeroCopySend;
 use scoutflow_map::RoomKind;
 use scoutflow_msg::{
-    BodyVelocity, LocalAction, Pose2, SearchObservation, TRANSIT_OBS_LEN, TransitObservation,
+    BodyVelocity, GlobalObservation, LocalAction, Pose2, SearchObservation, TRANSIT_OBS_LEN,
+    TransitObservation,
 };
+use serde::{Deserialize, Serialize};
 
 /// Capacity of [`ObservationSample::values`] (the longer of the two observation vectors).
 pub const OBSERVATION_CAPACITY: usize = TRANSIT_OBS_LEN;
@@ -24,7 +27,7 @@ pub trait OnboardPayload: ZeroCopySend + Copy + core::fmt::Debug + Send + 'stati
 }
 
 /// One pose sample: the pose estimate and the measured body velocity of a vehicle at a time.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("scoutflow::PoseSample")]
 #[repr(C)]
 pub struct PoseSample {
@@ -168,6 +171,15 @@ pub enum PayloadError {
     /// The room kind code is unknown.
     #[error("unknown room kind code {0}")]
     UnknownRoomKind(u8),
+    /// A room index beyond the map's rooms.
+    #[error("room {0} does not exist")]
+    NoSuchRoom(u32),
+    /// A room count of 0 or above the payload's capacity.
+    #[error("room count {0} is not in 1..=32")]
+    RoomCount(u32),
+    /// An action or event code that is unknown.
+    #[error("unknown action code {0}")]
+    UnknownAction(u8),
     /// The length does not match the mode.
     #[error("observation length {len} does not fit mode {mode}")]
     BadLength {
@@ -251,7 +263,7 @@ impl OnboardPayload for ObservationSample {
 }
 
 /// The local planner's command: the change of the velocity setpoint (SPEC.md's action).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("scoutflow::ActionCommand")]
 #[repr(C)]
 pub struct ActionCommand {
@@ -297,7 +309,7 @@ impl OnboardPayload for ActionCommand {
 }
 
 /// The absolute velocity setpoint that low-level control flies (body frame).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("scoutflow::VelocitySetpoint")]
 #[repr(C)]
 pub struct VelocitySetpoint {
@@ -313,12 +325,13 @@ pub struct VelocitySetpoint {
     pub pose_seq: u64,
     /// Vehicle id.
     pub vehicle_id: u32,
-    /// Explicit padding; always 0.
-    pub reserved: u32,
+    /// 1 when the local planner computed this setpoint on this tick (it acts every second
+    /// tick), 0 when it repeats the previous one.
+    pub fresh: u32,
 }
 
 impl VelocitySetpoint {
-    /// A setpoint from the message type.
+    /// A setpoint from the message type (marked fresh).
     pub fn new(time_s: f64, vehicle_id: u32, pose_seq: u64, vel: BodyVelocity) -> Self {
         Self {
             time_s,
@@ -327,7 +340,7 @@ impl VelocitySetpoint {
             yaw_rate_radps: vel.yaw_rate_radps,
             pose_seq,
             vehicle_id,
-            reserved: 0,
+            fresh: 1,
         }
     }
 
@@ -343,7 +356,7 @@ impl OnboardPayload for VelocitySetpoint {
 
 /// A tick of the clock: in lockstep mode the simulator advances only when every node has
 /// answered the tick with a [`TickAck`].
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("scoutflow::ClockTick")]
 #[repr(C)]
 pub struct ClockTick {
@@ -364,7 +377,7 @@ impl OnboardPayload for ClockTick {
 }
 
 /// A node's answer to a [`ClockTick`]: it has consumed that tick's inputs and sent its outputs.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("scoutflow::TickAck")]
 #[repr(C)]
 pub struct TickAck {
@@ -378,6 +391,313 @@ pub struct TickAck {
 
 impl OnboardPayload for TickAck {
     const TOPIC: &'static str = "clock_ack";
+}
+
+/// Most rooms a launched graph's payloads carry (the global observation's bitmask, the map
+/// status's per-room counts).
+pub const MAX_ROOMS: usize = 32;
+
+/// The global planner's input (SPEC.md's global observation), sent when a macro action is due.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("scoutflow::GlobalObsSample")]
+#[repr(C)]
+pub struct GlobalObsSample {
+    /// Request number, counting from 1 per map manager; the plan answering it carries it back.
+    pub seq: u64,
+    /// Time of the request, seconds.
+    pub time_s: f64,
+    /// Vehicle id.
+    pub vehicle_id: u32,
+    /// The room the vehicle is in.
+    pub location: u32,
+    /// Number of rooms of the map (at most [`MAX_ROOMS`]).
+    pub n_rooms: u32,
+    /// Explicit padding; always 0.
+    pub reserved: u32,
+    /// Bit r set: room r is searched.
+    pub searched_mask: u64,
+}
+
+impl GlobalObsSample {
+    /// A request from the message type; `None` when the map has more than [`MAX_ROOMS`] rooms
+    /// or the location is not one of them.
+    pub fn new(seq: u64, time_s: f64, vehicle_id: u32, obs: &GlobalObservation) -> Option<Self> {
+        let n = obs.searched.len();
+        if n > MAX_ROOMS || obs.location >= n {
+            return None;
+        }
+        let mask = obs
+            .searched
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| **s)
+            .fold(0u64, |m, (r, _)| m | (1 << r));
+        Some(Self {
+            seq,
+            time_s,
+            vehicle_id,
+            location: obs.location as u32,
+            n_rooms: n as u32,
+            reserved: 0,
+            searched_mask: mask,
+        })
+    }
+
+    /// The checked global observation.
+    pub fn observation(&self) -> Result<GlobalObservation, PayloadError> {
+        let n = self.n_rooms as usize;
+        if n == 0 || n > MAX_ROOMS {
+            return Err(PayloadError::RoomCount(self.n_rooms));
+        }
+        if self.location as usize >= n {
+            return Err(PayloadError::NoSuchRoom(self.location));
+        }
+        if n < 64 && self.searched_mask >> n != 0 {
+            return Err(PayloadError::NoSuchRoom(
+                63 - self.searched_mask.leading_zeros(),
+            ));
+        }
+        Ok(GlobalObservation {
+            location: self.location as usize,
+            searched: (0..n).map(|r| self.searched_mask & (1 << r) != 0).collect(),
+        })
+    }
+}
+
+impl OnboardPayload for GlobalObsSample {
+    const TOPIC: &'static str = "global";
+}
+
+/// The global planner's answer to a [`GlobalObsSample`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("scoutflow::PlanSample")]
+#[repr(C)]
+pub struct PlanSample {
+    /// The request answered ([`GlobalObsSample::seq`]).
+    pub seq: u64,
+    /// Vehicle id.
+    pub vehicle_id: u32,
+    /// The room to search (when it is the vehicle's location) or fly to.
+    pub room: u32,
+    /// 0: go to (or search) `room`; 1: nothing left, finish.
+    pub action: u8,
+    /// Explicit padding; always 0.
+    pub reserved: [u8; 7],
+}
+
+impl PlanSample {
+    /// The answer to request `seq`: a room, or `None` for "finish".
+    pub fn new(seq: u64, vehicle_id: u32, decision: Option<usize>) -> Self {
+        Self {
+            seq,
+            vehicle_id,
+            room: decision.map_or(0, |r| r as u32),
+            action: u8::from(decision.is_none()),
+            reserved: [0; 7],
+        }
+    }
+
+    /// The checked decision: `Some(room)` or `None` (finish); `n_rooms` bounds the room.
+    pub fn decision(&self, n_rooms: usize) -> Result<Option<usize>, PayloadError> {
+        match self.action {
+            0 if (self.room as usize) < n_rooms => Ok(Some(self.room as usize)),
+            0 => Err(PayloadError::NoSuchRoom(self.room)),
+            1 => Ok(None),
+            a => Err(PayloadError::UnknownAction(a)),
+        }
+    }
+}
+
+impl OnboardPayload for PlanSample {
+    const TOPIC: &'static str = "plan";
+}
+
+/// The map manager's answer to a tick, for the clock source: what completed, what was done
+/// about the plan, the task in hand, and the believed explored cells per room.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("scoutflow::MapStatusSample")]
+#[repr(C)]
+pub struct MapStatusSample {
+    /// Time of the tick, seconds.
+    pub time_s: f64,
+    /// The pose sample (tick) answered.
+    pub pose_seq: u64,
+    /// Vehicle id.
+    pub vehicle_id: u32,
+    /// Room of the task in hand (the location when idle).
+    pub room: u32,
+    /// Room of the completed macro action (when `completed` is not 0).
+    pub completed_room: u32,
+    /// Room of the action taken (search and move).
+    pub action_room: u32,
+    /// Task in hand: 0 idle, 1 search, 2 transit.
+    pub mode: u8,
+    /// Completed this tick: 0 nothing, 1 searched, 2 arrived.
+    pub completed: u8,
+    /// Done about the plan this tick: 0 nothing, 1 search, 2 move, 3 done, 4 stuck.
+    pub action: u8,
+    /// Number of valid entries of `belief_explored`.
+    pub n_rooms: u8,
+    /// Explicit padding; always 0.
+    pub reserved: u32,
+    /// Cells the map manager believes explored, per room.
+    pub belief_explored: [u32; MAX_ROOMS],
+}
+
+impl Default for MapStatusSample {
+    fn default() -> Self {
+        Self {
+            time_s: 0.0,
+            pose_seq: 0,
+            vehicle_id: 0,
+            room: 0,
+            completed_room: 0,
+            action_room: 0,
+            mode: 0,
+            completed: 0,
+            action: 0,
+            n_rooms: 0,
+            reserved: 0,
+            belief_explored: [0; MAX_ROOMS],
+        }
+    }
+}
+
+impl MapStatusSample {
+    /// Checks the codes: mode, completed and action in range, `n_rooms` at most [`MAX_ROOMS`],
+    /// rooms below `n_rooms`.
+    pub fn check(&self) -> Result<(), PayloadError> {
+        let n = usize::from(self.n_rooms);
+        if n == 0 || n > MAX_ROOMS {
+            return Err(PayloadError::RoomCount(u32::from(self.n_rooms)));
+        }
+        if self.mode > 2 {
+            return Err(PayloadError::UnknownMode(self.mode));
+        }
+        if self.completed > 2 {
+            return Err(PayloadError::UnknownAction(self.completed));
+        }
+        if self.action > 4 {
+            return Err(PayloadError::UnknownAction(self.action));
+        }
+        for room in [self.room, self.completed_room, self.action_room] {
+            if room as usize >= n {
+                return Err(PayloadError::NoSuchRoom(room));
+            }
+        }
+        Ok(())
+    }
+
+    /// The believed explored cells of the valid rooms.
+    pub fn belief(&self) -> Vec<usize> {
+        self.belief_explored[..usize::from(self.n_rooms).min(MAX_ROOMS)]
+            .iter()
+            .map(|&c| c as usize)
+            .collect()
+    }
+}
+
+impl OnboardPayload for MapStatusSample {
+    const TOPIC: &'static str = "status";
+}
+
+/// The Zenoh form of an [`ObservationSample`]: only the valid values travel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObservationWire {
+    /// See [`ObservationSample::time_s`].
+    pub time_s: f64,
+    /// See [`ObservationSample::pose_seq`].
+    pub pose_seq: u64,
+    /// See [`ObservationSample::vehicle_id`].
+    pub vehicle_id: u32,
+    /// See [`ObservationSample::mode`].
+    pub mode: u8,
+    /// See [`ObservationSample::room_kind`].
+    pub room_kind: u8,
+    /// The valid values.
+    pub values: Vec<f32>,
+}
+
+/// A payload that travels on either transport: as itself over iceoryx2, as [`Self::Wire`] over
+/// Zenoh. Which one an edge uses follows from where its nodes live (`scoutflow-graph`).
+pub trait PortPayload: OnboardPayload {
+    /// The off-board form.
+    type Wire: WireMessage;
+    /// The off-board form of this sample.
+    fn to_wire(&self) -> Self::Wire;
+    /// A sample from its off-board form, checked.
+    fn from_wire(wire: Self::Wire) -> Result<Self, PayloadError>;
+}
+
+macro_rules! same_on_the_wire {
+    ($($t:ty = $kind:expr),* $(,)?) => {$(
+        impl WireMessage for $t {
+            const KIND: u8 = $kind;
+        }
+        impl PortPayload for $t {
+            type Wire = $t;
+            fn to_wire(&self) -> $t {
+                *self
+            }
+            fn from_wire(wire: $t) -> Result<Self, PayloadError> {
+                Ok(wire)
+            }
+        }
+    )*};
+}
+
+same_on_the_wire!(
+    PoseSample = 16,
+    VelocitySetpoint = 17,
+    ClockTick = 18,
+    TickAck = 19,
+    ActionCommand = 20,
+    GlobalObsSample = 21,
+    PlanSample = 22,
+    MapStatusSample = 23,
+);
+
+impl WireMessage for ObservationWire {
+    const KIND: u8 = 24;
+}
+
+impl PortPayload for ObservationSample {
+    type Wire = ObservationWire;
+
+    fn to_wire(&self) -> ObservationWire {
+        let n = usize::from(self.len).min(OBSERVATION_CAPACITY);
+        ObservationWire {
+            time_s: self.time_s,
+            pose_seq: self.pose_seq,
+            vehicle_id: self.vehicle_id,
+            mode: self.mode,
+            room_kind: self.room_kind,
+            values: self.values[..n].to_vec(),
+        }
+    }
+
+    fn from_wire(wire: ObservationWire) -> Result<Self, PayloadError> {
+        let n = wire.values.len();
+        if n > OBSERVATION_CAPACITY {
+            return Err(PayloadError::BadLength {
+                mode: wire.mode,
+                len: u16::try_from(n).unwrap_or(u16::MAX),
+            });
+        }
+        let mut values = [0.0; OBSERVATION_CAPACITY];
+        values[..n].copy_from_slice(&wire.values);
+        let sample = Self {
+            time_s: wire.time_s,
+            pose_seq: wire.pose_seq,
+            vehicle_id: wire.vehicle_id,
+            mode: wire.mode,
+            room_kind: wire.room_kind,
+            len: n as u16,
+            values,
+        };
+        sample.view()?;
+        Ok(sample)
+    }
 }
 
 #[cfg(test)]

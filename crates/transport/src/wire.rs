@@ -46,6 +46,8 @@ pub struct RoomProgress {
     pub explored_m2: f64,
     /// Area of the room's free cells, square metres.
     pub total_m2: f64,
+    /// Whether the room reached the search threshold (or was marked searched).
+    pub searched: bool,
 }
 
 /// A vehicle's status, published on `.../uav/<id>/status`.

@@ -24,6 +24,7 @@ fn status() -> impl Strategy<Value = VehicleStatus> {
         room,
         explored_m2: e,
         total_m2: t,
+        searched: room.is_multiple_of(2),
     });
     (
         any::<u32>(),

@@ -36,6 +36,7 @@ fn child_role() {
         "zenoh" => {
             let port = std::env::var(PORT).unwrap();
             let options = ZenohOptions {
+                mode: Default::default(),
                 listen: vec![format!("tcp/127.0.0.1:{port}")],
                 ..ZenohOptions::default()
             };
@@ -225,6 +226,7 @@ fn zenoh_between_two_processes() {
     let port = free_port();
     let child = spawn("zenoh", &mission, Some(port));
     let options = ZenohOptions {
+        mode: Default::default(),
         connect: vec![format!("tcp/127.0.0.1:{port}")],
         ..ZenohOptions::default()
     };

@@ -1,0 +1,219 @@
+//! `scoutflow launch`, `scoutflow node` and `scoutflow ground-station`: the launched dataflow.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Args;
+use scoutflow_graph::{ClockMode, Overrides, PoseKind, load_graph};
+use scoutflow_launch::Shutdown;
+use scoutflow_launch::hosts::{NodeRun, run_node};
+use scoutflow_launch::supervisor::{LaunchOptions, launch};
+use scoutflow_transport::{ZenohMode, ZenohOptions};
+
+/// Values that replace the graph's, for one launch.
+#[derive(Args, Debug, Clone)]
+pub struct OverrideArgs {
+    /// Mission name (names the Zenoh keys and shared-memory files; two launches on one machine
+    /// need two names).
+    #[arg(long)]
+    pub mission: Option<String>,
+    /// Map file instead of the graph's `world.map` (relative to the current folder).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// Seed instead of the graph's.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Pose estimates: clean or noisy, instead of the graph's.
+    #[arg(long)]
+    pub pose: Option<PoseKind>,
+    /// Zenoh endpoint of the launcher's router instead of the graph's `network.listen`, for
+    /// example tcp/127.0.0.1:7450.
+    #[arg(long)]
+    pub listen: Option<String>,
+    /// Clock: lockstep (as fast as the machine allows, same result as `scoutflow run`) or
+    /// realtime.
+    #[arg(long)]
+    pub clock: Option<ClockMode>,
+    /// Mission time limit, simulated seconds.
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+}
+
+impl OverrideArgs {
+    fn overrides(&self) -> Overrides {
+        Overrides {
+            mission: self.mission.clone(),
+            map: self.map.clone(),
+            seed: self.seed,
+            pose: self.pose,
+            listen: self.listen.clone(),
+            clock_mode: self.clock,
+            time_limit_s: self.time_limit,
+        }
+    }
+}
+
+/// Launch a dataflow graph: every node a process, supervised.
+///
+/// The graph is checked first (nothing starts when it is refused; every problem is named with
+/// its line). Then the launcher opens the Zenoh router at `network.listen`, starts each node,
+/// prints their health, restarts nodes per their `restart` policy, and ends with the mission:
+/// exit 0 when every room was searched, 2 when the mission did not complete, 1 when a node
+/// failed for good, 130 on Ctrl-C / SIGTERM (every node is stopped and the shared-memory files
+/// are removed in every case).
+///
+///   scoutflow launch dataflow.yaml
+///   scoutflow launch dataflow.yaml --pose noisy --seed 3 --trace out/launched.jsonl
+///   scoutflow launch dataflow.yaml --clock realtime
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct LaunchArgs {
+    /// The graph file.
+    #[arg(default_value = "dataflow.yaml")]
+    pub graph: PathBuf,
+    #[command(flatten)]
+    pub overrides: OverrideArgs,
+    /// Write the simulator's trace here (JSON lines, as `scoutflow run --trace`).
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// Folder for the run's files (summary.json); default a fresh folder under /tmp.
+    #[arg(long)]
+    pub run_dir: Option<PathBuf>,
+    /// Seconds between health lines (0: none).
+    #[arg(long, default_value_t = 5.0)]
+    pub health_every: f64,
+    /// Do not relay the nodes' output.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print the launch report (summary, nodes, memory) as one JSON object at the end.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `launch`.
+pub fn run_launch(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
+    let shutdown = Shutdown::on_signals().context("installing the signal handlers")?;
+    let opts = LaunchOptions {
+        graph: args.graph.clone(),
+        overrides: args.overrides.overrides(),
+        run_dir: args.run_dir.clone(),
+        trace: args.trace.clone(),
+        health_every: (args.health_every > 0.0).then(|| Duration::from_secs_f64(args.health_every)),
+        relay_output: !args.quiet,
+    };
+    let report = launch(&opts, &shutdown)?;
+    let mem: Vec<String> = report
+        .nodes
+        .iter()
+        .map(|n| {
+            format!(
+                "{} {}",
+                n.id,
+                n.peak_rss_kib
+                    .map_or("?".to_string(), |k| format!("{:.1} MiB", k as f64 / 1024.0))
+            )
+        })
+        .collect();
+    println!("launch: peak resident memory: {}", mem.join(", "));
+    if let Some(s) = &report.summary {
+        let rtf = s["sim_time_s"].as_f64().unwrap_or(0.0) / report.wall_s.max(1e-9);
+        println!(
+            "launch: {:.1} s simulated in {:.2} s wall including start-up ({rtf:.0}x real time)",
+            s["sim_time_s"].as_f64().unwrap_or(0.0),
+            report.wall_s
+        );
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    }
+    println!("launch: exit {}", report.exit_code);
+    Ok(ExitCode::from(u8::try_from(report.exit_code).unwrap_or(1)))
+}
+
+/// Run one node of a graph (the launcher starts these; run by hand to debug one node).
+#[derive(Args, Debug)]
+pub struct NodeArgs {
+    /// The graph file.
+    #[arg(long)]
+    pub graph: PathBuf,
+    /// The node id.
+    #[arg(long)]
+    pub node: String,
+    /// Folder for the run's files.
+    #[arg(long)]
+    pub run_dir: PathBuf,
+    /// Trace file of the simulator.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    #[command(flatten)]
+    pub overrides: OverrideArgs,
+}
+
+/// Runs `node`.
+pub fn run_node_cmd(args: &NodeArgs) -> anyhow::Result<ExitCode> {
+    scoutflow_transport::init_iceoryx2_logging();
+    let shutdown = Shutdown::on_signals().context("installing the signal handlers")?;
+    let graph = load_graph(&args.graph, &args.overrides.overrides())?;
+    let run = NodeRun {
+        graph: Arc::new(graph),
+        node: args.node.clone(),
+        run_dir: args.run_dir.clone(),
+        trace: args.trace.clone(),
+    };
+    let code = run_node(&run, &shutdown).with_context(|| format!("node {}", args.node))?;
+    Ok(ExitCode::from(u8::try_from(code).unwrap_or(1)))
+}
+
+/// Follow a mission from anywhere on the network: vehicles coming and going, per-room progress.
+///
+/// Connects to the launcher's Zenoh router (the graph's `network.listen`) or to any peer of the
+/// mission, asks for the mission state, then prints what the vehicles report.
+///
+///   scoutflow ground-station --connect tcp/127.0.0.1:7447
+///   scoutflow ground-station --connect tcp/10.0.0.5:7447 --mission demo --print-every 5
+#[derive(Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct GroundStationArgs {
+    /// Zenoh endpoint to connect to, for example tcp/HOST:7447 (repeat for several).
+    #[arg(long, required = true)]
+    pub connect: Vec<String>,
+    /// Zenoh endpoint to listen on as well, for example tcp/0.0.0.0:7448.
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// Mission name.
+    #[arg(long, default_value = "demo")]
+    pub mission: String,
+    /// Seconds of mission time between progress lines.
+    #[arg(long, default_value_t = 10.0)]
+    pub print_every: f64,
+    /// Stop after this many wall seconds (default: until Ctrl-C).
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+/// Runs `ground-station`.
+pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> {
+    let shutdown = Shutdown::on_signals().context("installing the signal handlers")?;
+    let opts = ZenohOptions {
+        mode: ZenohMode::Peer,
+        listen: args.listen.clone(),
+        connect: args.connect.clone(),
+        multicast_scouting: false,
+    };
+    let until = args
+        .duration
+        .map(|s| Instant::now() + Duration::from_secs_f64(s.max(0.0)));
+    let gs =
+        scoutflow_launch::ground::follow(&opts, &args.mission, args.print_every, until, &shutdown)?;
+    println!(
+        "ground station: saw {} vehicle(s){}",
+        gs.vehicles().len(),
+        gs.mission_state()
+            .map(|s| format!("; mission {:?}", s.phase))
+            .unwrap_or_default()
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,524 @@
+//! Case 3: the whole framework in the three worlds of the paper's Figure 9 (four rooms with
+//! central walls; a hall with an adjoined room; four rooms with central walls and obstacles),
+//! clean and noisy pose: the time until every room is at least 50 % searched, beside the
+//! mission's kinematic lower bound (SPEC.md).
+//!
+//! Every mission starts at the map's start pose 0 (the paper's single-vehicle start), so a launched
+//! mission of the same world and seed is comparable row for row; the seed drives the pose noise.
+
+use std::path::{Path, PathBuf};
+
+use scoutflow_local_planner::LocalPlanner;
+use scoutflow_map::{RoomKind, load_map};
+use scoutflow_render::{Chart, Series, render_chart};
+use scoutflow_runner::{MissionConfig, MissionSummary, run_mission_with};
+use scoutflow_vehicle::{Limits, ModelKind, PoseNoise};
+use serde::Serialize;
+
+use crate::case1::pose_name;
+use crate::common::{Contender, EvalError, Trial, fmt_opt};
+use crate::paper::PaperReference;
+
+/// The three worlds of case 3, by map name (`<maps_dir>/<name>.yaml`).
+pub const CASE3_WORLDS: [&str; 3] = [
+    "case3-four-rooms",
+    "case3-hall",
+    "case3-four-rooms-obstacles",
+];
+
+/// The goal: every mission within this factor of its kinematic lower bound.
+pub const CASE3_RATIO_GOAL: f64 = 1.4;
+
+/// The scripted local planner as a contender (named `scripted`), case 3's default planner.
+pub fn scripted_contender(limits: Limits) -> Contender {
+    Contender {
+        name: "scripted".to_string(),
+        room_kinds: vec![RoomKind::Empty, RoomKind::OneObstacle, RoomKind::General],
+        make: Box::new(move || Ok(LocalPlanner::scripted(limits))),
+    }
+}
+
+/// How to run case 3.
+#[derive(Debug, Clone)]
+pub struct Case3Options {
+    /// Folder holding the worlds' map files.
+    pub maps_dir: PathBuf,
+    /// Seeds of the noisy-pose missions, one mission each.
+    pub noisy_seeds: Vec<u64>,
+    /// Seed of the clean-pose mission.
+    pub clean_seed: u64,
+    /// Vehicle model (SPEC.md: iris).
+    pub model: ModelKind,
+    /// Mission limit, simulated seconds.
+    pub time_limit_s: f64,
+    /// Global planner name: `exact` or `greedy`.
+    pub global_planner: String,
+    /// View radius, metres.
+    pub view_radius_m: f64,
+    /// Worlds to run, by map name.
+    pub worlds: Vec<String>,
+}
+
+impl Default for Case3Options {
+    fn default() -> Self {
+        Self {
+            maps_dir: "maps".into(),
+            noisy_seeds: (3001..=3005).collect(),
+            clean_seed: 3000,
+            model: ModelKind::Iris,
+            time_limit_s: 1800.0,
+            global_planner: "exact".to_string(),
+            view_radius_m: 1.0,
+            worlds: CASE3_WORLDS.iter().map(|w| w.to_string()).collect(),
+        }
+    }
+}
+
+/// One mission of the case 3 table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Case3Row {
+    /// World (map name).
+    pub world: String,
+    /// `clean` or `noisy`.
+    pub pose: String,
+    /// `in-process` or `launched`.
+    pub runner: String,
+    /// The mission's seed.
+    pub seed: u64,
+    /// Local planner.
+    pub planner: String,
+    /// Global planner.
+    pub global_planner: String,
+    /// Whether every room reached 50 % searched.
+    pub completed: bool,
+    /// Time until every room was searched, seconds; null when the mission did not complete.
+    pub time_s: Option<f64>,
+    /// Kinematic lower bound of the mission (SPEC.md), seconds.
+    pub bound_s: f64,
+    /// `time_s / bound_s`; null when the mission did not complete.
+    pub ratio: Option<f64>,
+    /// Collisions (0 or 1: a collision ends the mission).
+    pub collisions: u32,
+    /// The paper's time for the same world and pose, seconds (reference data).
+    pub paper_time_s: Option<f64>,
+}
+
+impl Case3Row {
+    /// The row of a mission summary, for a mission of `world` run by `runner`.
+    pub fn from_summary(runner: &str, summary: &MissionSummary, world: &str) -> Case3Row {
+        Self::from_parts(
+            runner,
+            world,
+            Parts {
+                completed: summary.completed,
+                sim_time_s: summary.sim_time_s,
+                bound_s: summary.bound_s,
+                collisions: summary.collisions,
+                noisy: summary.noisy,
+                seed: summary.seed,
+                planner: summary.planner.clone(),
+                global_planner: summary.global_planner.clone(),
+            },
+        )
+    }
+
+    /// The row of a mission summary in its JSON form (the summary record of a trace, or what a
+    /// launched mission reports). A `bound_s` of null reads as infinite (JSON has no infinity).
+    pub fn from_summary_json(
+        runner: &str,
+        summary: &serde_json::Value,
+        world: &str,
+    ) -> Result<Case3Row, EvalError> {
+        let bad = |field: &str, want: &str| EvalError::Planner {
+            name: runner.to_string(),
+            reason: format!("mission summary of {world}: field {field:?} is missing or not {want}"),
+        };
+        let bool_of = |f: &str| {
+            summary
+                .get(f)
+                .and_then(|v| v.as_bool())
+                .ok_or_else(|| bad(f, "a bool"))
+        };
+        let f64_of = |f: &str| {
+            summary
+                .get(f)
+                .and_then(|v| v.as_f64())
+                .ok_or_else(|| bad(f, "a number"))
+        };
+        let u64_of = |f: &str| {
+            summary
+                .get(f)
+                .and_then(|v| v.as_u64())
+                .ok_or_else(|| bad(f, "a whole number"))
+        };
+        let str_of = |f: &str| {
+            summary
+                .get(f)
+                .and_then(|v| v.as_str())
+                .map(str::to_string)
+                .ok_or_else(|| bad(f, "a string"))
+        };
+        let bound_s = match summary.get("bound_s") {
+            Some(serde_json::Value::Null) => f64::INFINITY,
+            _ => f64_of("bound_s")?,
+        };
+        let collisions = u32::try_from(u64_of("collisions")?)
+            .map_err(|_| bad("collisions", "a count below 2^32"))?;
+        Ok(Self::from_parts(
+            runner,
+            world,
+            Parts {
+                completed: bool_of("completed")?,
+                sim_time_s: f64_of("sim_time_s")?,
+                bound_s,
+                collisions,
+                noisy: bool_of("noisy")?,
+                seed: u64_of("seed")?,
+                planner: str_of("planner")?,
+                global_planner: str_of("global_planner")?,
+            },
+        ))
+    }
+
+    fn from_parts(runner: &str, world: &str, p: Parts) -> Case3Row {
+        let time_s = p.completed.then_some(p.sim_time_s);
+        let ratio = time_s
+            .filter(|_| p.bound_s.is_finite() && p.bound_s > 0.0)
+            .map(|t| t / p.bound_s);
+        Case3Row {
+            world: world.to_string(),
+            pose: pose_name(p.noisy).to_string(),
+            runner: runner.to_string(),
+            seed: p.seed,
+            planner: p.planner,
+            global_planner: p.global_planner,
+            completed: p.completed,
+            time_s,
+            bound_s: p.bound_s,
+            ratio,
+            collisions: p.collisions,
+            paper_time_s: None,
+        }
+    }
+
+    /// The same row with the paper's time for its world and pose filled in.
+    pub fn with_paper(mut self, paper: Option<&PaperReference>) -> Case3Row {
+        self.paper_time_s = paper
+            .and_then(|p| p.case3_row(&self.world, &self.pose))
+            .map(|p| p.time_s);
+        self
+    }
+
+    /// Whether the row meets the goal: completed, within [`CASE3_RATIO_GOAL`] of its
+    /// bound, no collision.
+    pub fn meets_goal(&self) -> bool {
+        self.completed && self.collisions == 0 && self.ratio.is_some_and(|r| r <= CASE3_RATIO_GOAL)
+    }
+}
+
+/// The summary fields a row is made of.
+struct Parts {
+    completed: bool,
+    sim_time_s: f64,
+    bound_s: f64,
+    collisions: u32,
+    noisy: bool,
+    seed: u64,
+    planner: String,
+    global_planner: String,
+}
+
+/// The case 3 result: one row per mission, and the summaries of the in-process missions.
+#[derive(Debug, Clone, Serialize)]
+pub struct Case3Report {
+    /// `case3`.
+    pub case: &'static str,
+    /// Vehicle model.
+    pub model: String,
+    /// Rows, one per mission: per world, the clean mission, then the noisy ones.
+    pub rows: Vec<Case3Row>,
+    /// `(world, summary)` of every in-process mission, in row order.
+    #[serde(skip)]
+    pub summaries: Vec<(String, MissionSummary)>,
+    /// View radius the in-process missions flew with, metres (for the pictures).
+    #[serde(skip)]
+    pub view_radius_m: f64,
+}
+
+/// Runs case 3 in process with `contender`'s local planner: per world, the clean mission
+/// (`clean_seed`), then one noisy mission per noisy seed; `progress` is called after each row.
+pub fn eval_case3(
+    opts: &Case3Options,
+    contender: &Contender,
+    progress: &mut dyn FnMut(&Case3Row),
+) -> Result<Case3Report, EvalError> {
+    let mut rows = Vec::new();
+    let mut summaries = Vec::new();
+    for world in &opts.worlds {
+        let map = load_map(&opts.maps_dir.join(format!("{world}.yaml")))?;
+        let runs = std::iter::once((false, opts.clean_seed))
+            .chain(opts.noisy_seeds.iter().map(|&s| (true, s)));
+        for (noisy, seed) in runs {
+            let mut cfg = MissionConfig::new(map.clone());
+            cfg.model = opts.model;
+            cfg.noise = if noisy {
+                PoseNoise::default()
+            } else {
+                PoseNoise::none()
+            };
+            cfg.seed = seed;
+            cfg.world.view_radius_m = opts.view_radius_m;
+            cfg.time_limit_s = opts.time_limit_s;
+            cfg.global_planner =
+                parse_name(&opts.global_planner).map_err(|reason| EvalError::Planner {
+                    name: opts.global_planner.clone(),
+                    reason,
+                })?;
+            let planner = (contender.make)().map_err(|reason| EvalError::Planner {
+                name: contender.name.clone(),
+                reason,
+            })?;
+            let s = run_mission_with(&cfg, planner, &contender.name, None).map_err(|error| {
+                EvalError::Trial {
+                    name: format!("{} in {world}", contender.name),
+                    seed,
+                    error,
+                }
+            })?;
+            let row = Case3Row::from_summary("in-process", &s, world);
+            progress(&row);
+            rows.push(row);
+            summaries.push((world.clone(), s));
+        }
+    }
+    Ok(Case3Report {
+        case: "case3",
+        model: opts.model.to_string(),
+        rows,
+        summaries,
+        view_radius_m: opts.view_radius_m,
+    })
+}
+
+/// Parses a name into whatever type the assignment wants (the global planner kind).
+fn parse_name<T: std::str::FromStr>(s: &str) -> Result<T, String>
+where
+    T::Err: std::fmt::Display,
+{
+    s.parse().map_err(|e: T::Err| e.to_string())
+}
+
+impl Case3Report {
+    /// Adds a row (a launched mission's).
+    pub fn push(&mut self, row: Case3Row) {
+        self.rows.push(row);
+    }
+
+    /// Fills in the paper's time of every row.
+    pub fn attach_paper(&mut self, paper: Option<&PaperReference>) {
+        for r in &mut self.rows {
+            *r = r.clone().with_paper(paper);
+        }
+    }
+
+    /// Whether every row meets the goal ([`Case3Row::meets_goal`]); false for no rows.
+    pub fn meets_goal(&self) -> bool {
+        !self.rows.is_empty() && self.rows.iter().all(Case3Row::meets_goal)
+    }
+
+    /// The markdown table beside the paper's times, the worst ratio per world and pose, and
+    /// whether the goal is met.
+    pub fn markdown(&self, paper: Option<&PaperReference>) -> String {
+        let mut s = String::from(
+            "| world | pose | runner | seed | time (s) | bound (s) | time / bound | collisions | paper (s) |\n|---|---|---|---|---|---|---|---|---|\n",
+        );
+        for r in &self.rows {
+            let paper_s = r.paper_time_s.or_else(|| {
+                paper
+                    .and_then(|p| p.case3_row(&r.world, &r.pose))
+                    .map(|p| p.time_s)
+            });
+            let time = if r.completed {
+                fmt_opt(r.time_s, 1)
+            } else {
+                "not completed".to_string()
+            };
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {:.1} | {} | {} | {} |\n",
+                r.world,
+                r.pose,
+                r.runner,
+                r.seed,
+                time,
+                r.bound_s,
+                fmt_opt(r.ratio, 2),
+                r.collisions,
+                fmt_opt(paper_s, 1)
+            ));
+        }
+        s.push_str(
+            "\n| world | pose | missions | completed | collisions | worst time / bound |\n|---|---|---|---|---|---|\n",
+        );
+        for (world, pose) in self.groups() {
+            let g: Vec<&Case3Row> = self
+                .rows
+                .iter()
+                .filter(|r| r.world == world && r.pose == pose)
+                .collect();
+            let done = g.iter().filter(|r| r.completed).count();
+            let worst = if done == g.len() {
+                g.iter()
+                    .filter_map(|r| r.ratio)
+                    .reduce(f64::max)
+                    .map_or("-".to_string(), |x| format!("{x:.2}"))
+            } else {
+                "not completed".to_string()
+            };
+            s.push_str(&format!(
+                "| {world} | {pose} | {} | {done} | {} | {worst} |\n",
+                g.len(),
+                g.iter().map(|r| r.collisions).sum::<u32>()
+            ));
+        }
+        let missed: Vec<String> = self
+            .rows
+            .iter()
+            .filter(|r| !r.meets_goal())
+            .map(|r| format!("{} {} {} seed {}", r.world, r.pose, r.runner, r.seed))
+            .collect();
+        s.push('\n');
+        if self.meets_goal() {
+            s.push_str(&format!(
+                "Goal met: every mission completed, within {CASE3_RATIO_GOAL}x its bound, with 0 collisions.\n"
+            ));
+        } else if self.rows.is_empty() {
+            s.push_str("Goal not met: no missions.\n");
+        } else {
+            s.push_str(&format!(
+                "Goal not met: {} of {} missions are not completed, over {CASE3_RATIO_GOAL}x their bound, or collided: {}.\n",
+                missed.len(),
+                self.rows.len(),
+                missed.join("; ")
+            ));
+        }
+        s
+    }
+
+    /// (world, pose) in the order they first appear.
+    fn groups(&self) -> Vec<(String, String)> {
+        let mut out: Vec<(String, String)> = Vec::new();
+        for r in &self.rows {
+            if !out.iter().any(|(w, p)| *w == r.world && *p == r.pose) {
+                out.push((r.world.clone(), r.pose.clone()));
+            }
+        }
+        out
+    }
+
+    /// Writes the pictures into `dir` ([`case3_pictures`]).
+    pub fn write_pictures(&self, dir: &Path, maps_dir: &Path) -> Result<Vec<PathBuf>, String> {
+        case3_pictures(self, maps_dir, dir)
+    }
+}
+
+/// Writes, per world with in-process missions, the clean mission's trajectory
+/// (`trajectory-<world>-clean.png`) and the true area over time of every mission of the world
+/// (`coverage-<world>.png`) into `out_dir`; returns the files written.
+pub fn case3_pictures(
+    report: &Case3Report,
+    maps_dir: &Path,
+    out_dir: &Path,
+) -> Result<Vec<PathBuf>, String> {
+    std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let mut worlds: Vec<&str> = Vec::new();
+    for (w, _) in &report.summaries {
+        if !worlds.contains(&w.as_str()) {
+            worlds.push(w);
+        }
+    }
+    let mut written = Vec::new();
+    for world in worlds {
+        let missions: Vec<&MissionSummary> = report
+            .summaries
+            .iter()
+            .filter(|(w, _)| w == world)
+            .map(|(_, s)| s)
+            .collect();
+        let write = |name: String, png: Vec<u8>| {
+            let path = out_dir.join(name);
+            std::fs::write(&path, png).map_err(|e| format!("{}: {e}", path.display()))?;
+            Ok::<PathBuf, String>(path)
+        };
+        let png = render_chart(&coverage_over_time(world, &missions)).map_err(|e| e.to_string())?;
+        written.push(write(format!("coverage-{world}.png"), png)?);
+        if let Some(clean) = missions.iter().find(|s| !s.noisy) {
+            let file = maps_dir.join(format!("{world}.yaml"));
+            let map = load_map(&file).map_err(|e| e.to_string())?;
+            let png = crate::pictures::trajectory_picture(
+                &map,
+                &as_trial(world, clean, report.view_radius_m),
+            )?;
+            written.push(write(format!("trajectory-{world}-clean.png"), png)?);
+        }
+    }
+    Ok(written)
+}
+
+/// True area of the whole map over time, one curve per mission, and the bound as a dashed line.
+fn coverage_over_time(world: &str, missions: &[&MissionSummary]) -> Chart {
+    let mut series: Vec<Series> = missions
+        .iter()
+        .map(|s| Series {
+            label: format!(
+                "{} seed {}{}",
+                pose_name(s.noisy),
+                s.seed,
+                if s.completed {
+                    format!(": {:.0} s", s.sim_time_s)
+                } else {
+                    ": not completed".to_string()
+                }
+            ),
+            points: s.area_timeline.clone(),
+            dashed: false,
+        })
+        .collect();
+    if let Some(b) = missions
+        .first()
+        .map(|s| s.bound_s)
+        .filter(|b| b.is_finite())
+    {
+        series.push(Series {
+            label: format!("bound {b:.0} s"),
+            points: vec![[b, 0.0], [b, 100.0]],
+            dashed: true,
+        });
+    }
+    Chart {
+        title: format!("true area of {world} over time (every room 50 % ends a mission)"),
+        x_label: "time (s)".to_string(),
+        y_label: "true area searched (%)".to_string(),
+        series,
+        size_px: (800, 480),
+    }
+}
+
+/// A mission as a trial, for [`crate::pictures::trajectory_picture`].
+fn as_trial(world: &str, s: &MissionSummary, view_radius_m: f64) -> Trial {
+    let start = s.path.first().copied().unwrap_or([0.0, 0.0]);
+    Trial {
+        policy: s.planner.clone(),
+        environment: world.to_string(),
+        pose: pose_name(s.noisy).to_string(),
+        seed: s.seed,
+        start: [start[0], start[1], 0.0],
+        view_radius_m,
+        time_s: s.sim_time_s,
+        area_pct: s.area_timeline.last().map_or(f64::NAN, |p| p[1]),
+        collided: s.collisions > 0,
+        completed: s.completed,
+        time_to_90_s: None,
+        timeline: s.area_timeline.clone(),
+        path: s.path.clone(),
+    }
+}

@@ -1,0 +1,236 @@
+//! The `config:` of each operator: known fields only, values in range, named files present.
+
+use std::path::{Path, PathBuf};
+
+use serde::de::DeserializeOwned;
+
+use super::Checker;
+use crate::model::NodeConfig;
+use crate::operator::Operator;
+use crate::raw::{
+    GlobalPlannerConfig, GroundStationConfig, LocalPlannerConfig, LowLevelConfig, MapManagerConfig,
+    SimulatorConfig,
+};
+
+/// The global planners `config.planner` may name.
+pub const PLANNERS: [&str; 3] = ["exact", "greedy", "policy"];
+
+/// The low-level-control backends `config.backend` may name.
+pub const BACKENDS: [&str; 1] = ["simulator"];
+
+impl Checker<'_> {
+    /// Read `value` as `T`; a problem (at the offending key where it can be found) if it does
+    /// not fit.
+    fn typed<T: DeserializeOwned>(
+        &mut self,
+        k: usize,
+        id: &str,
+        op: Operator,
+        value: &serde_yaml_ng::Value,
+    ) -> Option<T> {
+        let value = match value {
+            serde_yaml_ng::Value::Null => {
+                serde_yaml_ng::Value::Mapping(serde_yaml_ng::Mapping::new())
+            }
+            v => v.clone(),
+        };
+        let err = match serde_yaml_ng::from_value::<T>(value.clone()) {
+            Ok(t) => return Some(t),
+            Err(e) => e,
+        };
+        let message = err.to_string();
+        // The key at fault: named by an unknown-field error, or the one whose removal makes
+        // the rest fit (serde names no field for a wrong type).
+        let unknown = message
+            .strip_prefix("unknown field `")
+            .and_then(|rest| rest.split_once('`'))
+            .map(|(f, _)| f.to_string());
+        let culprit = unknown.or_else(|| {
+            let serde_yaml_ng::Value::Mapping(m) = &value else {
+                return None;
+            };
+            m.keys().find_map(|key| {
+                let mut rest = m.clone();
+                rest.remove(key);
+                let fits = serde_yaml_ng::from_value::<T>(serde_yaml_ng::Value::Mapping(rest));
+                match (fits, key.as_str()) {
+                    (Ok(_), Some(k)) => Some(k.to_string()),
+                    _ => None,
+                }
+            })
+        });
+        let (line, message) = match culprit {
+            Some(f) => {
+                let line = self.line(&format!("nodes[{k}].config.{f}"));
+                if message.contains(&format!("`{f}`")) {
+                    (line, message)
+                } else {
+                    (line, format!("config.{f}: {message}"))
+                }
+            }
+            None => (self.line(&format!("nodes[{k}].config")), message),
+        };
+        self.at_line(line, format!("config of node {id} ({op}): {message}"));
+        None
+    }
+
+    /// `p` resolved, with a problem at `path`'s line if it is not an existing file.
+    fn existing(&mut self, path: &str, id: &str, what: &str, p: &str) -> PathBuf {
+        let resolved = self.resolve(p);
+        if !resolved.is_file() {
+            let why = if resolved.exists() {
+                "is not a file"
+            } else {
+                "does not exist"
+            };
+            let looked = if resolved == Path::new(p) {
+                String::new()
+            } else {
+                format!(" (looked for {})", resolved.display())
+            };
+            self.at(path, format!("node {id}: {what} {p} {why}{looked}"));
+        }
+        resolved
+    }
+
+    /// A positive, finite number, or a problem at `path`'s line.
+    fn positive(&mut self, path: &str, id: &str, what: &str, v: f64) {
+        if !(v.is_finite() && v > 0.0) {
+            self.at(path, format!("node {id}: {what} is {v}; it must be > 0"));
+        }
+    }
+
+    /// Check the `config:` of node `k` (operator `op`) and give its validated form.
+    pub(crate) fn config(
+        &mut self,
+        k: usize,
+        id: &str,
+        op: Operator,
+        value: &serde_yaml_ng::Value,
+    ) -> Option<NodeConfig> {
+        let at = format!("nodes[{k}].config");
+        match op {
+            Operator::Simulator => {
+                let c: SimulatorConfig = self.typed(k, id, op, value)?;
+                let trace = match c.trace {
+                    Some(t) if t.trim().is_empty() => {
+                        self.at(
+                            &format!("{at}.trace"),
+                            format!(
+                                "node {id}: config.trace is empty; name a file or leave it out"
+                            ),
+                        );
+                        None
+                    }
+                    Some(t) => Some(self.resolve(&t)),
+                    None => None,
+                };
+                Some(NodeConfig::Simulator { trace })
+            }
+            Operator::MapManager => {
+                let MapManagerConfig {} = self.typed(k, id, op, value)?;
+                Some(NodeConfig::MapManager)
+            }
+            Operator::GlobalPlanner => {
+                let c: GlobalPlannerConfig = self.typed(k, id, op, value)?;
+                if !PLANNERS.contains(&c.planner.as_str()) {
+                    self.at(
+                        &format!("{at}.planner"),
+                        format!(
+                            "node {id}: config.planner \"{}\" is not one of {}",
+                            c.planner,
+                            PLANNERS.join(", ")
+                        ),
+                    );
+                }
+                let policy = match (c.planner.as_str(), &c.policy) {
+                    ("policy", None) => {
+                        self.at(
+                            &format!("{at}.planner"),
+                            format!("node {id}: planner policy needs config.policy (an ONNX file)"),
+                        );
+                        None
+                    }
+                    ("policy", Some(p)) => {
+                        Some(self.existing(&format!("{at}.policy"), id, "config.policy", p))
+                    }
+                    (_, Some(_)) => {
+                        self.at(
+                            &format!("{at}.policy"),
+                            format!(
+                                "node {id}: config.policy is only for planner: policy (planner \
+                                 is {})",
+                                c.planner
+                            ),
+                        );
+                        None
+                    }
+                    (_, None) => None,
+                };
+                Some(NodeConfig::GlobalPlanner {
+                    planner: c.planner,
+                    policy,
+                })
+            }
+            Operator::LocalPlanner => {
+                let c: LocalPlannerConfig = self.typed(k, id, op, value)?;
+                let search_policies = c
+                    .search_policies
+                    .iter()
+                    .enumerate()
+                    .map(|(j, p)| {
+                        self.existing(
+                            &format!("{at}.search_policies[{j}]"),
+                            id,
+                            "search policy",
+                            p,
+                        )
+                    })
+                    .collect();
+                let transit_policy = c.transit_policy.as_deref().map(|p| {
+                    self.existing(&format!("{at}.transit_policy"), id, "transit policy", p)
+                });
+                Some(NodeConfig::LocalPlanner {
+                    search_policies,
+                    transit_policy,
+                })
+            }
+            Operator::LowLevelControl => {
+                let c: LowLevelConfig = self.typed(k, id, op, value)?;
+                if !BACKENDS.contains(&c.backend.as_str()) {
+                    self.at(
+                        &format!("{at}.backend"),
+                        format!(
+                            "node {id}: config.backend \"{}\" is not one of {}",
+                            c.backend,
+                            BACKENDS.join(", ")
+                        ),
+                    );
+                }
+                if let Some(t) = c.setpoint_timeout_s {
+                    self.positive(
+                        &format!("{at}.setpoint_timeout_s"),
+                        id,
+                        "config.setpoint_timeout_s",
+                        t,
+                    );
+                }
+                Some(NodeConfig::LowLevelControl {
+                    setpoint_timeout_s: c.setpoint_timeout_s,
+                })
+            }
+            Operator::GroundStation => {
+                let c: GroundStationConfig = self.typed(k, id, op, value)?;
+                self.positive(
+                    &format!("{at}.print_every_s"),
+                    id,
+                    "config.print_every_s",
+                    c.print_every_s,
+                );
+                Some(NodeConfig::GroundStation {
+                    print_every_s: c.print_every_s,
+                })
+            }
+        }
+    }
+}

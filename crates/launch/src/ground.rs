@@ -1,0 +1,89 @@
+//! The ground-station process: joins the mission's Zenoh network from anywhere and follows it.
+//!
+//! It watches the vehicles' liveliness tokens (a vehicle that comes or goes is reported), asks
+//! the mission-state queryable for the state when it joins or a vehicle comes back, and prints
+//! the per-room progress that the vehicles' map managers publish. The state machine is the
+//! `scoutflow-ground-station` operator; this is its I/O.
+
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use scoutflow_ground_station::GroundStation;
+use scoutflow_transport::{
+    DropCounter, MissionKeys, MissionState, VehicleStatus, VehicleWatcher, WireSubscriber,
+    ZenohOptions, query_state,
+};
+
+use crate::Shutdown;
+
+fn print_state(state: &MissionState) {
+    let searched: Vec<String> = state
+        .searched
+        .iter()
+        .enumerate()
+        .map(|(r, s)| format!("room {r}{}", if *s { " searched" } else { "" }))
+        .collect();
+    println!(
+        "mission {}: {:?} at t = {:.1} s; {}",
+        state.mission,
+        state.phase,
+        state.time_s,
+        searched.join(", ")
+    );
+}
+
+/// Follows mission `mission` over the Zenoh network of `options`, printing what happens, until
+/// a stop is requested or `until` passes; returns what it saw.
+pub fn follow(
+    options: &ZenohOptions,
+    mission: &str,
+    print_every_s: f64,
+    until: Option<Instant>,
+    shutdown: &Shutdown,
+) -> anyhow::Result<GroundStation> {
+    let session = options
+        .open()
+        .with_context(|| format!("joining Zenoh at {:?}", options.connect))?;
+    let keys = MissionKeys::new(mission)?;
+    let watcher = VehicleWatcher::declare(&session, &keys)?;
+    let status = WireSubscriber::<VehicleStatus>::declare(&session, &keys.every_vehicle("status"))?;
+    let drops = DropCounter::default();
+    let mut gs = GroundStation::new(print_every_s);
+    println!(
+        "ground station: following mission {mission} (connect {:?}, listen {:?})",
+        options.connect, options.listen
+    );
+    let mut ask_state = true;
+    let mut reported_drops = 0;
+    while !shutdown.requested() && until.is_none_or(|u| Instant::now() < u) {
+        if ask_state {
+            ask_state = false;
+            if let Some(state) = query_state::<MissionState>(
+                &session,
+                &keys.state(),
+                Duration::from_secs(1),
+                &drops,
+            )? {
+                print_state(&state);
+                gs.on_state(state);
+            }
+        }
+        while let Some(p) = watcher.recv_timeout(Duration::ZERO)? {
+            for r in gs.on_presence(p) {
+                println!("{r}");
+            }
+            ask_state |= p.alive;
+        }
+        if let Some((_, s)) = status.recv_timeout(Duration::from_millis(100))? {
+            for r in gs.on_status(s) {
+                println!("{r}");
+            }
+        }
+        let dropped = status.drops().total() + drops.snapshot().total();
+        if dropped > reported_drops {
+            println!("ground station: dropped {dropped} bad frame(s) so far");
+            reported_drops = dropped;
+        }
+    }
+    Ok(gs)
+}

@@ -1,0 +1,700 @@
+//! The thin `main` of every operator: ports in, operator, ports out.
+//!
+//! Each host opens the ports its node has in the graph, waits until the consumers of its outputs
+//! are connected (so that no sample of the first tick is lost), then loops: receive, call the
+//! operator's state machine, send. The operators are the plain structs of `nodes/` (through the
+//! shared pieces of `scoutflow_runner::parts`), so a launched mission computes exactly what the
+//! in-process runner computes.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, anyhow, bail};
+use scoutflow_global_planner::{GlobalPlanner, GlobalPlannerKind};
+use scoutflow_graph::{ClockMode, Graph, NodeConfig, Operator, PoseKind};
+use scoutflow_local_planner::LocalInput;
+use scoutflow_low_level_control::{LowLevelConfig, LowLevelControl};
+use scoutflow_map::CELL_SIZE_M;
+use scoutflow_map_manager::{Completed, LocalObservation, MapManager};
+use scoutflow_msg::GlobalObservation;
+use scoutflow_runner::parts::{MapAction, MapSide, MapSideError, MapTick, MissionSetup, Recorder};
+use scoutflow_runner::{Goal, MissionConfig, MissionSummary};
+use scoutflow_simulator::{SimConfig, Simulator};
+use scoutflow_transport::{
+    GlobalObsSample, MAX_ROOMS, MapStatusSample, MissionPhase, MissionState, ObservationSample,
+    ObservationView, PlanSample, PoseSample, RoomProgress, StateQueryable, VehicleMode,
+    VehicleStatus, VelocitySetpoint, WirePublisher, declare_alive,
+};
+use scoutflow_vehicle::{ModelKind, PoseNoise};
+
+use crate::ports::{Input, NodeIo, Output, wait_connected};
+use crate::{EXIT_NOT_COMPLETED, Shutdown};
+
+/// How long a node waits at start for the consumers of its outputs.
+pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(60);
+/// How long the clock source waits for an answer to one tick in lockstep mode.
+pub const TICK_TIMEOUT: Duration = Duration::from_secs(20);
+/// How long the map manager waits for a plan before asking again.
+pub const PLAN_RETRY: Duration = Duration::from_secs(1);
+/// How long the map manager asks for a plan before it gives up.
+pub const PLAN_GIVE_UP: Duration = Duration::from_secs(60);
+/// The wait of one receive in a node's loop (bounds its reaction to a stop request).
+const POLL: Duration = Duration::from_millis(100);
+
+/// The mission of a graph, as the in-process runner would fly it.
+pub fn mission_config(graph: &Graph) -> anyhow::Result<MissionConfig> {
+    let w = &graph.world;
+    let mut cfg = MissionConfig::new(graph.map.clone());
+    cfg.start = w.start;
+    cfg.model = ModelKind::from_str(&w.model).map_err(|e| anyhow!("world.model: {e}"))?;
+    cfg.noise = match w.pose {
+        PoseKind::Clean => PoseNoise::none(),
+        PoseKind::Noisy => PoseNoise::default(),
+    };
+    cfg.seed = w.seed;
+    cfg.time_limit_s = w.time_limit_s;
+    cfg.map_manager.search_threshold = w.threshold;
+    cfg.world.view_radius_m = w.view_radius_m;
+    cfg.dt_s = graph.clock.dt_s;
+    cfg.goal = Goal::SearchAll;
+    if let Some(kind) = graph.nodes.iter().find_map(|n| match &n.config {
+        NodeConfig::GlobalPlanner { planner, .. } => Some(planner.clone()),
+        _ => None,
+    }) {
+        cfg.global_planner =
+            GlobalPlannerKind::from_str(&kind).map_err(|e| anyhow!("global planner: {e}"))?;
+    }
+    Ok(cfg)
+}
+
+/// The local planner's configuration in the graph: search policies and transit policy.
+fn local_planner_config(graph: &Graph) -> (Vec<PathBuf>, Option<PathBuf>) {
+    graph
+        .nodes
+        .iter()
+        .find_map(|n| match &n.config {
+            NodeConfig::LocalPlanner {
+                search_policies,
+                transit_policy,
+            } => Some((search_policies.clone(), transit_policy.clone())),
+            _ => None,
+        })
+        .unwrap_or_default()
+}
+
+/// What a node process was started with.
+#[derive(Debug, Clone)]
+pub struct NodeRun {
+    /// The validated graph (overrides applied).
+    pub graph: Arc<Graph>,
+    /// The node to run.
+    pub node: String,
+    /// Where the run's files go (the simulator's `summary.json`).
+    pub run_dir: PathBuf,
+    /// Where the simulator writes its trace, overriding the graph's `trace`.
+    pub trace: Option<PathBuf>,
+}
+
+/// Runs one node until its work ends or a stop is requested; returns the process exit code
+/// (0, or [`EXIT_NOT_COMPLETED`] from a clock source whose mission did not complete).
+pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
+    let node = run
+        .graph
+        .node(&run.node)
+        .ok_or_else(|| anyhow!("the graph has no node {:?}", run.node))?
+        .clone();
+    let cfg = mission_config(&run.graph)?;
+    match node.operator {
+        Operator::Simulator => {
+            let trace = run.trace.clone().or(match &node.config {
+                NodeConfig::Simulator { trace } => trace.clone(),
+                _ => None,
+            });
+            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
+            simulator(&io, &cfg, trace.as_deref(), &run.run_dir, shutdown)
+        }
+        Operator::MapManager => {
+            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, true)?;
+            map_manager(&io, &cfg, shutdown).map(|()| 0)
+        }
+        Operator::GlobalPlanner => {
+            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
+            global_planner(&io, &cfg, shutdown).map(|()| 0)
+        }
+        Operator::LocalPlanner => {
+            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
+            local_planner(&io, &cfg, shutdown).map(|()| 0)
+        }
+        Operator::LowLevelControl => {
+            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
+            let timeout = match node.config {
+                NodeConfig::LowLevelControl { setpoint_timeout_s } => setpoint_timeout_s,
+                _ => None,
+            };
+            low_level_control(&io, &cfg, timeout, shutdown).map(|()| 0)
+        }
+        Operator::GroundStation => {
+            let every = match node.config {
+                NodeConfig::GroundStation { print_every_s } => print_every_s,
+                _ => 10.0,
+            };
+            let opts = crate::ports::client_options(&run.graph);
+            crate::ground::follow(&opts, &run.graph.mission, every, None, shutdown).map(|_| 0)
+        }
+    }
+}
+
+fn completed_of(s: &MapStatusSample) -> Option<Completed> {
+    match s.completed {
+        1 => Some(Completed::Searched(s.completed_room as usize)),
+        2 => Some(Completed::Arrived(s.completed_room as usize)),
+        _ => None,
+    }
+}
+
+fn action_of(s: &MapStatusSample) -> Option<MapAction> {
+    let r = s.action_room as usize;
+    match s.action {
+        1 => Some(MapAction::Search(r)),
+        2 => Some(MapAction::Move(r)),
+        3 => Some(MapAction::Done),
+        4 => Some(MapAction::Stuck),
+        _ => None,
+    }
+}
+
+fn status_sample(
+    t: f64,
+    vehicle: u32,
+    seq: u64,
+    tick: &MapTick,
+    mm: &MapManager,
+    n_rooms: usize,
+) -> MapStatusSample {
+    let mut s = MapStatusSample {
+        time_s: t,
+        pose_seq: seq,
+        vehicle_id: vehicle,
+        room: tick.room as u32,
+        mode: tick.mode,
+        n_rooms: n_rooms as u8,
+        ..MapStatusSample::default()
+    };
+    match tick.completed {
+        Some(Completed::Searched(r)) => (s.completed, s.completed_room) = (1, r as u32),
+        Some(Completed::Arrived(r)) => (s.completed, s.completed_room) = (2, r as u32),
+        None => {}
+    }
+    match tick.action {
+        Some(MapAction::Search(r)) => (s.action, s.action_room) = (1, r as u32),
+        Some(MapAction::Move(r)) => (s.action, s.action_room) = (2, r as u32),
+        Some(MapAction::Done) => s.action = 3,
+        Some(MapAction::Stuck) => s.action = 4,
+        None => {}
+    }
+    for (r, slot) in s.belief_explored.iter_mut().enumerate().take(n_rooms) {
+        *slot = mm.belief().explored_count(r) as u32;
+    }
+    s
+}
+
+fn observation_sample(
+    t: f64,
+    vehicle: u32,
+    seq: u64,
+    local: &LocalObservation,
+) -> ObservationSample {
+    match local {
+        LocalObservation::Search { kind, obs } => {
+            ObservationSample::search(t, vehicle, seq, *kind, obs)
+        }
+        LocalObservation::Transit { obs } => ObservationSample::transit(t, vehicle, seq, obs),
+        LocalObservation::Hover => ObservationSample::hover(t, vehicle, seq),
+    }
+}
+
+fn summary_line(s: &MissionSummary) -> String {
+    let rooms: Vec<String> = s
+        .rooms
+        .iter()
+        .map(|r| format!("{} {:.1}%", r.id, r.area_pct))
+        .collect();
+    format!(
+        "{} {}: {} in {:.1} s sim ({:.2} s wall, {:.0}x real time; bound {:.1} s), true area {}, {} collision(s)",
+        s.map,
+        if s.noisy { "noisy" } else { "clean" },
+        if s.completed {
+            "completed"
+        } else {
+            "NOT completed"
+        },
+        s.sim_time_s,
+        s.wall_time_s,
+        s.realtime_factor,
+        s.bound_s,
+        rooms.join(", "),
+        s.collisions,
+    )
+}
+
+/// The simulator node: the clock source. Writes `summary.json` into `run_dir`.
+fn simulator(
+    io: &NodeIo,
+    cfg: &MissionConfig,
+    trace: Option<&Path>,
+    run_dir: &Path,
+    shutdown: &Shutdown,
+) -> anyhow::Result<i32> {
+    let wall = Instant::now();
+    let graph = io.graph();
+    let setup = MissionSetup::new(cfg)?;
+    let sim_cfg = SimConfig {
+        model: cfg.model,
+        dt_s: cfg.dt_s,
+        noise: cfg.noise,
+    };
+    let mut sim = Simulator::new(setup.world.clone(), sim_cfg, &[setup.start_pose], cfg.seed);
+    let (search, transit) = local_planner_config(graph);
+    let (_, planner_name) = crate::policies::planner(&search, transit.as_deref(), cfg.limits)?;
+    let pose_out: Output<PoseSample> = io.output("pose")?;
+    let mut cmd_in: Input<VelocitySetpoint> = io.input("command")?;
+    let mut status_in: Input<MapStatusSample> = io.input("status")?;
+    wait_connected(
+        &io.node().id,
+        &[("pose", &|| pose_out.connected())],
+        CONNECT_TIMEOUT,
+        shutdown,
+    )?;
+    let mut writer = match trace {
+        Some(path) => {
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            Some(BufWriter::new(
+                File::create(path).with_context(|| format!("creating {}", path.display()))?,
+            ))
+        }
+        None => None,
+    };
+    let mut rec = Recorder::new(
+        cfg,
+        &setup,
+        &planner_name,
+        writer.as_mut().map(|w| w as &mut dyn Write),
+    )?;
+    let vehicle = io.vehicle().unwrap_or(0);
+    let lockstep = graph.clock.mode == ClockMode::Lockstep;
+    let dt = Duration::from_secs_f64(cfg.dt_s);
+    let start = Instant::now();
+    let mut status = MapStatusSample::default();
+    let mut command = VelocitySetpoint::default();
+    let mut interrupted = false;
+    tracing::info!(
+        "simulator: {} ({}), {} clock",
+        cfg.map.name,
+        cfg.model,
+        graph.clock.mode
+    );
+    'mission: loop {
+        if shutdown.requested() {
+            interrupted = true;
+            break;
+        }
+        if !rec.begin_tick(&sim) {
+            break;
+        }
+        let Some(m) = sim.measure(0) else { break };
+        let t = sim.time_s();
+        let k = rec.tick();
+        pose_out.send(&PoseSample::new(t, vehicle, k, m.pose_estimate, m.vel))?;
+        if lockstep {
+            let deadline = Instant::now() + TICK_TIMEOUT;
+            let Some(s) = status_in.recv_until(deadline, shutdown, |s| s.pose_seq == k)? else {
+                if shutdown.requested() {
+                    interrupted = true;
+                    break;
+                }
+                bail!("lockstep: the map manager did not answer tick {k} (t = {t:.2} s)");
+            };
+            s.check()
+                .map_err(|e| anyhow!("map status of tick {k}: {e}"))?;
+            status = s;
+            if rec.map_events(t, completed_of(&status), action_of(&status))? {
+                break;
+            }
+            let deadline = Instant::now() + TICK_TIMEOUT;
+            let Some(c) = cmd_in.recv_until(deadline, shutdown, |c| c.pose_seq == k)? else {
+                if shutdown.requested() {
+                    interrupted = true;
+                    break;
+                }
+                bail!("lockstep: low-level control did not answer tick {k} (t = {t:.2} s)");
+            };
+            command = c;
+        } else {
+            // Real time: the tick lasts dt of wall time; take what arrives meanwhile.
+            let deadline = start + dt.mul_f64((k + 1) as f64);
+            while Instant::now() < deadline {
+                let left = deadline.saturating_duration_since(Instant::now());
+                if let Some(s) = status_in.recv_timeout(left.min(Duration::from_millis(2)))?
+                    && s.check().is_ok()
+                {
+                    status = s;
+                    if rec.map_events(s.time_s, completed_of(&s), action_of(&s))? {
+                        break 'mission;
+                    }
+                }
+                while let Some(c) = cmd_in.recv_timeout(Duration::ZERO)? {
+                    command = c;
+                }
+            }
+        }
+        rec.sample(
+            &sim,
+            &m.pose_estimate,
+            &command.velocity(),
+            status.room as usize,
+            status.mode,
+        )?;
+        let collided = sim.step(&[command.velocity()]);
+        if rec.after_step(&sim, &collided)? {
+            break;
+        }
+    }
+    let mut summary = rec.finish(&sim, &status.belief())?;
+    drop(writer);
+    summary.wall_time_s = wall.elapsed().as_secs_f64();
+    summary.realtime_factor = summary.sim_time_s / summary.wall_time_s.max(1e-9);
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let path = run_dir.join("summary.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("{}", summary_line(&summary));
+    if interrupted {
+        println!("simulator: interrupted at t = {:.1} s", summary.sim_time_s);
+        return Ok(crate::EXIT_INTERRUPTED);
+    }
+    Ok(if summary.completed {
+        0
+    } else {
+        EXIT_NOT_COMPLETED
+    })
+}
+
+/// Why the map manager got no plan.
+#[derive(Debug, thiserror::Error)]
+enum PlanError {
+    #[error("the map has more rooms than a launched graph carries ({MAX_ROOMS})")]
+    TooManyRooms,
+    #[error("no plan came for request {0} within {1:.0} s")]
+    NoPlan(u64, f64),
+    #[error("stopped while waiting for a plan")]
+    Stopped,
+    #[error("{0}")]
+    Transport(String),
+}
+
+fn vehicle_status(
+    t: f64,
+    vehicle: u32,
+    est: scoutflow_msg::Pose2,
+    mm: &MapManager,
+    mode: u8,
+    ended: Option<MapAction>,
+    cell_area: f64,
+) -> VehicleStatus {
+    let obs = mm.global_observation();
+    let world_rooms = obs.searched.len();
+    VehicleStatus {
+        vehicle_id: vehicle,
+        time_s: t,
+        pose: est,
+        mode: match (ended, mode) {
+            (Some(MapAction::Done | MapAction::Stuck), _) => VehicleMode::Done,
+            (_, 1) => VehicleMode::Searching,
+            (_, 2) => VehicleMode::Transit,
+            _ => VehicleMode::Idle,
+        },
+        room: Some(obs.location as u32),
+        rooms: (0..world_rooms)
+            .map(|r| RoomProgress {
+                room: r as u32,
+                explored_m2: mm.belief().explored_count(r) as f64 * cell_area,
+                total_m2: (mm.belief().explored_count(r) + mm.belief().unexplored_count(r)) as f64
+                    * cell_area,
+                searched: obs.searched[r],
+            })
+            .collect(),
+    }
+}
+
+/// The map manager node: pose in; observation, status and progress out; asks the global
+/// planner over its `global`/`plan` ports.
+fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow::Result<()> {
+    let setup = MissionSetup::new(cfg)?;
+    let n_rooms = cfg.map.rooms.len();
+    let vehicle = io.vehicle().unwrap_or(0);
+    let mut side = MapSide::new(
+        setup.world.clone(),
+        cfg.map_manager,
+        setup.start_room,
+        Goal::SearchAll,
+    );
+    let mut pose_in: Input<PoseSample> = io.input("pose")?;
+    let mut plan_in: Input<PlanSample> = io.input("plan")?;
+    let obs_out: Output<ObservationSample> = io.output("observation")?;
+    let global_out: Output<GlobalObsSample> = io.output("global")?;
+    let status_out: Output<MapStatusSample> = io.output("status")?;
+    let keys = io.keys()?;
+    let session = io
+        .session()
+        .ok_or_else(|| anyhow!("map manager without a Zenoh session"))?;
+    let progress = if io.node().outputs.iter().any(|o| o == "progress") {
+        Some(WirePublisher::<VehicleStatus>::declare(
+            session,
+            &keys.status(vehicle),
+        )?)
+    } else {
+        None
+    };
+    let mut state = MissionState {
+        mission: io.graph().mission.clone(),
+        time_s: 0.0,
+        phase: MissionPhase::Starting,
+        searched: vec![false; n_rooms],
+        vehicles: vec![vehicle],
+    };
+    let queryable = StateQueryable::declare(session, &keys.state(), state.clone())?;
+    let _alive = declare_alive(session, &keys, vehicle)?;
+    wait_connected(
+        &io.node().id,
+        &[
+            ("observation", &|| obs_out.connected()),
+            ("global", &|| global_out.connected()),
+            ("status", &|| status_out.connected()),
+        ],
+        CONNECT_TIMEOUT,
+        shutdown,
+    )?;
+    let mut seq = 0u64;
+    let mut ended = None;
+    while !shutdown.requested() {
+        let Some(pose) = pose_in.recv_timeout(POLL)? else {
+            continue;
+        };
+        let (k, t) = (pose.seq, pose.time_s);
+        let mut decide = |obs: &GlobalObservation| -> Result<Option<usize>, PlanError> {
+            seq += 1;
+            let req = GlobalObsSample::new(seq, t, vehicle, obs).ok_or(PlanError::TooManyRooms)?;
+            let give_up = Instant::now() + PLAN_GIVE_UP;
+            loop {
+                global_out
+                    .send(&req)
+                    .map_err(|e| PlanError::Transport(e.to_string()))?;
+                let got = plan_in
+                    .recv_until(Instant::now() + PLAN_RETRY, shutdown, |p| {
+                        p.seq == seq && p.vehicle_id == vehicle
+                    })
+                    .map_err(|e| PlanError::Transport(e.to_string()))?;
+                if let Some(plan) = got {
+                    return plan
+                        .decision(n_rooms)
+                        .map_err(|e| PlanError::Transport(format!("bad plan: {e}")));
+                }
+                if shutdown.requested() {
+                    return Err(PlanError::Stopped);
+                }
+                if Instant::now() >= give_up {
+                    return Err(PlanError::NoPlan(seq, PLAN_GIVE_UP.as_secs_f64()));
+                }
+                tracing::warn!("no plan for request {seq} within 1 s; asking again");
+            }
+        };
+        let tick = match side.on_pose(&pose.pose(), &pose.velocity(), &mut decide) {
+            Ok(tick) => tick,
+            Err(MapSideError::Planner(PlanError::Stopped)) => break,
+            Err(e) => return Err(e.into()),
+        };
+        obs_out.send(&observation_sample(t, vehicle, k, &tick.local))?;
+        status_out.send(&status_sample(
+            t,
+            vehicle,
+            k,
+            &tick,
+            side.map_manager(),
+            n_rooms,
+        ))?;
+        if tick.action.is_some_and(|a| a.ends()) {
+            ended = tick.action;
+        }
+        let event = tick.completed.is_some() || tick.action.is_some();
+        if event || k.is_multiple_of(20) {
+            if let Some(p) = &progress {
+                p.send(&vehicle_status(
+                    t,
+                    vehicle,
+                    pose.pose(),
+                    side.map_manager(),
+                    tick.mode,
+                    ended,
+                    CELL_SIZE_M * CELL_SIZE_M,
+                ))?;
+            }
+            state.time_s = t;
+            state.searched = side.map_manager().global_observation().searched;
+            state.phase = match ended {
+                Some(MapAction::Done) => MissionPhase::Completed,
+                Some(_) => MissionPhase::Failed,
+                None => MissionPhase::Running,
+            };
+            queryable.set(state.clone())?;
+        }
+    }
+    Ok(())
+}
+
+/// The global planner node: answers every global observation with a plan.
+fn global_planner(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow::Result<()> {
+    let setup = MissionSetup::new(cfg)?;
+    let gp = GlobalPlanner::new(cfg.global_planner, setup.dist_m)?;
+    let mut global_in: Input<GlobalObsSample> = io.input("global")?;
+    let plan_out: Output<PlanSample> = io.output("plan")?;
+    wait_connected(
+        &io.node().id,
+        &[("plan", &|| plan_out.connected())],
+        CONNECT_TIMEOUT,
+        shutdown,
+    )?;
+    while !shutdown.requested() {
+        let Some(req) = global_in.recv_timeout(POLL)? else {
+            continue;
+        };
+        let obs = match req.observation() {
+            Ok(obs) => obs,
+            Err(e) => {
+                tracing::warn!("dropped a global observation that fails its checks: {e}");
+                continue;
+            }
+        };
+        if obs.searched.len() != cfg.map.rooms.len() {
+            tracing::warn!(
+                "dropped a global observation of {} rooms (the map has {})",
+                obs.searched.len(),
+                cfg.map.rooms.len()
+            );
+            continue;
+        }
+        let decision = gp.decide(&obs)?;
+        tracing::info!(
+            "plan {} for uav{}: {}",
+            req.seq,
+            req.vehicle_id,
+            decision.map_or("finish".to_string(), |r| format!("room {r}"))
+        );
+        plan_out.send(&PlanSample::new(req.seq, req.vehicle_id, decision))?;
+    }
+    Ok(())
+}
+
+/// The local planner node: observation in, velocity setpoint out, acting every second tick.
+fn local_planner(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow::Result<()> {
+    let (search, transit) = local_planner_config(io.graph());
+    let (mut lp, name) = crate::policies::planner(&search, transit.as_deref(), cfg.limits)?;
+    tracing::info!("local planner: {name}");
+    let vehicle = io.vehicle().unwrap_or(0);
+    let mut obs_in: Input<ObservationSample> = io.input("observation")?;
+    let sp_out: Output<VelocitySetpoint> = io.output("setpoint")?;
+    wait_connected(
+        &io.node().id,
+        &[("setpoint", &|| sp_out.connected())],
+        CONNECT_TIMEOUT,
+        shutdown,
+    )?;
+    let mut bad = 0u64;
+    while !shutdown.requested() {
+        let Some(obs) = obs_in.recv_timeout(POLL)? else {
+            continue;
+        };
+        let view = match obs.view() {
+            Ok(v) => v,
+            Err(e) => {
+                bad += 1;
+                tracing::warn!("dropped an observation that fails its checks ({e}); {bad} so far");
+                continue;
+            }
+        };
+        let input = match &view {
+            ObservationView::Search { kind, obs } => LocalInput::Search { kind: *kind, obs },
+            ObservationView::Transit { obs } => LocalInput::Transit { obs },
+            ObservationView::Hover => LocalInput::Hover,
+        };
+        let mut sp = if obs.pose_seq.is_multiple_of(2) {
+            VelocitySetpoint::new(obs.time_s, vehicle, obs.pose_seq, lp.step(&input)?)
+        } else {
+            VelocitySetpoint::new(obs.time_s, vehicle, obs.pose_seq, lp.setpoint())
+        };
+        sp.fresh = u32::from(obs.pose_seq.is_multiple_of(2));
+        sp_out.send(&sp)?;
+    }
+    Ok(())
+}
+
+/// The low-level-control node (simulator backend): limits and the setpoint-timeout failsafe.
+fn low_level_control(
+    io: &NodeIo,
+    cfg: &MissionConfig,
+    timeout_s: Option<f64>,
+    shutdown: &Shutdown,
+) -> anyhow::Result<()> {
+    let mut config = LowLevelConfig {
+        limits: cfg.limits,
+        ..LowLevelConfig::default()
+    };
+    if let Some(t) = timeout_s {
+        config.setpoint_timeout_s = t;
+    }
+    let mut llc = LowLevelControl::new(config);
+    let vehicle = io.vehicle().unwrap_or(0);
+    let mut sp_in: Input<VelocitySetpoint> = io.input("setpoint")?;
+    let cmd_out: Output<VelocitySetpoint> = io.output("command")?;
+    wait_connected(
+        &io.node().id,
+        &[("command", &|| cmd_out.connected())],
+        CONNECT_TIMEOUT,
+        shutdown,
+    )?;
+    let lockstep = io.graph().clock.mode == ClockMode::Lockstep;
+    let dt = Duration::from_secs_f64(cfg.dt_s);
+    let (mut last_t, mut last_seq, mut last_wall) = (0.0, 0u64, Instant::now());
+    while !shutdown.requested() {
+        let got = sp_in.recv_timeout(if lockstep { POLL } else { dt })?;
+        match got {
+            Some(sp) => {
+                if sp.fresh != 0 {
+                    llc.on_setpoint(sp.time_s, sp.velocity());
+                }
+                (last_t, last_seq, last_wall) = (sp.time_s, sp.pose_seq, Instant::now());
+                let cmd = llc.command(sp.time_s);
+                cmd_out.send(&VelocitySetpoint::new(
+                    sp.time_s,
+                    vehicle,
+                    sp.pose_seq,
+                    cmd.setpoint,
+                ))?;
+            }
+            None if !lockstep => {
+                // No setpoint for a tick: command on the wall clock; the failsafe decides.
+                let t = last_t + last_wall.elapsed().as_secs_f64();
+                let cmd = llc.command(t);
+                cmd_out.send(&VelocitySetpoint::new(t, vehicle, last_seq, cmd.setpoint))?;
+            }
+            None => {}
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,62 @@
+//! Scoutflow's launched dataflow: every operator of `dataflow.yaml` as its own process.
+//!
+//! - [`ports`]: a node's inputs and outputs over iceoryx2 (same vehicle) or Zenoh (elsewhere),
+//!   as the graph decides.
+//! - [`hosts`]: the thin `main` of each operator: it opens its ports, waits until its consumers
+//!   are connected, then moves samples between the ports and the operator's plain state machine
+//!   (the same structs the in-process runner and the learning environments use).
+//! - [`supervisor`]: `scoutflow launch`: validates the graph, runs the Zenoh router, starts every
+//!   node as a process, shows their health, restarts them per their policy, shuts everything
+//!   down on Ctrl-C or SIGTERM and removes the shared-memory files.
+//! - [`ground`]: the ground-station process (`scoutflow ground-station --connect ...`).
+//!
+//! # Lockstep
+//!
+//! In lockstep mode the clock source (the simulator) starts tick k by publishing pose sample k
+//! (its sequence number is the tick), and advances only when tick k has been answered by the
+//! map manager (its status for tick k) and by low-level control (its command for tick k), which
+//! in turn waited for the local planner's setpoint for tick k, which waited for the map
+//! manager's observation for tick k. The global planner is asked within the map manager's tick,
+//! as a request and reply over Zenoh. Every node thus computes what the in-process runner
+//! computes, in the same order, and the trace is the same byte for byte (a test compares them).
+//! In realtime mode the simulator steps on the wall clock with the latest command instead.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+pub mod ground;
+pub mod hosts;
+pub mod policies;
+pub mod ports;
+pub mod supervisor;
+
+/// Process exit code of a node whose mission ended without completing (time limit, collision,
+/// stuck): the launcher exits with it too.
+pub const EXIT_NOT_COMPLETED: i32 = 2;
+/// Process exit code of a node (and of the launcher) stopped by SIGINT or SIGTERM.
+pub const EXIT_INTERRUPTED: i32 = 130;
+
+/// Set when the process was asked to stop (SIGINT or SIGTERM).
+#[derive(Debug, Clone, Default)]
+pub struct Shutdown(Arc<AtomicBool>);
+
+impl Shutdown {
+    /// A flag that SIGINT and SIGTERM raise.
+    pub fn on_signals() -> std::io::Result<Self> {
+        let flag = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&flag))?;
+        }
+        Ok(Self(flag))
+    }
+
+    /// Whether a stop was requested.
+    pub fn requested(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+
+    /// Requests a stop.
+    pub fn request(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+}

@@ -1,0 +1,459 @@
+//! `scoutflow launch`: one graph file, every node a process, supervised.
+//!
+//! The launcher validates the graph (nothing starts when it is refused), removes what a crashed
+//! earlier run of the same mission left in shared memory, opens the Zenoh router every node
+//! connects to, starts the nodes, relays their output (each line prefixed with the node id),
+//! prints their health, restarts a node that dies when its policy says so, and ends when the
+//! clock source ends (the mission's result) or on Ctrl-C / SIGTERM: every node gets SIGTERM,
+//! then SIGKILL after a grace period, and the vehicles' shared-memory files are removed.
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use scoutflow_graph::{Graph, MachineRole, Overrides, Program, RestartPolicy, load_graph};
+use scoutflow_transport::{VehicleScope, ZenohMode, ZenohOptions, clean_domain, leftover_files};
+use serde::Serialize;
+
+use crate::{EXIT_INTERRUPTED, Shutdown};
+
+/// Exit code of the launcher when a node failed and was not restarted.
+pub const EXIT_NODE_FAILED: i32 = 1;
+/// Grace period between SIGTERM and SIGKILL.
+pub const STOP_GRACE: Duration = Duration::from_secs(3);
+
+/// What to launch and how.
+#[derive(Debug, Clone)]
+pub struct LaunchOptions {
+    /// The graph file.
+    pub graph: PathBuf,
+    /// Values that replace the graph's (mission name, map, seed, pose, listen endpoint, ...).
+    pub overrides: Overrides,
+    /// Folder for the run's files (`summary.json`); a fresh temporary folder when `None`.
+    pub run_dir: Option<PathBuf>,
+    /// Trace file of the simulator, replacing the graph's.
+    pub trace: Option<PathBuf>,
+    /// How often the health line is printed (`None`: never).
+    pub health_every: Option<Duration>,
+    /// Relay the nodes' output (prefixed with their ids).
+    pub relay_output: bool,
+}
+
+/// What became of one node.
+#[derive(Debug, Clone, Serialize)]
+pub struct NodeReport {
+    /// Node id.
+    pub id: String,
+    /// Times it was restarted.
+    pub restarts: u32,
+    /// Its last exit status (`None`: stopped by the launcher, or still running at the end).
+    pub exit_code: Option<i32>,
+    /// Peak resident memory seen, kibibytes (`VmHWM`).
+    pub peak_rss_kib: Option<u64>,
+}
+
+/// What a launch did.
+#[derive(Debug, Clone, Serialize)]
+pub struct LaunchReport {
+    /// The launcher's exit code: the clock source's (0 completed, 2 not completed), 1 when a node
+    /// failed and stayed down, 130 when interrupted.
+    pub exit_code: i32,
+    /// The mission summary the simulator wrote, if it did.
+    pub summary: Option<serde_json::Value>,
+    /// Every node.
+    pub nodes: Vec<NodeReport>,
+    /// Wall time of the whole launch, seconds (starting included).
+    pub wall_s: f64,
+    /// Shared-memory files left after the cleanup (should be none).
+    pub leftover_files: Vec<PathBuf>,
+    /// The run folder.
+    pub run_dir: PathBuf,
+}
+
+struct Running {
+    id: String,
+    command: Vec<String>,
+    program: PathBuf,
+    child: Option<Child>,
+    restarts: u32,
+    max_restarts: u32,
+    policy: RestartPolicy,
+    exit_code: Option<i32>,
+    peak_rss_kib: Option<u64>,
+    started: Instant,
+}
+
+fn relay(id: String, stream: impl Read + Send + 'static, err: bool) {
+    std::thread::spawn(move || {
+        for line in BufReader::new(stream).lines() {
+            let Ok(line) = line else { break };
+            if err {
+                eprintln!("[{id}] {line}");
+            } else {
+                println!("[{id}] {line}");
+            }
+        }
+    });
+}
+
+/// Peak resident memory of a process, kibibytes, from `/proc/PID/status`.
+pub fn peak_rss_kib(pid: u32) -> Option<u64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    text.lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+}
+
+/// The command-line flags that carry `o` to a node process.
+pub fn override_args(o: &Overrides) -> Vec<String> {
+    let mut a = Vec::new();
+    let mut push = |flag: &str, v: String| {
+        a.push(flag.to_string());
+        a.push(v);
+    };
+    if let Some(m) = &o.mission {
+        push("--mission", m.clone());
+    }
+    if let Some(m) = &o.map {
+        push("--map", m.display().to_string());
+    }
+    if let Some(s) = o.seed {
+        push("--seed", s.to_string());
+    }
+    if let Some(p) = o.pose {
+        push("--pose", p.to_string());
+    }
+    if let Some(l) = &o.listen {
+        push("--listen", l.clone());
+    }
+    if let Some(c) = o.clock_mode {
+        push("--clock", c.to_string());
+    }
+    if let Some(t) = o.time_limit_s {
+        push("--time-limit", t.to_string());
+    }
+    a
+}
+
+fn status_text(s: &ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (s.code(), s.signal()) {
+        (Some(c), _) => format!("exit code {c}"),
+        (None, Some(sig)) => Signal::try_from(sig)
+            .map(|s| format!("signal {s}"))
+            .unwrap_or_else(|_| format!("signal {sig}")),
+        _ => "an unknown status".to_string(),
+    }
+}
+
+fn vehicle_scopes(graph: &Graph) -> anyhow::Result<Vec<VehicleScope>> {
+    graph
+        .machines
+        .iter()
+        .filter(|m| m.role == MachineRole::Vehicle)
+        .filter_map(|m| m.vehicle)
+        .map(|v| VehicleScope::new(&graph.mission, v).map_err(Into::into))
+        .collect()
+}
+
+impl Running {
+    fn spawn(&mut self, relay_output: bool) -> anyhow::Result<()> {
+        let mut cmd = Command::new(&self.program);
+        cmd.args(&self.command)
+            .stdin(Stdio::null())
+            .stdout(if relay_output {
+                Stdio::piped()
+            } else {
+                Stdio::null()
+            })
+            .stderr(if relay_output {
+                Stdio::piped()
+            } else {
+                Stdio::null()
+            });
+        let mut child = cmd
+            .spawn()
+            .with_context(|| format!("starting node {} ({})", self.id, self.program.display()))?;
+        if let Some(out) = child.stdout.take() {
+            relay(self.id.clone(), out, false);
+        }
+        if let Some(err) = child.stderr.take() {
+            relay(self.id.clone(), err, true);
+        }
+        self.child = Some(child);
+        self.started = Instant::now();
+        Ok(())
+    }
+
+    fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+
+    fn sample_rss(&mut self) {
+        if let Some(kib) = self.pid().and_then(peak_rss_kib) {
+            self.peak_rss_kib = Some(self.peak_rss_kib.map_or(kib, |p| p.max(kib)));
+        }
+    }
+}
+
+/// Launches the graph and supervises it until the mission ends or a stop is requested.
+pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<LaunchReport> {
+    let wall = Instant::now();
+    // Refused before anything starts.
+    let graph = load_graph(&opts.graph, &opts.overrides)?;
+    let run_dir = match &opts.run_dir {
+        Some(d) => d.clone(),
+        None => std::env::temp_dir().join(format!(
+            "scoutflow-{}-{}",
+            graph.mission,
+            std::process::id()
+        )),
+    };
+    std::fs::create_dir_all(&run_dir)
+        .with_context(|| format!("creating the run folder {}", run_dir.display()))?;
+    let _ = std::fs::remove_file(run_dir.join("summary.json"));
+    let scopes = vehicle_scopes(&graph)?;
+    for scope in &scopes {
+        let report = clean_domain(scope)?;
+        if report.alive_nodes > 0 {
+            anyhow::bail!(
+                "mission {} vehicle {} is already running on this machine ({} live iceoryx2 nodes); \
+                 stop it or launch with another --mission",
+                graph.mission,
+                scope.vehicle_id(),
+                report.alive_nodes
+            );
+        }
+    }
+    let router = ZenohOptions {
+        mode: ZenohMode::Router,
+        listen: vec![graph.network.listen.clone()],
+        connect: Vec::new(),
+        multicast_scouting: false,
+    }
+    .open()
+    .with_context(|| {
+        format!(
+            "the Zenoh router cannot listen on {} (is another launch using it? pass --listen)",
+            graph.network.listen
+        )
+    })?;
+    let exe = std::env::current_exe().context("locating the scoutflow binary")?;
+    let mut common = vec![
+        "--graph".to_string(),
+        opts.graph.display().to_string(),
+        "--run-dir".to_string(),
+        run_dir.display().to_string(),
+    ];
+    common.extend(override_args(&opts.overrides));
+    let mut nodes: Vec<Running> = Vec::new();
+    for node in &graph.nodes {
+        let (program, mut command) = match &node.program {
+            Program::BuiltIn => (exe.clone(), vec!["node".to_string()]),
+            Program::External(p) => (p.clone(), Vec::new()),
+        };
+        command.extend(["--node".to_string(), node.id.clone()]);
+        command.extend(common.iter().cloned());
+        if node.id == graph.clock.source
+            && let Some(t) = &opts.trace
+        {
+            command.extend(["--trace".to_string(), t.display().to_string()]);
+        }
+        nodes.push(Running {
+            id: node.id.clone(),
+            command,
+            program,
+            child: None,
+            restarts: 0,
+            max_restarts: node.max_restarts,
+            policy: node.restart,
+            exit_code: None,
+            peak_rss_kib: None,
+            started: Instant::now(),
+        });
+    }
+    println!(
+        "launch: mission {} from {}: {} nodes on {} machine(s), {} clock, Zenoh router on {}",
+        graph.mission,
+        opts.graph.display(),
+        nodes.len(),
+        graph.machines.len(),
+        graph.clock.mode,
+        graph.network.listen
+    );
+    let mut exit_code = None;
+    for n in &mut nodes {
+        if let Err(e) = n.spawn(opts.relay_output) {
+            eprintln!("launch: {e:#}");
+            exit_code = Some(EXIT_NODE_FAILED);
+            break;
+        }
+    }
+    let mut last_health = Instant::now();
+    let mut last_rss = Instant::now();
+    while exit_code.is_none() {
+        if shutdown.requested() {
+            println!("launch: stop requested; shutting down");
+            exit_code = Some(EXIT_INTERRUPTED);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+        if last_rss.elapsed() >= Duration::from_millis(250) {
+            last_rss = Instant::now();
+            nodes.iter_mut().for_each(Running::sample_rss);
+        }
+        for n in &mut nodes {
+            let Some(child) = n.child.as_mut() else {
+                continue;
+            };
+            let Some(status) = child.try_wait().context("waiting for a node")? else {
+                continue;
+            };
+            n.child = None;
+            n.exit_code = status.code();
+            if n.id == graph.clock.source {
+                exit_code = Some(status.code().unwrap_or(EXIT_NODE_FAILED));
+                println!("launch: {} ended with {}", n.id, status_text(&status));
+                break;
+            }
+            let again = match n.policy {
+                RestartPolicy::Never => false,
+                RestartPolicy::OnFailure => !status.success(),
+                RestartPolicy::Always => true,
+            } && n.restarts < n.max_restarts;
+            if again {
+                n.restarts += 1;
+                println!(
+                    "launch: node {} ended with {} after {:.1} s; restarting ({}/{})",
+                    n.id,
+                    status_text(&status),
+                    n.started.elapsed().as_secs_f64(),
+                    n.restarts,
+                    n.max_restarts
+                );
+                n.spawn(opts.relay_output)?;
+            } else {
+                println!(
+                    "launch: node {} ended with {} and is not restarted (restart: {:?}, {} of {} restarts used); stopping the mission",
+                    n.id,
+                    status_text(&status),
+                    n.policy,
+                    n.restarts,
+                    n.max_restarts
+                );
+                exit_code = Some(EXIT_NODE_FAILED);
+                break;
+            }
+        }
+        if let Some(every) = opts.health_every
+            && last_health.elapsed() >= every
+        {
+            last_health = Instant::now();
+            let parts: Vec<String> = nodes
+                .iter()
+                .map(|n| {
+                    format!(
+                        "{} {}{}{}",
+                        n.id,
+                        if n.child.is_some() { "up" } else { "DOWN" },
+                        n.peak_rss_kib
+                            .map(|k| format!(" {:.0} MiB", k as f64 / 1024.0))
+                            .unwrap_or_default(),
+                        if n.restarts > 0 {
+                            format!(" restarts {}", n.restarts)
+                        } else {
+                            String::new()
+                        }
+                    )
+                })
+                .collect();
+            println!("health: {}", parts.join(" | "));
+        }
+    }
+    // Let the last status reach the ground station, then stop everyone.
+    std::thread::sleep(Duration::from_millis(300));
+    stop_all(&mut nodes);
+    drop(router);
+    let mut leftovers = Vec::new();
+    for scope in &scopes {
+        if let Err(e) = clean_domain(scope) {
+            eprintln!("launch: cleaning shared memory: {e}");
+        }
+        leftovers.extend(leftover_files(scope)?);
+    }
+    if !leftovers.is_empty() {
+        eprintln!(
+            "launch: {} shared-memory file(s) left: {:?}",
+            leftovers.len(),
+            leftovers
+        );
+    }
+    let summary = read_summary(&run_dir.join("summary.json"));
+    Ok(LaunchReport {
+        exit_code: exit_code.unwrap_or(EXIT_NODE_FAILED),
+        summary,
+        nodes: nodes
+            .iter()
+            .map(|n| NodeReport {
+                id: n.id.clone(),
+                restarts: n.restarts,
+                exit_code: n.exit_code,
+                peak_rss_kib: n.peak_rss_kib,
+            })
+            .collect(),
+        wall_s: wall.elapsed().as_secs_f64(),
+        leftover_files: leftovers,
+        run_dir,
+    })
+}
+
+fn read_summary(path: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// SIGTERM to every running node, SIGKILL to those still there after [`STOP_GRACE`].
+fn stop_all(nodes: &mut [Running]) {
+    for n in nodes.iter_mut() {
+        n.sample_rss();
+        if let Some(pid) = n.pid() {
+            let _ = kill(Pid::from_raw(pid as i32), Signal::SIGTERM);
+        }
+    }
+    let deadline = Instant::now() + STOP_GRACE;
+    let mut pending: Vec<usize> = nodes
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.child.is_some())
+        .map(|(i, _)| i)
+        .collect();
+    while !pending.is_empty() && Instant::now() < deadline {
+        pending.retain(|&i| {
+            let n = &mut nodes[i];
+            match n.child.as_mut().map(Child::try_wait) {
+                Some(Ok(Some(_))) | Some(Err(_)) | None => {
+                    n.child = None;
+                    false
+                }
+                Some(Ok(None)) => true,
+            }
+        });
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for &i in &pending {
+        let n = &mut nodes[i];
+        if let Some(mut child) = n.child.take() {
+            eprintln!(
+                "launch: node {} did not stop within {:.0} s; killing it",
+                n.id,
+                STOP_GRACE.as_secs_f64()
+            );
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
