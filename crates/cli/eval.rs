@@ -5,7 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use scoutflow_eval::{
-    Case1Options, Case2Options, Contender, PaperReference, eval_case1, eval_case2,
+    Case1Options, Case2Options, Case3Options, Case3Row, Contender, PaperReference, eval_case1,
+    eval_case2, eval_case3,
 };
 use scoutflow_local_planner::LocalPlanner;
 use scoutflow_map::RoomKind;
@@ -17,10 +18,13 @@ use scoutflow_vehicle::{Limits, ModelKind};
 /// clean and noisy pose, `--trials` seeded trials each (start poses drawn from the seeds); a trial
 /// ends at 180 s, at a collision, or when every cell is explored. case2: transit across the
 /// Figure 7 world from sub-map-1 to sub-map-2, half the trials clean, half noisy. True coverage,
-/// iris model. The scripted planner runs in every table as the classical baseline.
+/// iris model. The scripted planner runs in every table as the classical baseline. case3: the
+/// three Case 3 worlds, clean and noisy, searched to 50 % of every room, in process, and one
+/// world (`--launched-world`) also through the launched graph (`dataflow.yaml`: every node a
+/// process, iceoryx2 and Zenoh), each beside its kinematic lower bound.
 #[derive(clap::Args, Debug)]
 pub struct EvalArgs {
-    /// Which case: case1 or case2.
+    /// Which case: case1, case2 or case3.
     pub case: Case,
     /// Trials per cell (case1) or in all (case2).
     #[arg(long, default_value_t = 20)]
@@ -52,6 +56,15 @@ pub struct EvalArgs {
     /// Print one JSON object `{"case": ..., "rows": [...]}` instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// case3: the world also flown through the launched graph ("none": no launched rows).
+    #[arg(long, default_value = "case3-four-rooms")]
+    pub launched_world: String,
+    /// case3: the graph file of the launched rows.
+    #[arg(long, default_value = "dataflow.yaml")]
+    pub graph: PathBuf,
+    /// case3: noisy trials per world (seeds 3001, 3002, ...).
+    #[arg(long, default_value_t = 5)]
+    pub noisy_trials: u64,
 }
 
 /// The evaluation cases.
@@ -61,6 +74,8 @@ pub enum Case {
     Case1,
     /// Transit between rooms.
     Case2,
+    /// The whole framework on three multi-room worlds, in process and launched.
+    Case3,
 }
 
 fn scripted() -> Contender {
@@ -88,10 +103,14 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
     let mut contenders = vec![scripted()];
     if !args.scripted_only {
         let kind = match args.case {
-            Case::Case1 => scoutflow_policy::PolicyKind::Search,
-            Case::Case2 => scoutflow_policy::PolicyKind::Transit,
+            Case::Case1 => Some(scoutflow_policy::PolicyKind::Search),
+            Case::Case2 => Some(scoutflow_policy::PolicyKind::Transit),
+            Case::Case3 => None,
         };
-        for p in crate::policies::discover(&args.policies, kind) {
+        for p in kind
+            .map(|k| crate::policies::discover(&args.policies, k))
+            .unwrap_or_default()
+        {
             contenders.push(crate::policies::contender(p, Limits::default()));
         }
     }
@@ -150,12 +169,72 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                 pics,
             )
         }
+        Case::Case3 => {
+            let defaults = Case3Options::default();
+            let first = args.seed.unwrap_or(defaults.clean_seed);
+            let opts = Case3Options {
+                clean_seed: first,
+                noisy_seeds: (1..=args.noisy_trials).map(|i| first + i).collect(),
+                model: args.model,
+                view_radius_m: args.view_radius,
+                maps_dir: args.maps.clone(),
+                ..defaults
+            };
+            let mut report = eval_case3(&opts, &contenders[0], &mut |r| {
+                if !quiet {
+                    eprintln!(
+                        "  {:<28} {:<5} seed {:>5} {:<11} {} (bound {:.1} s)",
+                        r.world,
+                        r.pose,
+                        r.seed,
+                        r.runner,
+                        r.time_s
+                            .map_or("not completed".to_string(), |t| format!("{t:.1} s")),
+                        r.bound_s
+                    );
+                }
+            })?;
+            // The launched graph flies the graph's own world settings (iris, view radius 1 m).
+            let graph_settings = args.model == ModelKind::Iris && args.view_radius == 1.0;
+            if !graph_settings && args.launched_world != "none" && !quiet {
+                eprintln!("  (no launched rows: the graph flies iris at view radius 1 m)");
+            }
+            if graph_settings && args.launched_world != "none" {
+                let seeds = [(first, "clean"), (first + 1, "noisy")];
+                for (seed, pose) in seeds {
+                    let row = launched_row(args, &args.launched_world, seed, pose)?;
+                    if !quiet {
+                        eprintln!(
+                            "  {:<28} {:<5} seed {:>5} launched    {} (bound {:.1} s)",
+                            row.world,
+                            row.pose,
+                            row.seed,
+                            row.time_s
+                                .map_or("not completed".to_string(), |t| format!("{t:.1} s")),
+                            row.bound_s
+                        );
+                    }
+                    report.push(row);
+                }
+            }
+            report.attach_paper(paper.as_ref());
+            let pics = args
+                .out
+                .as_ref()
+                .map(|d| report.write_pictures(&d.join("case3"), &args.maps));
+            (
+                report.markdown(paper.as_ref()),
+                serde_json::to_string(&report)?,
+                pics,
+            )
+        }
     };
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let name = match args.case {
             Case::Case1 => "case1",
             Case::Case2 => "case2",
+            Case::Case3 => "case3",
         };
         std::fs::write(dir.join(format!("{name}.md")), &markdown)?;
         std::fs::write(dir.join(format!("{name}.json")), &json)?;
@@ -172,4 +251,45 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         print!("{markdown}");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// One Case 3 mission through the launched graph: every node a process, in lockstep.
+fn launched_row(args: &EvalArgs, world: &str, seed: u64, pose: &str) -> anyhow::Result<Case3Row> {
+    use scoutflow_graph::{Overrides, PoseKind};
+    use scoutflow_launch::Shutdown;
+    use scoutflow_launch::supervisor::{LaunchOptions, launch};
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .context("finding a free port for the Zenoh router")?
+        .port();
+    let opts = LaunchOptions {
+        graph: args.graph.clone(),
+        overrides: Overrides {
+            mission: Some(format!("eval-{}-{seed}", std::process::id())),
+            map: Some(args.maps.join(format!("{world}.yaml"))),
+            seed: Some(seed),
+            pose: Some(if pose == "noisy" {
+                PoseKind::Noisy
+            } else {
+                PoseKind::Clean
+            }),
+            listen: Some(format!("tcp/127.0.0.1:{port}")),
+            ..Overrides::default()
+        },
+        run_dir: None,
+        trace: None,
+        health_every: None,
+        relay_output: false,
+    };
+    let shutdown = Shutdown::on_signals().context("installing the signal handlers")?;
+    let report = launch(&opts, &shutdown)?;
+    let summary = report.summary.ok_or_else(|| {
+        anyhow::anyhow!(
+            "the launched mission on {world} wrote no summary (exit {}); run `scoutflow launch {} --map {}/{world}.yaml` to see why",
+            report.exit_code,
+            args.graph.display(),
+            args.maps.display()
+        )
+    })?;
+    Ok(Case3Row::from_summary_json("launched", &summary, world)?)
 }

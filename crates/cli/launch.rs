@@ -117,10 +117,10 @@ pub fn run_launch(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
             )
         })
         .collect();
-    println!("launch: peak resident memory: {}", mem.join(", "));
+    eprintln!("launch: peak resident memory: {}", mem.join(", "));
     if let Some(s) = &report.summary {
         let rtf = s["sim_time_s"].as_f64().unwrap_or(0.0) / report.wall_s.max(1e-9);
-        println!(
+        eprintln!(
             "launch: {:.1} s simulated in {:.2} s wall including start-up ({rtf:.0}x real time)",
             s["sim_time_s"].as_f64().unwrap_or(0.0),
             report.wall_s
@@ -129,7 +129,7 @@ pub fn run_launch(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     }
-    println!("launch: exit {}", report.exit_code);
+    eprintln!("launch: exit {}", report.exit_code);
     Ok(ExitCode::from(u8::try_from(report.exit_code).unwrap_or(1)))
 }
 

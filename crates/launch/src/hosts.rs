@@ -249,7 +249,6 @@ fn simulator(
     run_dir: &Path,
     shutdown: &Shutdown,
 ) -> anyhow::Result<i32> {
-    let wall = Instant::now();
     let graph = io.graph();
     let setup = MissionSetup::new(cfg)?;
     let sim_cfg = SimConfig {
@@ -269,6 +268,8 @@ fn simulator(
         CONNECT_TIMEOUT,
         shutdown,
     )?;
+    // The mission's wall time starts when the loop is connected (start-up is reported apart).
+    let wall = Instant::now();
     let mut writer = match trace {
         Some(path) => {
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -294,6 +295,7 @@ fn simulator(
     let mut status = MapStatusSample::default();
     let mut command = VelocitySetpoint::default();
     let mut interrupted = false;
+    let mut loop_us: Vec<f64> = Vec::new();
     tracing::info!(
         "simulator: {} ({}), {} clock",
         cfg.map.name,
@@ -311,6 +313,7 @@ fn simulator(
         let Some(m) = sim.measure(0) else { break };
         let t = sim.time_s();
         let k = rec.tick();
+        let sent = Instant::now();
         pose_out.send(&PoseSample::new(t, vehicle, k, m.pose_estimate, m.vel))?;
         if lockstep {
             let deadline = Instant::now() + TICK_TIMEOUT;
@@ -335,6 +338,7 @@ fn simulator(
                 }
                 bail!("lockstep: low-level control did not answer tick {k} (t = {t:.2} s)");
             };
+            loop_us.push(sent.elapsed().as_secs_f64() * 1e6);
             command = c;
         } else {
             // Real time: the tick lasts dt of wall time; take what arrives meanwhile.
@@ -374,7 +378,17 @@ fn simulator(
     let path = run_dir.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("writing {}", path.display()))?;
+    let stats = LoopStats::of(&mut loop_us, summary.sim_time_s, summary.wall_time_s);
+    let path = run_dir.join("loop.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&stats)?)
+        .with_context(|| format!("writing {}", path.display()))?;
     println!("{}", summary_line(&summary));
+    if let (Some(p50), Some(p99)) = (stats.pose_to_command_p50_us, stats.pose_to_command_p99_us) {
+        println!(
+            "simulator: pose to command through the graph: p50 {p50:.0} us, p99 {p99:.0} us over {} ticks",
+            stats.ticks
+        );
+    }
     if interrupted {
         println!("simulator: interrupted at t = {:.1} s", summary.sim_time_s);
         return Ok(crate::EXIT_INTERRUPTED);
@@ -384,6 +398,42 @@ fn simulator(
     } else {
         EXIT_NOT_COMPLETED
     })
+}
+
+/// Timing of the loop as the clock source saw it (lockstep: from sending pose k to receiving
+/// command k, through every node of the loop).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct LoopStats {
+    /// Ticks measured.
+    pub ticks: usize,
+    /// Median pose-to-command time, microseconds.
+    pub pose_to_command_p50_us: Option<f64>,
+    /// 99th percentile, microseconds.
+    pub pose_to_command_p99_us: Option<f64>,
+    /// Largest, microseconds.
+    pub pose_to_command_max_us: Option<f64>,
+    /// Simulated seconds per wall second of the mission loop (start-up excluded).
+    pub sim_per_wall: f64,
+}
+
+impl LoopStats {
+    fn of(us: &mut [f64], sim_s: f64, wall_s: f64) -> Self {
+        us.sort_by(f64::total_cmp);
+        let q = |f: f64| -> Option<f64> {
+            if us.is_empty() {
+                return None;
+            }
+            let i = ((us.len() - 1) as f64 * f).round() as usize;
+            us.get(i).copied()
+        };
+        Self {
+            ticks: us.len(),
+            pose_to_command_p50_us: q(0.5),
+            pose_to_command_p99_us: q(0.99),
+            pose_to_command_max_us: us.last().copied(),
+            sim_per_wall: sim_s / wall_s.max(1e-9),
+        }
+    }
 }
 
 /// Why the map manager got no plan.
@@ -697,4 +747,82 @@ fn low_level_control(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_graph_and_the_payloads_agree_on_the_room_capacity() {
+        assert_eq!(scoutflow_graph::MAX_ROOMS, MAX_ROOMS);
+    }
+
+    #[test]
+    fn a_map_tick_survives_the_status_payload() {
+        let map = scoutflow_map::load_map(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../maps/case3-four-rooms.yaml"
+        )))
+        .unwrap();
+        let world = Arc::new(scoutflow_world::World::new(map, Default::default()));
+        let mm = MapManager::new(world, Default::default(), 0);
+        for (completed, action) in [
+            (None, None),
+            (Some(Completed::Searched(2)), Some(MapAction::Move(3))),
+            (Some(Completed::Arrived(3)), Some(MapAction::Search(3))),
+            (Some(Completed::Searched(1)), Some(MapAction::Done)),
+            (None, Some(MapAction::Stuck)),
+        ] {
+            let tick = MapTick {
+                local: LocalObservation::Hover,
+                completed,
+                action,
+                room: 3,
+                mode: 2,
+            };
+            let s = status_sample(1.5, 0, 30, &tick, &mm, 4);
+            s.check().unwrap();
+            assert_eq!(completed_of(&s), completed);
+            assert_eq!(action_of(&s), action);
+            assert_eq!((s.room, s.mode, s.pose_seq), (3, 2, 30));
+            assert_eq!(s.belief().len(), 4);
+        }
+    }
+
+    #[test]
+    fn loop_percentiles_are_read_from_the_sorted_samples() {
+        let mut us: Vec<f64> = (1..=100).rev().map(f64::from).collect();
+        let s = LoopStats::of(&mut us, 10.0, 0.5);
+        assert_eq!(s.ticks, 100);
+        assert_eq!(s.pose_to_command_p50_us, Some(51.0));
+        assert_eq!(s.pose_to_command_p99_us, Some(99.0));
+        assert_eq!(s.pose_to_command_max_us, Some(100.0));
+        assert_eq!(s.sim_per_wall, 20.0);
+        assert_eq!(
+            LoopStats::of(&mut [], 1.0, 1.0).pose_to_command_p50_us,
+            None
+        );
+    }
+
+    #[test]
+    fn the_mission_of_the_demo_graph_is_the_default_mission() {
+        let graph = scoutflow_graph::load_graph(
+            Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../dataflow.yaml")),
+            &Default::default(),
+        )
+        .unwrap();
+        let cfg = mission_config(&graph).unwrap();
+        let default = MissionConfig::new(graph.map.clone());
+        assert_eq!(cfg.model, default.model);
+        assert_eq!(cfg.seed, default.seed);
+        assert_eq!(cfg.dt_s, default.dt_s);
+        assert_eq!(cfg.time_limit_s, default.time_limit_s);
+        assert_eq!(cfg.global_planner, default.global_planner);
+        assert_eq!(cfg.world.view_radius_m, default.world.view_radius_m);
+        assert_eq!(
+            cfg.map_manager.search_threshold,
+            default.map_manager.search_threshold
+        );
+    }
 }

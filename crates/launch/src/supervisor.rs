@@ -64,6 +64,8 @@ pub struct LaunchReport {
     pub exit_code: i32,
     /// The mission summary the simulator wrote, if it did.
     pub summary: Option<serde_json::Value>,
+    /// The loop timing the simulator wrote, if it did.
+    pub loop_stats: Option<crate::hosts::LoopStats>,
     /// Every node.
     pub nodes: Vec<NodeReport>,
     /// Wall time of the whole launch, seconds (starting included).
@@ -215,7 +217,9 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     };
     std::fs::create_dir_all(&run_dir)
         .with_context(|| format!("creating the run folder {}", run_dir.display()))?;
-    let _ = std::fs::remove_file(run_dir.join("summary.json"));
+    for stale in ["summary.json", "loop.json"] {
+        let _ = std::fs::remove_file(run_dir.join(stale));
+    }
     let scopes = vehicle_scopes(&graph)?;
     for scope in &scopes {
         let report = clean_domain(scope)?;
@@ -276,7 +280,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             started: Instant::now(),
         });
     }
-    println!(
+    eprintln!(
         "launch: mission {} from {}: {} nodes on {} machine(s), {} clock, Zenoh router on {}",
         graph.mission,
         opts.graph.display(),
@@ -297,7 +301,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     let mut last_rss = Instant::now();
     while exit_code.is_none() {
         if shutdown.requested() {
-            println!("launch: stop requested; shutting down");
+            eprintln!("launch: stop requested; shutting down");
             exit_code = Some(EXIT_INTERRUPTED);
             break;
         }
@@ -317,7 +321,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             n.exit_code = status.code();
             if n.id == graph.clock.source {
                 exit_code = Some(status.code().unwrap_or(EXIT_NODE_FAILED));
-                println!("launch: {} ended with {}", n.id, status_text(&status));
+                eprintln!("launch: {} ended with {}", n.id, status_text(&status));
                 break;
             }
             let again = match n.policy {
@@ -327,7 +331,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             } && n.restarts < n.max_restarts;
             if again {
                 n.restarts += 1;
-                println!(
+                eprintln!(
                     "launch: node {} ended with {} after {:.1} s; restarting ({}/{})",
                     n.id,
                     status_text(&status),
@@ -337,7 +341,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
                 );
                 n.spawn(opts.relay_output)?;
             } else {
-                println!(
+                eprintln!(
                     "launch: node {} ended with {} and is not restarted (restart: {:?}, {} of {} restarts used); stopping the mission",
                     n.id,
                     status_text(&status),
@@ -371,7 +375,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
                     )
                 })
                 .collect();
-            println!("health: {}", parts.join(" | "));
+            eprintln!("health: {}", parts.join(" | "));
         }
     }
     // Let the last status reach the ground station, then stop everyone.
@@ -393,9 +397,12 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
         );
     }
     let summary = read_summary(&run_dir.join("summary.json"));
+    let loop_stats =
+        read_summary(&run_dir.join("loop.json")).and_then(|v| serde_json::from_value(v).ok());
     Ok(LaunchReport {
         exit_code: exit_code.unwrap_or(EXIT_NODE_FAILED),
         summary,
+        loop_stats,
         nodes: nodes
             .iter()
             .map(|n| NodeReport {
@@ -455,5 +462,51 @@ fn stop_all(nodes: &mut [Running]) {
             let _ = child.kill();
             let _ = child.wait();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scoutflow_graph::{ClockMode, PoseKind};
+
+    #[test]
+    fn overrides_travel_to_the_nodes_as_flags() {
+        let o = Overrides {
+            mission: Some("m1".into()),
+            map: Some("maps/x.yaml".into()),
+            seed: Some(7),
+            pose: Some(PoseKind::Noisy),
+            listen: Some("tcp/127.0.0.1:9".into()),
+            clock_mode: Some(ClockMode::Realtime),
+            time_limit_s: Some(12.5),
+        };
+        assert_eq!(
+            override_args(&o),
+            [
+                "--mission",
+                "m1",
+                "--map",
+                "maps/x.yaml",
+                "--seed",
+                "7",
+                "--pose",
+                "noisy",
+                "--listen",
+                "tcp/127.0.0.1:9",
+                "--clock",
+                "realtime",
+                "--time-limit",
+                "12.5"
+            ]
+        );
+        assert!(override_args(&Overrides::default()).is_empty());
+    }
+
+    #[test]
+    fn peak_memory_is_read_from_proc() {
+        let kib = peak_rss_kib(std::process::id()).unwrap();
+        assert!(kib > 100, "{kib}");
+        assert_eq!(peak_rss_kib(u32::MAX), None);
     }
 }

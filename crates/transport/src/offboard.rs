@@ -8,7 +8,7 @@ use std::marker::PhantomData;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use zenoh::handlers::FifoChannelHandler;
+use zenoh::handlers::{FifoChannelHandler, RingChannel, RingChannelHandler};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::query::{Query, Queryable};
@@ -212,10 +212,15 @@ impl<T: WireMessage> WirePublisher<T> {
     }
 }
 
-/// Receives `T` frames on a key expression; garbage is dropped and counted.
+/// Frames a [`WireSubscriber`] holds before the oldest is dropped: a flood on one key never
+/// blocks the Zenoh session that carries the others.
+pub const SUBSCRIBER_QUEUE: usize = 256;
+
+/// Receives `T` frames on a key expression; garbage is dropped and counted. Its queue is a ring
+/// of [`SUBSCRIBER_QUEUE`] frames (the oldest goes when it is full).
 #[derive(Debug)]
 pub struct WireSubscriber<T: WireMessage> {
-    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    subscriber: Subscriber<RingChannelHandler<Sample>>,
     drops: Arc<DropCounter>,
     _msg: PhantomData<T>,
 }
@@ -234,6 +239,7 @@ impl<T: WireMessage> WireSubscriber<T> {
     pub fn declare(session: &Session, key: &str) -> Result<Self, OffboardError> {
         let subscriber = session
             .declare_subscriber(key.to_string())
+            .with(RingChannel::new(SUBSCRIBER_QUEUE))
             .wait()
             .map_err(zerr(format!("declare subscriber {key}")))?;
         Ok(Self {

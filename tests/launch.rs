@@ -1,0 +1,459 @@
+//! End-to-end tests of the launched dataflow: `scoutflow launch` on the real graph, real node
+//! processes, real iceoryx2 shared memory, real Zenoh on loopback. Each test uses its own mission
+//! name (shared-memory domain, Zenoh keys) and router port, so they run side by side.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::io::{BufRead, BufReader};
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use scoutflow_transport::{VehicleScope, leftover_files};
+use zenoh::Wait;
+
+fn exe() -> &'static str {
+    env!("CARGO_BIN_EXE_scoutflow")
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("launch");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn mission(tag: &str) -> String {
+    format!("{tag}-{}", std::process::id())
+}
+
+/// A launch of the default graph with its own mission name and port; `extra` appended.
+fn launch(mission: &str, port: u16, extra: &[&str]) -> Command {
+    let mut c = Command::new(exe());
+    c.current_dir(root())
+        .args(["launch", "dataflow.yaml", "--mission", mission, "--listen"])
+        .arg(format!("tcp/127.0.0.1:{port}"))
+        .args(["--health-every", "0"])
+        .args(extra);
+    c
+}
+
+/// Every process whose command line carries `--mission <mission>`.
+fn processes_of(mission: &str) -> Vec<(u32, String)> {
+    let needle = format!("--mission\0{mission}\0");
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        if pid == std::process::id() {
+            continue;
+        }
+        let Ok(cmd) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let cmd = String::from_utf8_lossy(&cmd).to_string();
+        if cmd.contains(&needle) {
+            out.push((pid, cmd.replace('\0', " ")));
+        }
+    }
+    out
+}
+
+fn assert_nothing_left(mission: &str) {
+    scoutflow_transport::init_iceoryx2_logging();
+    // A process that was just reaped may linger in /proc for a moment.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    loop {
+        let left = processes_of(mission);
+        if left.is_empty() {
+            break;
+        }
+        assert!(Instant::now() < deadline, "processes left: {left:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let files = leftover_files(&VehicleScope::new(mission, 0).unwrap()).unwrap();
+    assert!(files.is_empty(), "shared-memory files left: {files:?}");
+}
+
+fn text(out: &Output) -> String {
+    format!(
+        "{}\n--- stderr ---\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// The last line of stdout that parses as JSON (`--json`).
+fn report(out: &Output) -> serde_json::Value {
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| panic!("no JSON report:\n{}", text(out)))
+}
+
+/// Spawns `cmd` with its stdout and stderr merged into a channel of lines.
+fn spawn_lines(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = mpsc::channel();
+    let out = child.stdout.take().unwrap();
+    let err = child.stderr.take().unwrap();
+    let tx2 = tx.clone();
+    std::thread::spawn(move || {
+        for l in BufReader::new(out).lines().map_while(Result::ok) {
+            let _ = tx.send(l);
+        }
+    });
+    std::thread::spawn(move || {
+        for l in BufReader::new(err).lines().map_while(Result::ok) {
+            let _ = tx2.send(l);
+        }
+    });
+    (child, rx)
+}
+
+/// Waits for a line containing `needle`, keeping every line seen in `seen`.
+fn wait_for(rx: &mpsc::Receiver<String>, needle: &str, timeout: Duration, seen: &mut Vec<String>) {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        if let Ok(l) = rx.recv_timeout(Duration::from_millis(100)) {
+            let hit = l.contains(needle);
+            seen.push(l);
+            if hit {
+                return;
+            }
+        }
+    }
+    panic!(
+        "no line with {needle:?} within {timeout:?}:\n{}",
+        seen.join("\n")
+    );
+}
+
+/// Every line still to come from an exited process (until its output closes).
+fn drain(rx: &mpsc::Receiver<String>) -> Vec<String> {
+    let mut out = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline {
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(l) => out.push(l),
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    out
+}
+
+fn wait_exit(child: &mut Child, timeout: Duration) -> ExitStatus {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        if Instant::now() >= deadline {
+            let _ = child.kill();
+            panic!("process did not exit within {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn launched_lockstep_mission_matches_the_in_process_trace_and_leaves_nothing() {
+    let m = mission("trace");
+    let launched = tmp("launched-noisy.jsonl");
+    let inproc = tmp("inproc-noisy.jsonl");
+    let out = launch(
+        &m,
+        free_port(),
+        &[
+            "--pose",
+            "noisy",
+            "--seed",
+            "5",
+            "--trace",
+            launched.to_str().unwrap(),
+            "--json",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    let r = report(&out);
+    assert_eq!(r["summary"]["completed"], true, "{r}");
+    assert_eq!(r["summary"]["collisions"], 0, "{r}");
+    assert_eq!(r["exit_code"], 0);
+    assert!(r["leftover_files"].as_array().unwrap().is_empty(), "{r}");
+    for node in r["nodes"].as_array().unwrap() {
+        assert!(node["peak_rss_kib"].as_u64().unwrap() > 1000, "{node}");
+    }
+    assert!(r["loop_stats"]["ticks"].as_u64().unwrap() > 1000, "{r}");
+    let all = text(&out);
+    assert!(all.contains("[ground-station] uav0 joined"), "{all}");
+    assert!(all.contains("room 3 searched"), "{all}");
+    assert_nothing_left(&m);
+
+    let run = Command::new(exe())
+        .current_dir(root())
+        .args([
+            "run",
+            "--map",
+            "maps/case3-four-rooms.yaml",
+            "--noisy",
+            "--seed",
+            "5",
+        ])
+        .arg("--trace")
+        .arg(&inproc)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", text(&run));
+    let a = std::fs::read_to_string(&inproc).unwrap();
+    let b = std::fs::read_to_string(&launched).unwrap();
+    assert!(
+        a.lines().count() > 2000,
+        "a short trace: {} lines",
+        a.lines().count()
+    );
+    if a != b {
+        let first = a
+            .lines()
+            .zip(b.lines())
+            .position(|(x, y)| x != y)
+            .unwrap_or(a.lines().count().min(b.lines().count()));
+        panic!(
+            "traces differ first at line {}:\nin-process: {:?}\nlaunched:   {:?}",
+            first + 1,
+            a.lines().nth(first),
+            b.lines().nth(first)
+        );
+    }
+}
+
+#[test]
+fn sigterm_mid_mission_stops_every_node_and_a_remote_ground_station_sees_it() {
+    let m = mission("term");
+    let port = free_port();
+    let (mut child, rx) = spawn_lines(&mut launch(&m, port, &["--clock", "realtime"]));
+    let mut seen = Vec::new();
+    wait_for(
+        &rx,
+        "[ground-station] uav0 joined",
+        Duration::from_secs(60),
+        &mut seen,
+    );
+    // A second ground station joins from outside the graph, over the network.
+    let (mut gs, gs_rx) = spawn_lines(
+        Command::new(exe())
+            .args(["ground-station", "--mission", &m, "--print-every", "1"])
+            .args(["--duration", "30", "--connect"])
+            .arg(format!("tcp/127.0.0.1:{port}")),
+    );
+    let mut gs_seen = Vec::new();
+    wait_for(&gs_rx, "uav0 joined", Duration::from_secs(30), &mut gs_seen);
+    wait_for(&gs_rx, "room 0", Duration::from_secs(30), &mut gs_seen);
+    // The launcher, its six nodes, and the remote ground station.
+    assert_eq!(processes_of(&m).len(), 8, "{:?}", processes_of(&m));
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(child.id() as i32),
+        nix::sys::signal::Signal::SIGTERM,
+    )
+    .unwrap();
+    let status = wait_exit(&mut child, Duration::from_secs(20));
+    assert_eq!(status.code(), Some(130));
+    wait_for(&gs_rx, "uav0 left", Duration::from_secs(20), &mut gs_seen);
+    let _ = gs.kill();
+    let _ = gs.wait();
+    seen.extend(drain(&rx));
+    let all = seen.join("\n");
+    assert!(all.contains("launch: stop requested"), "{all}");
+    assert_nothing_left(&m);
+}
+
+/// Finds the pid of node `node` of mission `m`, polling.
+fn pid_of(m: &str, node: &str) -> u32 {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let needle = format!("--node {node} ");
+    loop {
+        if let Some((pid, _)) = processes_of(m)
+            .into_iter()
+            .find(|(_, c)| c.contains(&needle))
+        {
+            return pid;
+        }
+        assert!(Instant::now() < deadline, "node {node} never started");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn a_killed_global_planner_is_restarted_and_the_mission_completes() {
+    let m = mission("restart");
+    let (mut child, rx) = spawn_lines(&mut launch(&m, free_port(), &["--json"]));
+    let pid = pid_of(&m, "global-planner");
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap();
+    let status = wait_exit(&mut child, Duration::from_secs(120));
+    let lines = drain(&rx);
+    let all = lines.join("\n");
+    assert_eq!(status.code(), Some(0), "{all}");
+    assert!(
+        all.contains("node global-planner ended with signal SIGKILL")
+            && all.contains("restarting (1/3)"),
+        "{all}"
+    );
+    let r: serde_json::Value = lines
+        .iter()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap();
+    assert_eq!(r["summary"]["completed"], true);
+    let gp = r["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["id"] == "global-planner")
+        .unwrap();
+    assert_eq!(gp["restarts"], 1);
+    assert_nothing_left(&m);
+}
+
+#[test]
+fn a_node_that_dies_without_a_restart_policy_fails_the_launch() {
+    let m = mission("norestart");
+    let (mut child, rx) = spawn_lines(&mut launch(&m, free_port(), &["--clock", "realtime"]));
+    let pid = pid_of(&m, "local-planner");
+    std::thread::sleep(Duration::from_millis(500));
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap();
+    let status = wait_exit(&mut child, Duration::from_secs(30));
+    let all = drain(&rx).join("\n");
+    assert_eq!(status.code(), Some(1), "{all}");
+    assert!(
+        all.contains("node local-planner ended with signal SIGKILL and is not restarted"),
+        "{all}"
+    );
+    assert_nothing_left(&m);
+}
+
+#[test]
+fn bad_graphs_are_refused_naming_the_line_before_anything_starts() {
+    for fixture in [
+        "unknown-crate",
+        "dangling-input",
+        "cycle-no-clock",
+        "missing-binary",
+        "type-mismatch",
+    ] {
+        let path = format!("tests/graphs/broken/{fixture}.yaml");
+        let expect = std::fs::read_to_string(root().join(&path)).unwrap();
+        let expect = expect
+            .lines()
+            .next()
+            .unwrap()
+            .trim_start_matches("# expect: ");
+        let (line, words) = expect.split_once(": ").unwrap();
+        let m = mission(&format!("bad-{}", &fixture[..4]));
+        let out = Command::new(exe())
+            .current_dir(root())
+            .args(["launch", &path, "--mission", &m, "--listen"])
+            .arg(format!("tcp/127.0.0.1:{}", free_port()))
+            .output()
+            .unwrap();
+        let all = text(&out);
+        assert_eq!(out.status.code(), Some(1), "{fixture}: {all}");
+        assert!(
+            all.contains(&format!("{fixture}.yaml:{line}: ")) && all.contains(words),
+            "{fixture}: expected line {line} and {words:?} in\n{all}"
+        );
+        assert!(!all.contains("launch: mission"), "{fixture} started: {all}");
+        assert!(processes_of(&m).is_empty());
+    }
+}
+
+#[test]
+fn garbage_on_the_zenoh_keys_is_dropped_counted_and_the_mission_completes() {
+    let m = mission("garbage");
+    let port = free_port();
+    let (mut child, rx) = spawn_lines(&mut launch(&m, port, &[]));
+    // The router is up once the nodes start.
+    let mut seen = Vec::new();
+    wait_for(&rx, "following mission", Duration::from_secs(60), &mut seen);
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"peer\"").unwrap();
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    config
+        .insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .unwrap();
+    let session = zenoh::open(config).wait().unwrap();
+    let keys = [
+        format!("scoutflow/{m}/node/map-manager/global"),
+        format!("scoutflow/{m}/node/global-planner/plan"),
+        format!("scoutflow/{m}/uav/0/status"),
+    ];
+    // Garbage of every kind: random bytes, a wrong version, a wrong kind, a truncated frame.
+    let frames: Vec<Vec<u8>> = vec![
+        vec![0xde, 0xad, 0xbe, 0xef],
+        vec![9, 21, 1, 2, 3],
+        vec![1, 99, 0, 0],
+        vec![1, 21, 5],
+        Vec::new(),
+    ];
+    let mut sent = 0;
+    let status = loop {
+        for k in &keys {
+            for f in &frames {
+                session.put(k.clone(), f.clone()).wait().unwrap();
+                sent += 1;
+            }
+        }
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    seen.extend(drain(&rx));
+    let all = seen.join("\n");
+    assert_eq!(status.code(), Some(0), "sent {sent} bad frames; {all}");
+    assert!(
+        all.contains("[global-planner]") && all.contains("dropped"),
+        "{all}"
+    );
+    assert!(
+        all.lines()
+            .any(|l| l.starts_with("[map-manager]") && l.contains("dropped")),
+        "{all}"
+    );
+    assert!(
+        all.lines()
+            .any(|l| l.starts_with("[ground-station]") && l.contains("dropped")),
+        "{all}"
+    );
+    assert!(all.contains("completed in"), "{all}");
+    assert_nothing_left(&m);
+}
