@@ -414,6 +414,8 @@ pub struct LoopStats {
     pub pose_to_command_max_us: Option<f64>,
     /// Simulated seconds per wall second of the mission loop (start-up excluded).
     pub sim_per_wall: f64,
+    /// Peak resident memory of the clock source's process at the end, kibibytes.
+    pub peak_rss_kib: Option<u64>,
 }
 
 impl LoopStats {
@@ -432,6 +434,7 @@ impl LoopStats {
             pose_to_command_p99_us: q(0.99),
             pose_to_command_max_us: us.last().copied(),
             sim_per_wall: sim_s / wall_s.max(1e-9),
+            peak_rss_kib: crate::supervisor::peak_rss_kib(std::process::id()),
         }
     }
 }

@@ -306,7 +306,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             break;
         }
         std::thread::sleep(Duration::from_millis(20));
-        if last_rss.elapsed() >= Duration::from_millis(250) {
+        if last_rss.elapsed() >= Duration::from_millis(100) {
             last_rss = Instant::now();
             nodes.iter_mut().for_each(Running::sample_rss);
         }
