@@ -457,3 +457,46 @@ fn garbage_on_the_zenoh_keys_is_dropped_counted_and_the_mission_completes() {
     assert!(all.contains("completed in"), "{all}");
     assert_nothing_left(&m);
 }
+
+#[test]
+fn a_mission_that_runs_out_of_time_exits_2_and_says_so() {
+    let m = mission("timeout");
+    let out = launch(&m, free_port(), &["--time-limit", "20", "--json"])
+        .output()
+        .unwrap();
+    let all = text(&out);
+    assert_eq!(out.status.code(), Some(2), "{all}");
+    let r = report(&out);
+    assert_eq!(r["summary"]["completed"], false);
+    assert_eq!(r["summary"]["sim_time_s"].as_f64().unwrap(), 20.0, "{r}");
+    assert!(all.contains("NOT completed in 20.0 s"), "{all}");
+    assert_nothing_left(&m);
+}
+
+#[test]
+fn learned_policies_fly_the_launched_graph() {
+    let m = mission("learned");
+    let out = Command::new(exe())
+        .current_dir(root())
+        .args([
+            "launch",
+            "tests/graphs/learned.yaml",
+            "--mission",
+            &m,
+            "--json",
+        ])
+        .args(["--health-every", "0", "--listen"])
+        .arg(format!("tcp/127.0.0.1:{}", free_port()))
+        .output()
+        .unwrap();
+    let all = text(&out);
+    assert_eq!(out.status.code(), Some(0), "{all}");
+    assert!(all.contains("global planner: policy"), "{all}");
+    assert!(all.contains("local planner: search-iris-dart"), "{all}");
+    let r = report(&out);
+    assert_eq!(r["summary"]["completed"], true);
+    assert_eq!(r["summary"]["collisions"], 0);
+    assert_eq!(r["summary"]["global_planner"], "policy:global-4room");
+    assert_eq!(r["summary"]["planner"], "search-iris-dart");
+    assert_nothing_left(&m);
+}

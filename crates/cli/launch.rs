@@ -95,6 +95,7 @@ pub struct LaunchArgs {
 
 /// Runs `launch`.
 pub fn run_launch(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
+    scoutflow_transport::init_iceoryx2_logging();
     let shutdown = Shutdown::on_signals().context("installing the signal handlers")?;
     let opts = LaunchOptions {
         graph: args.graph.clone(),

@@ -61,12 +61,21 @@ pub fn mission_config(graph: &Graph) -> anyhow::Result<MissionConfig> {
     cfg.world.view_radius_m = w.view_radius_m;
     cfg.dt_s = graph.clock.dt_s;
     cfg.goal = Goal::SearchAll;
-    if let Some(kind) = graph.nodes.iter().find_map(|n| match &n.config {
-        NodeConfig::GlobalPlanner { planner, .. } => Some(planner.clone()),
+    match graph.nodes.iter().find_map(|n| match &n.config {
+        NodeConfig::GlobalPlanner { planner, policy } => Some((planner.clone(), policy.clone())),
         _ => None,
     }) {
-        cfg.global_planner =
-            GlobalPlannerKind::from_str(&kind).map_err(|e| anyhow!("global planner: {e}"))?;
+        Some((kind, Some(policy))) if kind == "policy" => {
+            let name = policy
+                .file_stem()
+                .map_or("policy".into(), |s| s.to_string_lossy().to_string());
+            cfg.global_planner_name = Some(format!("policy:{name}"));
+        }
+        Some((kind, _)) => {
+            cfg.global_planner =
+                GlobalPlannerKind::from_str(&kind).map_err(|e| anyhow!("global planner: {e}"))?;
+        }
+        None => {}
     }
     Ok(cfg)
 }
@@ -611,10 +620,86 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
     Ok(())
 }
 
+/// The global planner of a node: the exact or greedy solver, or a learned policy.
+enum Decider {
+    Solver(GlobalPlanner),
+    Policy {
+        policy: Box<scoutflow_policy::OnnxGlobalPolicy>,
+        env: Box<scoutflow_env::GlobalEnv>,
+    },
+}
+
+impl Decider {
+    fn new(
+        graph: &Graph,
+        node: &scoutflow_graph::Node,
+        cfg: &MissionConfig,
+    ) -> anyhow::Result<Self> {
+        if let NodeConfig::GlobalPlanner {
+            planner,
+            policy: Some(path),
+        } = &node.config
+            && planner == "policy"
+        {
+            let policy = scoutflow_policy::OnnxGlobalPolicy::load(path)
+                .with_context(|| format!("global policy {}", path.display()))?;
+            let rooms = graph.map.rooms.len();
+            if policy.n_rooms() != rooms {
+                bail!(
+                    "global policy {} chooses among {} rooms, but map {} has {rooms}",
+                    path.display(),
+                    policy.n_rooms(),
+                    graph.map.name
+                );
+            }
+            let env = scoutflow_env::GlobalEnv::from_map(graph.map.clone(), Default::default())?;
+            let want = policy.policy().input_size();
+            let have = scoutflow_env::Env::obs_len(&env);
+            if want != have {
+                bail!(
+                    "global policy {} takes {want} observation values; the map's global observation has {have}",
+                    path.display()
+                );
+            }
+            tracing::info!("global planner: policy {}", path.display());
+            return Ok(Self::Policy {
+                policy: Box::new(policy),
+                env: Box::new(env),
+            });
+        }
+        let setup = MissionSetup::new(cfg)?;
+        Ok(Self::Solver(GlobalPlanner::new(
+            cfg.global_planner,
+            setup.dist_m,
+        )?))
+    }
+
+    fn decide(&mut self, obs: &GlobalObservation) -> anyhow::Result<Option<usize>> {
+        match self {
+            Self::Solver(gp) => Ok(gp.decide(obs)?),
+            Self::Policy { policy, env } => {
+                if obs.searched.iter().all(|&s| s) {
+                    return Ok(None);
+                }
+                env.set_state(obs.location, &obs.searched)?;
+                let mut mask = vec![false; obs.searched.len()];
+                scoutflow_env::Env::action_mask_into(env.as_ref(), &mut mask);
+                let choice =
+                    policy.decide_masked(scoutflow_env::Env::observation(env.as_ref()), &mask);
+                choice.map(Some).ok_or_else(|| {
+                    anyhow!(
+                        "global policy: {}",
+                        policy.last_error().unwrap_or("no room allowed")
+                    )
+                })
+            }
+        }
+    }
+}
+
 /// The global planner node: answers every global observation with a plan.
 fn global_planner(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow::Result<()> {
-    let setup = MissionSetup::new(cfg)?;
-    let gp = GlobalPlanner::new(cfg.global_planner, setup.dist_m)?;
+    let mut gp = Decider::new(io.graph(), io.node(), cfg)?;
     let mut global_in: Input<GlobalObsSample> = io.input("global")?;
     let plan_out: Output<PlanSample> = io.output("plan")?;
     wait_connected(

@@ -46,6 +46,9 @@ pub struct MissionConfig {
     /// Start here instead of at start pose `start` of the map (evaluation trials draw their
     /// start poses from their seeds).
     pub start_pose: Option<Pose2>,
+    /// The global planner's name in the trace and summary when it is not `global_planner` (a
+    /// learned policy flying in a launched graph); `None`: the name of `global_planner`.
+    pub global_planner_name: Option<String>,
 }
 
 /// What a mission is for.
@@ -76,6 +79,7 @@ impl MissionConfig {
             dt_s: 0.05,
             goal: Goal::SearchAll,
             start_pose: None,
+            global_planner_name: None,
         }
     }
 }

@@ -354,9 +354,10 @@ impl<'a> Recorder<'a> {
     ) -> Result<Self, RunnerError> {
         let map = &cfg.map;
         let noisy = cfg.noise.sigma_xy_m > 0.0 || cfg.noise.sigma_yaw_rad > 0.0;
-        let global_name = match cfg.goal {
-            Goal::SearchAll => format!("{:?}", cfg.global_planner).to_lowercase(),
-            Goal::TransitTo(_) => "none".to_string(),
+        let global_name = match (cfg.goal, &cfg.global_planner_name) {
+            (Goal::SearchAll, Some(name)) => name.clone(),
+            (Goal::SearchAll, None) => format!("{:?}", cfg.global_planner).to_lowercase(),
+            (Goal::TransitTo(_), _) => "none".to_string(),
         };
         let n_rooms = map.rooms.len();
         let explorable: Vec<usize> = (0..n_rooms)
