@@ -5,8 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use scoutflow_eval::{
-    Case1Options, Case2Options, Case3Options, Case3Row, Contender, PaperReference, eval_case1,
-    eval_case2, eval_case3,
+    Case1Options, Case2Options, Case3Options, Case3Row, Contender, GlobalOptions, PaperReference,
+    StateOptions, eval_case1, eval_case2, eval_case3, eval_global,
 };
 use scoutflow_local_planner::LocalPlanner;
 use scoutflow_map::RoomKind;
@@ -21,10 +21,13 @@ use scoutflow_vehicle::{Limits, ModelKind};
 /// iris model. The scripted planner runs in every table as the classical baseline. case3: the
 /// three Case 3 worlds, clean and noisy, searched to 50 % of every room, in process, and one
 /// world (`--launched-world`) also through the launched graph (`dataflow.yaml`: every node a
-/// process, iceoryx2 and Zenoh), each beside its kinematic lower bound.
+/// process, iceoryx2 and Zenoh), each beside its kinematic lower bound. global: every global
+/// policy in `--policies` against the exact solution of the global env, state by state (the
+/// six four-room graphs and the maps of `--maps` whose room count it fits), with the mission's
+/// exact and greedy planners beside it (docs/eval/global.md).
 #[derive(clap::Args, Debug)]
 pub struct EvalArgs {
-    /// Which case: case1, case2 or case3.
+    /// Which case: case1, case2, case3 or global.
     pub case: Case,
     /// Trials per cell (case1) or in all (case2).
     #[arg(long, default_value_t = 20)]
@@ -76,6 +79,8 @@ pub enum Case {
     Case2,
     /// The whole framework on three multi-room worlds, in process and launched.
     Case3,
+    /// The global policies against the exact solver.
+    Global,
 }
 
 fn scripted() -> Contender {
@@ -105,7 +110,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         let kind = match args.case {
             Case::Case1 => Some(scoutflow_policy::PolicyKind::Search),
             Case::Case2 => Some(scoutflow_policy::PolicyKind::Transit),
-            Case::Case3 => None,
+            Case::Case3 | Case::Global => None,
         };
         for p in kind
             .map(|k| crate::policies::discover(&args.policies, k))
@@ -228,6 +233,33 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                 pics,
             )
         }
+        Case::Global => {
+            use scoutflow_policy::PolicyKind;
+            let policies = crate::policies::discover(&args.policies, PolicyKind::Global);
+            anyhow::ensure!(
+                !policies.is_empty(),
+                "no global policy in {}",
+                args.policies.display()
+            );
+            let opts = GlobalOptions {
+                maps_dir: args.maps.clone(),
+                states: StateOptions {
+                    seed: args.seed.unwrap_or(0),
+                    ..StateOptions::default()
+                },
+                ..GlobalOptions::default()
+            };
+            let report = eval_global(&policies, &opts, &mut |r| {
+                if !quiet {
+                    let what = r.score.as_ref().map_or_else(
+                        || r.note.clone().unwrap_or_default(),
+                        |s| format!("{} of {} states optimal", s.optimal, s.states),
+                    );
+                    eprintln!("  {:<14} {:<28} {what}", r.policy, r.world);
+                }
+            })?;
+            (report.markdown(), serde_json::to_string(&report)?, None)
+        }
     };
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -235,6 +267,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
             Case::Case1 => "case1",
             Case::Case2 => "case2",
             Case::Case3 => "case3",
+            Case::Global => "global",
         };
         std::fs::write(dir.join(format!("{name}.md")), &markdown)?;
         std::fs::write(dir.join(format!("{name}.json")), &json)?;

@@ -10,6 +10,7 @@ mod case1;
 mod case2;
 mod case3;
 mod common;
+mod global;
 mod paper;
 mod pictures;
 
@@ -20,5 +21,11 @@ pub use case3::{
     eval_case3, scripted_contender,
 };
 pub use common::{Contender, EvalError, PlannerFactory, Trial, draw_start};
+pub use global::{
+    FOUR_ROOM_GRAPH_NAMES, GLOBAL_MAPS, GlobalDecider, GlobalEvalError, GlobalOptions,
+    GlobalReport, GlobalRow, GlobalScore, GlobalWorld, OPTIMAL_TOLERANCE, PolicyDecider,
+    SolverDecider, StateOptions, WorstState, eval_global, q_from_values, score_decider,
+    score_solver, score_worlds, scored_states, tour_values, training_config,
+};
 pub use paper::{PaperCase1, PaperCase2, PaperCase3, PaperReference};
 pub use pictures::{coverage_chart, trajectory_picture};

@@ -6,7 +6,19 @@
 //! velocity's component along the ray is limited to `sqrt(2 a (h_i - d_safe))`, the speed from
 //! which the vehicle can still brake before it comes within `d_safe` of the surface; inside
 //! `d_safe` the component is pushed negative (repulsion). What remains of the velocity slides
-//! along walls and around obstacles.
+//! along walls and around obstacles. The cuts are repeated, so that between two surfaces the cut
+//! for one does not push the vehicle into the other.
+//!
+//! Search round obstacles: where the chosen sector is blocked face-on, the search slides along the
+//! obstacle toward the neighbouring sector it came from and keeps that side until the way opens;
+//! a sector whose cells it cannot get to (it stands still for 2 s) is left out for 10 s.
+//!
+//! Yaw: the body is held at 45 degrees to the room axes ([`AxisYawHold`]), so that lanes and
+//! transit legs along the walls are body-diagonal and flown at `sqrt(2)` times the per-axis limit
+//! (SPEC.md's `v_diag`). The room axes come from the hazard rays alone: walls are axis-aligned,
+//! so the hits of neighbouring rays lie on lines whose directions agree modulo 90 degrees.
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
 use scoutflow_msg::{BodyVelocity, HAZARD_RAYS, LocalAction, SECTORS};
 use scoutflow_vehicle::Limits;
@@ -41,27 +53,38 @@ fn ray_dir(i: usize) -> [f64; 2] {
     [a.cos(), a.sin()]
 }
 
+/// Passes over the rays in [`avoid`]: a cut along one ray can add speed toward another (between
+/// two surfaces), so the cuts are repeated until none is needed or the passes run out.
+const AVOID_PASSES: usize = 4;
+
 /// Limits `v` (body frame, m/s) so that no hazard ray is approached faster than it can brake.
 pub fn avoid(v: [f64; 2], hazards: &[f32], p: &AvoidanceParams) -> [f64; 2] {
     let mut v = v;
     // Closest hazards first, so the tightest limit is applied before the looser ones.
     let mut order: Vec<usize> = (0..hazards.len()).collect();
     order.sort_by(|&a, &b| hazards[a].total_cmp(&hazards[b]).then(a.cmp(&b)));
-    for i in order {
-        let h = f64::from(hazards[i]);
-        if !h.is_finite() {
-            continue;
+    for _ in 0..AVOID_PASSES {
+        let mut changed = false;
+        for &i in &order {
+            let h = f64::from(hazards[i]);
+            if !h.is_finite() {
+                continue;
+            }
+            let u = ray_dir(i);
+            let along = v[0] * u[0] + v[1] * u[1];
+            let allowed = if h > p.d_safe_m {
+                (2.0 * p.brake_mps2 * (h - p.d_safe_m)).sqrt()
+            } else {
+                -p.repulsion_gain * (p.d_safe_m - h)
+            };
+            if along > allowed + 1e-9 {
+                let cut = along - allowed;
+                v = [v[0] - cut * u[0], v[1] - cut * u[1]];
+                changed = true;
+            }
         }
-        let u = ray_dir(i);
-        let along = v[0] * u[0] + v[1] * u[1];
-        let allowed = if h > p.d_safe_m {
-            (2.0 * p.brake_mps2 * (h - p.d_safe_m)).sqrt()
-        } else {
-            -p.repulsion_gain * (p.d_safe_m - h)
-        };
-        if along > allowed {
-            let cut = along - allowed;
-            v = [v[0] - cut * u[0], v[1] - cut * u[1]];
+        if !changed {
+            break;
         }
     }
     v
@@ -78,14 +101,168 @@ fn norm(v: [f64; 2]) -> f64 {
     v[0].hypot(v[1])
 }
 
+/// The local planner's step, seconds (SPEC.md: 10 Hz).
+const STEP_S: f64 = 0.1;
+
+/// `a` wrapped into [-pi/4, pi/4): an angle between directions that repeat every 90 degrees.
+fn wrap_quarter(a: f64) -> f64 {
+    (a + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4
+}
+
+/// The direction of the room axes in the body frame, modulo 90 degrees, in [-pi/4, pi/4), from
+/// the hazard rays (`None` where too few rays hit a straight surface to tell).
+///
+/// Every three neighbouring rays whose hits lie on one line (a wall or an obstacle's side) give
+/// that line's direction; the directions are averaged as vectors at four times their angle, so
+/// that directions 90 degrees apart agree and a surface off the axes (a rotated box, a polygon's
+/// slanted sides) is outvoted by the walls. A ray that reaches the clip distance hit nothing.
+pub fn room_axes_in_body(hazards: &[f32]) -> Option<f64> {
+    let n = hazards.len();
+    if n < 3 {
+        return None;
+    }
+    let clip = hazards
+        .iter()
+        .copied()
+        .filter(|h| h.is_finite())
+        .fold(0.0f32, f32::max);
+    let hit = |i: usize| {
+        let h = hazards[i % n];
+        (h.is_finite() && h > 0.0 && h < clip - 1e-3).then(|| {
+            let a = (i % n) as f64 * std::f64::consts::TAU / n as f64;
+            [f64::from(h) * a.cos(), f64::from(h) * a.sin()]
+        })
+    };
+    let (mut c, mut s, mut count) = (0.0, 0.0, 0usize);
+    for i in 0..n {
+        let (Some(p0), Some(p1), Some(p2)) = (hit(i + n - 1), hit(i), hit(i + 1)) else {
+            continue;
+        };
+        let a = [p1[0] - p0[0], p1[1] - p0[1]];
+        let b = [p2[0] - p1[0], p2[1] - p1[1]];
+        let cross = a[0] * b[1] - a[1] * b[0];
+        let dot = a[0] * b[0] + a[1] * b[1];
+        // Collinear (within about half a degree) and in one direction: one straight surface.
+        if dot <= 0.0 || cross.abs() > 0.01 * norm(a) * norm(b) {
+            continue;
+        }
+        let theta = (p2[1] - p0[1]).atan2(p2[0] - p0[0]);
+        c += (4.0 * theta).cos();
+        s += (4.0 * theta).sin();
+        count += 1;
+    }
+    // At least two straight stretches, and directions that mostly agree.
+    if count < 2 || c.hypot(s) < 0.5 * count as f64 {
+        return None;
+    }
+    Some(wrap_quarter(s.atan2(c) / 4.0))
+}
+
+/// Holds the body at 45 degrees to the room axes: a filtered estimate of the axes' direction in
+/// the body frame (predicted with the measured yaw rate, corrected by [`room_axes_in_body`]) and
+/// a proportional yaw-rate command that turns the body until the axes lie at +-45 degrees.
+///
+/// With noisy pose every hazard scan is rotated by that sample's yaw error; the filter averages
+/// it out. Where no wall is in sight the estimate is carried by the yaw rate alone.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AxisYawHold {
+    axes_rad: Option<f64>,
+}
+
+impl AxisYawHold {
+    /// Weight of a new scan in the estimate.
+    const GAIN: f64 = 0.2;
+    /// Yaw rate per radian of heading error, 1/s.
+    const YAW_GAIN_PER_S: f64 = 1.2;
+    /// How far past the 45-degree tie a turn already under way keeps its direction, radians.
+    const TIE_BAND_RAD: f64 = 0.2;
+
+    /// No estimate yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The estimated direction of the room axes in the body frame, modulo 90 degrees, in
+    /// [-pi/4, pi/4) (`None` before the first wall was seen).
+    pub fn axes_rad(&self) -> Option<f64> {
+        self.axes_rad
+    }
+
+    /// One 10 Hz step: predicts the estimate with the measured yaw rate, then corrects it with
+    /// this scan of hazard distances.
+    pub fn update(&mut self, hazards: &[f32], measured_yaw_rate_radps: f64) {
+        let rate = if measured_yaw_rate_radps.is_finite() {
+            measured_yaw_rate_radps
+        } else {
+            0.0
+        };
+        // Turning the body counter-clockwise turns every world direction clockwise in the body.
+        let predicted = self.axes_rad.map(|a| wrap_quarter(a - rate * STEP_S));
+        self.axes_rad = match (predicted, room_axes_in_body(hazards)) {
+            (Some(a), Some(m)) => Some(wrap_quarter(a + Self::GAIN * wrap_quarter(m - a))),
+            (None, m) => m,
+            (a, None) => a,
+        };
+    }
+
+    /// The yaw rate that turns the body toward 45 degrees to the axes, within `max_radps`; 0
+    /// without an estimate. `current_radps` (the setpoint's yaw rate) keeps a turn that is under
+    /// way going the same way near the tie, where both turning directions are equally far.
+    pub fn yaw_rate(&self, current_radps: f64, max_radps: f64) -> f64 {
+        let Some(a) = self.axes_rad else {
+            return 0.0;
+        };
+        // Heading error: how far the body must turn counter-clockwise.
+        let mut e = wrap_quarter(a - FRAC_PI_4);
+        let other = e - FRAC_PI_2.copysign(e);
+        if current_radps.abs() > 0.05
+            && other.signum() == current_radps.signum()
+            && other.abs() < FRAC_PI_4 + Self::TIE_BAND_RAD
+        {
+            e = other;
+        }
+        (Self::YAW_GAIN_PER_S * e).clamp(-max_radps, max_radps)
+    }
+
+    /// Forgets the estimate.
+    pub fn reset(&mut self) {
+        self.axes_rad = None;
+    }
+}
+
+/// The last value of an observation: the measured yaw rate (SPEC.md layouts), 0 if absent.
+fn measured_yaw_rate(obs: &[f32]) -> f64 {
+    obs.last().map_or(0.0, |&r| f64::from(r))
+}
+
 /// Search: fly toward the sector whose nearest unexplored cell is closest, preferring to keep
-/// the current direction and directions that the hazards leave open; yaw held still.
+/// the current direction and directions that the hazards leave open; yaw held at 45 degrees to
+/// the room axes ([`AxisYawHold`]).
 #[derive(Debug, Clone)]
 pub struct ScriptedSearch {
     limits: Limits,
     avoidance: AvoidanceParams,
     current: Option<usize>,
+    /// While the chosen sector is blocked: slide toward the next sector counter-clockwise
+    /// (`true`) or clockwise (`false`).
+    slide_ccw: Option<bool>,
+    /// Steps in a row the vehicle has barely moved while heading for a sector.
+    stuck_steps: u32,
+    /// A sector left out of the choice (its cells could not be reached), for this many steps.
+    banned: Option<(usize, u32)>,
+    yaw: AxisYawHold,
 }
+
+/// Below this measured speed, m/s, a vehicle heading for a sector is not getting there.
+const STUCK_MPS: f64 = 0.1;
+/// Steps (0.1 s each) without getting anywhere before the sector is left out of the choice.
+const STUCK_STEPS: u32 = 20;
+/// Steps a sector stays left out once it was given up.
+const BAN_STEPS: u32 = 100;
+
+/// A sector whose hazard-limited speed is below this fraction of its full speed is blocked
+/// (an obstacle face-on): the search slides along it toward a neighbouring sector instead.
+const BLOCKED_FREE: f64 = 0.25;
 
 impl ScriptedSearch {
     /// The planner with default tuning.
@@ -94,6 +271,10 @@ impl ScriptedSearch {
             limits,
             avoidance: AvoidanceParams::default(),
             current: None,
+            slide_ccw: None,
+            stuck_steps: 0,
+            banned: None,
+            yaw: AxisYawHold::new(),
         }
     }
 
@@ -102,10 +283,9 @@ impl ScriptedSearch {
         self.current
     }
 
-    fn score(&self, k: usize, dist: f64, hazards: &[f32]) -> f64 {
-        let angle = (k as f64 * 45.0).to_radians();
-        let raw = full_speed(angle, self.limits.max_vel_xy_mps);
-        let free = norm(avoid(raw, hazards, &self.avoidance)) / norm(raw);
+    fn score(&self, k: usize, sectors: &[f32], hazards: &[f32]) -> f64 {
+        let dist = f64::from(sectors[k]);
+        let free = self.plan(k, sectors, hazards).free;
         let turn = match self.current {
             Some(c) => {
                 let d = (k as f64 - c as f64) * 45.0;
@@ -115,7 +295,74 @@ impl ScriptedSearch {
         };
         dist + 1.5 * turn + 4.0 * (1.0 - free)
     }
+
+    /// How to fly toward sector `k`: straight at it, hazard-limited, or, where that is blocked,
+    /// along the obstacle toward a neighbouring sector. The side is the one already slid along
+    /// (kept while it is open, so the vehicle goes round the obstacle instead of turning back),
+    /// else the sector flown before (the target crossed from it into `k`, so it lies toward that
+    /// side), else the one whose unexplored cells are nearer, else the freer one.
+    fn plan(&self, k: usize, sectors: &[f32], hazards: &[f32]) -> Plan {
+        let toward_sector = |j: usize| {
+            let raw = full_speed((j as f64 * 45.0).to_radians(), self.limits.max_vel_xy_mps);
+            let v = avoid(raw, hazards, &self.avoidance);
+            (v, norm(v) / norm(raw))
+        };
+        let (v, free) = toward_sector(k);
+        if free >= BLOCKED_FREE {
+            return Plan {
+                v,
+                free,
+                slide_ccw: None,
+            };
+        }
+        let (ccw_k, cw_k) = ((k + 1) % SECTORS, (k + SECTORS - 1) % SECTORS);
+        let (ccw, ccw_free) = toward_sector(ccw_k);
+        let (cw, cw_free) = toward_sector(cw_k);
+        let dist = |j: usize| {
+            sectors
+                .get(j)
+                .copied()
+                .filter(|d| d.is_finite())
+                .unwrap_or(f32::MAX)
+        };
+        let kept = self.slide_ccw.filter(|_| self.current == Some(k));
+        let go_ccw = match kept {
+            Some(true) if ccw_free >= BLOCKED_FREE => true,
+            Some(false) if cw_free >= BLOCKED_FREE => false,
+            _ if self.current == Some(ccw_k) => true,
+            _ if self.current == Some(cw_k) => false,
+            _ => match dist(ccw_k).total_cmp(&dist(cw_k)) {
+                std::cmp::Ordering::Less => true,
+                std::cmp::Ordering::Greater => false,
+                std::cmp::Ordering::Equal => ccw_free >= cw_free,
+            },
+        };
+        let (v, slide_free) = if go_ccw {
+            (ccw, ccw_free)
+        } else {
+            (cw, cw_free)
+        };
+        Plan {
+            v,
+            // Sliding round an obstacle is worth half of flying straight.
+            free: free.max(SLIDE_WORTH * slide_free),
+            slide_ccw: Some(go_ccw),
+        }
+    }
 }
+
+/// What [`ScriptedSearch::plan`] makes of one sector.
+struct Plan {
+    /// Velocity, body frame, m/s.
+    v: [f64; 2],
+    /// How much of full speed the plan keeps, 0 to 1 (the score's hazard term).
+    free: f64,
+    /// Sliding toward the counter-clockwise (`true`) or clockwise neighbour, or straight.
+    slide_ccw: Option<bool>,
+}
+
+/// The worth of sliding round an obstacle, per unit of its speed, against flying straight.
+const SLIDE_WORTH: f64 = 0.5;
 
 impl LocalPolicy for ScriptedSearch {
     fn name(&self) -> String {
@@ -125,55 +372,90 @@ impl LocalPolicy for ScriptedSearch {
     fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
         let hazards = &obs[..HAZARD_RAYS.min(obs.len())];
         let sectors = obs.get(HAZARD_RAYS..HAZARD_RAYS + SECTORS).unwrap_or(&[]);
+        self.yaw.update(hazards, measured_yaw_rate(obs));
+        let yaw_rate = self
+            .yaw
+            .yaw_rate(setpoint.yaw_rate_radps, self.limits.max_yaw_rate_radps);
         // Empty sectors carry the room diagonal, the largest value any sector can hold.
         let empty = sectors.iter().copied().fold(f32::MIN, f32::max);
-        let candidates: Vec<usize> = (0..sectors.len())
+        let mut candidates: Vec<usize> = (0..sectors.len())
             .filter(|&k| sectors[k].is_finite() && sectors[k] < empty - 1e-4)
             .collect();
+        self.banned = self.banned.and_then(|(k, n)| (n > 1).then_some((k, n - 1)));
+        if let Some((k, _)) = self.banned
+            && candidates.len() > 1
+        {
+            candidates.retain(|&c| c != k);
+        }
         let pick = if candidates.is_empty() {
             // One value everywhere: either nothing is left or every sector is equally near.
             (0..sectors.len()).find(|&k| sectors[k].is_finite() && f64::from(sectors[k]) < 1.0)
         } else {
             let best = candidates.iter().copied().min_by(|&a, &b| {
-                let sa = self.score(a, f64::from(sectors[a]), hazards);
-                let sb = self.score(b, f64::from(sectors[b]), hazards);
+                let sa = self.score(a, sectors, hazards);
+                let sb = self.score(b, sectors, hazards);
                 sa.total_cmp(&sb).then(a.cmp(&b))
             });
             // Hysteresis: keep the current sector unless another is clearly better.
             match (self.current, best) {
                 (Some(c), Some(b)) if c != b && candidates.contains(&c) => {
-                    let sc = self.score(c, f64::from(sectors[c]), hazards);
-                    let sb = self.score(b, f64::from(sectors[b]), hazards);
+                    let sc = self.score(c, sectors, hazards);
+                    let sb = self.score(b, sectors, hazards);
                     if sb + 0.4 < sc { Some(b) } else { Some(c) }
                 }
                 (_, b) => b,
             }
         };
-        self.current = pick;
         let target = match pick {
             Some(k) => {
-                let raw = full_speed((k as f64 * 45.0).to_radians(), self.limits.max_vel_xy_mps);
-                let v = avoid(raw, hazards, &self.avoidance);
-                BodyVelocity::new(v[0], v[1], 0.0)
+                let plan = self.plan(k, sectors, hazards);
+                self.current = pick;
+                self.slide_ccw = plan.slide_ccw;
+                let v = plan.v;
+                BodyVelocity::new(v[0], v[1], yaw_rate)
             }
             None => {
+                self.current = None;
+                self.slide_ccw = None;
                 let v = avoid([0.0, 0.0], hazards, &self.avoidance);
-                BodyVelocity::new(v[0], v[1], 0.0)
+                BodyVelocity::new(v[0], v[1], yaw_rate)
             }
         };
+        // Heading for cells it cannot reach (behind a corner it cannot fly into, within view
+        // only from inside the safe distance): give that sector up for a while.
+        let vel = obs
+            .get(HAZARD_RAYS + SECTORS..HAZARD_RAYS + SECTORS + 2)
+            .map_or(0.0, |v| f64::from(v[0]).hypot(f64::from(v[1])));
+        if pick.is_some() && vel < STUCK_MPS {
+            self.stuck_steps += 1;
+        } else {
+            self.stuck_steps = 0;
+        }
+        if self.stuck_steps >= STUCK_STEPS {
+            self.banned = self.current.map(|k| (k, BAN_STEPS));
+            self.stuck_steps = 0;
+            self.current = None;
+            self.slide_ccw = None;
+        }
         toward(setpoint, &self.limits.clamp(target))
     }
 
     fn reset(&mut self) {
         self.current = None;
+        self.slide_ccw = None;
+        self.stuck_steps = 0;
+        self.banned = None;
+        self.yaw.reset();
     }
 }
 
-/// Transit: fly along the bearing to the nearest remaining transit cell, avoiding hazards.
+/// Transit: fly along the bearing to the nearest remaining transit cell, avoiding hazards, with
+/// yaw held at 45 degrees to the room axes ([`AxisYawHold`]).
 #[derive(Debug, Clone)]
 pub struct ScriptedTransit {
     limits: Limits,
     avoidance: AvoidanceParams,
+    yaw: AxisYawHold,
 }
 
 impl ScriptedTransit {
@@ -184,7 +466,30 @@ impl ScriptedTransit {
             d_safe_m: 0.5,
             ..AvoidanceParams::default()
         };
-        Self { limits, avoidance }
+        Self {
+            limits,
+            avoidance,
+            yaw: AxisYawHold::new(),
+        }
+    }
+}
+
+/// Above this speed the setpoint has a direction that "behind" is judged against, m/s.
+const MOVING_MPS: f64 = 0.1;
+
+/// The bearing is behind the motion when it is more than this far from the setpoint's direction
+/// (a corner overshot): transit slows down, radians (100 degrees).
+const BEHIND_RAD: f64 = 100.0 * std::f64::consts::PI / 180.0;
+
+/// Whether the bearing (body frame) lies well behind the motion: more than [`BEHIND_RAD`] from
+/// the setpoint's direction while it moves faster than [`MOVING_MPS`]. Judged against the motion,
+/// not body x, since the body need not face where it flies (and a bearing of exactly pi/2, a
+/// straight leg to the side, must not count).
+fn behind_motion(bearing_rad: f64, setpoint: &BodyVelocity) -> bool {
+    let moving = [setpoint.vx_mps, setpoint.vy_mps];
+    norm(moving) > MOVING_MPS && {
+        let off = bearing_rad - moving[1].atan2(moving[0]);
+        off.sin().atan2(off.cos()).abs() > BEHIND_RAD
     }
 }
 
@@ -204,9 +509,14 @@ impl LocalPolicy for ScriptedTransit {
         } else {
             0.0
         };
+        self.yaw.update(hazards, measured_yaw_rate(obs));
+        let yaw_rate = self
+            .yaw
+            .yaw_rate(setpoint.yaw_rate_radps, self.limits.max_yaw_rate_radps);
         let raw = full_speed(bearing, self.limits.max_vel_xy_mps);
-        // Slow down for sharp turns: the nearest cell behind us means we overshot a corner.
-        let slow = if bearing.abs() > std::f64::consts::FRAC_PI_2 {
+        // Slow down for sharp turns: the nearest cell well behind the motion means we overshot
+        // a corner.
+        let slow = if behind_motion(bearing, setpoint) {
             0.5
         } else {
             1.0
@@ -214,8 +524,12 @@ impl LocalPolicy for ScriptedTransit {
         let v = avoid([raw[0] * slow, raw[1] * slow], hazards, &self.avoidance);
         toward(
             setpoint,
-            &self.limits.clamp(BodyVelocity::new(v[0], v[1], 0.0)),
+            &self.limits.clamp(BodyVelocity::new(v[0], v[1], yaw_rate)),
         )
+    }
+
+    fn reset(&mut self) {
+        self.yaw.reset();
     }
 }
 
@@ -273,5 +587,234 @@ mod tests {
         assert_eq!(obs.len(), 48);
         let a = t.act(&obs, &BodyVelocity::default());
         assert!(a.dvy_mps > 0.2 && a.dvx_mps.abs() < 1e-3, "{a:?}");
+    }
+
+    /// Hazard rays of a vehicle at `(x, y)`, heading `yaw`, in an axis-aligned `w` x `h` room
+    /// with no door, clipped to `clip`.
+    fn room_rays(x: f64, y: f64, yaw: f64, w: f64, h: f64, clip: f64) -> Vec<f32> {
+        (0..HAZARD_RAYS)
+            .map(|i| {
+                let a = yaw + (i as f64 * 10.0).to_radians();
+                let (s, c) = a.sin_cos();
+                let tx = if c > 1e-12 {
+                    (w - x) / c
+                } else if c < -1e-12 {
+                    -x / c
+                } else {
+                    f64::INFINITY
+                };
+                let ty = if s > 1e-12 {
+                    (h - y) / s
+                } else if s < -1e-12 {
+                    -y / s
+                } else {
+                    f64::INFINITY
+                };
+                tx.min(ty).min(clip) as f32
+            })
+            .collect()
+    }
+
+    fn search_obs(hazards: &[f32], sectors: [f32; 8], vel: [f32; 3]) -> Vec<f32> {
+        let mut o = hazards.to_vec();
+        o.extend_from_slice(&sectors);
+        o.extend_from_slice(&vel);
+        o
+    }
+
+    #[test]
+    fn room_axes_are_read_from_the_walls_at_any_heading() {
+        for yaw in [0.0, 0.3, -0.7, 1.2, 2.5, -3.0] {
+            for (x, y, clip) in [
+                (3.0, 4.0, 6.0),
+                (8.5, 1.5, 6.0),
+                (1.5, 2.0, 2.5),
+                (1.0, 9.0, 2.5),
+            ] {
+                let rays = room_rays(x, y, yaw, 10.0, 10.0, clip);
+                let got = room_axes_in_body(&rays).unwrap();
+                // A world direction at angle t lies at t - yaw in the body.
+                let err = wrap_quarter(got + yaw);
+                assert!(err.abs() < 1e-3, "yaw {yaw} at ({x}, {y}): {got} ({err})");
+            }
+        }
+    }
+
+    #[test]
+    fn room_axes_need_a_wall_in_sight() {
+        assert_eq!(room_axes_in_body(&[2.5; HAZARD_RAYS]), None);
+        assert_eq!(room_axes_in_body(&[f32::NAN; HAZARD_RAYS]), None);
+        assert_eq!(room_axes_in_body(&[]), None);
+        // One wall far off to the side, seen by two rays only: not enough.
+        let mut rays = vec![6.0f32; HAZARD_RAYS];
+        rays[9] = 5.9;
+        rays[10] = 5.95;
+        assert_eq!(room_axes_in_body(&rays), None);
+    }
+
+    /// Turns a body in a 10 m room under [`AxisYawHold`] alone (the yaw rate follows the command
+    /// within one step); returns the final room axes in the body frame.
+    fn hold_from(yaw0: f64, steps: usize) -> f64 {
+        let mut hold = AxisYawHold::new();
+        let (mut yaw, mut rate) = (yaw0, 0.0);
+        for _ in 0..steps {
+            hold.update(&room_rays(4.0, 6.0, yaw, 10.0, 10.0, 6.0), rate);
+            rate = hold.yaw_rate(rate, 0.5);
+            assert!(rate.abs() <= 0.5);
+            yaw += rate * STEP_S;
+        }
+        wrap_quarter(-yaw)
+    }
+
+    #[test]
+    fn yaw_hold_turns_the_body_to_45_degrees_to_the_walls() {
+        for yaw0 in [0.0, 0.1, -0.2, 0.6, 1.5, -2.9] {
+            let axes = hold_from(yaw0, 60);
+            // Axes at +-45 degrees in the body: the ends of the [-pi/4, pi/4) range.
+            let off = FRAC_PI_4 - axes.abs();
+            assert!(off.abs() < 0.01, "from yaw {yaw0}: axes at {axes}");
+        }
+    }
+
+    #[test]
+    fn yaw_hold_without_walls_holds_still() {
+        let mut hold = AxisYawHold::new();
+        hold.update(&[6.0; HAZARD_RAYS], 0.0);
+        assert_eq!(hold.axes_rad(), None);
+        assert_eq!(hold.yaw_rate(0.0, 0.5), 0.0);
+        // Once seen, the estimate is carried through a blind stretch by the yaw rate.
+        hold.update(&room_rays(4.0, 6.0, 0.2, 10.0, 10.0, 6.0), 0.0);
+        let a = hold.axes_rad().unwrap();
+        hold.update(&[6.0; HAZARD_RAYS], 0.3);
+        let b = hold.axes_rad().unwrap();
+        assert!((wrap_quarter(a - b) - 0.03).abs() < 1e-9, "{a} -> {b}");
+        hold.reset();
+        assert_eq!(hold.axes_rad(), None);
+    }
+
+    #[test]
+    fn search_turns_the_body_diagonal_to_the_room() {
+        let mut s = ScriptedSearch::new(Limits::default());
+        let d = 14.142f32;
+        // Body along the walls: a yaw rate is asked for.
+        let rays = room_rays(3.0, 4.0, 0.0, 10.0, 10.0, 6.0);
+        let a = s.act(
+            &search_obs(&rays, [2.0, d, d, d, d, d, d, d], [0.0; 3]),
+            &BodyVelocity::default(),
+        );
+        assert!(a.dyaw_rate_radps.abs() > 0.2, "{a:?}");
+        // Body already at 45 degrees to the walls: none.
+        s.reset();
+        let rays = room_rays(3.0, 4.0, FRAC_PI_4, 10.0, 10.0, 6.0);
+        let a = s.act(
+            &search_obs(&rays, [2.0, d, d, d, d, d, d, d], [0.0; 3]),
+            &BodyVelocity::default(),
+        );
+        assert!(a.dyaw_rate_radps.abs() < 1e-3, "{a:?}");
+    }
+
+    #[test]
+    fn avoidance_between_two_surfaces_keeps_clear_of_both() {
+        // Squeezed between an obstacle ahead (inside the safe distance) and a wall behind-left
+        // at the safe distance: a single pass let the second cut push back toward the first.
+        let p = AvoidanceParams::default();
+        let mut h = vec![6.0f32; HAZARD_RAYS];
+        h[0] = 0.45;
+        h[15] = 0.6;
+        let v = avoid([0.3, 0.1], &h, &p);
+        let along = |i: usize| v[0] * ray_dir(i)[0] + v[1] * ray_dir(i)[1];
+        // (One pass left -0.01 m/s off the obstacle; the repeated passes converge toward the
+        // -0.225 m/s of repulsion.)
+        assert!(along(0) < -0.1, "pushed off the obstacle: {v:?}");
+        assert!(along(15) < 0.02, "not into the wall: {v:?}");
+    }
+
+    #[test]
+    fn search_slides_round_an_obstacle_on_the_side_it_came_from() {
+        let mut s = ScriptedSearch::new(Limits::default());
+        let d = 14.142f32;
+        let open = vec![6.0f32; HAZARD_RAYS];
+        // Flying toward sector 1 (front-left)...
+        s.act(
+            &search_obs(&open, [d, 2.0, d, d, d, d, d, d], [0.3, 0.3, 0.0]),
+            &BodyVelocity::default(),
+        );
+        assert_eq!(s.current_sector(), Some(1));
+        // ...the cell crosses into sector 2 (left), where a face stands at the safe distance.
+        let face: Vec<f32> = (0..HAZARD_RAYS)
+            .map(|i| {
+                let sin = (i as f64 * 10.0).to_radians().sin();
+                if sin > 0.1 {
+                    (0.6 / sin).min(6.0) as f32
+                } else {
+                    6.0
+                }
+            })
+            .collect();
+        let sp = BodyVelocity::new(0.3, 0.0, 0.0);
+        let a = s.act(
+            &search_obs(&face, [d, d, 2.0, d, d, d, d, d], [0.3, 0.0, 0.0]),
+            &sp,
+        );
+        assert_eq!(s.current_sector(), Some(2));
+        // It keeps going forward along the face (toward sector 1), not back, and not into it.
+        assert!(a.dvx_mps > 0.1, "{a:?}");
+        assert!(sp.vy_mps + f64::from(a.dvy_mps) < 0.05, "{a:?}");
+    }
+
+    #[test]
+    fn search_gives_up_a_sector_it_cannot_reach() {
+        let mut s = ScriptedSearch::new(Limits::default());
+        let d = 14.142f32;
+        let open = vec![6.0f32; HAZARD_RAYS];
+        // The nearest cells lie in sector 2, yet the vehicle does not move (measured 0 m/s).
+        let obs = search_obs(&open, [d, d, 0.6, d, d, d, 3.0, d], [0.0; 3]);
+        for _ in 0..STUCK_STEPS - 1 {
+            s.act(&obs, &BodyVelocity::default());
+            assert_eq!(s.current_sector(), Some(2));
+        }
+        s.act(&obs, &BodyVelocity::default());
+        s.act(&obs, &BodyVelocity::default());
+        assert_eq!(s.current_sector(), Some(6), "the other cells are tried");
+        // While it moves, nothing is given up.
+        let mut s = ScriptedSearch::new(Limits::default());
+        let moving = search_obs(&open, [d, d, 0.6, d, d, d, 3.0, d], [0.0, 0.4, 0.0]);
+        for _ in 0..2 * STUCK_STEPS {
+            s.act(&moving, &BodyVelocity::default());
+        }
+        assert_eq!(s.current_sector(), Some(2));
+    }
+
+    #[test]
+    fn transit_judges_behind_against_the_motion_not_body_x() {
+        // Regression (Case 3 transit at half speed): pi/2 as f32 exceeds f64 FRAC_PI_2, and a
+        // westward leg with yaw 0 has its cells behind body x; neither is an overshot corner.
+        let north = BodyVelocity::new(0.0, 0.5, 0.0);
+        assert!(!behind_motion(
+            f64::from(std::f32::consts::FRAC_PI_2),
+            &north
+        ));
+        let west = BodyVelocity::new(-0.5, 0.0, 0.0);
+        assert!(!behind_motion(std::f64::consts::PI, &west));
+        assert!(!behind_motion(-3.1, &west));
+        // A corner overshot: the next cell lies back over the shoulder.
+        let east = BodyVelocity::new(0.5, 0.0, 0.0);
+        assert!(behind_motion(2.0, &east));
+        assert!(
+            !behind_motion(1.5, &east),
+            "a plain 90 degree turn is not behind"
+        );
+        // From (almost) standing still nothing is behind.
+        assert!(!behind_motion(3.0, &BodyVelocity::new(0.05, 0.0, 0.0)));
+    }
+
+    #[test]
+    fn transit_keeps_full_speed_on_a_straight_leg_to_the_side() {
+        let mut t = ScriptedTransit::new(Limits::default());
+        let mut obs = obs_with(2.5, [14.0; 8]);
+        obs.insert(BEARING, std::f32::consts::FRAC_PI_2);
+        // Already flying left at the limit: no change (the old test slowed it to half).
+        let a = t.act(&obs, &BodyVelocity::new(0.0, 0.5, 0.0));
+        assert!(a.dvy_mps.abs() < 1e-6 && a.dvx_mps.abs() < 1e-6, "{a:?}");
     }
 }

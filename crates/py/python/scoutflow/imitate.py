@@ -13,18 +13,24 @@ MSE; Adam), then writes, with the training pipeline's own code (``scoutflow.expo
 - ``training/NAME-loss.csv`` / ``.png``: training and validation loss per epoch.
 
 ``--collect`` runs the config's ``[dataset] collect`` command first when the data set is
-missing. ``--eval-episodes N`` flies the exported policy closed loop in ``scoutflow.SearchEnv``
-(onnxruntime) and prints true coverage and collisions. See docs/imitation.md.
+missing (``{prefix}`` in that command stands for the data set prefix). ``--dataset PREFIX`` reads
+(and collects) another data set than the config's ``[dataset] prefix``. ``--eval-episodes N``
+flies the exported policy closed loop in ``scoutflow.SearchEnv`` (onnxruntime) and prints true
+coverage and collisions. A config with ``smoke = true`` (``policies/configs/smoke-dart.toml``) is
+a CI smoke run: into a temporary folder unless ``--out-dir`` is given, and its sidecar says
+``"smoke": true``. See docs/imitation.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shlex
 import subprocess
 import sys
+import tempfile
 import time
 from typing import Any, Dict, List, Optional
 
@@ -37,20 +43,47 @@ OBS_SIZE = 47
 ACTION_SIZE = 3
 
 
+class ImitateError(ValueError):
+    """A config or data set that cannot be imitated from; the message names the file."""
+
+
 def load_dataset(prefix: str):
     """(obs [n, 47], actions [n, 3], header) of a ``dart_collect`` data set."""
     import numpy as np
 
-    with open(prefix + ".json", encoding="utf-8") as f:
-        header = json.load(f)
+    try:
+        with open(prefix + ".json", encoding="utf-8") as f:
+            header = json.load(f)
+    except OSError as e:
+        raise ImitateError(f"{prefix}.json: cannot read the data set header: {e.strerror}") from e
+    except json.JSONDecodeError as e:
+        raise ImitateError(f"{prefix}.json: not valid JSON: {e}") from e
+    for key in ("rows", "obs_len", "action_len", "episodes", "sigma", "expert", "seed", "command"):
+        if key not in header:
+            raise ImitateError(f"{prefix}.json: the data set header lacks `{key}`")
+    if int(header["obs_len"]) != OBS_SIZE or int(header["action_len"]) != ACTION_SIZE:
+        raise ImitateError(
+            f"{prefix}.json: rows of {header['obs_len']} + {header['action_len']} values, "
+            f"expected {OBS_SIZE} + {ACTION_SIZE} (search observation, action)"
+        )
     width = int(header["obs_len"]) + int(header["action_len"])
-    rows = np.fromfile(prefix + ".bin", dtype="<f4")
+    try:
+        rows = np.fromfile(prefix + ".bin", dtype="<f4")
+    except OSError as e:
+        raise ImitateError(f"{prefix}.bin: cannot read the data set: {e.strerror}") from e
     if rows.size != int(header["rows"]) * width:
-        raise ValueError(
+        raise ImitateError(
             f"{prefix}.bin has {rows.size} values, header says {header['rows']} rows of {width}"
         )
+    if int(header["rows"]) < 2:
+        raise ImitateError(f"{prefix}: {header['rows']} rows, too few to train on")
     rows = rows.reshape(-1, width)
     return rows[:, : header["obs_len"]].copy(), rows[:, header["obs_len"] :].copy(), header
+
+
+def collect_command(collect: str, prefix: str) -> List[str]:
+    """The ``[dataset] collect`` command as arguments, ``{prefix}`` replaced by ``prefix``."""
+    return [w.replace("{prefix}", prefix) for w in shlex.split(collect)]
 
 
 def build_model(mean, std, hidden: List[int]):
@@ -190,31 +223,81 @@ def closed_loop(onnx_path: str, episodes: int, seed: int, env_kwargs: Dict[str, 
     return results
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m scoutflow.imitate", description=__doc__.split("\n")[0])
+def load_config(path: str) -> Dict[str, Any]:
+    """Reads an imitation config (TOML) and checks the keys this script needs."""
+    try:
+        with open(path, "rb") as f:
+            cfg = tomllib.load(f)
+    except OSError as e:
+        raise ImitateError(f"{path}: cannot read: {e.strerror}") from e
+    except tomllib.TOMLDecodeError as e:
+        raise ImitateError(f"{path}: not valid TOML: {e}") from e
+    ds = cfg.get("dataset")
+    if not isinstance(ds, dict) or not isinstance(ds.get("prefix"), str):
+        raise ImitateError(f"{path}: missing key `prefix` in [dataset]")
+    cfg.setdefault("smoke", False)
+    if not isinstance(cfg["smoke"], bool):
+        raise ImitateError(f"{path}: top-level key `smoke` must be true or false")
+    return cfg
+
+
+def parse_args(argv: Optional[List[str]]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(
+        prog="python -m scoutflow.imitate", description=__doc__.split("\n")[0]
+    )
     p.add_argument("config", help="policies/configs/NAME.toml")
-    p.add_argument("--out-dir", default="policies", help="where NAME.onnx/.json go (policies)")
+    p.add_argument(
+        "--out-dir",
+        help="where NAME.onnx/.json go (default: policies; smoke configs: a temporary folder)",
+    )
+    p.add_argument("--dataset", help="data set prefix (default: the config's [dataset] prefix)")
     p.add_argument("--collect", action="store_true", help="run [dataset] collect if missing")
     p.add_argument("--epochs", type=int, help="override [train] epochs")
     p.add_argument("--eval-episodes", type=int, default=0, help="closed-loop check, per cell")
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args = parse_args(argv)
+    try:
+        return run(args, argv)
+    except ImitateError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except subprocess.CalledProcessError as e:
+        print(f"error: {args.config}: the collect command failed ({e})", file=sys.stderr)
+        return 1
+
+
+def run(args: argparse.Namespace, argv: Optional[List[str]]) -> int:
+    """Collects (if asked), trains, exports and writes the sidecar and loss curve."""
     import numpy as np
     import torch
 
     from . import export, sidecar
 
-    with open(args.config, "rb") as f:
-        cfg = tomllib.load(f)
+    cfg = load_config(args.config)
     name = cfg.get("name", os.path.splitext(os.path.basename(args.config))[0])
     seed = int(cfg.get("seed", 0))
     if args.epochs:
         cfg.setdefault("train", {})["epochs"] = args.epochs
+    if args.out_dir is None:
+        args.out_dir = (
+            tempfile.mkdtemp(prefix="scoutflow-smoke-") if cfg["smoke"] else "policies"
+        )
     torch.set_num_threads(int(cfg.get("train", {}).get("torch_threads", 1)))
     ds = cfg["dataset"]
-    prefix = ds["prefix"]
-    if not os.path.exists(prefix + ".bin") and args.collect:
-        print(f"collecting: {ds['collect']}", flush=True)
-        subprocess.run(shlex.split(ds["collect"]), check=True)
+    prefix = args.dataset or ds["prefix"]
+    if not os.path.exists(prefix + ".bin"):
+        if not args.collect or "collect" not in ds:
+            raise ImitateError(
+                f"{prefix}.bin: no data set; run with --collect (the config's [dataset] collect: "
+                f"{ds.get('collect', 'none given')!r})"
+            )
+        cmd = collect_command(ds["collect"], prefix)
+        os.makedirs(os.path.dirname(prefix) or ".", exist_ok=True)
+        print(f"collecting: {shlex.join(cmd)}", flush=True)
+        subprocess.run(cmd, check=True)
     obs, act, header = load_dataset(prefix)
     print(f"dataset {prefix}: {len(obs)} rows, {header['episodes']} episodes, sigma "
           f"{header['sigma']}, expert {header['expert']}", flush=True)
@@ -252,9 +335,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         "samples_seen": steps * hyper["batch_size"],
         "wall_time_s": round(wall_s, 1),
         "final_train_mse": round(rows[-1]["train_mse"], 6),
-        "final_val_mse": round(rows[-1]["val_mse"], 6),
+        # No held-out rows (a tiny data set): NaN, which JSON cannot hold, becomes null.
+        "final_val_mse": None if math.isnan(rows[-1]["val_mse"]) else round(rows[-1]["val_mse"], 6),
         "command": command,
         "config": args.config,
+        "smoke": cfg["smoke"],
         "closed_loop_check": evaluation,
     }
     doc = sidecar.build_sidecar(name=name, kind="search", onnx_path=onnx_path, obs_size=OBS_SIZE,

@@ -10,8 +10,10 @@ progress line per iteration, then writes into ``--out-dir`` (default ``policies`
 - ``NAME.json``: the sidecar (see ``scoutflow.sidecar``), with the training block;
 - ``training/NAME-curve.csv`` and ``training/NAME-curve.png``: episode return against steps.
 
-``--smoke`` trains a few thousand steps on short episodes into a temporary folder (for CI).
-See docs/training.md.
+``--smoke`` trains a few thousand steps on short episodes into a temporary folder (for CI). A
+config with ``smoke = true`` at its top (``policies/configs/smoke-*.toml``) is a smoke run by
+itself: its own short budget, into a temporary folder unless ``--out-dir`` is given, and its
+sidecar says ``"smoke": true``. See docs/training.md ("CI smoke training").
 """
 
 from __future__ import annotations
@@ -55,6 +57,9 @@ def load_config(path: str) -> Dict[str, Any]:
     for key in ("kind", "seed"):
         if key not in cfg:
             raise ConfigError(f"{path}: missing top-level key `{key}`")
+    cfg.setdefault("smoke", False)
+    if not isinstance(cfg["smoke"], bool):
+        raise ConfigError(f"{path}: top-level key `smoke` must be true or false")
     cfg.setdefault("name", os.path.splitext(os.path.basename(path))[0])
     cfg.setdefault("env", {})
     cfg.setdefault("policy", {})
@@ -404,7 +409,7 @@ def train_and_export(cfg: Dict[str, Any], args: argparse.Namespace, out_dir: str
         "torch_threads": threads,
         "command": command,
         "config": args.config,
-        "smoke": bool(args.smoke),
+        "smoke": bool(args.smoke or cfg.get("smoke", False)),
         "final_mean_return": None if last is None else round(float(last), 3),
         "versions": _versions(),
     }
@@ -430,6 +435,16 @@ def train_and_export(cfg: Dict[str, Any], args: argparse.Namespace, out_dir: str
     return onnx_path, json_path, written
 
 
+def default_out_dir(out_dir: Optional[str], smoke: bool) -> str:
+    """``--out-dir`` when given; else a fresh temporary folder for a smoke run (``--smoke`` or a
+    ``smoke = true`` config), so that CI never writes into ``policies/``; else ``policies``."""
+    if out_dir:
+        return out_dir
+    if smoke:
+        return tempfile.mkdtemp(prefix="scoutflow-smoke-")
+    return "policies"
+
+
 def parse_args(argv: Optional[List[str]]) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="python -m scoutflow.train",
@@ -437,7 +452,10 @@ def parse_args(argv: Optional[List[str]]) -> argparse.Namespace:
     )
     p.add_argument("config", help="policies/configs/NAME.toml")
     p.add_argument("--steps", type=int, help="total env steps (default: the config's total_steps)")
-    p.add_argument("--out-dir", help="where NAME.onnx and NAME.json go (default: policies)")
+    p.add_argument(
+        "--out-dir",
+        help="where NAME.onnx and NAME.json go (default: policies; smoke runs: a temporary folder)",
+    )
     p.add_argument(
         "--smoke",
         action="store_true",
@@ -463,9 +481,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     command = args.record_command or "python -m scoutflow.train " + " ".join(
         shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)
     )
-    out_dir = args.out_dir or (
-        tempfile.mkdtemp(prefix="scoutflow-smoke-") if args.smoke else "policies"
-    )
+    out_dir = default_out_dir(args.out_dir, bool(args.smoke or cfg["smoke"]))
     try:
         train_and_export(cfg, args, out_dir, command)
     except (ConfigError, RuntimeError, ValueError) as e:

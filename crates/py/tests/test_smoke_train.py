@@ -1,0 +1,239 @@
+"""Smoke training of every kind of policy: search, transit, global (``scoutflow.train``) and DART
+imitation (``scoutflow.imitate``), each tiny, each checked for a usable file pair.
+
+For each run: the ONNX file and its sidecar exist, the sidecar validates against
+``policies/policy.schema.json``, its sha256 is the ONNX file's, its sizes and layout agree with
+the kind, it says ``"smoke": true``, and onnxruntime runs the graph on a zero observation within
+the sidecar's output bounds. Nothing is written under ``policies/``.
+
+Needs the training extras (torch, stable-baselines3, sb3-contrib, onnx, onnxruntime) and
+jsonschema; skipped when they are missing (the plain binding step of CI), unless
+``SCOUTFLOW_REQUIRE_TRAIN=1`` (the smoke-training step of CI), which turns the skip into a
+failure so that the real run cannot pass by skipping.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
+CONFIGS = os.path.join(ROOT, "policies", "configs")
+TRAIN_MODULES = ("torch", "stable_baselines3", "sb3_contrib", "onnx", "onnxruntime", "jsonschema")
+
+
+def _missing_modules():
+    return [m for m in TRAIN_MODULES if importlib.util.find_spec(m) is None]
+
+
+MISSING = _missing_modules()
+if MISSING:
+    reason = (
+        f"smoke training needs {', '.join(MISSING)}: "
+        "pip install './crates/py[train]' jsonschema (the CI smoke-training step does)"
+    )
+    if os.environ.get("SCOUTFLOW_REQUIRE_TRAIN") == "1":
+        raise RuntimeError(f"SCOUTFLOW_REQUIRE_TRAIN=1 but {reason}")
+    pytest.skip(reason, allow_module_level=True)
+
+import jsonschema  # noqa: E402
+from scoutflow import imitate, train  # noqa: E402
+
+#: Steps per tiny training run: one iteration of a 1000-step batch.
+STEPS = 1000
+
+#: (config, kind, observation size, output name, output size) of the trainer's smoke configs.
+TRAIN_CASES = [
+    ("smoke-search.toml", "search", 47, "action", 3),
+    ("smoke-transit.toml", "transit", 48, "action", 3),
+    ("smoke-global.toml", "global", 10 * 9 // 2 + 1 + 10, "logits", 10),
+]
+
+
+@pytest.fixture(scope="module")
+def validator():
+    with open(os.path.join(ROOT, "policies", "policy.schema.json"), encoding="utf-8") as f:
+        schema = json.load(f)
+    jsonschema.Draft202012Validator.check_schema(schema)
+    return jsonschema.Draft202012Validator(schema)
+
+
+@pytest.fixture(autouse=True)
+def at_repo_root(monkeypatch):
+    # The configs' map paths (maps/...) are relative to the repository root.
+    monkeypatch.chdir(ROOT)
+
+
+def check_policy_pair(out_dir, name, kind, obs_size, out_name, out_size, validator):
+    """The checks every smoke output must pass; returns the sidecar."""
+    onnx_path = os.path.join(out_dir, f"{name}.onnx")
+    json_path = os.path.join(out_dir, f"{name}.json")
+    assert os.path.isfile(onnx_path), f"{onnx_path} was not written"
+    assert os.path.isfile(json_path), f"{json_path} was not written"
+    with open(json_path, encoding="utf-8") as f:
+        doc = json.load(f)
+    errors = [f"{list(e.absolute_path)}: {e.message}" for e in validator.iter_errors(doc)]
+    assert not errors, errors
+    with open(onnx_path, "rb") as f:
+        assert doc["sha256"] == hashlib.sha256(f.read()).hexdigest()
+    assert doc["onnx"] == f"{name}.onnx"
+    assert doc["kind"] == kind
+    assert doc["input"] == {"name": "obs", "size": obs_size}
+    assert doc["output"]["name"] == out_name and doc["output"]["size"] == out_size
+    assert sum(b["count"] for b in doc["observation"]) == obs_size
+    assert doc["training"]["smoke"] is True
+
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(onnx_path, providers=["CPUExecutionProvider"])
+    (out,) = sess.run(None, {"obs": np.zeros((2, obs_size), np.float32)})
+    assert out.shape == (2, out_size) and np.all(np.isfinite(out))
+    if out_name == "action":
+        assert np.all(np.abs(out) <= doc["output"]["high"] + 1e-6)
+    return doc
+
+
+@pytest.mark.parametrize("config,kind,obs_size,out_name,out_size", TRAIN_CASES)
+def test_trainer_smoke_config_makes_a_valid_policy(
+    tmp_path, validator, config, kind, obs_size, out_name, out_size
+):
+    path = os.path.join(CONFIGS, config)
+    rc = train.main([path, "--steps", str(STEPS), "--out-dir", str(tmp_path)])
+    assert rc == 0
+    name = config[: -len(".toml")]
+    doc = check_policy_pair(tmp_path, name, kind, obs_size, out_name, out_size, validator)
+    assert doc["training"]["steps"] >= STEPS
+    assert doc["training"]["config"] == path
+    assert os.path.isfile(tmp_path / "training" / f"{name}-curve.csv")
+
+
+def test_smoke_config_without_out_dir_writes_a_temporary_folder(tmp_path, monkeypatch):
+    # A smoke config never writes into policies/: its default is a fresh temporary folder.
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    before = sorted(os.listdir(os.path.join(ROOT, "policies")))
+    rc = train.main([os.path.join(CONFIGS, "smoke-global.toml"), "--steps", "200"])
+    assert rc == 0
+    assert sorted(os.listdir(os.path.join(ROOT, "policies"))) == before
+    made = [d for d in os.listdir(tmp_path) if d.startswith("scoutflow-smoke-")]
+    assert len(made) == 1
+    assert os.path.isfile(tmp_path / made[0] / "smoke-global.onnx")
+
+
+def test_smoke_key_must_be_a_bool(tmp_path):
+    bad = tmp_path / "bad.toml"
+    with open(os.path.join(CONFIGS, "smoke-global.toml"), encoding="utf-8") as f:
+        bad.write_text(f.read().replace("smoke = true", 'smoke = "yes"'))
+    with pytest.raises(train.ConfigError, match="`smoke` must be true or false"):
+        train.load_config(str(bad))
+
+
+def write_dart_dataset(prefix: str, episodes: int = 3, steps: int = 400, seed: int = 0) -> int:
+    """A small data set in ``dart_collect``'s format (docs/imitation.md): real observations of
+    ``scoutflow.SearchEnv`` flown by a noisy wall-avoiding rule, labelled with its clean action.
+    (The expert itself is Rust; CI's smoke step collects with it. Here the format and the
+    training pipeline are under test.) Returns the row count."""
+    import scoutflow
+
+    rng = np.random.default_rng(seed)
+    env = scoutflow.SearchEnv(model="iris", max_steps=steps)
+    rows = []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        done = False
+        while not done:
+            # Fly toward the longest hazard ray, slowly: a clean label in [-0.25, 0.25].
+            ray = int(np.argmax(obs[:36]))
+            bearing = 2.0 * np.pi * ray / 36.0
+            clean = np.array([0.2 * np.cos(bearing), 0.2 * np.sin(bearing), 0.0], np.float32)
+            noisy = np.clip(clean + rng.normal(0.0, 0.08, 3), -0.25, 0.25).astype(np.float32)
+            rows.append(np.concatenate([obs.astype(np.float32), clean]))
+            obs, _, term, trunc, _ = env.step(noisy / 0.25)
+            done = term or trunc
+    data = np.stack(rows).astype("<f4")
+    data.tofile(prefix + ".bin")
+    header = {
+        "format": "scoutflow-dart/1",
+        "rows": len(rows),
+        "obs_len": 47,
+        "action_len": 3,
+        "dtype": "<f4",
+        "episodes": episodes,
+        "seed": seed,
+        "sigma": [0.08, 0.08, 0.08],
+        "expert": "test-rule",
+        "vehicle_model": "iris",
+        "mean_area_pct": 0.0,
+        "collisions": 0,
+        "wall_time_s": 0.0,
+        "command": "crates/py/tests/test_smoke_train.py",
+    }
+    with open(prefix + ".json", "w", encoding="utf-8") as f:
+        json.dump(header, f)
+    return len(rows)
+
+
+def test_dart_smoke_config_makes_a_valid_policy(tmp_path, validator):
+    prefix = str(tmp_path / "data" / "dart")
+    os.makedirs(os.path.dirname(prefix))
+    n = write_dart_dataset(prefix)
+    out = tmp_path / "out"
+    path = os.path.join(CONFIGS, "smoke-dart.toml")
+    rc = imitate.main([path, "--dataset", prefix, "--out-dir", str(out)])
+    assert rc == 0
+    doc = check_policy_pair(out, "smoke-dart", "search", 47, "action", 3, validator)
+    assert doc["training"]["algorithm"] == "dart"
+    assert doc["training"]["dataset"]["prefix"] == prefix
+    assert doc["training"]["dataset"]["rows"] == n
+    assert doc["room_kinds"] == ["empty"]
+    assert os.path.isfile(out / "training" / "smoke-dart-loss.csv")
+
+
+def test_dart_missing_dataset_is_a_clear_error(tmp_path, capsys):
+    prefix = str(tmp_path / "nothing-here")
+    rc = imitate.main(
+        [os.path.join(CONFIGS, "smoke-dart.toml"), "--dataset", prefix, "--out-dir", str(tmp_path)]
+    )
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert f"{prefix}.bin: no data set; run with --collect" in err
+    assert not os.listdir(tmp_path)
+
+
+def test_dart_collect_command_takes_the_prefix():
+    cmd = imitate.collect_command("cargo run --example dart_collect -- {prefix} 6 0", "a b/c")
+    assert cmd == ["cargo", "run", "--example", "dart_collect", "--", "a b/c", "6", "0"]
+
+
+def test_cli_entry_point_runs_as_a_module(tmp_path):
+    # What CI and `scoutflow train` run: `python -m scoutflow.train CONFIG --out-dir DIR`.
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "scoutflow.train",
+            os.path.join(CONFIGS, "smoke-search.toml"),
+            "--steps",
+            "200",
+            "--out-dir",
+            str(tmp_path),
+        ],
+        check=False,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "wrote " in proc.stdout
+    assert os.path.isfile(tmp_path / "smoke-search.onnx")
