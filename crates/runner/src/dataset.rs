@@ -21,7 +21,7 @@ use scoutflow_vehicle::{ModelKind, PoseNoise};
 use scoutflow_world::{World, WorldConfig};
 use serde::Serialize;
 
-use crate::{MissionConfig, MissionSummary, RunnerError, run_mission_with};
+use crate::{Goal, MissionConfig, MissionSummary, RunnerError, run_mission_with};
 
 /// How far a drawn start pose keeps from every wall and obstacle, metres.
 pub const START_CLEARANCE_M: f64 = 0.6;
@@ -32,10 +32,21 @@ pub const OBSTACLE_RING_M: f64 = 1.5;
 /// obstacle (sides 1..3 m, random yaw) that keeps a [`OBSTACLE_RING_M`] free ring to the walls.
 /// `None` when the map validator refuses the draw.
 pub fn random_room(rng: &mut ChaCha8Rng) -> Option<Map> {
+    random_room_with(rng, 0.5)
+}
+
+/// [`random_room`] with probability `p_obstacle` (clamped to 0..=1) of the box obstacle instead
+/// of one half; the draw for 0.5 is exactly [`random_room`]'s.
+pub fn random_room_with(rng: &mut ChaCha8Rng, p_obstacle: f64) -> Option<Map> {
     let side = |rng: &mut ChaCha8Rng| 4.0 + 0.5 * f64::from(rng.random_range(0..=12u32));
     let (w, h) = (side(rng), side(rng));
     let mut obstacles = Vec::new();
-    if rng.random_bool(0.5) {
+    let p = if p_obstacle.is_finite() {
+        p_obstacle.clamp(0.0, 1.0)
+    } else {
+        0.5
+    };
+    if rng.random_bool(p) {
         let size = [rng.random_range(1.0..=3.0), rng.random_range(1.0..=3.0)];
         let half_diag = 0.5 * f64::hypot(size[0], size[1]);
         let (lo_x, hi_x) = (OBSTACLE_RING_M + half_diag, w - OBSTACLE_RING_M - half_diag);
@@ -110,6 +121,18 @@ pub fn draw_episodes(
     shipped: &[Map],
     shipped_every: usize,
 ) -> Vec<Episode> {
+    draw_episodes_with(seed, count, shipped, shipped_every, 0.5)
+}
+
+/// [`draw_episodes`] whose random rooms hold the box obstacle with probability `p_obstacle`
+/// ([`random_room_with`]); 0.5 gives exactly [`draw_episodes`]'s episodes.
+pub fn draw_episodes_with(
+    seed: u64,
+    count: usize,
+    shipped: &[Map],
+    shipped_every: usize,
+    p_obstacle: f64,
+) -> Vec<Episode> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Vec::with_capacity(count);
     let mut tries = 0usize;
@@ -120,7 +143,7 @@ pub fn draw_episodes(
         let map = if use_shipped {
             Some(shipped[(i / shipped_every) % shipped.len()].clone())
         } else {
-            random_room(&mut rng)
+            random_room_with(&mut rng, p_obstacle)
         };
         let Some(map) = map else { continue };
         let Some(start) = random_start(&mut rng, &map) else {
@@ -166,6 +189,277 @@ pub fn collect_episode(
         Box::new(ScriptedTransit::new(cfg.limits)),
     );
     let summary = run_mission_with(&cfg, lp, "dart-scripted-search", None)?;
+    let mut guard = match buffer.lock() {
+        Ok(b) => b,
+        Err(poisoned) => poisoned.into_inner(),
+    };
+    Ok((summary, std::mem::take(&mut *guard)))
+}
+
+/// One transit episode to collect: fly from `start` to room `to` of `map`.
+#[derive(Debug, Clone)]
+pub struct TransitEpisode {
+    /// The map (several rooms joined by doors).
+    pub map: Map,
+    /// Start pose.
+    pub start: Pose2,
+    /// Target room index.
+    pub to: usize,
+    /// Whether the pose estimates are noisy ([`PoseNoise::default`]).
+    pub noisy_pose: bool,
+    /// Seed of the mission and of the action noise.
+    pub seed: u64,
+}
+
+/// Draws `count` transit episodes in `map` from `seed`: start room and a different target room
+/// uniform, start pose uniform in the start room at least `clearance_m` from every hazard,
+/// heading uniform; pose noise on every second one. Empty when the map has fewer than two rooms
+/// or no start can be found.
+pub fn draw_transit_episodes(
+    map: &Map,
+    seed: u64,
+    count: usize,
+    clearance_m: f64,
+) -> Vec<TransitEpisode> {
+    let n_rooms = map.rooms.len();
+    if n_rooms < 2 {
+        return Vec::new();
+    }
+    let world = World::new(map.clone(), WorldConfig::default());
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::with_capacity(count);
+    let mut tries = 0usize;
+    while out.len() < count && tries < 10_000 * count.max(1) {
+        tries += 1;
+        let from = rng.random_range(0..n_rooms);
+        let to = (from + rng.random_range(1..n_rooms)) % n_rooms;
+        let r = &map.rooms[from];
+        let p = [
+            rng.random_range(r.min[0]..r.max[0]),
+            rng.random_range(r.min[1]..r.max[1]),
+        ];
+        if world.clearance_m(p) < clearance_m {
+            continue;
+        }
+        let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+        let i = out.len();
+        out.push(TransitEpisode {
+            map: map.clone(),
+            start: Pose2::new(p[0], p[1], yaw),
+            to,
+            noisy_pose: i % 2 == 1,
+            seed: rng.random_range(0..u64::MAX),
+        });
+    }
+    out
+}
+
+/// Flies one transit episode with the scripted transit expert wrapped in a [`Recorder`] (the
+/// scripted search expert searches, unrecorded); returns the mission summary and the recorded
+/// (48-value transit observation, clean action) pairs.
+pub fn collect_transit_episode(
+    ep: &TransitEpisode,
+    sigma: [f32; 3],
+    time_limit_s: f64,
+) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
+    let mut cfg = MissionConfig::new(ep.map.clone());
+    cfg.model = ModelKind::Iris;
+    cfg.noise = if ep.noisy_pose {
+        PoseNoise::default()
+    } else {
+        PoseNoise::none()
+    };
+    cfg.seed = ep.seed;
+    cfg.time_limit_s = time_limit_s;
+    cfg.start_pose = Some(ep.start);
+    cfg.goal = Goal::TransitTo(ep.to);
+    let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
+    let noise = ActionNoise {
+        sigma,
+        seed: ep.seed ^ 0xDA27_0000_0000_0002,
+    };
+    let expert = Recorder::new(ScriptedTransit::new(cfg.limits), buffer.clone(), noise);
+    let lp = LocalPlanner::new(
+        cfg.limits,
+        Box::new(ScriptedSearch::new(cfg.limits)),
+        Box::new(expert),
+    );
+    let summary = run_mission_with(&cfg, lp, "dart-scripted-transit", None)?;
+    let mut guard = match buffer.lock() {
+        Ok(b) => b,
+        Err(poisoned) => poisoned.into_inner(),
+    };
+    Ok((summary, std::mem::take(&mut *guard)))
+}
+
+/// What a recorded row's last 3 values are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Label {
+    /// The expert's clean action (dvx, dvy, dyaw), as [`Recorder`] records it.
+    #[default]
+    Action,
+    /// The setpoint the expert's clean action leads to ([`apply_action`] of the setpoint in
+    /// force): (vx, vy, yaw rate) it wants next, which, unlike the action, does not depend on
+    /// the (unobserved) setpoint when the expert's step is not clipped.
+    Target,
+}
+
+impl Label {
+    /// `action` or `target` (the data set header's `label`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Label::Action => "action",
+            Label::Target => "target",
+        }
+    }
+}
+
+/// Like [`Recorder`], but records (observation, [`Label::Target`]): the setpoint that the
+/// expert's clean action leads to. Flies the clean action plus N(0, sigma) per component
+/// (seeded ChaCha8, Box-Muller), clipped to +-0.25.
+pub struct TargetRecorder<P> {
+    inner: P,
+    limits: scoutflow_vehicle::Limits,
+    buffer: Arc<Mutex<RecordBuffer>>,
+    sigma: [f32; 3],
+    rng: ChaCha8Rng,
+}
+
+impl<P: scoutflow_local_planner::LocalPolicy> TargetRecorder<P> {
+    /// Wraps `inner` (the expert).
+    pub fn new(
+        inner: P,
+        limits: scoutflow_vehicle::Limits,
+        buffer: Arc<Mutex<RecordBuffer>>,
+        noise: ActionNoise,
+    ) -> Self {
+        Self {
+            inner,
+            limits,
+            buffer,
+            sigma: noise.sigma,
+            rng: ChaCha8Rng::seed_from_u64(noise.seed),
+        }
+    }
+
+    fn gauss(&mut self) -> f32 {
+        let u1: f64 = self.rng.random_range(f64::EPSILON..1.0);
+        let u2: f64 = self.rng.random_range(0.0..1.0);
+        ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+    }
+}
+
+impl<P: scoutflow_local_planner::LocalPolicy> scoutflow_local_planner::LocalPolicy
+    for TargetRecorder<P>
+{
+    fn name(&self) -> String {
+        format!("target-recorder({})", self.inner.name())
+    }
+
+    fn act(
+        &mut self,
+        obs: &[f32],
+        setpoint: &scoutflow_msg::BodyVelocity,
+    ) -> scoutflow_msg::LocalAction {
+        let clean = self.inner.act(obs, setpoint);
+        let next = scoutflow_local_planner::apply_action(&self.limits, setpoint, &clean);
+        let label = scoutflow_msg::LocalAction {
+            dvx_mps: next.vx_mps as f32,
+            dvy_mps: next.vy_mps as f32,
+            dyaw_rate_radps: next.yaw_rate_radps as f32,
+        };
+        match self.buffer.lock() {
+            Ok(mut b) => {
+                b.push(obs, &label);
+            }
+            Err(poisoned) => {
+                poisoned.into_inner().push(obs, &label);
+            }
+        }
+        let m = scoutflow_local_planner::MAX_ACTION;
+        let noisy = |a: f32, n: f32| (a + n).clamp(-m, m);
+        let n = [
+            self.gauss() * self.sigma[0],
+            self.gauss() * self.sigma[1],
+            self.gauss() * self.sigma[2],
+        ];
+        scoutflow_msg::LocalAction {
+            dvx_mps: noisy(clean.dvx_mps, n[0]),
+            dvy_mps: noisy(clean.dvy_mps, n[1]),
+            dyaw_rate_radps: noisy(clean.dyaw_rate_radps, n[2]),
+        }
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+}
+
+/// [`collect_episode`] (`transit: false`, a [`Episode`]'s fields) or
+/// [`collect_transit_episode`] (`transit: true`) with the rows' label chosen.
+#[allow(clippy::too_many_arguments)]
+pub fn collect_labelled(
+    map: &Map,
+    start: Pose2,
+    goal: Goal,
+    noisy_pose: bool,
+    seed: u64,
+    sigma: [f32; 3],
+    time_limit_s: f64,
+    label: Label,
+) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
+    let mut cfg = MissionConfig::new(map.clone());
+    cfg.model = ModelKind::Iris;
+    cfg.noise = if noisy_pose {
+        PoseNoise::default()
+    } else {
+        PoseNoise::none()
+    };
+    cfg.seed = seed;
+    cfg.time_limit_s = time_limit_s;
+    cfg.start_pose = Some(start);
+    let transit = matches!(goal, Goal::TransitTo(_));
+    if !transit {
+        cfg.map_manager.search_threshold = 1.0;
+    }
+    cfg.goal = goal;
+    let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
+    let noise = ActionNoise {
+        sigma,
+        seed: seed
+            ^ if transit {
+                0xDA27_0000_0000_0002
+            } else {
+                0xDA27_0000_0000_0001
+            },
+    };
+    let limits = cfg.limits;
+    fn wrap<P: scoutflow_local_planner::LocalPolicy + 'static>(
+        p: P,
+        label: Label,
+        limits: scoutflow_vehicle::Limits,
+        buffer: &Arc<Mutex<RecordBuffer>>,
+        noise: ActionNoise,
+    ) -> Box<dyn scoutflow_local_planner::LocalPolicy> {
+        match label {
+            Label::Action => Box::new(Recorder::new(p, buffer.clone(), noise)),
+            Label::Target => Box::new(TargetRecorder::new(p, limits, buffer.clone(), noise)),
+        }
+    }
+    let lp = if transit {
+        LocalPlanner::new(
+            limits,
+            Box::new(ScriptedSearch::new(limits)),
+            wrap(ScriptedTransit::new(limits), label, limits, &buffer, noise),
+        )
+    } else {
+        LocalPlanner::new(
+            limits,
+            wrap(ScriptedSearch::new(limits), label, limits, &buffer, noise),
+            Box::new(ScriptedTransit::new(limits)),
+        )
+    };
+    let summary = run_mission_with(&cfg, lp, "dart-scripted", None)?;
     let mut guard = match buffer.lock() {
         Ok(b) => b,
         Err(poisoned) => poisoned.into_inner(),
@@ -248,6 +542,97 @@ mod tests {
         assert!(a.iter().any(|e| e.map.obstacles.is_empty()));
         assert!(a.iter().any(|e| !e.map.obstacles.is_empty()));
         assert_eq!(a.iter().filter(|e| e.noisy_pose).count(), 6);
+    }
+
+    #[test]
+    fn obstacle_weight_changes_the_mix_and_half_is_the_default() {
+        let a = draw_episodes(5, 12, &[], 0);
+        let b = draw_episodes_with(5, 12, &[], 0, 0.5);
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!((x.seed, x.start), (y.seed, y.start));
+        }
+        let all = draw_episodes_with(7, 40, &[], 0, 1.0);
+        let none = draw_episodes_with(7, 40, &[], 0, 0.0);
+        assert!(none.iter().all(|e| e.map.obstacles.is_empty()));
+        // Small rooms cannot hold every box (the room stays empty), so about half hold one at
+        // p = 1; still clearly more than at p = 0.5.
+        let count = |eps: &[Episode]| eps.iter().filter(|e| !e.map.obstacles.is_empty()).count();
+        let half = draw_episodes_with(7, 40, &[], 0, 0.5);
+        assert!(
+            count(&all) > count(&half),
+            "{} vs {}",
+            count(&all),
+            count(&half)
+        );
+        assert!(count(&half) > 0);
+    }
+
+    #[test]
+    fn target_labels_are_setpoints_within_the_limits() {
+        let eps = draw_episodes(1, 1, &[], 0);
+        let ep = &eps[0];
+        let (summary, buf) = collect_labelled(
+            &ep.map,
+            ep.start,
+            Goal::SearchAll,
+            ep.noisy_pose,
+            ep.seed,
+            [0.05; 3],
+            5.0,
+            Label::Target,
+        )
+        .unwrap();
+        assert_eq!(summary.collisions, 0);
+        assert!((49..=50).contains(&buf.len()), "{}", buf.len());
+        let limits = scoutflow_vehicle::Limits::default();
+        for t in buf.actions.chunks_exact(3) {
+            assert!(
+                f64::from(t[0].abs()) <= limits.max_vel_xy_mps + 1e-6,
+                "{t:?}"
+            );
+            assert!(
+                f64::from(t[1].abs()) <= limits.max_vel_xy_mps + 1e-6,
+                "{t:?}"
+            );
+        }
+        // The expert moves: some targets are far from zero, unlike steps near hover.
+        assert!(buf.actions.iter().any(|v| v.abs() > 0.3));
+    }
+
+    #[test]
+    fn transit_episodes_go_to_another_room_and_record_transit_rows() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps");
+        let map = scoutflow_map::load_map(&root.join("case2-transit.yaml")).unwrap();
+        let eps = draw_transit_episodes(&map, 3, 6, START_CLEARANCE_M);
+        assert_eq!(eps.len(), 6);
+        let world = World::new(map.clone(), WorldConfig::default());
+        for e in &eps {
+            assert!(e.to < map.rooms.len());
+            assert_ne!(map.room_at([e.start.x_m, e.start.y_m]), Some(e.to));
+            assert!(world.clearance_m([e.start.x_m, e.start.y_m]) >= START_CLEARANCE_M);
+        }
+        let (_, buf) = collect_transit_episode(&eps[0], [0.05; 3], 3.0).unwrap();
+        assert_eq!(buf.obs_len, scoutflow_msg::TRANSIT_OBS_LEN);
+        assert!(!buf.is_empty());
+        assert!(
+            draw_transit_episodes(
+                &Map::from_spec(
+                    MapSpec::single_room(
+                        "one".into(),
+                        [5.0, 5.0],
+                        RoomKind::Empty,
+                        Vec::new(),
+                        [1.0, 1.0]
+                    ),
+                    "t"
+                )
+                .unwrap(),
+                3,
+                2,
+                0.6
+            )
+            .is_empty()
+        );
     }
 
     #[test]

@@ -1,0 +1,243 @@
+//! DAgger round for the search policy (Ross et al. 2011) on the iris model: the *learned* policy
+//! flies (its MLP read from the weights JSON that `python -m scoutflow.imitate2 ... --weights`
+//! writes), the scripted search expert runs beside it on every observation and its label
+//! (the setpoint its clean action leads to, `Label::Target`) is recorded.
+//!
+//! ```text
+//! cargo run -p scoutflow-runner --example dart_collect_dagger -- \
+//!     WEIGHTS.json OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA]
+//! ```
+//!
+//! Episodes as `dart_collect_obstacle` draws them; with probability `BETA` (default 0) per step
+//! the expert's action flies instead of the learner's. Writes `OUT_PREFIX.bin`/`.json`
+//! (format `scoutflow-dart-target/1`).
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use scoutflow_local_planner::recording::RecordBuffer;
+use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit};
+use scoutflow_local_planner::{LocalPlanner, LocalPolicy, MAX_ACTION, apply_action};
+use scoutflow_map::load_map;
+use scoutflow_msg::{BodyVelocity, LocalAction};
+use scoutflow_runner::dataset::{DatasetHeader, draw_episodes_with, write_dataset};
+use scoutflow_runner::{MissionConfig, run_mission_with};
+use scoutflow_vehicle::{Limits, ModelKind, PoseNoise};
+use serde::Deserialize;
+
+const TIME_LIMIT_S: f64 = 180.0;
+
+/// The MLP as `imitate2 --weights` writes it.
+#[derive(Debug, Clone, Deserialize)]
+struct Mlp {
+    mean: Vec<f32>,
+    std: Vec<f32>,
+    clip: f32,
+    /// (weight [out][in], bias [out]) per layer; tanh between layers.
+    layers: Vec<(Vec<Vec<f32>>, Vec<f32>)>,
+    target: bool,
+    target_scale: f32,
+    action_scale: f32,
+    step_gain: f32,
+}
+
+impl Mlp {
+    fn act(&self, obs: &[f32]) -> [f32; 3] {
+        let mut x: Vec<f32> = obs
+            .iter()
+            .zip(self.mean.iter().zip(&self.std))
+            .map(|(o, (m, s))| ((o - m) / s).clamp(-self.clip, self.clip))
+            .collect();
+        for (i, (w, b)) in self.layers.iter().enumerate() {
+            let mut y: Vec<f32> = w
+                .iter()
+                .zip(b)
+                .map(|(row, bi)| row.iter().zip(&x).map(|(a, v)| a * v).sum::<f32>() + bi)
+                .collect();
+            if i + 1 < self.layers.len() {
+                y.iter_mut().for_each(|v| *v = v.tanh());
+            }
+            x = y;
+        }
+        let mut out = [0.0f32; 3];
+        let vel = &obs[obs.len().saturating_sub(3)..];
+        for (k, o) in out.iter_mut().enumerate() {
+            let r = x.get(k).copied().unwrap_or(0.0).clamp(-1.0, 1.0);
+            *o = if self.target {
+                let goal = r * self.target_scale;
+                (self.step_gain * (goal - vel.get(k).copied().unwrap_or(0.0)))
+                    .clamp(-self.action_scale, self.action_scale)
+            } else {
+                r * self.action_scale
+            };
+        }
+        out
+    }
+}
+
+/// Flies the learner (or, with probability beta, the expert) and records the expert's target.
+struct Dagger {
+    learner: Mlp,
+    expert: ScriptedSearch,
+    limits: Limits,
+    buffer: Arc<Mutex<RecordBuffer>>,
+    beta: f64,
+    rng: ChaCha8Rng,
+}
+
+impl LocalPolicy for Dagger {
+    fn name(&self) -> String {
+        "dagger".into()
+    }
+
+    fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
+        let clean = self.expert.act(obs, setpoint);
+        let next = apply_action(&self.limits, setpoint, &clean);
+        let label = LocalAction {
+            dvx_mps: next.vx_mps as f32,
+            dvy_mps: next.vy_mps as f32,
+            dyaw_rate_radps: next.yaw_rate_radps as f32,
+        };
+        match self.buffer.lock() {
+            Ok(mut b) => {
+                b.push(obs, &label);
+            }
+            Err(p) => {
+                p.into_inner().push(obs, &label);
+            }
+        }
+        if self.beta > 0.0 && self.rng.random_bool(self.beta.min(1.0)) {
+            return clean;
+        }
+        let a = self.learner.act(obs);
+        LocalAction {
+            dvx_mps: a[0].clamp(-MAX_ACTION, MAX_ACTION),
+            dvy_mps: a[1].clamp(-MAX_ACTION, MAX_ACTION),
+            dyaw_rate_radps: a[2].clamp(-MAX_ACTION, MAX_ACTION),
+        }
+    }
+
+    fn reset(&mut self) {
+        self.expert.reset();
+    }
+}
+
+fn arg<T: std::str::FromStr>(args: &[String], i: usize, default: T) -> Result<T, String> {
+    match args.get(i) {
+        None => Ok(default),
+        Some(s) => s
+            .parse()
+            .map_err(|_| format!("argument {i} ({s:?}) is not valid")),
+    }
+}
+
+fn main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().collect();
+    let usage = "usage: dart_collect_dagger WEIGHTS.json OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA]";
+    let weights = args.get(1).ok_or(usage)?;
+    let prefix = PathBuf::from(args.get(2).ok_or(usage)?);
+    let episodes: usize = arg(&args, 3, 400)?;
+    let seed: u64 = arg(&args, 4, 100)?;
+    let threads: usize = arg(&args, 5, 2)?;
+    let p_obstacle: f64 = arg(&args, 6, 0.85)?;
+    let shipped_every: usize = arg(&args, 7, 3)?;
+    let beta: f64 = arg(&args, 8, 0.0)?;
+    let text = std::fs::read_to_string(weights).map_err(|e| format!("{weights}: {e}"))?;
+    let mlp: Mlp = serde_json::from_str(&text).map_err(|e| format!("{weights}: {e}"))?;
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let shipped =
+        vec![load_map(&root.join("maps/case1-one-obstacle.yaml")).map_err(|e| e.to_string())?];
+    let eps = draw_episodes_with(seed, episodes, &shipped, shipped_every, p_obstacle);
+    let t0 = Instant::now();
+    let next = Mutex::new(0usize);
+    let results: Mutex<Vec<Option<(f64, u32, RecordBuffer)>>> = Mutex::new(vec![None; eps.len()]);
+    let work = || -> Result<(), String> {
+        loop {
+            let i = {
+                let mut n = next.lock().map_err(|e| e.to_string())?;
+                *n += 1;
+                *n - 1
+            };
+            let Some(ep) = eps.get(i) else { return Ok(()) };
+            let mut cfg = MissionConfig::new(ep.map.clone());
+            cfg.model = ModelKind::Iris;
+            cfg.noise = if ep.noisy_pose {
+                PoseNoise::default()
+            } else {
+                PoseNoise::none()
+            };
+            cfg.seed = ep.seed;
+            cfg.time_limit_s = TIME_LIMIT_S;
+            cfg.map_manager.search_threshold = 1.0;
+            cfg.start_pose = Some(ep.start);
+            let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
+            let policy = Dagger {
+                learner: mlp.clone(),
+                expert: ScriptedSearch::new(cfg.limits),
+                limits: cfg.limits,
+                buffer: buffer.clone(),
+                beta,
+                rng: ChaCha8Rng::seed_from_u64(ep.seed ^ 0xDA66_0000_0000_0003),
+            };
+            let lp = LocalPlanner::new(
+                cfg.limits,
+                Box::new(policy),
+                Box::new(ScriptedTransit::new(cfg.limits)),
+            );
+            let s = run_mission_with(&cfg, lp, "dagger", None).map_err(|e| e.to_string())?;
+            let buf = match buffer.lock() {
+                Ok(mut b) => std::mem::take(&mut *b),
+                Err(p) => std::mem::take(&mut *p.into_inner()),
+            };
+            let area = s.rooms.first().map_or(0.0, |r| r.area_pct);
+            let mut res = results.lock().map_err(|e| e.to_string())?;
+            res[i] = Some((area, s.collisions, buf));
+        }
+    };
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads.max(1)).map(|_| s.spawn(work)).collect();
+        handles
+            .into_iter()
+            .try_for_each(|h| h.join().map_err(|_| "a worker panicked".to_string())?)
+    })?;
+    let mut all = RecordBuffer::default();
+    let (mut area_sum, mut collisions) = (0.0, 0u32);
+    for (area, coll, mut buf) in results
+        .into_inner()
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .flatten()
+    {
+        area_sum += area;
+        collisions += coll;
+        all.append(&mut buf);
+    }
+    let header = DatasetHeader {
+        format: "scoutflow-dart-target/1".into(),
+        rows: all.len(),
+        obs_len: all.obs_len,
+        action_len: 3,
+        dtype: "<f4".into(),
+        episodes: eps.len(),
+        seed,
+        sigma: [0.0; 3],
+        expert: "scripted-search (dagger: learner flies)".into(),
+        vehicle_model: "iris".into(),
+        mean_area_pct: area_sum / eps.len().max(1) as f64,
+        collisions,
+        wall_time_s: t0.elapsed().as_secs_f64(),
+        command: format!(
+            "cargo run -p scoutflow-runner --example dart_collect_dagger -- {}",
+            args[1..].join(" ")
+        ),
+    };
+    write_dataset(&prefix, &all, &header).map_err(|e| e.to_string())?;
+    eprintln!(
+        "wrote {} rows from {} episodes (learner: {:.1} % mean area, {} collisions) in {:.1} s",
+        header.rows, header.episodes, header.mean_area_pct, collisions, header.wall_time_s
+    );
+    Ok(())
+}
