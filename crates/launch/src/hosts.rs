@@ -42,6 +42,8 @@ pub const TICK_TIMEOUT: Duration = Duration::from_secs(20);
 pub const PLAN_RETRY: Duration = Duration::from_secs(1);
 /// How long the map manager asks for a plan before it gives up.
 pub const PLAN_GIVE_UP: Duration = Duration::from_secs(60);
+/// Least wall time between two periodic progress messages of a map manager.
+pub const PROGRESS_EVERY: Duration = Duration::from_millis(50);
 /// The wait of one receive in a node's loop (bounds its reaction to a stop request).
 const POLL: Duration = Duration::from_millis(100);
 
@@ -545,6 +547,9 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
     )?;
     let mut seq = 0u64;
     let mut ended = None;
+    // Periodic progress: once a simulated second, and at most every PROGRESS_EVERY of wall time
+    // (in lockstep a simulated second can last 1 ms; events always go out at once).
+    let mut last_progress: Option<Instant> = None;
     while !shutdown.requested() {
         let Some(pose) = pose_in.recv_timeout(POLL)? else {
             continue;
@@ -595,7 +600,10 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
             ended = tick.action;
         }
         let event = tick.completed.is_some() || tick.action.is_some();
-        if event || k.is_multiple_of(20) {
+        let due =
+            k.is_multiple_of(20) && last_progress.is_none_or(|w| w.elapsed() >= PROGRESS_EVERY);
+        if event || due {
+            last_progress = Some(Instant::now());
             if let Some(p) = &progress {
                 p.send(&vehicle_status(
                     t,
