@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use scoutflow_global_planner::GlobalPlannerKind;
-use scoutflow_runner::{MissionConfig, MissionSummary, run_mission_with};
+use scoutflow_runner::{MissionConfig, run_mission_with};
 use scoutflow_vehicle::{ModelKind, PoseNoise};
 
 /// Fly one whole search mission in process.
@@ -130,36 +130,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
-        println!("{}", summary_line(&summary));
+        println!("{}", summary.line());
     }
     Ok(if summary.completed {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(2)
     })
-}
-
-fn summary_line(s: &MissionSummary) -> String {
-    let rooms: Vec<String> = s
-        .rooms
-        .iter()
-        .map(|r| format!("{} {:.1}%", r.id, r.area_pct))
-        .collect();
-    format!(
-        "{} {}: {} in {:.1} s sim ({:.3} s wall, {:.0}x real time; bound {:.1} s), true area {}, {} collision{}",
-        s.map,
-        if s.noisy { "noisy" } else { "clean" },
-        if s.completed {
-            "completed"
-        } else {
-            "NOT completed"
-        },
-        s.sim_time_s,
-        s.wall_time_s,
-        s.realtime_factor,
-        s.bound_s,
-        rooms.join(", "),
-        s.collisions,
-        if s.collisions == 1 { "" } else { "s" },
-    )
 }

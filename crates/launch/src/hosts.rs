@@ -22,7 +22,7 @@ use scoutflow_map::CELL_SIZE_M;
 use scoutflow_map_manager::{Completed, LocalObservation, MapManager};
 use scoutflow_msg::GlobalObservation;
 use scoutflow_runner::parts::{MapAction, MapSide, MapSideError, MapTick, MissionSetup, Recorder};
-use scoutflow_runner::{Goal, MissionConfig, MissionSummary};
+use scoutflow_runner::{Goal, MissionConfig};
 use scoutflow_simulator::{SimConfig, Simulator};
 use scoutflow_transport::{
     GlobalObsSample, MAX_ROOMS, MapStatusSample, MissionPhase, MissionState, ObservationSample,
@@ -228,30 +228,6 @@ fn observation_sample(
     }
 }
 
-fn summary_line(s: &MissionSummary) -> String {
-    let rooms: Vec<String> = s
-        .rooms
-        .iter()
-        .map(|r| format!("{} {:.1}%", r.id, r.area_pct))
-        .collect();
-    format!(
-        "{} {}: {} in {:.1} s sim ({:.2} s wall, {:.0}x real time; bound {:.1} s), true area {}, {} collision(s)",
-        s.map,
-        if s.noisy { "noisy" } else { "clean" },
-        if s.completed {
-            "completed"
-        } else {
-            "NOT completed"
-        },
-        s.sim_time_s,
-        s.wall_time_s,
-        s.realtime_factor,
-        s.bound_s,
-        rooms.join(", "),
-        s.collisions,
-    )
-}
-
 /// The simulator node: the clock source. Writes `summary.json` into `run_dir`.
 fn simulator(
     io: &NodeIo,
@@ -393,7 +369,7 @@ fn simulator(
     let path = run_dir.join("loop.json");
     std::fs::write(&path, serde_json::to_string_pretty(&stats)?)
         .with_context(|| format!("writing {}", path.display()))?;
-    println!("{}", summary_line(&summary));
+    println!("{}", summary.line());
     if let (Some(p50), Some(p99)) = (stats.pose_to_command_p50_us, stats.pose_to_command_p99_us) {
         println!(
             "simulator: pose to command through the graph: p50 {p50:.0} us, p99 {p99:.0} us over {} ticks",

@@ -140,6 +140,36 @@ pub struct MissionSummary {
     pub path: Vec<[f64; 2]>,
 }
 
+impl MissionSummary {
+    /// One line for a person: map, pose, completed or not, times, bound, true area per room,
+    /// collisions (what `scoutflow run` and the launched simulator print).
+    pub fn line(&self) -> String {
+        let s = self;
+        let rooms: Vec<String> = s
+            .rooms
+            .iter()
+            .map(|r| format!("{} {:.1}%", r.id, r.area_pct))
+            .collect();
+        format!(
+            "{} {}: {} in {:.1} s sim ({:.3} s wall, {:.0}x real time; bound {:.1} s), true area {}, {} collision{}",
+            s.map,
+            if s.noisy { "noisy" } else { "clean" },
+            if s.completed {
+                "completed"
+            } else {
+                "NOT completed"
+            },
+            s.sim_time_s,
+            s.wall_time_s,
+            s.realtime_factor,
+            s.bound_s,
+            rooms.join(", "),
+            s.collisions,
+            if s.collisions == 1 { "" } else { "s" },
+        )
+    }
+}
+
 /// Why a mission could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum RunnerError {
