@@ -120,6 +120,44 @@ pub struct GlobalObservation {
     pub searched: Vec<bool>,
 }
 
+/// One cell of the map: room index and cell index within the room's grid (row-major, as
+/// `World::cells` lists them). Rooms hold at most 20 x 20 cells, so both fit in 16 bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct CellId {
+    /// Room index.
+    pub room: u16,
+    /// Cell index within the room.
+    pub cell: u16,
+}
+
+/// What one vehicle explored since its last delta (the swarm's shared map is the grow-only union
+/// of every vehicle's deltas, so merging them in any order, twice or late gives one map).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MapDelta {
+    /// The vehicle that explored the cells.
+    pub vehicle: u16,
+    /// Its delta counter, from 0 (a gap tells a receiver it missed one and should ask for the
+    /// whole map).
+    pub seq: u32,
+    /// The newly explored cells.
+    pub cells: Vec<CellId>,
+}
+
+/// A vehicle's claim on a room: "I search this one". Among live claims on one room the least
+/// `(stamp_tick, cost_dm, vehicle)` holds it, so every vehicle that has seen the same claims
+/// agrees on the holder whatever order they came in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct RoomClaim {
+    /// Mission tick at which the claim was made.
+    pub stamp_tick: u64,
+    /// The claimer's transit distance to the room, decimetres (0 for the room it is in).
+    pub cost_dm: u32,
+    /// The claiming vehicle.
+    pub vehicle: u16,
+    /// The room claimed.
+    pub room: u16,
+}
+
 /// Wraps an angle into [-pi, pi].
 pub fn wrap_angle(a_rad: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;

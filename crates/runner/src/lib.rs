@@ -9,6 +9,7 @@
 pub mod dataset;
 mod mission;
 pub mod parts;
+pub mod swarm;
 mod trace;
 
 pub use mission::{
@@ -16,4 +17,5 @@ pub use mission::{
     run_mission_with,
 };
 pub use parts::{mission_bound_s, room_distances};
+pub use swarm::{Kill, SwarmConfig, SwarmError, SwarmSummary, VehicleSummary, run_swarm};
 pub use trace::{TraceHeader, TraceRecord, TraceSample, read_trace};

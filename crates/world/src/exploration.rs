@@ -71,6 +71,7 @@ pub(crate) fn mark_seen_room(
     world: &World,
     room: usize,
     position: Vec2,
+    on_new: &mut dyn FnMut(usize),
 ) -> usize {
     let r = world.config().view_radius_m;
     let Some(rc) = world.room_cells(room) else {
@@ -105,6 +106,7 @@ pub(crate) fn mark_seen_room(
         {
             *flag = true;
             newly += 1;
+            on_new(point.data);
         }
     }
     state.explored_count += newly;

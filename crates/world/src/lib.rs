@@ -271,6 +271,20 @@ impl World {
     pub fn transit_path(&self, from: Vec2, to_room: usize) -> Result<Vec<Vec2>, TransitError> {
         self.grid.path(&self.map, from, to_room)
     }
+
+    /// [`World::transit_path`] around stalled vehicles: cells within `radius_m` of a point of
+    /// `blocked` are not free. The start cell is still the one holding `from` (or the nearest
+    /// free one).
+    pub fn transit_path_avoiding(
+        &self,
+        from: Vec2,
+        to_room: usize,
+        blocked: &[Vec2],
+        radius_m: f64,
+    ) -> Result<Vec<Vec2>, TransitError> {
+        self.grid
+            .path_avoiding(&self.map, from, to_room, blocked, radius_m)
+    }
 }
 
 /// What is explored: per room, a flag per cell and an R-tree of the unexplored explorable cells.
@@ -302,7 +316,31 @@ impl Exploration {
         self.rooms
             .iter_mut()
             .enumerate()
-            .map(|(room, state)| exploration::mark_seen_room(state, world, room, position))
+            .map(|(room, state)| {
+                exploration::mark_seen_room(state, world, room, position, &mut |_| {})
+            })
+            .sum()
+    }
+
+    /// [`Exploration::mark_seen`] that also calls `on_new(room, cell)` for each newly explored
+    /// cell (what a vehicle shares with the swarm), in room order, then the R-tree's order.
+    pub fn mark_seen_with(
+        &mut self,
+        world: &World,
+        position: Vec2,
+        on_new: &mut dyn FnMut(usize, usize),
+    ) -> usize {
+        if !(position[0].is_finite() && position[1].is_finite()) {
+            return 0;
+        }
+        self.rooms
+            .iter_mut()
+            .enumerate()
+            .map(|(room, state)| {
+                exploration::mark_seen_room(state, world, room, position, &mut |cell| {
+                    on_new(room, cell)
+                })
+            })
             .sum()
     }
 

@@ -95,6 +95,36 @@ impl Grid {
 
     /// The transit path of [`crate::World::transit_path`].
     pub fn path(&self, map: &Map, from: Vec2, to_room: usize) -> Result<Vec<Vec2>, TransitError> {
+        self.path_avoiding(map, from, to_room, &[], 0.0)
+    }
+
+    /// [`TransitGrid::path`] with the cells within `radius_m` of each point of `blocked` taken
+    /// out of the free cells (stalled vehicles).
+    pub fn path_avoiding(
+        &self,
+        map: &Map,
+        from: Vec2,
+        to_room: usize,
+        blocked: &[Vec2],
+        radius_m: f64,
+    ) -> Result<Vec<Vec2>, TransitError> {
+        let owned;
+        let free: &[bool] = if blocked.is_empty() {
+            &self.free
+        } else {
+            let r2 = radius_m * radius_m;
+            owned = (0..self.free.len())
+                .map(|i| {
+                    let c = self.center(i);
+                    self.free[i]
+                        && blocked.iter().all(|b| {
+                            let (dx, dy) = (c[0] - b[0], c[1] - b[1]);
+                            dx * dx + dy * dy > r2
+                        })
+                })
+                .collect::<Vec<bool>>();
+            &owned
+        };
         let target = map
             .rooms
             .get(to_room)
@@ -107,7 +137,7 @@ impl Grid {
             room: to_room,
             clearance_m: self.clearance_m,
         };
-        let in_target = |idx: usize| self.free[idx] && self.room[idx] == Some(to_room);
+        let in_target = |idx: usize| free[idx] && self.room[idx] == Some(to_room);
         let c = self.clearance_m;
         let deep = |idx: usize| {
             let p = self.center(idx);
@@ -122,15 +152,15 @@ impl Grid {
         if !goal.iter().any(|g| *g) {
             goal = (0..self.free.len()).map(in_target).collect();
         }
-        let end = self.search(start, &goal).ok_or(unreachable)?;
+        let end = self.search(free, start, &goal).ok_or(unreachable)?;
         Ok(end.into_iter().map(|i| self.center(i)).collect())
     }
 
     /// Lexicographic Dijkstra over (cell, heading) with cost (steps, turns); ties go to the
     /// lower state index, so the result is deterministic. Returns the cells start..goal.
-    fn search(&self, start: usize, goal: &[bool]) -> Option<Vec<usize>> {
+    fn search(&self, free: &[bool], start: usize, goal: &[bool]) -> Option<Vec<usize>> {
         const NONE: usize = 4;
-        let n = self.free.len();
+        let n = free.len();
         let mut best = vec![(u32::MAX, u32::MAX); n * 5];
         let mut parent = vec![usize::MAX; n * 5];
         let mut heap = BinaryHeap::new();
@@ -161,7 +191,7 @@ impl Grid {
             ];
             for (d, next) in steps.iter().enumerate() {
                 let Some(next) = *next else { continue };
-                if !self.free[next] {
+                if !free[next] {
                     continue;
                 }
                 let cost = (len + 1, turns + u32::from(dir != NONE && dir != d));

@@ -12,7 +12,10 @@
 
 use serde::{Deserialize, Serialize};
 
-pub use scoutflow_msg::GlobalObservation;
+pub mod claims;
+
+pub use claims::{ClaimBoard, ClaimError, NO_ROOM, allocate};
+pub use scoutflow_msg::{GlobalObservation, RoomClaim};
 
 /// Which planner.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -8,6 +8,7 @@
 
 pub mod recording;
 pub mod scripted;
+pub mod separation;
 
 use std::collections::BTreeMap;
 

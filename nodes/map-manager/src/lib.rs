@@ -12,11 +12,15 @@ use std::sync::Arc;
 
 use scoutflow_map::{RoomKind, Vec2};
 use scoutflow_msg::{
-    BodyVelocity, GlobalObservation, Pose2, SearchObservation, TransitObservation,
+    BodyVelocity, CellId, GlobalObservation, Pose2, SearchObservation, TransitObservation,
 };
 use scoutflow_world::{
     Exploration, TransitCells, TransitError, World, search_observation, transit_observation,
 };
+
+/// How far transit paths keep from a stalled vehicle's centre, metres (two body radii, the
+/// transit margin and room to pass).
+pub const BLOCKER_CLEARANCE_M: f64 = 1.2;
 
 /// Configuration of the map manager.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -103,6 +107,27 @@ pub enum MapManagerError {
     Transit(#[from] TransitError),
 }
 
+/// Why a map delta from another vehicle was refused (nothing of it was merged).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MergeError {
+    /// A cell names a room the map does not have.
+    #[error("cell names room {room}; the map has {rooms} rooms")]
+    NoSuchRoom {
+        /// Room named.
+        room: u16,
+        /// Rooms in the map.
+        rooms: usize,
+    },
+    /// A cell lies outside its room's grid, or is not explorable (inside an obstacle).
+    #[error("cell {cell} of room {room} is outside the room's grid or not explorable")]
+    NotExplorable {
+        /// Room.
+        room: u16,
+        /// Cell.
+        cell: u16,
+    },
+}
+
 /// The map manager operator: a plain state machine, no I/O.
 #[derive(Debug, Clone)]
 pub struct MapManager {
@@ -112,6 +137,10 @@ pub struct MapManager {
     location: usize,
     searched: Vec<bool>,
     task: Task,
+    /// Own newly explored cells not yet taken for a delta (`None`: not sharing).
+    fresh: Option<Vec<CellId>>,
+    /// Stalled vehicles that transit paths go around (world frame).
+    blockers: Vec<Vec2>,
 }
 
 impl MapManager {
@@ -126,7 +155,76 @@ impl MapManager {
             location: start_room.min(n.saturating_sub(1)),
             searched: vec![false; n],
             task: Task::Idle,
+            fresh: None,
+            blockers: Vec::new(),
         }
+    }
+
+    /// A stalled vehicle (lost, or collided) at `position`: transit paths laid from now on keep
+    /// [`BLOCKER_CLEARANCE_M`] from it. Returns whether the task in hand is a transit, which the
+    /// caller may want to lay again ([`MapManager::on_global_action`]).
+    pub fn add_blocker(&mut self, position: Vec2) -> bool {
+        self.blockers.push(position);
+        matches!(self.task, Task::Transit { .. })
+    }
+
+    /// Starts keeping the cells this vehicle explores for [`MapManager::take_fresh`] (a swarm
+    /// vehicle shares them; a lone vehicle keeps nothing).
+    pub fn share_explored(&mut self) {
+        if self.fresh.is_none() {
+            self.fresh = Some(Vec::new());
+        }
+    }
+
+    /// The cells this vehicle explored itself since the last call (empty when not sharing).
+    /// Merged cells of other vehicles are never in it.
+    pub fn take_fresh(&mut self) -> Vec<CellId> {
+        self.fresh.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    /// Merges cells another vehicle explored into the belief. The whole list is checked first, so
+    /// a list with one bad cell merges nothing. A room whose believed area reaches the
+    /// threshold counts as searched from then on (searched by the swarm). Returns the cells that
+    /// were new here.
+    pub fn merge(&mut self, cells: &[CellId]) -> Result<usize, MergeError> {
+        let rooms = self.world.map().rooms.len();
+        for c in cells {
+            let r = usize::from(c.room);
+            if r >= rooms {
+                return Err(MergeError::NoSuchRoom {
+                    room: c.room,
+                    rooms,
+                });
+            }
+            let ok = self
+                .world
+                .cells(r)
+                .get(usize::from(c.cell))
+                .is_some_and(|cell| cell.explorable);
+            if !ok {
+                return Err(MergeError::NotExplorable {
+                    room: c.room,
+                    cell: c.cell,
+                });
+            }
+        }
+        let mut newly = 0;
+        for c in cells {
+            if self
+                .belief
+                .mark_cell(usize::from(c.room), usize::from(c.cell))
+            {
+                newly += 1;
+            }
+        }
+        if newly > 0 {
+            for r in 0..rooms {
+                if self.belief.area_fraction(r) >= self.config.search_threshold {
+                    self.searched[r] = true;
+                }
+            }
+        }
+        Ok(newly)
     }
 
     /// The belief map.
@@ -159,6 +257,12 @@ impl MapManager {
         }
     }
 
+    /// Drops the task in hand (a swarm vehicle outbid for its room); the vehicle hovers until the
+    /// next macro action. The location stays the last room it arrived in.
+    pub fn cancel_task(&mut self) {
+        self.task = Task::Idle;
+    }
+
     /// Takes a macro action: the current room means search it, another room means move there
     /// (a transit sub-map is laid from `pose_estimate`).
     pub fn on_global_action(
@@ -172,7 +276,16 @@ impl MapManager {
         if room == self.location {
             self.task = Task::Search { room };
         } else {
-            let path = self.world.transit_path(pose_estimate.position(), room)?;
+            let path = if self.blockers.is_empty() {
+                self.world.transit_path(pose_estimate.position(), room)?
+            } else {
+                self.world.transit_path_avoiding(
+                    pose_estimate.position(),
+                    room,
+                    &self.blockers,
+                    BLOCKER_CLEARANCE_M,
+                )?
+            };
             self.task = Task::Transit {
                 cells: TransitCells::new(&path, room),
             };
@@ -189,7 +302,16 @@ impl MapManager {
         others: &[Vec2],
     ) -> MapManagerOutput {
         let p = pose.position();
-        let newly_explored = self.belief.mark_seen(&self.world, p);
+        let newly_explored = match self.fresh.as_mut() {
+            None => self.belief.mark_seen(&self.world, p),
+            Some(fresh) => self
+                .belief
+                .mark_seen_with(&self.world, p, &mut |room, cell| {
+                    if let (Ok(room), Ok(cell)) = (u16::try_from(room), u16::try_from(cell)) {
+                        fresh.push(CellId { room, cell });
+                    }
+                }),
+        };
         let view = self.world.config().view_radius_m;
         let mut completed = None;
         match &mut self.task {
@@ -239,4 +361,63 @@ fn inside(world: &World, margin_m: f64, room: usize, p: Vec2) -> bool {
             && p[1] >= r.min[1] + margin_m
             && p[1] <= r.max[1] - margin_m
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scoutflow_map::parse_map;
+
+    fn world() -> Arc<World> {
+        let map = parse_map(
+            "name: two\nrooms:\n  - {id: a, min: [0, 0], max: [4, 4]}\n  - {id: b, min: [4, 0], max: [8, 4]}\ndoors:\n  - {id: d, rooms: [a, b], center: [4, 2], width_m: 1.5}\nstarts:\n  - {position: [2, 2]}\n",
+            "test",
+        )
+        .unwrap();
+        Arc::new(World::new(map, scoutflow_world::WorldConfig::default()))
+    }
+
+    #[test]
+    fn shared_cells_merge_in_any_order_and_bad_ones_merge_nothing() {
+        let w = world();
+        let mut a = MapManager::new(w.clone(), MapManagerConfig::default(), 0);
+        a.share_explored();
+        a.on_pose(&Pose2::new(2.0, 2.0, 0.0), &BodyVelocity::default(), &[]);
+        a.on_pose(&Pose2::new(6.0, 2.0, 0.0), &BodyVelocity::default(), &[]);
+        let cells = a.take_fresh();
+        assert!(!cells.is_empty());
+        assert!(a.take_fresh().is_empty(), "taken once");
+        let mut b = MapManager::new(w.clone(), MapManagerConfig::default(), 0);
+        let mut c = MapManager::new(w.clone(), MapManagerConfig::default(), 0);
+        let mut rev = cells.clone();
+        rev.reverse();
+        assert_eq!(b.merge(&cells).unwrap(), cells.len());
+        assert_eq!(c.merge(&rev).unwrap(), cells.len());
+        assert_eq!(b.merge(&cells).unwrap(), 0, "merging twice adds nothing");
+        for r in 0..2 {
+            assert_eq!(b.belief().explored_count(r), a.belief().explored_count(r));
+            assert_eq!(c.belief().explored_count(r), a.belief().explored_count(r));
+        }
+        // Merged cells are not shared again.
+        b.share_explored();
+        assert!(b.take_fresh().is_empty());
+        // One bad cell: nothing of the list is merged.
+        let mut d = MapManager::new(w, MapManagerConfig::default(), 0);
+        let mut bad = cells.clone();
+        bad.push(CellId { room: 9, cell: 0 });
+        assert!(matches!(
+            d.merge(&bad),
+            Err(MergeError::NoSuchRoom { room: 9, .. })
+        ));
+        let mut bad = cells;
+        bad.insert(0, CellId { room: 1, cell: 999 });
+        assert!(matches!(
+            d.merge(&bad),
+            Err(MergeError::NotExplorable { .. })
+        ));
+        assert_eq!(
+            d.belief().explored_count(0) + d.belief().explored_count(1),
+            0
+        );
+    }
 }
