@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use scoutflow_eval::{
     Case1Options, Case2Options, Case3Options, Case3Row, Contender, GlobalOptions, PaperReference,
-    StateOptions, eval_case1, eval_case2, eval_case3, eval_global,
+    StateOptions, SwarmOptions, eval_case1, eval_case2, eval_case3, eval_global, eval_swarm,
 };
 use scoutflow_local_planner::LocalPlanner;
 use scoutflow_map::RoomKind;
@@ -24,12 +24,19 @@ use scoutflow_vehicle::{Limits, ModelKind};
 /// process, iceoryx2 and Zenoh), each beside its kinematic lower bound. global: every global
 /// policy in `--policies` against the exact solution of the global env, state by state (the
 /// six four-room graphs and the maps of `--maps` whose room count it fits), with the mission's
-/// exact and greedy planners beside it (docs/eval/global.md).
+/// exact and greedy planners beside it (docs/eval/global.md). swarm: 1, 2, 4 and 8 vehicles
+/// (`--vehicles`) on the Case 3 worlds and the larger maps (`--worlds`), `--trials` noisy runs
+/// each, and each run again with vehicle 1 killed at 40 % of its time (docs/eval/swarm.md).
+///
+/// Examples:
+///   scoutflow eval case1 --trials 20 --out docs/eval
+///   scoutflow eval swarm --worlds case3-four-rooms --vehicles 1,4 --trials 5
+///   scoutflow eval swarm --json > swarm.json
 #[derive(clap::Args, Debug)]
 pub struct EvalArgs {
-    /// Which case: case1, case2, case3 or global.
+    /// Which case: case1, case2, case3, global or swarm.
     pub case: Case,
-    /// Trials per cell (case1) or in all (case2).
+    /// Trials per cell (case1), in all (case2), or runs per row (swarm).
     #[arg(long, default_value_t = 20)]
     pub trials: usize,
     /// Seed of the first trial (trial i uses seed + i).
@@ -68,6 +75,19 @@ pub struct EvalArgs {
     /// case3: noisy trials per world (seeds 3001, 3002, ...).
     #[arg(long, default_value_t = 5)]
     pub noisy_trials: u64,
+    /// swarm: the swarm sizes, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
+    pub vehicles: Vec<usize>,
+    /// swarm: the worlds (map names in --maps), comma-separated; default: the Case 3 worlds,
+    /// office-8 and floor-12.
+    #[arg(long, value_delimiter = ',')]
+    pub worlds: Vec<String>,
+    /// swarm: no killed runs.
+    #[arg(long)]
+    pub no_kill: bool,
+    /// swarm: clean pose instead of noisy.
+    #[arg(long)]
+    pub clean: bool,
 }
 
 /// The evaluation cases.
@@ -81,6 +101,8 @@ pub enum Case {
     Case3,
     /// The global policies against the exact solver.
     Global,
+    /// Several vehicles sharing one map (SPEC.md "Swarm").
+    Swarm,
 }
 
 fn scripted() -> Contender {
@@ -110,7 +132,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         let kind = match args.case {
             Case::Case1 => Some(scoutflow_policy::PolicyKind::Search),
             Case::Case2 => Some(scoutflow_policy::PolicyKind::Transit),
-            Case::Case3 | Case::Global => None,
+            Case::Case3 | Case::Global | Case::Swarm => None,
         };
         for p in kind
             .map(|k| crate::policies::discover(&args.policies, k))
@@ -233,6 +255,43 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                 pics,
             )
         }
+        Case::Swarm => {
+            let defaults = SwarmOptions::default();
+            anyhow::ensure!(
+                args.vehicles.iter().all(|&n| (1..=64).contains(&n)),
+                "--vehicles: each size must be 1 to 64"
+            );
+            let opts = SwarmOptions {
+                worlds: if args.worlds.is_empty() {
+                    defaults.worlds.clone()
+                } else {
+                    args.worlds.clone()
+                },
+                sizes: args.vehicles.clone(),
+                runs: args.trials,
+                first_seed: args.seed.unwrap_or(defaults.first_seed),
+                with_kills: !args.no_kill,
+                noisy: !args.clean,
+                model: args.model,
+                view_radius_m: args.view_radius,
+                maps_dir: args.maps.clone(),
+                ..defaults
+            };
+            let started = std::time::Instant::now();
+            let mut last = 0.0f64;
+            let report = eval_swarm(&opts, &mut |done, total| {
+                let t = started.elapsed().as_secs_f64();
+                if !quiet && (done == total || t - last >= 2.0) {
+                    last = t;
+                    eprintln!("  swarm missions {done}/{total} ({t:.0} s)");
+                }
+            })?;
+            let pics = args
+                .out
+                .as_ref()
+                .map(|d| report.write_pictures(&d.join("swarm"), &args.maps));
+            (report.markdown(), serde_json::to_string(&report)?, pics)
+        }
         Case::Global => {
             use scoutflow_policy::PolicyKind;
             let policies = crate::policies::discover(&args.policies, PolicyKind::Global);
@@ -268,6 +327,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
             Case::Case2 => "case2",
             Case::Case3 => "case3",
             Case::Global => "global",
+            Case::Swarm => "swarm",
         };
         std::fs::write(dir.join(format!("{name}.md")), &markdown)?;
         std::fs::write(dir.join(format!("{name}.json")), &json)?;

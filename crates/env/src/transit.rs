@@ -155,9 +155,8 @@ impl Env for TransitEnv {
                 self.world.map().name
             ))
         })?;
-        let view = self.world.config().view_radius_m;
         if let Some(m) = self.mirror.as_mut() {
-            m.consume_seen(view, core.last.pose_estimate.position());
+            m.consume_visible(&self.world, core.last.pose_estimate.position());
         }
         let out = core.observe();
         self.write_obs(&core, &out.local);
@@ -179,10 +178,10 @@ impl Env for TransitEnv {
                 return Err(EnvError::NeedsReset);
             }
         };
-        let view = self.world.config().view_radius_m;
+        let world = self.world.clone();
         let mut consumed = 0;
         let report = core.step(&a, |pose| {
-            consumed += mirror.consume_seen(view, pose.position());
+            consumed += mirror.consume_visible(&world, pose.position());
         });
         let arrived = matches!(report.out.completed, Some(Completed::Arrived(_)));
         self.mirror = Some(mirror);

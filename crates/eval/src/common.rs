@@ -88,6 +88,18 @@ pub enum EvalError {
         /// The runner's error.
         error: RunnerError,
     },
+    /// A swarm mission could not run.
+    #[error("swarm of {vehicles} in {world} (seed {seed}): {reason}")]
+    Swarm {
+        /// Map name.
+        world: String,
+        /// Vehicles.
+        vehicles: usize,
+        /// Seed.
+        seed: u64,
+        /// Why.
+        reason: String,
+    },
     /// The map has no room of the kind the case needs.
     #[error("map {map:?} has no room {room:?}")]
     NoRoom {

@@ -13,6 +13,7 @@ mod common;
 mod global;
 mod paper;
 mod pictures;
+mod swarm;
 
 pub use case1::{Case1Options, Case1Report, Case1Row, eval_case1};
 pub use case2::{Case2Options, Case2Report, Case2Row, eval_case2};
@@ -29,3 +30,7 @@ pub use global::{
 };
 pub use paper::{PaperCase1, PaperCase2, PaperCase3, PaperReference};
 pub use pictures::{coverage_chart, trajectory_picture};
+pub use swarm::{
+    KILL_AT_FRACTION, KILLED_VEHICLE, SWARM_WORLDS, SwarmOptions, SwarmReport, SwarmRow,
+    eval_swarm, swarm_picture,
+};

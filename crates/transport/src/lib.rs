@@ -6,6 +6,8 @@
 //!   leave nothing in `/dev/shm`.
 //! - Off board, to the ground station and between vehicles: Zenoh ([`offboard`]) carrying the
 //!   serde messages of [`wire`], encoded with postcard behind one strict [`wire::decode`].
+//! - [`swarm`]: the swarm's messages between vehicles (map deltas, room claims, poses, the whole
+//!   map, mission commands) and the checks a receiver runs on them after decoding.
 //! - [`probe`]: pose-to-command round trips over both, for the latency bench and health checks.
 //!
 //! Key expressions and service names, payload layouts and codec rules: `docs/transport.md`.
@@ -15,6 +17,7 @@ pub mod offboard;
 pub mod onboard;
 pub mod payload;
 pub mod probe;
+pub mod swarm;
 pub mod wire;
 
 pub use cleanup::{CleanupError, CleanupReport, clean_domain, leftover_files};
@@ -30,6 +33,11 @@ pub use payload::{
     ActionCommand, ClockTick, GlobalObsSample, MAX_ROOMS, MapStatusSample, ObservationMode,
     ObservationSample, ObservationView, ObservationWire, OnboardPayload, PayloadError, PlanSample,
     PortPayload, PoseSample, TickAck, VelocitySetpoint,
+};
+pub use swarm::{
+    MAX_DELTA_CELLS, MAX_SNAPSHOT_ROOMS, MapShape, MissionCommand, MissionOrder, RejectionCounts,
+    SwarmCell, SwarmClaim, SwarmDelta, SwarmMap, SwarmPose, SwarmRejection, check_claim,
+    check_delta, check_pose, check_snapshot,
 };
 pub use wire::{
     CodecError, DropCounter, DropCounts, GlobalPlan, MapUpdate, MissionPhase, MissionState,

@@ -158,6 +158,45 @@ impl MissionKeys {
         format!("scoutflow/{}/uav/*/{leaf}", self.mission)
     }
 
+    /// `scoutflow/<mission>/uav/<id>/delta`: the vehicle's map deltas ([`crate::SwarmDelta`]).
+    pub fn swarm_delta(&self, vehicle_id: u32) -> String {
+        format!(
+            "scoutflow/{}/uav/{vehicle_id}/{}",
+            self.mission,
+            crate::swarm::LEAF_DELTA
+        )
+    }
+
+    /// `scoutflow/<mission>/uav/<id>/claim`: the vehicle's room claims ([`crate::SwarmClaim`]).
+    pub fn swarm_claim(&self, vehicle_id: u32) -> String {
+        format!(
+            "scoutflow/{}/uav/{vehicle_id}/{}",
+            self.mission,
+            crate::swarm::LEAF_CLAIM
+        )
+    }
+
+    /// `scoutflow/<mission>/uav/<id>/pose`: the vehicle's pose broadcasts ([`crate::SwarmPose`]).
+    pub fn swarm_pose(&self, vehicle_id: u32) -> String {
+        format!(
+            "scoutflow/{}/uav/{vehicle_id}/{}",
+            self.mission,
+            crate::swarm::LEAF_POSE
+        )
+    }
+
+    /// `scoutflow/<mission>/swarm/map`: the queryable answering the whole merged map
+    /// ([`crate::SwarmMap`]).
+    pub fn swarm_map(&self) -> String {
+        format!("scoutflow/{}/swarm/map", self.mission)
+    }
+
+    /// `scoutflow/<mission>/command`: the ground station's mission commands
+    /// ([`crate::MissionCommand`]).
+    pub fn command(&self) -> String {
+        format!("scoutflow/{}/command", self.mission)
+    }
+
     /// `scoutflow/<mission>/state`: the mission-state queryable.
     pub fn state(&self) -> String {
         format!("scoutflow/{}/state", self.mission)

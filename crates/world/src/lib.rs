@@ -465,6 +465,37 @@ impl TransitCells {
         n
     }
 
+    /// [`TransitCells::consume_seen`] with line of sight: a cell behind a wall of `world` stays
+    /// (a path that starts in a corner may run on the far side of the wall within the view
+    /// radius; consuming those cells would point the vehicle through the wall).
+    pub fn consume_visible(&mut self, world: &World, position: Vec2) -> usize {
+        let view_radius_m = world.config().view_radius_m;
+        let r2 = view_radius_m * view_radius_m;
+        if !(position[0].is_finite() && position[1].is_finite() && view_radius_m >= 0.0) {
+            return 0;
+        }
+        let seen: Vec<CellPoint> = self
+            .tree
+            .locate_within_distance(position, r2)
+            .filter(|p| {
+                self.cells
+                    .get(p.data)
+                    .is_some_and(|c| !world.wall_between(position, *c))
+            })
+            .copied()
+            .collect();
+        let mut n = 0;
+        for p in seen {
+            if self.tree.remove(&p).is_some()
+                && let Some(flag) = self.consumed.get_mut(p.data)
+            {
+                *flag = true;
+                n += 1;
+            }
+        }
+        n
+    }
+
     /// Cells not yet consumed.
     pub fn remaining(&self) -> usize {
         self.tree.size()

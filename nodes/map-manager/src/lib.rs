@@ -22,6 +22,14 @@ use scoutflow_world::{
 /// transit margin and room to pass).
 pub const BLOCKER_CLEARANCE_M: f64 = 1.2;
 
+/// Ticks (20 Hz) a transit may go without consuming a cell before its path is laid again from
+/// where the vehicle is (8 s).
+pub const TRANSIT_STALL_TICKS: u32 = 160;
+
+/// How far inside another room a searching vehicle must be to count as having strayed out of
+/// the room it searches, metres.
+pub const STRAYED_MARGIN_M: f64 = 0.3;
+
 /// Configuration of the map manager.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MapManagerConfig {
@@ -141,6 +149,8 @@ pub struct MapManager {
     fresh: Option<Vec<CellId>>,
     /// Stalled vehicles that transit paths go around (world frame).
     blockers: Vec<Vec2>,
+    /// Ticks of the transit in hand without a cell consumed.
+    stalled_ticks: u32,
 }
 
 impl MapManager {
@@ -157,6 +167,7 @@ impl MapManager {
             task: Task::Idle,
             fresh: None,
             blockers: Vec::new(),
+            stalled_ticks: 0,
         }
     }
 
@@ -276,21 +287,27 @@ impl MapManager {
         if room == self.location {
             self.task = Task::Search { room };
         } else {
-            let path = if self.blockers.is_empty() {
-                self.world.transit_path(pose_estimate.position(), room)?
-            } else {
-                self.world.transit_path_avoiding(
-                    pose_estimate.position(),
-                    room,
-                    &self.blockers,
-                    BLOCKER_CLEARANCE_M,
-                )?
-            };
+            let path = self.transit_to(pose_estimate, room)?;
+            self.stalled_ticks = 0;
             self.task = Task::Transit {
                 cells: TransitCells::new(&path, room),
             };
         }
         Ok(())
+    }
+
+    /// The transit path from `pose` to `room`, around the stalled vehicles.
+    fn transit_to(&self, pose: &Pose2, room: usize) -> Result<Vec<Vec2>, TransitError> {
+        if self.blockers.is_empty() {
+            self.world.transit_path(pose.position(), room)
+        } else {
+            self.world.transit_path_avoiding(
+                pose.position(),
+                room,
+                &self.blockers,
+                BLOCKER_CLEARANCE_M,
+            )
+        }
     }
 
     /// One 20 Hz tick with the pose estimate, the measured velocity and the positions of other
@@ -312,7 +329,6 @@ impl MapManager {
                     }
                 }),
         };
-        let view = self.world.config().view_radius_m;
         let mut completed = None;
         match &mut self.task {
             Task::Idle => {}
@@ -322,16 +338,42 @@ impl MapManager {
                     self.searched[room] = true;
                     self.task = Task::Idle;
                     completed = Some(Completed::Searched(room));
+                } else if let Some(other) = self.world.map().room_at(p)
+                    && other != room
+                    && inside(&self.world, STRAYED_MARGIN_M, other, p)
+                    && let Ok(path) = self.transit_to(pose, room)
+                {
+                    // The search wandered out through a door: fly back in first (the move's
+                    // arrival asks the global planner again, which resumes the search).
+                    self.stalled_ticks = 0;
+                    self.task = Task::Transit {
+                        cells: TransitCells::new(&path, room),
+                    };
                 }
             }
             Task::Transit { cells } => {
-                cells.consume_seen(view, p);
+                let consumed = cells.consume_visible(&self.world, p);
                 let target = cells.target_room();
                 let arrived = cells.remaining() == 0;
+                self.stalled_ticks = if consumed > 0 {
+                    0
+                } else {
+                    self.stalled_ticks + 1
+                };
                 if arrived || inside(&self.world, self.config.arrive_margin_m, target, p) {
                     self.location = target;
                     self.task = Task::Idle;
                     completed = Some(Completed::Arrived(target));
+                } else if self.stalled_ticks >= TRANSIT_STALL_TICKS
+                    && let Ok(path) = self.transit_to(pose, target)
+                {
+                    // No transit cell consumed for a while (a wall between the vehicle and the
+                    // nearest remaining cell, a stalled vehicle in the way): lay the path again
+                    // from here.
+                    self.stalled_ticks = 0;
+                    self.task = Task::Transit {
+                        cells: TransitCells::new(&path, target),
+                    };
                 }
             }
         }
