@@ -296,3 +296,56 @@ fn shipped_policies_fly_and_a_broken_one_is_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn a_swarm_run_shares_the_rooms_and_survives_a_lost_vehicle() {
+    let pic = tmp("swarm-x4.png");
+    let out = scoutflow(&[
+        "run",
+        "--map",
+        "maps/case3-four-rooms.yaml",
+        "--vehicles",
+        "4",
+        "--noisy",
+        "--seed",
+        "5",
+        "--kill",
+        "2@15",
+        "--picture",
+        pic.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = json(&out);
+    assert_eq!(s["completed"], true);
+    assert_eq!(s["vehicles"], 4);
+    assert_eq!(s["collisions_static"], 0);
+    assert_eq!(s["collisions_vehicle"], 0);
+    let per = s["per_vehicle"].as_array().unwrap();
+    assert_eq!(per[2]["killed"], true);
+    // The three others searched all four rooms among them.
+    let mut rooms: Vec<u64> = per
+        .iter()
+        .flat_map(|v| v["searched"].as_array().unwrap().iter())
+        .map(|r| r.as_u64().unwrap())
+        .collect();
+    rooms.sort_unstable();
+    rooms.dedup();
+    assert_eq!(rooms, vec![0, 1, 2, 3]);
+    let kept = s["killed_cells_kept"].as_array().unwrap();
+    assert_eq!(
+        kept[0], kept[1],
+        "the lost vehicle's cells stay in every map"
+    );
+    assert_eq!(&std::fs::read(&pic).unwrap()[1..4], b"PNG");
+    // Bad swarm command lines are refused with the reason.
+    let bad = scoutflow(&["run", "--map", "maps/case1-empty.yaml", "--vehicles", "2"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("start poses"));
+    let bad = scoutflow(&["run", "--kill", "one@two"]);
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("not a vehicle number"));
+}

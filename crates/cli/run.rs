@@ -17,6 +17,15 @@ use scoutflow_vehicle::{ModelKind, PoseNoise};
 /// Time is simulated: the mission runs as fast as the machine allows, and one seed gives one
 /// result. Ends with a summary line (sim time, wall time, true area per room, collisions), or
 /// with `--json` one JSON object. Exit status 2 when the mission did not complete.
+///
+/// With `--vehicles N` a swarm flies: vehicle i starts at start pose i of the map, the vehicles
+/// share what they explore and claim rooms (ARCHITECTURE.md "The swarm"); `--kill 1@30` loses
+/// vehicle 1's processes at 30 s; `--picture` draws every vehicle's path.
+///
+/// Examples:
+///   scoutflow run --map maps/case3-four-rooms.yaml --noisy --seed 3
+///   scoutflow run --map maps/floor-12.yaml --vehicles 8 --noisy --picture out/floor-12-x8.png
+///   scoutflow run --map maps/case3-hall.yaml --vehicles 4 --kill 1@20 --json
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
     /// Map file.
@@ -62,6 +71,33 @@ pub struct RunArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Vehicles in the swarm (1 to 64; the map needs as many start poses).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
+    pub vehicles: u16,
+    /// Lose one vehicle's processes mid-mission: `VEHICLE@SECONDS` (swarm only).
+    #[arg(long, value_parser = parse_kill)]
+    pub kill: Option<scoutflow_runner::Kill>,
+    /// Swarm: write a picture of every vehicle's path here (PNG).
+    #[arg(long)]
+    pub picture: Option<PathBuf>,
+}
+
+fn parse_kill(s: &str) -> Result<scoutflow_runner::Kill, String> {
+    let (v, t) = s
+        .split_once('@')
+        .ok_or_else(|| format!("{s:?}: write VEHICLE@SECONDS, for example 1@30"))?;
+    let vehicle: usize = v
+        .trim()
+        .parse()
+        .map_err(|_| format!("{v:?} is not a vehicle number"))?;
+    let at_s: f64 = t
+        .trim()
+        .parse()
+        .map_err(|_| format!("{t:?} is not a number of seconds"))?;
+    if !(at_s.is_finite() && at_s >= 0.0) {
+        return Err(format!("{t:?}: the time must be 0 or more seconds"));
+    }
+    Ok(scoutflow_runner::Kill { vehicle, at_s })
 }
 
 /// Local planners `run` offers.
@@ -111,6 +147,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         args.transit_policy.as_deref(),
         cfg.limits,
     )?;
+    if args.vehicles > 1 || args.kill.is_some() {
+        return run_swarm(args, cfg, planner);
+    }
+    anyhow::ensure!(
+        args.picture.is_none(),
+        "--picture draws a swarm (--vehicles 2 or more); for one vehicle use --trace and `scoutflow render`"
+    );
     let summary = match &args.trace {
         Some(path) => {
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -127,6 +170,52 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         }
         None => run_mission_with(&cfg, planner, &name, None)?,
     };
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        println!("{}", summary.line());
+    }
+    Ok(if summary.completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    })
+}
+
+/// `run --vehicles N`: one swarm mission.
+fn run_swarm(
+    args: &RunArgs,
+    cfg: MissionConfig,
+    first: scoutflow_local_planner::LocalPlanner,
+) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(
+        args.trace.is_none(),
+        "--trace records one vehicle; a swarm draws its paths with --picture"
+    );
+    let map = cfg.map.clone();
+    let view_radius_m = cfg.world.view_radius_m;
+    let mut swarm = scoutflow_runner::SwarmConfig::new(cfg, usize::from(args.vehicles));
+    swarm.kill = args.kill;
+    let limits = swarm.mission.limits;
+    // The planner was checked once above; each further vehicle loads its own copy.
+    let first = std::sync::Mutex::new(Some(first));
+    let make = || {
+        if let Some(p) = first.lock().ok().and_then(|mut f| f.take()) {
+            return p;
+        }
+        crate::policies::planner(&args.search_policy, args.transit_policy.as_deref(), limits)
+            .map(|(p, _)| p)
+            .unwrap_or_else(|_| scoutflow_local_planner::LocalPlanner::scripted(limits))
+    };
+    let summary = scoutflow_runner::run_swarm(&swarm, &make)?;
+    if let Some(path) = &args.picture {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        let png = scoutflow_eval::swarm_picture(&map, &summary, view_radius_m)
+            .map_err(|e| anyhow::anyhow!(e))?;
+        std::fs::write(path, png).with_context(|| format!("writing {}", path.display()))?;
+    }
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {

@@ -34,8 +34,9 @@ use crate::parts::{mission_bound_s, room_distances};
 /// The most vehicles one swarm mission flies (vehicle sets are 64-bit masks).
 pub const MAX_VEHICLES: usize = 64;
 
-/// One vehicle lost mid-mission: all of its processes die at once (`kill -9`); its body stays
-/// where it is, hovering, and is still seen by the others' range sensors.
+/// One vehicle lost mid-mission: all of its processes die at once (`kill -9`). Its autopilot
+/// holds position for [`scoutflow_simulator::OFFBOARD_LOSS_S`] without commands, then lands it
+/// ([`scoutflow_simulator::LANDING_S`]); until it is down the others' range sensors see it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Kill {
     /// Which vehicle.
@@ -163,6 +164,48 @@ pub struct SwarmSummary {
     pub killed_cells_kept: Option<(usize, usize)>,
     /// Per-vehicle results.
     pub per_vehicle: Vec<VehicleSummary>,
+}
+
+impl SwarmSummary {
+    /// One line for a person: map, vehicles, pose, completed or not, time, duplicates,
+    /// collisions, what each vehicle searched.
+    pub fn line(&self) -> String {
+        let who: Vec<String> = self
+            .per_vehicle
+            .iter()
+            .map(|v| {
+                let rooms: Vec<String> = v.searched.iter().map(|r| r.to_string()).collect();
+                let fate = if v.killed {
+                    " killed"
+                } else if v.collided.is_some() {
+                    " COLLIDED"
+                } else {
+                    ""
+                };
+                format!("uav{}: [{}]{fate}", v.id, rooms.join(" "))
+            })
+            .collect();
+        format!(
+            "{} x{} {}: {} in {:.1} s sim ({:.3} s wall, {:.0}x real time; one vehicle's bound {:.1} s), explored twice {:.1} %, {} collisions ({} vehicle-vehicle), map deltas {:.0} B/s per vehicle; rooms searched {}",
+            self.map,
+            self.vehicles,
+            if self.noisy { "noisy" } else { "clean" },
+            if self.completed {
+                "completed"
+            } else {
+                "NOT completed"
+            },
+            self.sim_time_s,
+            self.wall_time_s,
+            self.realtime_factor,
+            self.single_bound_s,
+            self.duplicate_pct,
+            self.collisions_static + self.collisions_vehicle,
+            self.collisions_vehicle,
+            self.delta_bytes_per_vehicle_s,
+            who.join(", ")
+        )
+    }
 }
 
 struct Stack {
@@ -484,8 +527,12 @@ pub fn run_swarm(
                     }
                     s.board.lose(vid);
                     s.known[v] = None;
-                    // Its body stays where it stopped: lay transits around it. The others
-                    // sense it there (range sensor), so they place it in their own frame.
+                    // A collided body stays where it stopped: lay transits around it (a killed
+                    // vehicle's autopilot lands it, out of everyone's way). The others sense it
+                    // there (range sensor), so they place it in their own frame.
+                    if !matches!(sim.vehicles()[v].status(), VehicleStatus::Collided { .. }) {
+                        continue;
+                    }
                     let me = sim.vehicles()[i].state().pose.position();
                     let est = s.last_est;
                     let seen = [est[0] + body[0] - me[0], est[1] + body[1] - me[1]];
@@ -501,10 +548,21 @@ pub fn run_swarm(
             }
         }
         let truths: Vec<Pose2> = sim.vehicles().iter().map(|v| v.state().pose).collect();
-        let mut commands = vec![BodyVelocity::default(); n];
+        let airborne: Vec<bool> = sim
+            .vehicles()
+            .iter()
+            .map(|v| v.status().airborne())
+            .collect();
+        let mut commands: Vec<Option<BodyVelocity>> = vec![None; n];
         for i in 0..n {
             let flying = matches!(sim.vehicles()[i].status(), VehicleStatus::Flying);
-            if !stacks[i].alive || !flying {
+            if !stacks[i].alive {
+                continue;
+            }
+            if !flying {
+                // A collided vehicle's stack still talks (it hovers on the floor, no command
+                // moves it), so the simulator does not land it.
+                commands[i] = Some(BodyVelocity::default());
                 continue;
             }
             let Some(meas) = sim.measure(i) else { continue };
@@ -515,7 +573,7 @@ pub fn run_swarm(
             let near: Vec<(u16, [f64; 2])> = truths
                 .iter()
                 .enumerate()
-                .filter(|(j, _)| *j != i)
+                .filter(|(j, _)| *j != i && airborne[*j])
                 .map(|(j, p)| {
                     let q = p.position();
                     (
@@ -576,13 +634,13 @@ pub fn run_swarm(
                 })
                 .collect();
             world.hazard_rays(&est, &[], m.world.transit_ray_max_m, &mut static_rays);
-            commands[i] = separate(
+            commands[i] = Some(separate(
                 &separation,
                 est.yaw_rad,
                 s.llc.command(t).setpoint,
                 &neighbours,
                 &static_rays,
-            );
+            ));
             in_flight.push((s.id, Wire::Pose(s.id, est.position())));
             if tick.is_multiple_of(cfg.share_every_ticks.max(1)) {
                 let cells = s.mm.take_fresh();
@@ -600,13 +658,15 @@ pub fn run_swarm(
                 in_flight.push((s.id, Wire::Delta(delta)));
             }
         }
-        let collided = sim.step(&commands);
+        let collided = sim.step_with(&commands);
         tick += 1;
         for &i in &collided {
             let p = sim.vehicles()[i].state().pose.position();
             let near_other = sim.vehicles().iter().enumerate().any(|(j, v)| {
                 let q = v.state().pose.position();
-                j != i && (p[0] - q[0]).hypot(p[1] - q[1]) <= 2.0 * m.world.body_radius_m + 1e-9
+                j != i
+                    && v.status().airborne()
+                    && (p[0] - q[0]).hypot(p[1] - q[1]) <= 2.0 * m.world.body_radius_m + 1e-9
             });
             if near_other {
                 collisions_vehicle += 1;

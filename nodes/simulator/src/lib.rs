@@ -47,6 +47,33 @@ pub enum VehicleStatus {
         /// Simulated time of the collision, seconds.
         time_s: f64,
     },
+    /// Lost its offboard link (no command for [`OFFBOARD_LOSS_S`]) and is landing: it holds
+    /// its position, still in the flight plane, until `until_s`.
+    Landing {
+        /// When it is down, simulated seconds.
+        until_s: f64,
+    },
+    /// Landed after an offboard loss: on the floor, out of the flight plane (no longer an
+    /// obstacle to anyone, and not seen by the range sensors).
+    Landed {
+        /// When it touched down, simulated seconds.
+        time_s: f64,
+    },
+}
+
+/// How long a vehicle flies on without commands before its autopilot takes over (PX4's
+/// `COM_OF_LOSS_T`, 1 s by default), seconds.
+pub const OFFBOARD_LOSS_S: f64 = 1.0;
+
+/// How long the autopilot's landing takes from the flight altitude, seconds (1.5 m at PX4's
+/// default landing speed `MPC_LAND_SPEED` of 0.7 m/s, rounded up).
+pub const LANDING_S: f64 = 2.5;
+
+impl VehicleStatus {
+    /// Whether the vehicle's body is in the flight plane (a hazard to others).
+    pub fn airborne(&self) -> bool {
+        !matches!(self, VehicleStatus::Landed { .. })
+    }
 }
 
 /// One simulated vehicle.
@@ -55,6 +82,8 @@ pub struct SimVehicle {
     model: VehicleModel,
     state: VehicleState,
     status: VehicleStatus,
+    /// Consecutive steps without a command.
+    silent_steps: u64,
 }
 
 impl SimVehicle {
@@ -107,6 +136,7 @@ impl Simulator {
                         vel: BodyVelocity::default(),
                     },
                     status: VehicleStatus::Flying,
+                    silent_steps: 0,
                 }
             })
             .collect();
@@ -160,31 +190,61 @@ impl Simulator {
     /// Advances every flying vehicle by one step under its command (missing commands hover);
     /// returns the indices of the vehicles that collided in this step.
     pub fn step(&mut self, commands: &[BodyVelocity]) -> Vec<usize> {
+        let cmds: Vec<Option<BodyVelocity>> = (0..self.vehicles.len())
+            .map(|i| Some(commands.get(i).copied().unwrap_or_default()))
+            .collect();
+        self.step_with(&cmds)
+    }
+
+    /// [`Simulator::step`] where `None` means no command reached vehicle i this step (its
+    /// companion computer is gone). Such a vehicle hovers; after [`OFFBOARD_LOSS_S`] without a
+    /// command its autopilot lands it ([`VehicleStatus::Landing`], then
+    /// [`VehicleStatus::Landed`] after [`LANDING_S`]), as PX4's offboard-loss failsafe does.
+    pub fn step_with(&mut self, commands: &[Option<BodyVelocity>]) -> Vec<usize> {
         let dt = self.config.dt_s;
+        let now_s = (self.ticks + 1) as f64 * dt;
         for (i, v) in self.vehicles.iter_mut().enumerate() {
-            if v.status == VehicleStatus::Flying {
-                let cmd = commands.get(i).copied().unwrap_or_default();
-                v.model.step(&mut v.state, cmd, dt);
+            let cmd = commands.get(i).copied().flatten();
+            v.silent_steps = if cmd.is_some() { 0 } else { v.silent_steps + 1 };
+            match v.status {
+                VehicleStatus::Flying => {
+                    if v.silent_steps as f64 * dt >= OFFBOARD_LOSS_S - 1e-9 {
+                        v.status = VehicleStatus::Landing {
+                            until_s: now_s + LANDING_S,
+                        };
+                    }
+                    v.model.step(&mut v.state, cmd.unwrap_or_default(), dt);
+                }
+                VehicleStatus::Landing { until_s } => {
+                    v.model.step(&mut v.state, BodyVelocity::default(), dt);
+                    if now_s >= until_s - 1e-9 {
+                        v.status = VehicleStatus::Landed { time_s: now_s };
+                        v.state.vel = BodyVelocity::default();
+                    }
+                }
+                VehicleStatus::Collided { .. } | VehicleStatus::Landed { .. } => {}
             }
         }
         self.ticks += 1;
-        let now_s = self.time_s();
-        let positions: Vec<[f64; 2]> = self
+        let positions: Vec<Option<[f64; 2]>> = self
             .vehicles
             .iter()
-            .map(|v| v.state.pose.position())
+            .map(|v| v.status.airborne().then(|| v.state.pose.position()))
             .collect();
         let mut collided = Vec::new();
         for (i, v) in self.vehicles.iter_mut().enumerate() {
-            if v.status != VehicleStatus::Flying {
+            if !matches!(
+                v.status,
+                VehicleStatus::Flying | VehicleStatus::Landing { .. }
+            ) {
                 continue;
             }
-            let p = positions[i];
+            let p = v.state.pose.position();
             let others: Vec<[f64; 2]> = positions
                 .iter()
                 .enumerate()
                 .filter(|(j, _)| *j != i)
-                .map(|(_, q)| *q)
+                .filter_map(|(_, q)| *q)
                 .collect();
             self.truth.mark_seen(&self.world, p);
             if self.world.collides(p, &others) {
@@ -266,6 +326,45 @@ mod tests {
         assert_eq!(collided, vec![0, 1]);
         // Discs of 0.3 m touch when the centres are 0.6 m apart: each flew 1.7 m.
         assert!((sim.time_s() - 3.4).abs() <= 0.051, "{}", sim.time_s());
+    }
+
+    #[test]
+    fn a_vehicle_without_commands_lands_and_leaves_the_flight_plane() {
+        let world = room_world();
+        let cfg = SimConfig {
+            model: ModelKind::Basic,
+            ..SimConfig::default()
+        };
+        let starts = [Pose2::new(3.0, 5.0, 0.0), Pose2::new(5.0, 5.0, 0.0)];
+        let mut sim = Simulator::new(world, cfg, &starts, 1);
+        let go = BodyVelocity::new(0.5, 0.0, 0.0);
+        // Vehicle 1 gets nothing: it holds for OFFBOARD_LOSS_S, lands for LANDING_S.
+        let mut landed_at = None;
+        for _ in 0..200 {
+            sim.step_with(&[Some(BodyVelocity::default()), None]);
+            if let VehicleStatus::Landed { time_s } = sim.vehicles()[1].status() {
+                landed_at = Some(time_s);
+                break;
+            }
+        }
+        let t = landed_at.expect("it lands");
+        assert!(
+            (t - (OFFBOARD_LOSS_S + LANDING_S)).abs() <= 0.051,
+            "landed at {t}"
+        );
+        assert_eq!(
+            sim.vehicles()[1].state().pose.x_m,
+            5.0,
+            "it held its position"
+        );
+        // Vehicle 0 now flies over the landed one without a collision.
+        for _ in 0..120 {
+            assert!(sim.step_with(&[Some(go), None]).is_empty());
+        }
+        assert!(
+            sim.vehicles()[0].state().pose.x_m > 5.5,
+            "it flew through where the other landed"
+        );
     }
 
     #[test]
