@@ -17,19 +17,19 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use scoutflow_global_planner::{ClaimBoard, GlobalPlanner, NO_ROOM, allocate};
 use scoutflow_local_planner::LocalPlanner;
-use scoutflow_local_planner::separation::{Neighbour, SeparationConfig, separate};
-use scoutflow_low_level_control::{LowLevelConfig, LowLevelControl};
-use scoutflow_map::{CELL_SIZE_M, Vec2};
-use scoutflow_map_manager::{Completed, MapManager, Task};
-use scoutflow_msg::{BodyVelocity, MapDelta, Pose2, RoomClaim};
+use scoutflow_map::Vec2;
+use scoutflow_msg::{BodyVelocity, Pose2};
 use scoutflow_simulator::{SimConfig, Simulator, VehicleStatus};
 use scoutflow_world::{Exploration, World};
 use serde::Serialize;
 
-use crate::mission::{MissionConfig, RunnerError, local_input};
+use crate::mission::{MissionConfig, RunnerError};
 use crate::parts::{mission_bound_s, room_distances};
+
+mod vehicle;
+
+pub use vehicle::{ReceiveError, Sensed, SwarmMessage, SwarmVehicle, VehicleStep};
 
 /// The most vehicles one swarm mission flies (vehicle sets are 64-bit masks).
 pub const MAX_VEHICLES: usize = 64;
@@ -208,176 +208,6 @@ impl SwarmSummary {
     }
 }
 
-struct Stack {
-    id: u16,
-    alive: bool,
-    mm: MapManager,
-    gp: GlobalPlanner,
-    lp: LocalPlanner,
-    llc: LowLevelControl,
-    board: ClaimBoard,
-    /// The room of the task in hand.
-    target: Option<usize>,
-    need_action: bool,
-    withdrawn: bool,
-    /// The task in hand helps another vehicle's room (all rooms were held).
-    helping: bool,
-    seq: u32,
-    /// Others' positions by their last pose broadcast (world frame, their estimate).
-    known: Vec<Option<Vec2>>,
-    /// Liveliness: when each other vehicle was last heard.
-    heard_s: Vec<f64>,
-    /// Its last pose estimate (position).
-    last_est: Vec2,
-}
-
-/// Ticks between two decisions of a vehicle that has nothing to do (0.5 s).
-const IDLE_RETRY_TICKS: u64 = 10;
-
-/// Cells a searching vehicle explores per metre another vehicle flies to join it (about 5.7
-/// cells/s at v_diag with a 1 m view radius, over 0.71 m/s).
-const CELLS_PER_TRANSIT_M: f64 = 8.0;
-
-/// The least share of a room's remaining work (cells) worth flying over to help with.
-const MIN_HELP_CELLS: f64 = 30.0;
-
-/// Who makes way for whom, as vehicle `s` sees vehicle `v`: lower ranks first. A vehicle with
-/// a room in hand (0) before a helper (1) before one with nothing to do (2); a lost vehicle
-/// cannot move, so everyone makes way for it (-1); then the lower id.
-fn rank(s: &Stack, v: u16) -> (i8, u16) {
-    let class = if s.board.is_lost(v) {
-        -1
-    } else if v == s.id {
-        match (s.target, s.helping) {
-            (Some(_), false) => 0,
-            (Some(_), true) => 1,
-            (None, _) => 2,
-        }
-    } else if s.board.held_by(v).is_some() {
-        0
-    } else if s.board.claimants_any(v) {
-        1
-    } else {
-        2
-    };
-    (class, v)
-}
-
-/// The transit distance from `p` to room `r`: 0 inside it, `INFINITY` with no path.
-fn eta_m(world: &World, p: Vec2, r: usize) -> f64 {
-    if world.map().room_at(p) == Some(r) {
-        return 0.0;
-    }
-    world.transit_path(p, r).map_or(f64::INFINITY, |path| {
-        path.len().saturating_sub(1) as f64 * CELL_SIZE_M
-    })
-}
-
-/// A vehicle's next macro action: a free room by [`allocate`] (or its own global planner when it
-/// is the only free vehicle), else help with the held room with the most work left, else
-/// withdraw and wait.
-fn decide(
-    s: &mut Stack,
-    world: &World,
-    map: &scoutflow_map::Map,
-    tick: u64,
-    est: &Pose2,
-    searched: &[bool],
-    in_flight: &mut Vec<(u16, Wire)>,
-) -> Result<(), RunnerError> {
-    let rooms = searched.len();
-    let others = s.board.held_by_others(s.id);
-    let open: Vec<usize> = (0..rooms).filter(|&r| !searched[r] && !others[r]).collect();
-    let me = s.id;
-    let mut helping = false;
-    let choice = if !open.is_empty() {
-        let free = s.board.free_vehicles();
-        if free.len() <= 1 {
-            let mut obs = s.mm.global_observation();
-            for (r, b) in obs.searched.iter_mut().enumerate() {
-                *b = *b || others[r];
-            }
-            s.gp.decide(&obs)?
-        } else {
-            let known = &s.known;
-            let mut eta = |v: u16, r: usize| {
-                let pos = if v == me {
-                    Some(est.position())
-                } else {
-                    known.get(usize::from(v)).copied().flatten()
-                };
-                pos.map_or(f64::INFINITY, |p| eta_m(world, p, r))
-            };
-            allocate(me, &free, &open, &mut eta)
-        }
-    } else {
-        // Every unsearched room is held: help where the most work is left per vehicle on it.
-        let thr = s.mm.config().search_threshold;
-        let belief = s.mm.belief();
-        let mut best: Option<(f64, usize)> = None;
-        for r in (0..rooms).filter(|&r| !searched[r] && others[r]) {
-            let need = (thr * world.explorable_count(r) as f64).ceil();
-            let rem = need - belief.explored_count(r) as f64;
-            let on_it = s.board.claimants(r).iter().filter(|&&v| v != me).count();
-            let eta = eta_m(world, est.position(), r);
-            let value = (rem - CELLS_PER_TRANSIT_M * eta) / (on_it.max(1) as f64);
-            if value >= MIN_HELP_CELLS && best.is_none_or(|(b, _)| value > b) {
-                best = Some((value, r));
-            }
-        }
-        helping = best.is_some();
-        best.map(|(_, r)| r)
-    };
-    let _ = map;
-    match choice {
-        Some(r) => match s.mm.on_global_action(r, est) {
-            Ok(()) => {
-                let cost_m = if s.mm.global_observation().location == r {
-                    0.0
-                } else {
-                    eta_m(world, est.position(), r).min(1e6)
-                };
-                let claim = RoomClaim {
-                    stamp_tick: tick,
-                    cost_dm: (cost_m * 10.0).round().clamp(0.0, 4e9) as u32,
-                    vehicle: me,
-                    room: u16::try_from(r).unwrap_or(NO_ROOM),
-                };
-                let _ = s.board.offer(claim);
-                in_flight.push((me, Wire::Claim(claim)));
-                s.target = Some(r);
-                s.need_action = false;
-                s.withdrawn = false;
-                s.helping = helping;
-            }
-            Err(_) => s.need_action = true,
-        },
-        None => {
-            if !s.withdrawn {
-                let claim = RoomClaim {
-                    stamp_tick: tick,
-                    cost_dm: 0,
-                    vehicle: me,
-                    room: NO_ROOM,
-                };
-                let _ = s.board.offer(claim);
-                in_flight.push((me, Wire::Claim(claim)));
-                s.withdrawn = true;
-            }
-            s.helping = false;
-            s.need_action = false;
-        }
-    }
-    Ok(())
-}
-
-/// A message on the emulated network, delivered the tick after it was sent.
-enum Wire {
-    Delta(MapDelta),
-    Claim(RoomClaim),
-    Pose(u16, Vec2),
-}
-
 /// Runs one swarm mission with `make_lp()` as every vehicle's local planner.
 pub fn run_swarm(
     cfg: &SwarmConfig,
@@ -405,40 +235,31 @@ pub fn run_swarm(
     let rooms = m.map.rooms.len();
     let dist_m = room_distances(&world);
     let mut starts = Vec::with_capacity(n);
-    let mut stacks = Vec::with_capacity(n);
-    for (i, s) in m.map.starts.iter().take(n).enumerate() {
+    let mut start_rooms = Vec::with_capacity(n);
+    for s in m.map.starts.iter().take(n) {
         let pose = Pose2::new(s.position[0], s.position[1], s.yaw_rad);
         let room = m
             .map
             .room_at(pose.position())
             .ok_or(RunnerError::StartOutside(pose.x_m, pose.y_m))?;
         starts.push(pose);
-        let mut mm = MapManager::new(world.clone(), m.map_manager, room);
-        mm.share_explored();
-        stacks.push(Stack {
-            id: u16::try_from(i).unwrap_or(u16::MAX),
-            alive: true,
-            mm,
-            gp: GlobalPlanner::new(m.global_planner, dist_m.clone()).map_err(RunnerError::from)?,
-            lp: make_lp(),
-            llc: LowLevelControl::new(LowLevelConfig {
-                limits: m.limits,
-                ..LowLevelConfig::default()
-            }),
-            board: ClaimBoard::new(rooms, n),
-            target: None,
-            need_action: true,
-            withdrawn: false,
-            helping: false,
-            seq: 0,
-            known: starts.iter().map(|p: &Pose2| Some(p.position())).collect(),
-            heard_s: vec![0.0; n],
-            last_est: pose.position(),
-        });
+        start_rooms.push(room);
     }
-    for s in &mut stacks {
-        s.known = starts.iter().map(|p| Some(p.position())).collect();
+    let start_xy: Vec<Vec2> = starts.iter().map(|p| p.position()).collect();
+    let mut stacks = Vec::with_capacity(n);
+    for (i, &room) in start_rooms.iter().enumerate() {
+        stacks.push(SwarmVehicle::new(
+            u16::try_from(i).unwrap_or(u16::MAX),
+            world.clone(),
+            m,
+            room,
+            &start_xy,
+            dist_m.clone(),
+            make_lp(),
+            cfg.share_every_ticks,
+        )?);
     }
+    let mut alive = vec![true; n];
     let start_room = m.map.room_at(starts[0].position()).unwrap_or(0);
     let single_bound_s = mission_bound_s(
         &world,
@@ -472,45 +293,36 @@ pub fn run_swarm(
     let mut own_all: Vec<Exploration> = (0..n).map(|_| Exploration::new(&world)).collect();
     let mut own_search = own_all.clone();
     let mut room_searched_at_s: Vec<Option<f64>> = vec![None; rooms];
-    let mut in_flight: Vec<(u16, Wire)> = Vec::new();
+    let mut in_flight: Vec<(u16, SwarmMessage)> = Vec::new();
     let mut lost_at_s: Vec<Option<f64>> = vec![None; n];
     let (mut collisions_static, mut collisions_vehicle) = (0u32, 0u32);
     let mut tick: u64 = 0;
     let mut completed = false;
     let mut killed_shared: Vec<scoutflow_msg::CellId> = Vec::new();
-    let separation = SeparationConfig::default();
-    let mut static_rays = [0.0f32; 36];
+    let mut outbox: Vec<SwarmMessage> = Vec::new();
     loop {
         let t = sim.time_s();
         if room_searched_at_s.iter().all(Option::is_some) {
             completed = true;
             break;
         }
-        if t >= m.time_limit_s || stacks.iter().all(|s| !s.alive) {
+        if t >= m.time_limit_s || alive.iter().all(|a| !a) {
             break;
         }
         if let Some(k) = cfg.kill
             && t >= k.at_s
-            && stacks[k.vehicle].alive
+            && alive[k.vehicle]
         {
-            stacks[k.vehicle].alive = false;
+            alive[k.vehicle] = false;
             per_vehicle[k.vehicle].killed = true;
             lost_at_s[k.vehicle] = Some(t);
         }
-        // Deliver last tick's messages.
+        // Deliver last tick's messages. The emulated network carries only well-formed
+        // messages; the launched swarm counts and drops the others at decode.
         for (from, msg) in std::mem::take(&mut in_flight) {
-            for s in stacks.iter_mut().filter(|s| s.alive && s.id != from) {
-                s.heard_s[usize::from(from)] = t;
-                match &msg {
-                    Wire::Delta(d) => {
-                        // The emulated network carries only well-formed deltas; the launched
-                        // swarm counts and drops the others at decode.
-                        let _ = s.mm.merge(&d.cells);
-                    }
-                    Wire::Claim(c) => {
-                        let _ = s.board.offer(*c);
-                    }
-                    Wire::Pose(v, p) => s.known[usize::from(*v)] = Some(*p),
+            for (i, s) in stacks.iter_mut().enumerate() {
+                if alive[i] && s.id() != from {
+                    let _ = s.receive(&msg);
                 }
             }
         }
@@ -521,29 +333,19 @@ pub fn run_swarm(
             {
                 let vid = u16::try_from(v).unwrap_or(u16::MAX);
                 let body = sim.vehicles()[v].state().pose.position();
+                // A collided body stays where it stopped (a killed vehicle's autopilot lands
+                // it, out of everyone's way); the others sense it there, in their own frame.
+                let stalled = matches!(sim.vehicles()[v].status(), VehicleStatus::Collided { .. });
                 for (i, s) in stacks.iter_mut().enumerate() {
-                    if !s.alive || i == v || s.board.is_lost(vid) {
+                    if !alive[i] || i == v {
                         continue;
                     }
-                    s.board.lose(vid);
-                    s.known[v] = None;
-                    // A collided body stays where it stopped: lay transits around it (a killed
-                    // vehicle's autopilot lands it, out of everyone's way). The others sense it
-                    // there (range sensor), so they place it in their own frame.
-                    if !matches!(sim.vehicles()[v].status(), VehicleStatus::Collided { .. }) {
-                        continue;
-                    }
-                    let me = sim.vehicles()[i].state().pose.position();
-                    let est = s.last_est;
-                    let seen = [est[0] + body[0] - me[0], est[1] + body[1] - me[1]];
-                    if s.mm.add_blocker(seen)
-                        && let Some(r) = s.target
-                    {
-                        let pose = Pose2::new(est[0], est[1], 0.0);
-                        if s.mm.on_global_action(r, &pose).is_err() {
-                            s.need_action = true;
-                        }
-                    }
+                    let at = stalled.then(|| {
+                        let me = sim.vehicles()[i].state().pose.position();
+                        let est = s.last_estimate();
+                        [est[0] + body[0] - me[0], est[1] + body[1] - me[1]]
+                    });
+                    s.lose(vid, at);
                 }
             }
         }
@@ -555,107 +357,54 @@ pub fn run_swarm(
             .collect();
         let mut commands: Vec<Option<BodyVelocity>> = vec![None; n];
         for i in 0..n {
-            let flying = matches!(sim.vehicles()[i].status(), VehicleStatus::Flying);
-            if !stacks[i].alive {
+            if !alive[i] {
                 continue;
             }
-            if !flying {
+            if !matches!(sim.vehicles()[i].status(), VehicleStatus::Flying) {
                 // A collided vehicle's stack still talks (it hovers on the floor, no command
                 // moves it), so the simulator does not land it.
                 commands[i] = Some(BodyVelocity::default());
                 continue;
             }
             let Some(meas) = sim.measure(i) else { continue };
-            let est = meas.pose_estimate;
-            // Range sensing of the other bodies, placed in this vehicle's (estimated) frame.
+            // Range sensing of the other bodies in the flight plane.
             let me_true = truths[i].position();
-            let range = m.world.search_ray_max_m;
-            let near: Vec<(u16, [f64; 2])> = truths
+            let range = m.world.search_ray_max_m + 1.0;
+            let sensed: Vec<Sensed> = truths
                 .iter()
                 .enumerate()
                 .filter(|(j, _)| *j != i && airborne[*j])
                 .map(|(j, p)| {
                     let q = p.position();
-                    (
-                        u16::try_from(j).unwrap_or(u16::MAX),
-                        [q[0] - me_true[0], q[1] - me_true[1]],
-                    )
+                    Sensed {
+                        vehicle: u16::try_from(j).unwrap_or(u16::MAX),
+                        rel: [q[0] - me_true[0], q[1] - me_true[1]],
+                    }
                 })
-                .filter(|(_, d)| d[0].hypot(d[1]) <= range + 1.0)
-                .collect();
-            let sensed: Vec<Vec2> = near
-                .iter()
-                .map(|(_, d)| [est.x_m + d[0], est.y_m + d[1]])
+                .filter(|s| s.rel[0].hypot(s.rel[1]) <= range)
                 .collect();
             let s = &mut stacks[i];
-            s.last_est = est.position();
-            let out = s.mm.on_pose(&est, &meas.vel, &sensed);
-            match out.completed {
-                Some(Completed::Searched(r)) => {
-                    per_vehicle[i].searched.push(r);
-                    s.need_action = true;
-                    s.target = None;
-                }
-                Some(Completed::Arrived(_)) => s.need_action = true,
-                None => {}
+            outbox.clear();
+            let step = s.step(tick, &meas, &sensed, &mut outbox)?;
+            if let Some(r) = step.searched {
+                per_vehicle[i].searched.push(r);
             }
-            // Outbid for the room in hand, or the room searched by the swarm meanwhile.
-            if let Some(r) = s.target {
-                let outbid = !s.helping && s.board.holder(r).is_some_and(|h| h != s.id);
-                let done = s.mm.global_observation().searched[r];
-                if outbid || done {
-                    s.mm.cancel_task();
-                    s.target = None;
-                    s.need_action = true;
-                }
-            }
-            let searched = s.mm.global_observation().searched;
+            let searched = s.map_manager().global_observation().searched;
             for (r, at) in room_searched_at_s.iter_mut().enumerate() {
                 if searched[r] && at.is_none() {
                     *at = Some(t);
                 }
             }
-            let idle = matches!(s.mm.task(), Task::Idle);
-            if s.need_action || (idle && s.withdrawn && tick.is_multiple_of(IDLE_RETRY_TICKS)) {
-                decide(s, &world, &m.map, tick, &est, &searched, &mut in_flight)?;
-            }
-            if tick.is_multiple_of(2) {
-                let sp =
-                    s.lp.step(&local_input(&out.local))
-                        .map_err(RunnerError::from)?;
-                s.llc.on_setpoint(t, sp);
-            }
-            let my_rank = rank(s, s.id);
-            let neighbours: Vec<Neighbour> = near
-                .iter()
-                .map(|&(j, rel)| Neighbour {
-                    rel,
-                    outranks_me: rank(s, j) < my_rank,
-                })
-                .collect();
-            world.hazard_rays(&est, &[], m.world.transit_ray_max_m, &mut static_rays);
-            commands[i] = Some(separate(
-                &separation,
-                est.yaw_rad,
-                s.llc.command(t).setpoint,
-                &neighbours,
-                &static_rays,
-            ));
-            in_flight.push((s.id, Wire::Pose(s.id, est.position())));
-            if tick.is_multiple_of(cfg.share_every_ticks.max(1)) {
-                let cells = s.mm.take_fresh();
-                if cfg.kill.is_some_and(|k| k.vehicle == i) {
-                    killed_shared.extend_from_slice(&cells);
+            commands[i] = Some(step.command);
+            for msg in outbox.drain(..) {
+                if let SwarmMessage::Delta(d) = &msg {
+                    if cfg.kill.is_some_and(|k| k.vehicle == i) {
+                        killed_shared.extend_from_slice(&d.cells);
+                    }
+                    per_vehicle[i].delta_bytes += postcard::to_allocvec(d).map_or(0, |b| b.len());
+                    per_vehicle[i].deltas += 1;
                 }
-                let delta = MapDelta {
-                    vehicle: s.id,
-                    seq: s.seq,
-                    cells,
-                };
-                s.seq = s.seq.wrapping_add(1);
-                per_vehicle[i].delta_bytes += postcard::to_allocvec(&delta).map_or(0, |b| b.len());
-                per_vehicle[i].deltas += 1;
-                in_flight.push((s.id, Wire::Delta(delta)));
+                in_flight.push((s.id(), msg));
             }
         }
         let collided = sim.step_with(&commands);
@@ -681,7 +430,11 @@ pub fn run_swarm(
         // Who covered what, from the true poses.
         for (i, v) in sim.vehicles().iter().enumerate() {
             let p = v.state().pose.position();
-            let searching = stacks[i].alive && matches!(stacks[i].mm.task(), Task::Search { .. });
+            let searching = alive[i]
+                && matches!(
+                    stacks[i].map_manager().task(),
+                    scoutflow_map_manager::Task::Search { .. }
+                );
             let bit = 1u64 << i;
             let am = &mut seen_mask;
             per_vehicle[i].cells_seen += own_all[i].mark_seen_with(&world, p, &mut |r, c| {
@@ -717,7 +470,7 @@ pub fn run_swarm(
             .filter(|c| {
                 stacks.iter().enumerate().all(|(i, s)| {
                     i == k.vehicle
-                        || s.mm
+                        || s.map_manager()
                             .belief()
                             .is_explored(usize::from(c.room), usize::from(c.cell))
                 })
