@@ -9,6 +9,8 @@
 //!   node as a process, shows their health, restarts them per their policy, shuts everything
 //!   down on Ctrl-C or SIGTERM and removes the shared-memory files.
 //! - [`ground`]: the ground-station process (`scoutflow ground-station --connect ...`).
+//! - [`swarm_link`]: one swarm vehicle's map deltas, claims and poses over Zenoh, checked on
+//!   arrival, with liveliness.
 //!
 //! # Lockstep
 //!
@@ -29,6 +31,7 @@ pub mod hosts;
 pub mod policies;
 pub mod ports;
 pub mod supervisor;
+pub mod swarm_link;
 
 /// Process exit code of a node whose mission ended without completing (time limit, collision,
 /// stuck): the launcher exits with it too.

@@ -17,5 +17,8 @@ pub use mission::{
     run_mission_with,
 };
 pub use parts::{mission_bound_s, room_distances};
-pub use swarm::{Kill, SwarmConfig, SwarmError, SwarmSummary, VehicleSummary, run_swarm};
+pub use swarm::{
+    Kill, ReceiveError, Sensed, SwarmConfig, SwarmError, SwarmMessage, SwarmSummary, SwarmVehicle,
+    VehicleStep, VehicleSummary, run_swarm,
+};
 pub use trace::{TraceHeader, TraceRecord, TraceSample, read_trace};

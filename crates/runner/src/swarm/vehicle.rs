@@ -24,12 +24,16 @@ pub enum SwarmMessage {
     Delta(MapDelta),
     /// A room claim (or a withdrawal, room [`NO_ROOM`]).
     Claim(RoomClaim),
-    /// Where a vehicle believes it is (world frame, metres).
+    /// Where a vehicle believes it is (world frame, metres) and what it does.
     Pose {
         /// The vehicle.
         vehicle: u16,
         /// Its estimated position.
         position: Vec2,
+        /// Its estimated heading, radians.
+        yaw_rad: f64,
+        /// Its task: 0 idle, 1 search, 2 transit.
+        mode: u8,
     },
 }
 
@@ -174,7 +178,9 @@ impl SwarmVehicle {
                     })
             }
             SwarmMessage::Claim(c) => self.board.offer(*c).map(|_| ()).map_err(Into::into),
-            SwarmMessage::Pose { vehicle, position } => {
+            SwarmMessage::Pose {
+                vehicle, position, ..
+            } => {
                 let ok = position.iter().all(|x| x.is_finite());
                 match self.known.get_mut(usize::from(*vehicle)) {
                     Some(k) if ok => {
@@ -276,6 +282,12 @@ impl SwarmVehicle {
         out.push(SwarmMessage::Pose {
             vehicle: self.id,
             position: est.position(),
+            yaw_rad: est.yaw_rad,
+            mode: match self.mm.task() {
+                Task::Idle => 0,
+                Task::Search { .. } => 1,
+                Task::Transit { .. } => 2,
+            },
         });
         if tick.is_multiple_of(self.share_every_ticks) {
             let delta = MapDelta {

@@ -1,0 +1,193 @@
+//! The swarm's messages over Zenoh: what one vehicle sends the others and takes from them.
+//!
+//! A [`SwarmLink`] publishes this vehicle's [`SwarmMessage`]s on its own keys
+//! (`scoutflow/<mission>/uav/<v>/delta`, `claim`, `pose`), declares its liveliness token, and
+//! takes every other vehicle's messages from the wildcard keys. Each message is decoded by the one
+//! strict codec and then checked against the map and the swarm (`scoutflow_transport::swarm`):
+//! a delta naming cells outside the map, a sender that is not the key's vehicle (forged), an
+//! oversized or truncated frame, a claim for a room that does not exist, a pose that is not
+//! finite: each is dropped and counted by reason, and nothing of it reaches the vehicle. A
+//! vehicle whose liveliness token disappears is reported lost ([`Inbound::Lost`]), within the
+//! Zenoh liveliness delay (well under the 2 s the swarm allows).
+
+use std::time::{Duration, Instant};
+
+/// How long [`SwarmLink::poll`] sleeps between two looks while it waits.
+const POLL_STEP: Duration = Duration::from_millis(2);
+
+use scoutflow_runner::SwarmMessage;
+use scoutflow_transport::swarm::{
+    LEAF_CLAIM, LEAF_DELTA, LEAF_POSE, MapShape, RejectionCounts, SwarmClaim, SwarmDelta,
+    SwarmPose, check_claim, check_delta, check_pose,
+};
+use scoutflow_transport::{
+    DropCounts, MissionKeys, OffboardError, VehicleWatcher, WirePublisher, WireSubscriber,
+    declare_alive,
+};
+use scoutflow_world::World;
+use zenoh::Session;
+use zenoh::liveliness::LivelinessToken;
+
+/// What arrived for this vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Inbound {
+    /// A checked message of another vehicle.
+    Message(SwarmMessage),
+    /// A vehicle's liveliness token appeared.
+    Joined(u16),
+    /// A vehicle's liveliness token disappeared: drop its claims.
+    Lost(u16),
+}
+
+/// One vehicle's end of the swarm's Zenoh traffic.
+pub struct SwarmLink {
+    me: u16,
+    swarm_size: u16,
+    rooms: usize,
+    keys: MissionKeys,
+    shape: MapShape,
+    delta_out: WirePublisher<SwarmDelta>,
+    claim_out: WirePublisher<SwarmClaim>,
+    pose_out: WirePublisher<SwarmPose>,
+    deltas: WireSubscriber<SwarmDelta>,
+    claims: WireSubscriber<SwarmClaim>,
+    poses: WireSubscriber<SwarmPose>,
+    watcher: VehicleWatcher,
+    _alive: LivelinessToken,
+    rejected: RejectionCounts,
+}
+
+/// The map's shape as the checks need it: per room, which cells are explorable.
+pub fn map_shape(world: &World) -> MapShape {
+    MapShape::new(
+        (0..world.map().rooms.len())
+            .map(|r| world.cells(r).iter().map(|c| c.explorable).collect())
+            .collect(),
+    )
+}
+
+impl SwarmLink {
+    /// Vehicle `me` of a swarm of `swarm_size` on `session`, for the map of `world`.
+    pub fn open(
+        session: &Session,
+        keys: &MissionKeys,
+        me: u16,
+        swarm_size: u16,
+        world: &World,
+    ) -> Result<Self, OffboardError> {
+        let v = u32::from(me);
+        Ok(Self {
+            me,
+            swarm_size,
+            rooms: world.map().rooms.len(),
+            shape: map_shape(world),
+            delta_out: WirePublisher::declare(session, &keys.swarm_delta(v))?,
+            claim_out: WirePublisher::declare(session, &keys.swarm_claim(v))?,
+            pose_out: WirePublisher::declare(session, &keys.swarm_pose(v))?,
+            deltas: WireSubscriber::declare(session, &keys.every_vehicle(LEAF_DELTA))?,
+            claims: WireSubscriber::declare(session, &keys.every_vehicle(LEAF_CLAIM))?,
+            poses: WireSubscriber::declare(session, &keys.every_vehicle(LEAF_POSE))?,
+            watcher: VehicleWatcher::declare(session, keys)?,
+            _alive: declare_alive(session, keys, v)?,
+            keys: keys.clone(),
+            rejected: RejectionCounts::default(),
+        })
+    }
+
+    /// Publishes one of this vehicle's messages (`tick`: the mission tick, for poses).
+    pub fn send(&self, msg: &SwarmMessage, tick: u64) -> Result<(), OffboardError> {
+        match msg {
+            SwarmMessage::Delta(d) => self.delta_out.send(&SwarmDelta::from(d.clone())),
+            SwarmMessage::Claim(c) => self.claim_out.send(&SwarmClaim::from(*c)),
+            SwarmMessage::Pose {
+                vehicle,
+                position,
+                yaw_rad,
+                mode,
+            } => self.pose_out.send(&SwarmPose {
+                vehicle: *vehicle,
+                tick,
+                x_m: position[0],
+                y_m: position[1],
+                yaw_rad: *yaw_rad,
+                mode: *mode,
+            }),
+        }
+    }
+
+    /// Takes everything that arrived, waiting at most `wait` for the first item; checked
+    /// messages and presence changes go to `out` (deltas, then claims, then poses, then
+    /// presence). Own messages and refused ones are not passed on.
+    pub fn poll(&mut self, wait: Duration, out: &mut Vec<Inbound>) -> Result<(), OffboardError> {
+        let deadline = Instant::now() + wait;
+        let before = out.len();
+        loop {
+            self.drain(out)?;
+            if out.len() > before || Instant::now() >= deadline {
+                return Ok(());
+            }
+            std::thread::sleep(POLL_STEP);
+        }
+    }
+
+    fn drain(&mut self, out: &mut Vec<Inbound>) -> Result<(), OffboardError> {
+        let me = u32::from(self.me);
+        while let Some((key, d)) = self.deltas.recv_timeout(Duration::ZERO)? {
+            match self.keys.vehicle_of(&key) {
+                Some(kv) if kv != me => match check_delta(&d, kv, &self.shape, self.swarm_size) {
+                    Ok(()) => out.push(Inbound::Message(SwarmMessage::Delta(d.into()))),
+                    Err(e) => self.rejected.count(&e),
+                },
+                _ => {}
+            }
+        }
+        while let Some((key, c)) = self.claims.recv_timeout(Duration::ZERO)? {
+            match self.keys.vehicle_of(&key) {
+                Some(kv) if kv != me => match check_claim(&c, kv, self.rooms, self.swarm_size) {
+                    Ok(()) => out.push(Inbound::Message(SwarmMessage::Claim(c.into()))),
+                    Err(e) => self.rejected.count(&e),
+                },
+                _ => {}
+            }
+        }
+        while let Some((key, p)) = self.poses.recv_timeout(Duration::ZERO)? {
+            match self.keys.vehicle_of(&key) {
+                Some(kv) if kv != me => match check_pose(&p, kv, self.swarm_size) {
+                    Ok(()) => out.push(Inbound::Message(SwarmMessage::Pose {
+                        vehicle: p.vehicle,
+                        position: [p.x_m, p.y_m],
+                        yaw_rad: p.yaw_rad,
+                        mode: p.mode,
+                    })),
+                    Err(e) => self.rejected.count(&e),
+                },
+                _ => {}
+            }
+        }
+        while let Some(p) = self.watcher.recv_timeout(Duration::ZERO)? {
+            let Ok(v) = u16::try_from(p.vehicle_id) else {
+                continue;
+            };
+            if v == self.me || v >= self.swarm_size {
+                continue;
+            }
+            out.push(if p.alive {
+                Inbound::Joined(v)
+            } else {
+                Inbound::Lost(v)
+            });
+        }
+        Ok(())
+    }
+
+    /// Messages that decoded but were refused by the checks, by reason.
+    pub fn rejections(&self) -> RejectionCounts {
+        self.rejected
+    }
+
+    /// Frames that did not decode (truncated, oversized, wrong kind or version), per key class:
+    /// deltas, claims, poses.
+    pub fn decode_drops(&self) -> [DropCounts; 3] {
+        [self.deltas.drops(), self.claims.drops(), self.poses.drops()]
+    }
+}
