@@ -9,6 +9,8 @@
 //!   node as a process, shows their health, restarts them per their policy, shuts everything
 //!   down on Ctrl-C or SIGTERM and removes the shared-memory files.
 //! - [`ground`]: the ground-station process (`scoutflow ground-station --connect ...`).
+//! - [`ground_map`]: the ground station's merged copy of the swarm's map, recovered whole from
+//!   the vehicles when it starts or comes back.
 //! - [`swarm_link`]: one swarm vehicle's map deltas, claims and poses over Zenoh, checked on
 //!   arrival, with liveliness.
 //!
@@ -27,6 +29,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 pub mod ground;
+pub mod ground_map;
 pub mod hosts;
 pub mod policies;
 pub mod ports;

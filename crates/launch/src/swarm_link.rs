@@ -15,14 +15,16 @@ use std::time::{Duration, Instant};
 /// How long [`SwarmLink::poll`] sleeps between two looks while it waits.
 const POLL_STEP: Duration = Duration::from_millis(2);
 
+use scoutflow_map_manager::MapManager;
+use scoutflow_msg::CellId;
 use scoutflow_runner::SwarmMessage;
 use scoutflow_transport::swarm::{
-    LEAF_CLAIM, LEAF_DELTA, LEAF_POSE, MapShape, RejectionCounts, SwarmClaim, SwarmDelta,
-    SwarmPose, check_claim, check_delta, check_pose,
+    LEAF_CLAIM, LEAF_DELTA, LEAF_POSE, MapShape, RejectionCounts, SwarmClaim, SwarmDelta, SwarmMap,
+    SwarmPose, check_claim, check_delta, check_pose, check_snapshot,
 };
 use scoutflow_transport::{
-    DropCounts, MissionKeys, OffboardError, VehicleWatcher, WirePublisher, WireSubscriber,
-    declare_alive,
+    DropCounter, DropCounts, MissionKeys, OffboardError, StateQueryable, VehicleWatcher,
+    WirePublisher, WireSubscriber, declare_alive, query_all,
 };
 use scoutflow_world::World;
 use zenoh::Session;
@@ -53,8 +55,33 @@ pub struct SwarmLink {
     claims: WireSubscriber<SwarmClaim>,
     poses: WireSubscriber<SwarmPose>,
     watcher: VehicleWatcher,
+    map: StateQueryable<SwarmMap>,
     _alive: LivelinessToken,
     rejected: RejectionCounts,
+}
+
+/// A map manager's belief and searched rooms as a [`SwarmMap`] snapshot.
+pub fn snapshot(shape: &MapShape, mm: &MapManager) -> SwarmMap {
+    let mut map = SwarmMap::empty(shape);
+    let belief = mm.belief();
+    for room in 0..shape.rooms() {
+        let Ok(r) = u16::try_from(room) else { break };
+        for cell in 0..shape.cells(room) {
+            if belief.is_explored(room, cell)
+                && let Ok(c) = u16::try_from(cell)
+            {
+                map.insert(r, c);
+            }
+        }
+    }
+    for (mine, s) in map
+        .rooms_searched
+        .iter_mut()
+        .zip(mm.global_observation().searched)
+    {
+        *mine = s;
+    }
+    map
 }
 
 /// The map's shape as the checks need it: per room, which cells are explorable.
@@ -88,6 +115,11 @@ impl SwarmLink {
             claims: WireSubscriber::declare(session, &keys.every_vehicle(LEAF_CLAIM))?,
             poses: WireSubscriber::declare(session, &keys.every_vehicle(LEAF_POSE))?,
             watcher: VehicleWatcher::declare(session, keys)?,
+            map: StateQueryable::declare(
+                session,
+                &keys.vehicle_map(v),
+                SwarmMap::empty(&map_shape(world)),
+            )?,
             _alive: declare_alive(session, keys, v)?,
             keys: keys.clone(),
             rejected: RejectionCounts::default(),
@@ -178,6 +210,39 @@ impl SwarmLink {
             });
         }
         Ok(())
+    }
+
+    /// Answers map queries (a ground station or vehicle that starts or comes back) with this
+    /// vehicle's whole map from now on.
+    pub fn publish_map(&self, mm: &MapManager) -> Result<(), OffboardError> {
+        self.map.set(snapshot(&self.shape, mm))
+    }
+
+    /// Gathers the whole map from every vehicle's and the ground station's map queryables
+    /// (waiting at most `timeout`), for a vehicle that joins late or comes back; returns the
+    /// cells to merge. Snapshots that do not fit the map are refused and counted.
+    pub fn gather(
+        &mut self,
+        session: &Session,
+        timeout: Duration,
+    ) -> Result<Vec<CellId>, OffboardError> {
+        let drops = DropCounter::default();
+        let mut merged = SwarmMap::empty(&self.shape);
+        let keys = [self.keys.every_vehicle("swarm-map"), self.keys.swarm_map()];
+        for key in keys {
+            for (_, snap) in query_all::<SwarmMap>(session, &key, timeout, &drops)? {
+                match check_snapshot(&snap, &self.shape) {
+                    Ok(()) => {
+                        merged.merge(&snap);
+                    }
+                    Err(e) => self.rejected.count(&e),
+                }
+            }
+        }
+        Ok(merged
+            .cells()
+            .map(|(room, cell)| CellId { room, cell })
+            .collect())
     }
 
     /// Messages that decoded but were refused by the checks, by reason.

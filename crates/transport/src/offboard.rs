@@ -185,6 +185,12 @@ impl MissionKeys {
         )
     }
 
+    /// `scoutflow/<mission>/uav/<id>/swarm-map`: the queryable of one vehicle's whole map (what
+    /// a ground station that starts or comes back gathers the map from).
+    pub fn vehicle_map(&self, vehicle_id: u32) -> String {
+        format!("scoutflow/{}/uav/{vehicle_id}/swarm-map", self.mission)
+    }
+
     /// `scoutflow/<mission>/swarm/map`: the queryable answering the whole merged map
     /// ([`crate::SwarmMap`]).
     pub fn swarm_map(&self) -> String {
@@ -396,6 +402,8 @@ impl<T: WireMessage + Send + 'static> StateQueryable<T> {
     pub fn declare(session: &Session, key: &str, initial: T) -> Result<Self, OffboardError> {
         let state = Arc::new(Mutex::new(initial));
         let shared = Arc::clone(&state);
+        // Replies carry the queryable's own key: a query may use wildcards, a reply may not.
+        let own_key = key.to_string();
         let queryable = session
             .declare_queryable(key.to_string())
             .callback(move |query: Query| {
@@ -405,8 +413,7 @@ impl<T: WireMessage + Send + 'static> StateQueryable<T> {
                 };
                 match frame {
                     Ok(frame) => {
-                        let key = query.key_expr().clone();
-                        if let Err(e) = query.reply(key, frame).wait() {
+                        if let Err(e) = query.reply(own_key.clone(), frame).wait() {
                             tracing::debug!(error = %e, "could not answer a query");
                         }
                     }
@@ -453,4 +460,31 @@ pub fn query_state<T: WireMessage>(
             return Ok(Some(msg));
         }
     }
+}
+
+/// Asks every queryable matching `key` (a key expression, wildcards allowed) and returns every
+/// valid answer with the key it came from, waiting at most `timeout` (invalid answers are counted
+/// in `drops`).
+pub fn query_all<T: WireMessage>(
+    session: &Session,
+    key: &str,
+    timeout: Duration,
+    drops: &DropCounter,
+) -> Result<Vec<(String, T)>, OffboardError> {
+    let replies = session
+        .get(key.to_string())
+        .timeout(timeout)
+        .wait()
+        .map_err(zerr(format!("get {key}")))?;
+    let deadline = Instant::now() + timeout;
+    let mut out = Vec::new();
+    // `Err` means every reply is in (the channel closed).
+    while let Ok(Some(reply)) = replies.recv_deadline(deadline) {
+        if let Ok(sample) = reply.result()
+            && let Some(msg) = decode_payload::<T>(drops, sample)
+        {
+            out.push((sample.key_expr().to_string(), msg));
+        }
+    }
+    Ok(out)
 }
