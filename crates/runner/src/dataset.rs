@@ -23,6 +23,11 @@ use serde::Serialize;
 
 use crate::{Goal, MissionConfig, MissionSummary, RunnerError, run_mission_with};
 
+/// The scripted transit's hazard distance when `policies/transit-dart` was collected (0.5 m; the
+/// planner's default is now [`scoutflow_local_planner::scripted::TRANSIT_D_SAFE_M`]). Transit
+/// datasets keep the old expert so the shipped policy's command reproduces it.
+pub const DART_TRANSIT_EXPERT_D_SAFE_M: f64 = 0.5;
+
 /// How far a drawn start pose keeps from every wall and obstacle, metres.
 pub const START_CLEARANCE_M: f64 = 0.6;
 /// Free ring between a generated obstacle and the walls, metres.
@@ -278,7 +283,11 @@ pub fn collect_transit_episode(
         sigma,
         seed: ep.seed ^ 0xDA27_0000_0000_0002,
     };
-    let expert = Recorder::new(ScriptedTransit::new(cfg.limits), buffer.clone(), noise);
+    let expert = Recorder::new(
+        ScriptedTransit::with_d_safe(cfg.limits, DART_TRANSIT_EXPERT_D_SAFE_M),
+        buffer.clone(),
+        noise,
+    );
     let lp = LocalPlanner::new(
         cfg.limits,
         Box::new(ScriptedSearch::new(cfg.limits)),
@@ -450,7 +459,13 @@ pub fn collect_labelled(
         LocalPlanner::new(
             limits,
             Box::new(ScriptedSearch::new(limits)),
-            wrap(ScriptedTransit::new(limits), label, limits, &buffer, noise),
+            wrap(
+                ScriptedTransit::with_d_safe(limits, DART_TRANSIT_EXPERT_D_SAFE_M),
+                label,
+                limits,
+                &buffer,
+                noise,
+            ),
         )
     } else {
         LocalPlanner::new(

@@ -461,9 +461,14 @@ pub struct ScriptedTransit {
 impl ScriptedTransit {
     /// The planner with default tuning.
     pub fn new(limits: Limits) -> Self {
-        // Transit paths keep only body radius plus margin from hazards: allow closer passes.
+        Self::with_d_safe(limits, TRANSIT_D_SAFE_M)
+    }
+
+    /// The planner keeping `d_safe_m` from hazards (the expert of a policy trained before the
+    /// default changed keeps its own value, so the policy can be made again).
+    pub fn with_d_safe(limits: Limits, d_safe_m: f64) -> Self {
         let avoidance = AvoidanceParams {
-            d_safe_m: 0.5,
+            d_safe_m,
             ..AvoidanceParams::default()
         };
         Self {
@@ -473,6 +478,12 @@ impl ScriptedTransit {
         }
     }
 }
+
+/// Distance from the vehicle centre to a surface that transit keeps, metres: transit paths keep
+/// only body radius plus margin from hazards, so closer than search's 0.6, but 0.55 rather than
+/// 0.5: at 0.5, noisy-pose transits through 1.5 m doors touched a jamb in 4 of 700 swarm runs
+/// (docs/eval/swarm.md); at 0.55 none did.
+pub const TRANSIT_D_SAFE_M: f64 = 0.55;
 
 /// Above this speed the setpoint has a direction that "behind" is judged against, m/s.
 const MOVING_MPS: f64 = 0.1;
