@@ -9,6 +9,7 @@ mod launch;
 mod policies;
 mod render;
 mod run;
+mod swarm;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -47,16 +48,21 @@ enum Command {
     Launch(launch::LaunchArgs),
     /// Follow a mission over the network: vehicles coming and going, per-room progress.
     GroundStation(launch::GroundStationArgs),
+    /// Launch a swarm: one simulator process, one process per vehicle, Zenoh between them.
+    Swarm(swarm::SwarmArgs),
     /// Run one node of a graph (started by `launch`).
     #[command(hide = true)]
     Node(launch::NodeArgs),
+    /// Run one process of a launched swarm (started by `swarm`).
+    #[command(hide = true)]
+    SwarmNode(swarm::SwarmNodeArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     // Node processes say what they do (their lines reach the launcher's output); the rest warns.
     let default_filter = match cli.command {
-        Command::Node(_) => "warn,scoutflow_launch=info",
+        Command::Node(_) | Command::SwarmNode(_) => "warn,scoutflow_launch=info",
         _ => "warn",
     };
     tracing_subscriber::fmt()
@@ -79,6 +85,8 @@ fn main() -> std::process::ExitCode {
         Command::Launch(args) => launch::run_launch(args),
         Command::GroundStation(args) => launch::run_ground_station(args),
         Command::Node(args) => launch::run_node_cmd(args),
+        Command::Swarm(args) => swarm::run(args),
+        Command::SwarmNode(args) => swarm::run_node(args),
     };
     match result {
         Ok(code) => code,

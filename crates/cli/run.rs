@@ -82,7 +82,7 @@ pub struct RunArgs {
     pub picture: Option<PathBuf>,
 }
 
-fn parse_kill(s: &str) -> Result<scoutflow_runner::Kill, String> {
+pub(crate) fn parse_kill(s: &str) -> Result<scoutflow_runner::Kill, String> {
     let (v, t) = s
         .split_once('@')
         .ok_or_else(|| format!("{s:?}: write VEHICLE@SECONDS, for example 1@30"))?;

@@ -12,7 +12,8 @@ use scoutflow_transport::swarm::{
     LEAF_DELTA, MapShape, RejectionCounts, SwarmDelta, SwarmMap, check_delta, check_snapshot,
 };
 use scoutflow_transport::{
-    DropCounter, DropCounts, MissionKeys, OffboardError, StateQueryable, WireSubscriber, query_all,
+    DropCounter, DropCounts, MissionKeys, OffboardError, StateQueryable, WireSubscriber, encode,
+    query_all,
 };
 use scoutflow_world::World;
 use zenoh::Session;
@@ -29,6 +30,7 @@ pub struct GroundMap {
     queryable: StateQueryable<SwarmMap>,
     rejected: RejectionCounts,
     snapshot_drops: DropCounter,
+    delta_bytes: usize,
 }
 
 impl GroundMap {
@@ -51,6 +53,7 @@ impl GroundMap {
             map,
             rejected: RejectionCounts::default(),
             snapshot_drops: DropCounter::default(),
+            delta_bytes: 0,
         })
     }
 
@@ -81,7 +84,11 @@ impl GroundMap {
                 continue;
             };
             match check_delta(&d, kv, &self.shape, self.swarm_size) {
-                Ok(()) => new += self.map.apply(&d),
+                Ok(()) => {
+                    // The frame's size on the wire (the codec is deterministic).
+                    self.delta_bytes += encode(&d).map_or(0, |f| f.len());
+                    new += self.map.apply(&d);
+                }
                 Err(e) => self.rejected.count(&e),
             }
         }
@@ -89,6 +96,12 @@ impl GroundMap {
             self.queryable.set(self.map.clone())?;
         }
         Ok(new)
+    }
+
+    /// Bytes of the accepted delta frames so far (postcard frames with the codec's header;
+    /// Zenoh's own message header comes on top).
+    pub fn delta_bytes(&self) -> usize {
+        self.delta_bytes
     }
 
     /// The merged map.

@@ -34,6 +34,7 @@ pub mod hosts;
 pub mod policies;
 pub mod ports;
 pub mod supervisor;
+pub mod swarm_hosts;
 pub mod swarm_link;
 
 /// Process exit code of a node whose mission ended without completing (time limit, collision,

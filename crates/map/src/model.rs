@@ -156,7 +156,7 @@ pub struct MapSpec {
     /// Doors between adjoining rooms.
     #[serde(default)]
     pub doors: Vec<DoorSpec>,
-    /// Start poses, one per vehicle, at most 16.
+    /// Start poses, one per vehicle, at most 64 (the largest swarm).
     pub starts: Vec<StartPoseSpec>,
 }
 

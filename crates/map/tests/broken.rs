@@ -118,7 +118,7 @@ const TABLE: &[(&str, Expect)] = &[
     ),
     (
         "too-many-starts",
-        Invalid(&[("starts", "17 start poses; a map may name at most 16")]),
+        Invalid(&[("starts", "65 start poses; a map may name at most 64")]),
     ),
     (
         "start-outside",

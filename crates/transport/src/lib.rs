@@ -30,9 +30,9 @@ pub use onboard::{
     init_iceoryx2_logging,
 };
 pub use payload::{
-    ActionCommand, ClockTick, GlobalObsSample, MAX_ROOMS, MapStatusSample, ObservationMode,
-    ObservationSample, ObservationView, ObservationWire, OnboardPayload, PayloadError, PlanSample,
-    PortPayload, PoseSample, TickAck, VelocitySetpoint,
+    ActionCommand, ClockTick, GlobalObsSample, MAX_NEIGHBOURS, MAX_ROOMS, MapStatusSample,
+    NeighbourSample, ObservationMode, ObservationSample, ObservationView, ObservationWire,
+    OnboardPayload, PayloadError, PlanSample, PortPayload, PoseSample, TickAck, VelocitySetpoint,
 };
 pub use swarm::{
     MAX_DELTA_CELLS, MAX_SNAPSHOT_ROOMS, MapShape, MissionCommand, MissionOrder, RejectionCounts,

@@ -354,6 +354,64 @@ impl OnboardPayload for VelocitySetpoint {
     const TOPIC: &'static str = "setpoint";
 }
 
+/// The most neighbours one [`NeighbourSample`] carries (the nearest first).
+pub const MAX_NEIGHBOURS: usize = 8;
+
+/// The other vehicles a swarm vehicle's range sensor sees this tick, nearest first: the
+/// simulator plays that sensor and sends it with each pose sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("scoutflow::NeighbourSample")]
+#[repr(C)]
+pub struct NeighbourSample {
+    /// Sequence number: the pose sample's it goes with.
+    pub seq: u64,
+    /// Their positions minus ours, world frame, metres (x).
+    pub rel_x_m: [f64; MAX_NEIGHBOURS],
+    /// Their positions minus ours, world frame, metres (y).
+    pub rel_y_m: [f64; MAX_NEIGHBOURS],
+    /// Their vehicle ids.
+    pub ids: [u32; MAX_NEIGHBOURS],
+    /// How many entries are in use.
+    pub count: u32,
+    /// Explicit padding; always 0.
+    pub reserved: u32,
+}
+
+impl NeighbourSample {
+    /// The sample for pose sample `seq` from `(id, rel)` pairs, nearest first, at most
+    /// [`MAX_NEIGHBOURS`] kept.
+    pub fn new(seq: u64, near: &[(u32, [f64; 2])]) -> Self {
+        let mut sorted: Vec<(u32, [f64; 2])> = near.to_vec();
+        sorted.sort_by(|a, b| {
+            a.1[0]
+                .hypot(a.1[1])
+                .total_cmp(&b.1[0].hypot(b.1[1]))
+                .then(a.0.cmp(&b.0))
+        });
+        let mut out = Self {
+            seq,
+            ..Self::default()
+        };
+        for (k, (id, rel)) in sorted.iter().take(MAX_NEIGHBOURS).enumerate() {
+            out.ids[k] = *id;
+            out.rel_x_m[k] = rel[0];
+            out.rel_y_m[k] = rel[1];
+            out.count += 1;
+        }
+        out
+    }
+
+    /// The entries in use, `(id, rel)`; a count above the capacity reads as the capacity.
+    pub fn entries(&self) -> impl Iterator<Item = (u32, [f64; 2])> + '_ {
+        let n = (self.count as usize).min(MAX_NEIGHBOURS);
+        (0..n).map(|k| (self.ids[k], [self.rel_x_m[k], self.rel_y_m[k]]))
+    }
+}
+
+impl OnboardPayload for NeighbourSample {
+    const TOPIC: &'static str = "neighbours";
+}
+
 /// A tick of the clock: in lockstep mode the simulator advances only when every node has
 /// answered the tick with a [`TickAck`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]

@@ -84,6 +84,9 @@ pub struct SimVehicle {
     status: VehicleStatus,
     /// Consecutive steps without a command.
     silent_steps: u64,
+    /// Whether a command ever reached it (the offboard-loss failsafe arms on the first one, as
+    /// PX4's does when offboard mode is entered).
+    commanded: bool,
 }
 
 impl SimVehicle {
@@ -137,6 +140,7 @@ impl Simulator {
                     },
                     status: VehicleStatus::Flying,
                     silent_steps: 0,
+                    commanded: false,
                 }
             })
             .collect();
@@ -198,14 +202,20 @@ impl Simulator {
 
     /// [`Simulator::step`] where `None` means no command reached vehicle i this step (its
     /// companion computer is gone). Such a vehicle hovers; after [`OFFBOARD_LOSS_S`] without a
-    /// command its autopilot lands it ([`VehicleStatus::Landing`], then
+    /// command (counted from its first command: before that it waits on the ground's word, as an
+    /// autopilot not yet in offboard mode does) its autopilot lands it ([`VehicleStatus::Landing`], then
     /// [`VehicleStatus::Landed`] after [`LANDING_S`]), as PX4's offboard-loss failsafe does.
     pub fn step_with(&mut self, commands: &[Option<BodyVelocity>]) -> Vec<usize> {
         let dt = self.config.dt_s;
         let now_s = (self.ticks + 1) as f64 * dt;
         for (i, v) in self.vehicles.iter_mut().enumerate() {
             let cmd = commands.get(i).copied().flatten();
-            v.silent_steps = if cmd.is_some() { 0 } else { v.silent_steps + 1 };
+            v.commanded |= cmd.is_some();
+            v.silent_steps = if cmd.is_some() || !v.commanded {
+                0
+            } else {
+                v.silent_steps + 1
+            };
             match v.status {
                 VehicleStatus::Flying => {
                     if v.silent_steps as f64 * dt >= OFFBOARD_LOSS_S - 1e-9 {
@@ -338,7 +348,14 @@ mod tests {
         let starts = [Pose2::new(3.0, 5.0, 0.0), Pose2::new(5.0, 5.0, 0.0)];
         let mut sim = Simulator::new(world, cfg, &starts, 1);
         let go = BodyVelocity::new(0.5, 0.0, 0.0);
-        // Vehicle 1 gets nothing: it holds for OFFBOARD_LOSS_S, lands for LANDING_S.
+        // Before its first command a vehicle waits (no failsafe yet).
+        for _ in 0..100 {
+            sim.step_with(&[Some(BodyVelocity::default()), None]);
+        }
+        assert_eq!(sim.vehicles()[1].status(), VehicleStatus::Flying);
+        sim.step_with(&[Some(BodyVelocity::default()), Some(BodyVelocity::default())]);
+        // Then vehicle 1 gets nothing: it holds for OFFBOARD_LOSS_S, lands for LANDING_S.
+        let t0 = sim.time_s();
         let mut landed_at = None;
         for _ in 0..200 {
             sim.step_with(&[Some(BodyVelocity::default()), None]);
@@ -347,10 +364,10 @@ mod tests {
                 break;
             }
         }
-        let t = landed_at.expect("it lands");
+        let t = landed_at.expect("it lands") - t0;
         assert!(
             (t - (OFFBOARD_LOSS_S + LANDING_S)).abs() <= 0.051,
-            "landed at {t}"
+            "landed {t} s after its last command"
         );
         assert_eq!(
             sim.vehicles()[1].state().pose.x_m,

@@ -19,7 +19,7 @@ use crate::walls::room_walls;
 pub const START_CLEARANCE_M: f64 = 0.30;
 
 /// The most start poses (vehicles) a map may name.
-pub const MAX_STARTS: usize = 16;
+pub const MAX_STARTS: usize = 64;
 
 /// The most rooms, doors, obstacles or extra walls a map may have, each (the checks compare
 /// elements pairwise; this keeps an absurd file from taking minutes to refuse).
