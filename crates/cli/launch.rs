@@ -203,6 +203,7 @@ pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> 
         listen: args.listen.clone(),
         connect: args.connect.clone(),
         multicast_scouting: false,
+        lease_ms: None,
     };
     let until = args
         .duration

@@ -182,6 +182,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<ExitCode> {
     let _router = ZenohOptions {
         mode: ZenohMode::Router,
         listen: vec![args.listen.clone()],
+        lease_ms: Some(scoutflow_transport::SWARM_LEASE_MS),
         ..ZenohOptions::default()
     }
     .open()

@@ -34,6 +34,7 @@ pub fn client_options(graph: &Graph) -> ZenohOptions {
         listen: Vec::new(),
         connect: vec![graph.network.listen.clone()],
         multicast_scouting: false,
+        lease_ms: None,
     }
 }
 

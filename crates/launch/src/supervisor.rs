@@ -238,6 +238,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
         listen: vec![graph.network.listen.clone()],
         connect: Vec::new(),
         multicast_scouting: false,
+        lease_ms: None,
     }
     .open()
     .with_context(|| {

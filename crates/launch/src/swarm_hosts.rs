@@ -26,8 +26,8 @@ use scoutflow_msg::Pose2;
 use scoutflow_runner::{MissionConfig, Sensed, SwarmVehicle, room_distances};
 use scoutflow_simulator::{Measurement, SimConfig, Simulator, VehicleStatus};
 use scoutflow_transport::{
-    MissionKeys, NeighbourSample, OnboardNode, PoseSample, VehicleScope, VelocitySetpoint,
-    ZenohMode, ZenohOptions,
+    MissionKeys, NeighbourSample, OnboardNode, PoseSample, SWARM_LEASE_MS, VehicleScope,
+    VelocitySetpoint, ZenohMode, ZenohOptions,
 };
 use scoutflow_vehicle::PoseNoise;
 use scoutflow_world::World;
@@ -123,6 +123,7 @@ fn client(connect: &str) -> anyhow::Result<zenoh::Session> {
     Ok(ZenohOptions {
         mode: ZenohMode::Client,
         connect: vec![connect.to_string()],
+        lease_ms: Some(SWARM_LEASE_MS),
         ..ZenohOptions::default()
     }
     .open()?)

@@ -114,7 +114,7 @@ const TABLE: &[(&str, Expect)] = &[
     ),
     (
         "no-starts",
-        Invalid(&[("starts", "no start pose; a map needs 1 to 16")]),
+        Invalid(&[("starts", "no start pose; a map needs 1 to 64")]),
     ),
     (
         "too-many-starts",

@@ -22,8 +22,8 @@ pub mod wire;
 
 pub use cleanup::{CleanupError, CleanupReport, clean_domain, leftover_files};
 pub use offboard::{
-    MissionKeys, OffboardError, Presence, StateQueryable, VehicleWatcher, WirePublisher,
-    WireSubscriber, ZenohMode, ZenohOptions, declare_alive, query_all, query_state,
+    MissionKeys, OffboardError, Presence, SWARM_LEASE_MS, StateQueryable, VehicleWatcher,
+    WirePublisher, WireSubscriber, ZenohMode, ZenohOptions, declare_alive, query_all, query_state,
 };
 pub use onboard::{
     OnboardError, OnboardNode, OnboardPublisher, OnboardSubscriber, VehicleScope,

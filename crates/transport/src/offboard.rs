@@ -82,7 +82,15 @@ pub struct ZenohOptions {
     pub connect: Vec<String>,
     /// Whether multicast scouting finds peers by itself (off for loopback tests).
     pub multicast_scouting: bool,
+    /// Link lease, milliseconds: a peer silent this long is dropped, and its liveliness tokens
+    /// with it (Zenoh's default, 10 s, when `None`). A closed socket (a process that dies on
+    /// the same host) is noticed at once either way; the lease is for a host that vanishes.
+    pub lease_ms: Option<u64>,
 }
+
+/// The link lease the swarm's sessions use, milliseconds: a vanished vehicle loses its claims
+/// within this (the swarm's goal is 2 s).
+pub const SWARM_LEASE_MS: u64 = 1500;
 
 impl ZenohOptions {
     /// The Zenoh configuration of these options.
@@ -107,6 +115,9 @@ impl ZenohOptions {
             "scouting/multicast/enabled",
             self.multicast_scouting.to_string(),
         )?;
+        if let Some(ms) = self.lease_ms {
+            set("transport/link/tx/lease", ms.to_string())?;
+        }
         Ok(config)
     }
 
@@ -487,4 +498,31 @@ pub fn query_all<T: WireMessage>(
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+
+    #[test]
+    fn the_lease_reaches_the_zenoh_config_and_a_session_opens_with_it() {
+        let opts = ZenohOptions {
+            lease_ms: Some(SWARM_LEASE_MS),
+            ..ZenohOptions::default()
+        };
+        let config = opts.to_config().unwrap();
+        assert_eq!(
+            config.get_json("transport/link/tx/lease").unwrap(),
+            SWARM_LEASE_MS.to_string()
+        );
+        let default = ZenohOptions::default().to_config().unwrap();
+        assert_eq!(
+            default.get_json("transport/link/tx/lease").unwrap(),
+            "10000",
+            "Zenoh's own default when none is set"
+        );
+        let session = opts.open().unwrap();
+        session.close().wait().unwrap();
+    }
 }
