@@ -439,7 +439,7 @@ enum PlanError {
     Transport(String),
 }
 
-fn vehicle_status(
+pub(crate) fn vehicle_status(
     t: f64,
     vehicle: u32,
     est: scoutflow_msg::Pose2,

@@ -27,7 +27,7 @@ use scoutflow_runner::{MissionConfig, Sensed, SwarmVehicle, room_distances};
 use scoutflow_simulator::{Measurement, SimConfig, Simulator, VehicleStatus};
 use scoutflow_transport::{
     MissionKeys, NeighbourSample, OnboardNode, PoseSample, SWARM_LEASE_MS, VehicleScope,
-    VelocitySetpoint, ZenohMode, ZenohOptions,
+    VelocitySetpoint, WirePublisher, ZenohMode, ZenohOptions,
 };
 use scoutflow_vehicle::PoseNoise;
 use scoutflow_world::World;
@@ -305,6 +305,12 @@ pub fn run_swarm_vehicle(run: &SwarmRun, id: u16, stop: &Shutdown) -> anyhow::Re
     let session = client(&run.connect)?;
     let keys = MissionKeys::new(&run.mission)?;
     let mut link = SwarmLink::open(&session, &keys, id, run.vehicles, &world)?;
+    // Progress for any ground station, as the graph's map manager publishes it.
+    let status = WirePublisher::<scoutflow_transport::VehicleStatus>::declare(
+        &session,
+        &keys.status(u32::from(id)),
+    )?;
+    let cell_area = scoutflow_map::CELL_SIZE_M * scoutflow_map::CELL_SIZE_M;
     let mut inbound = Vec::new();
     let mut outbox = Vec::new();
     let mut neighbours = NeighbourSample::default();
@@ -361,6 +367,22 @@ pub fn run_swarm_vehicle(run: &SwarmRun, id: u16, stop: &Shutdown) -> anyhow::Re
         }
         if pose.seq.is_multiple_of(10) {
             link.publish_map(vehicle.map_manager())?;
+        }
+        if pose.seq.is_multiple_of(20) {
+            let mode = match vehicle.map_manager().task() {
+                scoutflow_map_manager::Task::Idle => 0,
+                scoutflow_map_manager::Task::Search { .. } => 1,
+                scoutflow_map_manager::Task::Transit { .. } => 2,
+            };
+            status.send(&crate::hosts::vehicle_status(
+                pose.time_s,
+                u32::from(id),
+                pose.pose(),
+                vehicle.map_manager(),
+                mode,
+                None,
+                cell_area,
+            ))?;
         }
     }
     Ok(())
