@@ -207,7 +207,11 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<ExitCode> {
         if stop.requested() {
             vehicles.push(sim);
             stop_all(&mut vehicles);
-            anyhow::bail!("interrupted");
+            for s in &scopes {
+                clean_domain(s)?;
+            }
+            eprintln!("interrupted: every swarm process stopped, shared memory removed");
+            return Ok(ExitCode::from(130));
         }
         if let Some(s) = sim.try_wait()? {
             break s;
