@@ -68,3 +68,121 @@ fn four_vehicle_processes_finish_the_four_rooms_after_one_is_killed() {
         .unwrap_or_default();
     assert!(left.is_empty(), "left behind: {left:?}");
 }
+
+/// Lines of a child's stdout, through a channel.
+fn lines_of(child: &mut std::process::Child) -> std::sync::mpsc::Receiver<String> {
+    use std::io::BufRead;
+    let out = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for l in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+            if tx.send(l).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}
+
+/// The first number after `prefix` in a line, for lines that start with it.
+fn number_after(line: &str, prefix: &str) -> Option<usize> {
+    let rest = line.strip_prefix(prefix)?;
+    rest.split(|c: char| !c.is_ascii_digit())
+        .find(|t| !t.is_empty())?
+        .parse()
+        .ok()
+}
+
+#[test]
+fn a_killed_ground_station_gets_the_whole_map_back_from_the_vehicles() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let mission = format!("gsk{}", std::process::id());
+    let endpoint = free_endpoint();
+    let exe = env!("CARGO_BIN_EXE_scoutflow");
+    let mut swarm = Command::new(exe)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "swarm",
+            "--vehicles",
+            "3",
+            "--speed",
+            "3",
+            "--time-limit",
+            "200",
+            "--mission",
+            &mission,
+            "--listen",
+            &endpoint,
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let station = || {
+        Command::new(exe)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args([
+                "ground-station",
+                "--connect",
+                &endpoint,
+                "--mission",
+                &mission,
+                "--map",
+                "maps/case3-four-rooms.yaml",
+                "--vehicles",
+                "3",
+                "--duration",
+                "30",
+            ])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    // The router comes up with the launcher; a client that finds none gives up at once.
+    std::thread::sleep(Duration::from_secs(2));
+    // The first station follows the map until it holds a good part of it, then dies (SIGKILL).
+    let mut first = station();
+    let rx = lines_of(&mut first);
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut held = 0;
+    while held < 150 {
+        assert!(
+            Instant::now() < deadline,
+            "the first station held {held} cells"
+        );
+        if let Ok(l) = rx.recv_timeout(Duration::from_millis(200))
+            && let Some(n) = number_after(&l, "merged map: ")
+        {
+            held = held.max(n);
+        }
+    }
+    first.kill().unwrap();
+    first.wait().unwrap();
+    // A new station gets at least as much back at once from the vehicles' map queryables.
+    let mut second = station();
+    let rx = lines_of(&mut second);
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let recovered = loop {
+        assert!(
+            Instant::now() < deadline,
+            "the new station recovered nothing"
+        );
+        if let Ok(l) = rx.recv_timeout(Duration::from_millis(200))
+            && l.starts_with("merged map: recovered")
+            && let Some(all) = l.rsplit(", ").next().and_then(|t| number_after(t, ""))
+        {
+            break all;
+        }
+    };
+    second.kill().unwrap();
+    second.wait().unwrap();
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(swarm.id()).unwrap());
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
+    swarm.wait().unwrap();
+    assert!(
+        recovered >= held,
+        "the restarted station recovered {recovered} cells, the killed one held {held}"
+    );
+}

@@ -193,13 +193,36 @@ pub struct GroundStationArgs {
     /// Stop after this many wall seconds (default: until Ctrl-C).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// A swarm's map file: also hold the swarm's merged map (gathered whole from the vehicles
+    /// when the station starts or comes back, then followed from their deltas).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// With --map: vehicles in the swarm (messages naming others are refused).
+    #[arg(long, default_value_t = 64)]
+    pub vehicles: u16,
 }
 
 /// Runs `ground-station`.
 pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> {
     let shutdown = Shutdown::on_signals().context("installing the signal handlers")?;
+    let swarm = match &args.map {
+        Some(path) => {
+            let map = scoutflow_map::load_map(path)?;
+            let world = scoutflow_world::World::new(map, scoutflow_world::WorldConfig::default());
+            Some(scoutflow_launch::ground::SwarmMapOptions {
+                world: Arc::new(world),
+                vehicles: args.vehicles,
+            })
+        }
+        None => None,
+    };
     let opts = ZenohOptions {
-        mode: ZenohMode::Peer,
+        // A client of the router reaches the vehicles' map queryables; a peer did not (docs/transport.md).
+        mode: if swarm.is_some() && args.listen.is_empty() {
+            ZenohMode::Client
+        } else {
+            ZenohMode::Peer
+        },
         listen: args.listen.clone(),
         connect: args.connect.clone(),
         multicast_scouting: false,
@@ -208,8 +231,14 @@ pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> 
     let until = args
         .duration
         .map(|s| Instant::now() + Duration::from_secs_f64(s.max(0.0)));
-    let gs =
-        scoutflow_launch::ground::follow(&opts, &args.mission, args.print_every, until, &shutdown)?;
+    let gs = scoutflow_launch::ground::follow(
+        &opts,
+        &args.mission,
+        args.print_every,
+        until,
+        &shutdown,
+        swarm.as_ref(),
+    )?;
     println!(
         "ground station: saw {} vehicle(s){}",
         gs.vehicles().len(),

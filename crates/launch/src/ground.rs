@@ -15,6 +15,7 @@ use scoutflow_transport::{
 };
 
 use crate::Shutdown;
+use crate::ground_map::GroundMap;
 
 fn print_state(state: &MissionState) {
     let searched: Vec<String> = state
@@ -32,14 +33,28 @@ fn print_state(state: &MissionState) {
     );
 }
 
+/// A swarm's map to hold: the world it is of, and the swarm's size (for the checks).
+pub struct SwarmMapOptions {
+    /// The world of the mission's map.
+    pub world: std::sync::Arc<scoutflow_world::World>,
+    /// Vehicles in the swarm (ids 0 to this - 1).
+    pub vehicles: u16,
+}
+
+/// How often the merged map's size is printed, wall seconds.
+const MAP_LINE_EVERY: Duration = Duration::from_secs(1);
+
 /// Follows mission `mission` over the Zenoh network of `options`, printing what happens, until
-/// a stop is requested or `until` passes; returns what it saw.
+/// a stop is requested or `until` passes; returns what it saw. With `swarm`, it also holds the
+/// swarm's merged map ([`GroundMap`]): gathered whole from the vehicles when it starts (and when
+/// a vehicle comes back), followed from the deltas, answered on `swarm/map`.
 pub fn follow(
     options: &ZenohOptions,
     mission: &str,
     print_every_s: f64,
     until: Option<Instant>,
     shutdown: &Shutdown,
+    swarm: Option<&SwarmMapOptions>,
 ) -> anyhow::Result<GroundStation> {
     let session = options
         .open()
@@ -55,7 +70,33 @@ pub fn follow(
     );
     let mut ask_state = true;
     let mut reported_drops = 0;
+    let mut map = match swarm {
+        Some(o) => Some(GroundMap::open(&session, &keys, o.vehicles, &o.world)?),
+        None => None,
+    };
+    let mut last_map_line: Option<Instant> = None;
+    let mut printed_cells = usize::MAX;
     while !shutdown.requested() && until.is_none_or(|u| Instant::now() < u) {
+        if ask_state && let Some(m) = map.as_mut() {
+            let new = m.recover(&session, Duration::from_millis(500))?;
+            println!(
+                "merged map: recovered {new} cells from the vehicles, {} in all",
+                m.map().count()
+            );
+        }
+        if let Some(m) = map.as_mut() {
+            m.poll()?;
+            let count = m.map().count();
+            if count != printed_cells && last_map_line.is_none_or(|t| t.elapsed() >= MAP_LINE_EVERY)
+            {
+                println!(
+                    "merged map: {count} cells; refused {}",
+                    m.rejections().total()
+                );
+                printed_cells = count;
+                last_map_line = Some(Instant::now());
+            }
+        }
         if ask_state {
             ask_state = false;
             if let Some(state) = query_state::<MissionState>(
