@@ -186,3 +186,106 @@ fn a_killed_ground_station_gets_the_whole_map_back_from_the_vehicles() {
         "the restarted station recovered {recovered} cells, the killed one held {held}"
     );
 }
+
+/// One HTTP GET, the whole answer.
+fn http_get(addr: &str, path: &str) -> Option<String> {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).ok()?;
+    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes())
+        .ok()?;
+    let mut out = String::new();
+    s.read_to_string(&mut out).ok()?;
+    Some(out)
+}
+
+#[test]
+fn the_ground_station_serves_the_swarm_as_json_and_a_live_page() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let mission = format!("gsh{}", std::process::id());
+    let endpoint = free_endpoint();
+    let http = free_endpoint().replace("tcp/", "");
+    let exe = env!("CARGO_BIN_EXE_scoutflow");
+    let mut swarm = Command::new(exe)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "swarm",
+            "--vehicles",
+            "3",
+            "--speed",
+            "3",
+            "--time-limit",
+            "200",
+            "--mission",
+            &mission,
+            "--listen",
+            &endpoint,
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    let mut gs = Command::new(exe)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "ground-station",
+            "--connect",
+            &endpoint,
+            "--mission",
+            &mission,
+            "--map",
+            "maps/case3-four-rooms.yaml",
+            "--vehicles",
+            "3",
+            "--http",
+            &http,
+            "--duration",
+            "30",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // The JSON status fills in: three live vehicles with poses, and cells in the merged map.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let status = loop {
+        assert!(Instant::now() < deadline, "no full status within 20 s");
+        std::thread::sleep(Duration::from_millis(200));
+        let Some(answer) = http_get(&http, "/status") else {
+            continue;
+        };
+        let Some((_, body)) = answer.split_once("\r\n\r\n") else {
+            continue;
+        };
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(body) else {
+            continue;
+        };
+        let ready = v["vehicles"].as_array().is_some_and(|vs| {
+            vs.len() == 3
+                && vs
+                    .iter()
+                    .all(|x| x["alive"] == true && x["status"].is_object())
+        }) && v["merged_cells"].as_u64().is_some_and(|c| c > 0);
+        if ready {
+            break v;
+        }
+    };
+    assert_eq!(status["mission"], mission.as_str());
+    for v in status["vehicles"].as_array().unwrap() {
+        assert!(v["status"]["pose"]["x_m"].is_number(), "{v}");
+        assert!(
+            v["status"]["rooms"]
+                .as_array()
+                .is_some_and(|r| r.len() == 4),
+            "{v}"
+        );
+    }
+    let page = http_get(&http, "/").unwrap();
+    assert!(page.starts_with("HTTP/1.1 200 OK") && page.contains("fetch('/status')"));
+    gs.kill().unwrap();
+    gs.wait().unwrap();
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(swarm.id()).unwrap());
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
+    swarm.wait().unwrap();
+}

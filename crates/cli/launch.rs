@@ -200,6 +200,10 @@ pub struct GroundStationArgs {
     /// With --map: vehicles in the swarm (messages naming others are refused).
     #[arg(long, default_value_t = 64)]
     pub vehicles: u16,
+    /// Serve a live page (`/`) and the JSON status (`/status`) on this address, for example
+    /// 127.0.0.1:8080.
+    #[arg(long)]
+    pub http: Option<String>,
 }
 
 /// Runs `ground-station`.
@@ -231,6 +235,19 @@ pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> 
     let until = args
         .duration
         .map(|s| Instant::now() + Duration::from_secs_f64(s.max(0.0)));
+    let http = match &args.http {
+        Some(addr) => {
+            let server = scoutflow_launch::http_status::StatusServer::start(addr)
+                .with_context(|| format!("serving HTTP on {addr}"))?;
+            println!(
+                "ground station: live page http://{}/ , JSON status http://{}/status",
+                server.addr(),
+                server.addr()
+            );
+            Some(server)
+        }
+        None => None,
+    };
     let gs = scoutflow_launch::ground::follow(
         &opts,
         &args.mission,
@@ -238,6 +255,7 @@ pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> 
         until,
         &shutdown,
         swarm.as_ref(),
+        http.as_ref(),
     )?;
     println!(
         "ground station: saw {} vehicle(s){}",

@@ -16,6 +16,43 @@ use scoutflow_transport::{
 
 use crate::Shutdown;
 use crate::ground_map::GroundMap;
+use crate::http_status::StatusServer;
+
+#[derive(serde::Serialize)]
+struct StatusJson<'a> {
+    mission: &'a str,
+    vehicles: Vec<VehicleJson<'a>>,
+    merged_cells: Option<usize>,
+    refused: Option<u64>,
+}
+
+#[derive(serde::Serialize)]
+struct VehicleJson<'a> {
+    id: u32,
+    alive: bool,
+    joins: u32,
+    status: Option<&'a VehicleStatus>,
+}
+
+/// The station's view as the JSON of `GET /status`.
+fn status_json(mission: &str, gs: &GroundStation, map: Option<&GroundMap>) -> String {
+    let doc = StatusJson {
+        mission,
+        vehicles: gs
+            .vehicles()
+            .iter()
+            .map(|(&id, v)| VehicleJson {
+                id,
+                alive: v.alive,
+                joins: v.joins,
+                status: v.status.as_ref(),
+            })
+            .collect(),
+        merged_cells: map.map(|m| m.map().count()),
+        refused: map.map(|m| m.rejections().total()),
+    };
+    serde_json::to_string(&doc).unwrap_or_else(|_| "{}".to_string())
+}
 
 fn print_state(state: &MissionState) {
     let searched: Vec<String> = state
@@ -55,6 +92,7 @@ pub fn follow(
     until: Option<Instant>,
     shutdown: &Shutdown,
     swarm: Option<&SwarmMapOptions>,
+    http: Option<&StatusServer>,
 ) -> anyhow::Result<GroundStation> {
     let session = options
         .open()
@@ -119,6 +157,10 @@ pub fn follow(
             for r in gs.on_status(s) {
                 println!("{r}");
             }
+        }
+        if let Some(server) = http {
+            let json = status_json(mission, &gs, map.as_ref());
+            server.set(json);
         }
         let dropped = status.drops().total() + drops.snapshot().total();
         if dropped > reported_drops {

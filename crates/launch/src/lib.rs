@@ -9,6 +9,7 @@
 //!   node as a process, shows their health, restarts them per their policy, shuts everything
 //!   down on Ctrl-C or SIGTERM and removes the shared-memory files.
 //! - [`ground`]: the ground-station process (`scoutflow ground-station --connect ...`).
+//! - [`http_status`]: the ground station's JSON status endpoint and live page.
 //! - [`ground_map`]: the ground station's merged copy of the swarm's map, recovered whole from
 //!   the vehicles when it starts or comes back.
 //! - [`swarm_link`]: one swarm vehicle's map deltas, claims and poses over Zenoh, checked on
@@ -31,6 +32,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 pub mod ground;
 pub mod ground_map;
 pub mod hosts;
+pub mod http_status;
 pub mod policies;
 pub mod ports;
 pub mod supervisor;
