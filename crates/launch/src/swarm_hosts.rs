@@ -369,11 +369,7 @@ pub fn run_swarm_vehicle(run: &SwarmRun, id: u16, stop: &Shutdown) -> anyhow::Re
             link.publish_map(vehicle.map_manager())?;
         }
         if pose.seq.is_multiple_of(20) {
-            let mode = match vehicle.map_manager().task() {
-                scoutflow_map_manager::Task::Idle => 0,
-                scoutflow_map_manager::Task::Search { .. } => 1,
-                scoutflow_map_manager::Task::Transit { .. } => 2,
-            };
+            let mode = vehicle.map_manager().task().mode();
             status.send(&crate::hosts::vehicle_status(
                 pose.time_s,
                 u32::from(id),

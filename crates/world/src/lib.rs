@@ -310,16 +310,7 @@ impl Exploration {
     /// every room (a noisy pose). `world` must be the world this was made from; a non-finite
     /// position marks nothing.
     pub fn mark_seen(&mut self, world: &World, position: Vec2) -> usize {
-        if !(position[0].is_finite() && position[1].is_finite()) {
-            return 0;
-        }
-        self.rooms
-            .iter_mut()
-            .enumerate()
-            .map(|(room, state)| {
-                exploration::mark_seen_room(state, world, room, position, &mut |_| {})
-            })
-            .sum()
+        self.mark_seen_with(world, position, &mut |_, _| {})
     }
 
     /// [`Exploration::mark_seen`] that also calls `on_new(room, cell)` for each newly explored

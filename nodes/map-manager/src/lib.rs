@@ -65,6 +65,18 @@ pub enum Task {
     },
 }
 
+impl Task {
+    /// The task as the one number the trace, the status and the swarm's poses carry: 0 idle,
+    /// 1 search, 2 transit.
+    pub fn mode(&self) -> u8 {
+        match self {
+            Task::Idle => 0,
+            Task::Search { .. } => 1,
+            Task::Transit { .. } => 2,
+        }
+    }
+}
+
 /// The local planner's input the map manager made this tick.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LocalObservation {

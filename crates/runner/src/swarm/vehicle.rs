@@ -283,11 +283,7 @@ impl SwarmVehicle {
             vehicle: self.id,
             position: est.position(),
             yaw_rad: est.yaw_rad,
-            mode: match self.mm.task() {
-                Task::Idle => 0,
-                Task::Search { .. } => 1,
-                Task::Transit { .. } => 2,
-            },
+            mode: self.mm.task().mode(),
         });
         if tick.is_multiple_of(self.share_every_ticks) {
             let delta = MapDelta {
