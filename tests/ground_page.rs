@@ -1,12 +1,19 @@
-//! The ground station's live page in a real browser (Debian's headless Chromium): it loads,
-//! its script fetches the status, and the vehicles it shows move. Needs `/usr/bin/chromium`
-//! (`.ci/run` installs it and sets SCOUTFLOW_REQUIRE_BROWSER=1, so there a missing browser
-//! fails the test; elsewhere the test says it did not run).
+//! The ground station's live page in a real browser (Debian's headless Chromium, driven over
+//! the DevTools protocol): with a swarm that holds for the start order, the page loads and
+//! draws the map and the waiting vehicles; a click on Start sets them moving, with their rays
+//! and the explored cells drawn; a screenshot is taken; a click on Abort makes them hover and
+//! ends the mission. Needs `/usr/bin/chromium` (`.ci/run` installs it and sets
+//! SCOUTFLOW_REQUIRE_BROWSER=1, so there a missing browser fails the test; elsewhere the test
+//! says it did not run).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use std::net::TcpStream;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use base64::Engine as _;
+use serde_json::{Value, json};
 
 const CHROMIUM: &str = "/usr/bin/chromium";
 
@@ -18,50 +25,165 @@ fn free_port() -> u16 {
         .port()
 }
 
-/// Runs headless Chromium on `url` with `extra` flags and a fresh profile; returns stdout.
-fn chromium(url: &str, extra: &[&str], profile: &Path) -> String {
-    let out = Command::new(CHROMIUM)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--virtual-time-budget=3000",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .args(extra)
-        .arg(url)
-        .stderr(Stdio::null())
-        .output()
-        .unwrap();
-    String::from_utf8_lossy(&out.stdout).into_owned()
+/// Kills a child process when dropped (the test's processes never outlive it).
+struct Killed(Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
 }
 
-/// The x cell of vehicle `id` in the page's table, as the page shows it.
-fn shown_x(dom: &str, id: u32) -> Option<String> {
-    let row = dom.split(&format!("<td>uav{id}</td>")).nth(1)?;
-    let cells: Vec<&str> = row
-        .split("<td")
-        .skip(1)
-        .take(4)
-        .map(|c| {
-            c.split('>')
-                .nth(1)
-                .unwrap_or("")
-                .split('<')
-                .next()
-                .unwrap_or("")
-        })
-        .collect();
-    cells.get(3).map(|s| s.to_string())
+/// Headless Chromium and one page of it, over the DevTools protocol (a WebSocket).
+struct Browser {
+    _process: Killed,
+    ws: tungstenite::WebSocket<TcpStream>,
+    session: String,
+    next_id: u64,
 }
+
+impl Browser {
+    fn launch(profile: &Path) -> Self {
+        std::fs::create_dir_all(profile).unwrap();
+        let process = Killed(
+            Command::new(CHROMIUM)
+                .args([
+                    "--headless",
+                    "--no-sandbox",
+                    "--disable-gpu",
+                    "--disable-quic",
+                    "--no-first-run",
+                    "--disable-background-networking",
+                    "--disable-component-update",
+                    "--disable-sync",
+                    "--remote-debugging-port=0",
+                    "--window-size=1280,800",
+                ])
+                .arg(format!("--user-data-dir={}", profile.display()))
+                .arg("about:blank")
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap(),
+        );
+        // Chromium writes its DevTools port and browser path there once it listens.
+        let port_file = profile.join("DevToolsActivePort");
+        let deadline = Instant::now() + Duration::from_secs(30);
+        let (port, path) = loop {
+            if let Ok(text) = std::fs::read_to_string(&port_file) {
+                let mut lines = text.lines();
+                if let (Some(p), Some(path)) = (lines.next(), lines.next()) {
+                    break (p.trim().to_string(), path.trim().to_string());
+                }
+            }
+            assert!(Instant::now() < deadline, "Chromium gave no DevTools port");
+            std::thread::sleep(Duration::from_millis(100));
+        };
+        let stream = TcpStream::connect(format!("127.0.0.1:{port}")).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(20)))
+            .unwrap();
+        let (ws, _) = tungstenite::client(format!("ws://127.0.0.1:{port}{path}"), stream).unwrap();
+        let mut b = Self {
+            _process: process,
+            ws,
+            session: String::new(),
+            next_id: 0,
+        };
+        let target = b.call("Target.createTarget", json!({"url": "about:blank"}));
+        let target_id = target["targetId"].as_str().unwrap().to_string();
+        let attached = b.call(
+            "Target.attachToTarget",
+            json!({"targetId": target_id, "flatten": true}),
+        );
+        b.session = attached["sessionId"].as_str().unwrap().to_string();
+        b
+    }
+
+    /// Sends one DevTools command (to the page once attached) and returns its result.
+    fn call(&mut self, method: &str, params: Value) -> Value {
+        self.next_id += 1;
+        let id = self.next_id;
+        let mut msg = json!({"id": id, "method": method, "params": params});
+        if !self.session.is_empty() {
+            msg["sessionId"] = json!(self.session);
+        }
+        self.ws
+            .send(tungstenite::Message::text(msg.to_string()))
+            .unwrap();
+        loop {
+            let reply = self.ws.read().unwrap();
+            let tungstenite::Message::Text(text) = reply else {
+                continue;
+            };
+            let v: Value = serde_json::from_str(text.as_str()).unwrap();
+            if v["id"].as_u64() == Some(id) {
+                assert!(v.get("error").is_none(), "{method}: {v}");
+                return v["result"].clone();
+            }
+        }
+    }
+
+    /// Evaluates `expr` in the page and returns its value.
+    fn eval(&mut self, expr: &str) -> Value {
+        let r = self.call(
+            "Runtime.evaluate",
+            json!({"expression": expr, "returnByValue": true, "awaitPromise": true}),
+        );
+        r["result"]["value"].clone()
+    }
+
+    /// Waits until `expr` is true in the page; panics with `what` after `within`.
+    fn wait_for(&mut self, expr: &str, within: Duration, what: &str) {
+        let deadline = Instant::now() + within;
+        while self.eval(expr) != json!(true) {
+            let status = self.eval("JSON.stringify(window.scoutflow)");
+            assert!(Instant::now() < deadline, "{what}; page state: {status}");
+            std::thread::sleep(Duration::from_millis(250));
+        }
+    }
+
+    /// Clicks the middle of the element `id` with the mouse, as a user does.
+    fn click(&mut self, id: &str) {
+        let rect = self.eval(&format!(
+            "(() => {{ const r = document.getElementById('{id}').getBoundingClientRect(); \
+             return [r.x + r.width / 2, r.y + r.height / 2]; }})()"
+        ));
+        let (x, y) = (rect[0].as_f64().unwrap(), rect[1].as_f64().unwrap());
+        for kind in ["mousePressed", "mouseReleased"] {
+            self.call(
+                "Input.dispatchMouseEvent",
+                json!({"type": kind, "x": x, "y": y, "button": "left", "clickCount": 1}),
+            );
+        }
+    }
+
+    fn screenshot(&mut self) -> Vec<u8> {
+        let r = self.call("Page.captureScreenshot", json!({"format": "png"}));
+        base64::engine::general_purpose::STANDARD
+            .decode(r["data"].as_str().unwrap())
+            .unwrap()
+    }
+}
+
+/// The vehicles' shown positions, by id.
+fn positions(b: &mut Browser) -> Vec<(f64, f64)> {
+    let v =
+        b.eval("window.scoutflow.status.vehicles.map(v => [v.status.pose.x_m, v.status.pose.y_m])");
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
+        .collect()
+}
+
+const ALL_WAITING: &str = "!!(window.scoutflow.status && window.scoutflow.status.vehicles.length === 3 && \
+    window.scoutflow.status.vehicles.every(v => v.alive && v.status && v.status.mode === 'Waiting') && \
+    window.scoutflow.drawn.vehicles === 3)";
 
 #[test]
-fn the_live_page_shows_the_swarm_moving_in_a_real_browser() {
+fn the_live_page_starts_and_aborts_the_swarm_in_a_real_browser() {
     if !Path::new(CHROMIUM).exists() {
         assert!(
             std::env::var_os("SCOUTFLOW_REQUIRE_BROWSER").is_none(),
@@ -74,82 +196,146 @@ fn the_live_page_shows_the_swarm_moving_in_a_real_browser() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let http = format!("127.0.0.1:{}", free_port());
     let exe = env!("CARGO_BIN_EXE_scoutflow");
-    let mut swarm = Command::new(exe)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
-            "swarm",
-            "--vehicles",
-            "3",
-            "--speed",
-            "2",
-            "--time-limit",
-            "300",
-            "--mission",
-            &mission,
-            "--listen",
-            &endpoint,
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut swarm = Killed(
+        Command::new(exe)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args([
+                "swarm",
+                "--vehicles",
+                "3",
+                "--speed",
+                "2",
+                "--hold",
+                "--time-limit",
+                "300",
+                "--mission",
+                &mission,
+                "--listen",
+                &endpoint,
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
     std::thread::sleep(Duration::from_secs(2));
-    let mut gs = Command::new(exe)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
-            "ground-station",
-            "--connect",
-            &endpoint,
-            "--mission",
-            &mission,
-            "--map",
-            "maps/case3-four-rooms.yaml",
-            "--vehicles",
-            "3",
-            "--http",
-            &http,
-            "--duration",
-            "60",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_secs(2));
+    let _gs = Killed(
+        Command::new(exe)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args([
+                "ground-station",
+                "--connect",
+                &endpoint,
+                "--mission",
+                &mission,
+                "--map",
+                "maps/case3-four-rooms.yaml",
+                "--vehicles",
+                "3",
+                "--http",
+                &http,
+                "--duration",
+                "120",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(&mission);
-    std::fs::create_dir_all(&dir).unwrap();
+    let mut b = Browser::launch(&dir.join("profile"));
+    // The station may still be starting: load the page until it answers.
     let url = format!("http://{http}/");
-    let first = chromium(&url, &["--dump-dom"], &dir.join("profile-1"));
-    std::thread::sleep(Duration::from_secs(3));
-    let second = chromium(&url, &["--dump-dom"], &dir.join("profile-2"));
-    let shot = dir.join("ground-station.png");
-    chromium(
-        &url,
-        &[
-            &format!("--screenshot={}", shot.display()),
-            "--window-size=1000,500",
-        ],
-        &dir.join("profile-3"),
-    );
-    gs.kill().unwrap();
-    gs.wait().unwrap();
-    let pid = nix::unistd::Pid::from_raw(i32::try_from(swarm.id()).unwrap());
-    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
-    swarm.wait().unwrap();
-
-    assert!(first.contains(&format!("mission {mission}")), "{first}");
-    for id in 0..3 {
-        assert!(first.contains(&format!("<td>uav{id}</td>")), "{first}");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        b.call("Page.navigate", json!({"url": url}));
+        std::thread::sleep(Duration::from_millis(500));
+        if b.eval("!!document.getElementById('start')") == json!(true) {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the page never loaded from {url}"
+        );
     }
-    let moved = (0..3).any(|id| {
-        let (a, b) = (shown_x(&first, id), shown_x(&second, id));
-        a.is_some() && b.is_some() && a != b
-    });
-    assert!(
-        moved,
-        "no vehicle moved between the two loads:\n{first}\n{second}"
+
+    // Held: the map is drawn, the three vehicles wait at their starts, nothing is explored.
+    b.wait_for(
+        ALL_WAITING,
+        Duration::from_secs(30),
+        "the three vehicles never showed as waiting",
     );
-    let png = std::fs::read(&shot).unwrap();
-    assert_eq!(&png[1..4], b"PNG", "a screenshot was taken");
-    eprintln!("screenshot: {}", shot.display());
+    let drawn = b.eval("window.scoutflow.drawn");
+    assert!(drawn["walls"].as_u64().unwrap() >= 4, "{drawn}");
+    assert_eq!(drawn["explored"], json!(0), "{drawn}");
+    let before = positions(&mut b);
+    std::thread::sleep(Duration::from_secs(2));
+    b.wait_for(
+        ALL_WAITING,
+        Duration::from_secs(5),
+        "left the waiting state unordered",
+    );
+    let held = positions(&mut b);
+    for (p, q) in before.iter().zip(&held) {
+        assert!(
+            (p.0 - q.0).hypot(p.1 - q.1) < 0.05,
+            "moved while held: {p:?} -> {q:?}"
+        );
+    }
+
+    // Start: the vehicles move, their rays and the explored cells are drawn.
+    b.click("start");
+    b.wait_for(
+        "document.getElementById('order').textContent === 'start sent'",
+        Duration::from_secs(5),
+        "the Start button sent nothing",
+    );
+    b.wait_for(
+        "window.scoutflow.status.vehicles.every(v => ['Searching', 'Transit'].includes(v.status.mode)) && \
+         window.scoutflow.drawn.rays >= 36 && window.scoutflow.drawn.explored > 20",
+        Duration::from_secs(30),
+        "the vehicles did not start searching",
+    );
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let flying = positions(&mut b);
+        let moved = held
+            .iter()
+            .zip(&flying)
+            .filter(|(p, q)| (p.0 - q.0).hypot(p.1 - q.1) > 0.5)
+            .count();
+        if moved == 3 {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "vehicles moved: {moved} of 3 ({held:?} -> {flying:?})"
+        );
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    let png = b.screenshot();
+    assert_eq!(&png[1..4], b"PNG");
+    let shot = dir.join("ground-station.png");
+    std::fs::write(&shot, &png).unwrap();
+    eprintln!("screenshot: {} ({} bytes)", shot.display(), png.len());
+
+    // Abort: every vehicle hovers, the mission ends with status 3.
+    b.click("abort");
+    b.wait_for(
+        "window.scoutflow.status.vehicles.every(v => v.status.mode === 'Aborted')",
+        Duration::from_secs(15),
+        "the vehicles did not abort",
+    );
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let code = loop {
+        if let Some(s) = swarm.0.try_wait().unwrap() {
+            break s.code();
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the swarm did not end after the abort"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert_eq!(code, Some(3), "an aborted swarm exits with 3");
 }

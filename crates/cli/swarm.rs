@@ -18,7 +18,10 @@ use scoutflow_transport::{VehicleScope, ZenohMode, ZenohOptions, clean_domain};
 /// liveliness), through the router this command opens. Realtime: the simulator steps on the wall
 /// clock, `--speed` times real time. `--kill 1@30` kills vehicle 1's process (SIGKILL) at 30 s
 /// of simulated time; its autopilot lands it and the others take its rooms. Prints the
-/// simulator's report; exit status 0 when every room was searched, 2 when not.
+/// simulator's report; exit status 0 when every room was searched, 2 when not, 3 when a ground
+/// station aborted the mission. With `--hold` the vehicles wait for a ground station's start
+/// order (`scoutflow ground-station --connect tcp/127.0.0.1:7460 --mission swarm --map MAP
+/// --http 127.0.0.1:8080`, then the page's Start button).
 ///
 /// Examples:
 ///   scoutflow swarm --map maps/case3-four-rooms.yaml --vehicles 4
@@ -55,6 +58,11 @@ pub struct SwarmArgs {
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Vehicles hover at their starts until a ground station orders the start (the live page's
+    /// Start button, `POST /mission/start`); without it they start at once. An abort order
+    /// makes them hover and ends the mission 2 s later (exit status 3).
+    #[arg(long)]
+    pub hold: bool,
 }
 
 /// One process of a launched swarm (started by `scoutflow swarm`).
@@ -78,6 +86,8 @@ pub struct SwarmNodeArgs {
     connect: String,
     #[arg(long)]
     mission: String,
+    #[arg(long)]
+    hold: bool,
 }
 
 fn run_of(a: &SwarmNodeArgs) -> SwarmRun {
@@ -90,6 +100,7 @@ fn run_of(a: &SwarmNodeArgs) -> SwarmRun {
         speed: a.speed,
         time_limit_s: a.time_limit,
         connect: a.connect.clone(),
+        hold: a.hold,
     }
 }
 
@@ -123,6 +134,9 @@ fn node_cmd(exe: &std::path::Path, a: &SwarmArgs, role: &str) -> Command {
         .args(["--mission", &a.mission]);
     if a.noisy {
         c.arg("--noisy");
+    }
+    if a.hold {
+        c.arg("--hold");
     }
     c
 }
@@ -249,6 +263,8 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<ExitCode> {
             report.vehicles,
             if report.completed {
                 "completed"
+            } else if report.aborted {
+                "ABORTED by the ground station"
             } else {
                 "NOT completed"
             },
@@ -264,6 +280,8 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<ExitCode> {
     }
     Ok(if report.completed {
         ExitCode::SUCCESS
+    } else if report.aborted {
+        ExitCode::from(3)
     } else {
         ExitCode::from(2)
     })

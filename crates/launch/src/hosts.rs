@@ -440,6 +440,7 @@ enum PlanError {
     Transport(String),
 }
 
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn vehicle_status(
     t: f64,
     vehicle: u32,
@@ -448,6 +449,7 @@ pub(crate) fn vehicle_status(
     mode: u8,
     ended: Option<MapAction>,
     cell_area: f64,
+    rays_m: &[f32],
 ) -> VehicleStatus {
     let obs = mm.global_observation();
     let world_rooms = obs.searched.len();
@@ -471,6 +473,7 @@ pub(crate) fn vehicle_status(
                 searched: obs.searched[r],
             })
             .collect(),
+        rays_m: rays_m.to_vec(),
     }
 }
 
@@ -590,6 +593,7 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
                     tick.mode,
                     ended,
                     CELL_SIZE_M * CELL_SIZE_M,
+                    tick.local.hazard_rays(),
                 ))?;
             }
             state.time_s = t;

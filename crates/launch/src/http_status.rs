@@ -4,8 +4,14 @@
 //!
 //! - `GET /status`: the station's view as JSON (vehicles with their latest status and link
 //!   state, the merged map's size).
-//! - `GET /`: a page that polls `/status` twice a second and shows each vehicle's state,
-//!   position, heading and the per-room progress.
+//! - `GET /map`: the mission's map (walls, obstacles, rooms and their cells), when the station
+//!   holds it (`--map`); 404 otherwise.
+//! - `GET /`: a page that polls `/status` twice a second and draws the map, the merged explored
+//!   cells, each vehicle with its heading and hazard rays, and lists each vehicle's state, link
+//!   health and per-room progress.
+//! - `POST /mission/start`, `POST /mission/abort`: queue a mission order for the station to send
+//!   to every vehicle (the page's buttons). Bind the server to loopback (the default in the
+//!   docs) or a network you trust: it has no authentication of its own.
 
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
@@ -14,49 +20,36 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+use scoutflow_transport::MissionOrder;
+
 /// The largest request the server reads, bytes.
 pub const MAX_REQUEST_BYTES: usize = 8 * 1024;
 
 /// How long a client may take to send its request.
 const READ_TIMEOUT: Duration = Duration::from_secs(1);
 
-const PAGE: &str = r#"<!doctype html>
-<html><head><meta charset="utf-8"><title>Scoutflow ground station</title>
-<style>body{font-family:sans-serif;margin:1em}table{border-collapse:collapse}
-td,th{border:1px solid #ccc;padding:2px 8px;text-align:right}.down{color:#b00}</style></head>
-<body><h1>Scoutflow ground station</h1><p id="mission"></p>
-<table id="vehicles"><thead><tr><th>vehicle</th><th>link</th><th>mode</th><th>t (s)</th>
-<th>x (m)</th><th>y (m)</th><th>heading (deg)</th><th>rooms searched</th></tr></thead>
-<tbody></tbody></table><p id="map"></p>
-<script>
-async function tick(){
-  try{
-    const s = await (await fetch('/status')).json();
-    document.getElementById('mission').textContent = 'mission ' + s.mission;
-    const rows = s.vehicles.map(v => {
-      const st = v.status;
-      const done = st ? st.rooms.filter(r => r.searched).length + ' of ' + st.rooms.length : '-';
-      return '<tr><td>uav' + v.id + '</td><td class="' + (v.alive ? '' : 'down') + '">' +
-        (v.alive ? 'up' : 'down') + '</td><td>' + (st ? st.mode : '-') + '</td><td>' +
-        (st ? st.time_s.toFixed(1) : '-') + '</td><td>' + (st ? st.pose.x_m.toFixed(2) : '-') +
-        '</td><td>' + (st ? st.pose.y_m.toFixed(2) : '-') + '</td><td>' +
-        (st ? (st.pose.yaw_rad * 180 / Math.PI).toFixed(0) : '-') + '</td><td>' + done + '</td></tr>';
-    });
-    document.querySelector('#vehicles tbody').innerHTML = rows.join('');
-    document.getElementById('map').textContent = s.merged_cells === null ? '' :
-      'merged map: ' + s.merged_cells + ' cells';
-  }catch(e){ document.getElementById('mission').textContent = 'no status: ' + e; }
-}
-setInterval(tick, 500); tick();
-</script></body></html>
-"#;
+/// The live page (`GET /`): polls `/status`, draws `/map` on a canvas, sends the start and abort
+/// orders.
+const PAGE: &str = include_str!("page.html");
+
+/// Orders waiting for the station's loop; more than this and the oldest is dropped.
+const MAX_PENDING_ORDERS: usize = 16;
 
 /// A running status server; stops when dropped.
 pub struct StatusServer {
     addr: SocketAddr,
-    body: Arc<Mutex<String>>,
+    shared: Arc<Shared>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
+}
+
+/// What the server thread and the station share.
+#[derive(Default)]
+struct Shared {
+    status: Mutex<String>,
+    map: Mutex<Option<String>>,
+    orders: Mutex<std::collections::VecDeque<MissionOrder>>,
+    dropped_orders: std::sync::atomic::AtomicU64,
 }
 
 impl StatusServer {
@@ -65,13 +58,16 @@ impl StatusServer {
         let listener = TcpListener::bind(addr)?;
         listener.set_nonblocking(true)?;
         let addr = listener.local_addr()?;
-        let body = Arc::new(Mutex::new("{}".to_string()));
+        let shared = Arc::new(Shared {
+            status: Mutex::new("{}".to_string()),
+            ..Shared::default()
+        });
         let stop = Arc::new(AtomicBool::new(false));
-        let (b, s) = (Arc::clone(&body), Arc::clone(&stop));
+        let (b, s) = (Arc::clone(&shared), Arc::clone(&stop));
         let thread = std::thread::spawn(move || serve(&listener, &b, &s));
         Ok(Self {
             addr,
-            body,
+            shared,
             stop,
             thread: Some(thread),
         })
@@ -84,9 +80,30 @@ impl StatusServer {
 
     /// Replaces the JSON answered on `/status`.
     pub fn set(&self, json: String) {
-        if let Ok(mut b) = self.body.lock() {
+        if let Ok(mut b) = self.shared.status.lock() {
             *b = json;
         }
+    }
+
+    /// Sets the JSON answered on `/map` (the mission's map, sent once to the page).
+    pub fn set_map(&self, json: String) {
+        if let Ok(mut m) = self.shared.map.lock() {
+            *m = Some(json);
+        }
+    }
+
+    /// The mission orders posted since the last call, oldest first.
+    pub fn take_orders(&self) -> Vec<MissionOrder> {
+        self.shared
+            .orders
+            .lock()
+            .map(|mut q| q.drain(..).collect())
+            .unwrap_or_default()
+    }
+
+    /// Orders dropped because [`MAX_PENDING_ORDERS`] were already waiting.
+    pub fn dropped_orders(&self) -> u64 {
+        self.shared.dropped_orders.load(Ordering::Relaxed)
     }
 }
 
@@ -99,7 +116,7 @@ impl Drop for StatusServer {
     }
 }
 
-fn serve(listener: &TcpListener, body: &Mutex<String>, stop: &AtomicBool) {
+fn serve(listener: &TcpListener, body: &Shared, stop: &AtomicBool) {
     while !stop.load(Ordering::SeqCst) {
         match listener.accept() {
             Ok((stream, _)) => {
@@ -119,7 +136,7 @@ fn serve(listener: &TcpListener, body: &Mutex<String>, stop: &AtomicBool) {
 }
 
 /// Reads one request (up to the blank line, at most [`MAX_REQUEST_BYTES`]) and answers it.
-fn answer(mut stream: TcpStream, body: &Mutex<String>) -> std::io::Result<()> {
+fn answer(mut stream: TcpStream, shared: &Shared) -> std::io::Result<()> {
     stream.set_nonblocking(false)?;
     stream.set_read_timeout(Some(READ_TIMEOUT))?;
     let mut buf = Vec::new();
@@ -142,20 +159,47 @@ fn answer(mut stream: TcpStream, body: &Mutex<String>) -> std::io::Result<()> {
     let text = String::from_utf8_lossy(&buf);
     let mut words = text.lines().next().unwrap_or("").split_whitespace();
     let (method, path) = (words.next().unwrap_or(""), words.next().unwrap_or(""));
-    if method != "GET" {
-        return respond(
-            &mut stream,
-            "405 Method Not Allowed",
-            "text/plain",
-            "GET only\n",
-        );
-    }
-    match path {
-        "/status" => {
-            let json = body.lock().map(|b| b.clone()).unwrap_or_default();
+    match (method, path) {
+        ("GET", "/status") => {
+            let json = shared.status.lock().map(|b| b.clone()).unwrap_or_default();
             respond(&mut stream, "200 OK", "application/json", &json)
         }
-        "/" | "/index.html" => respond(&mut stream, "200 OK", "text/html; charset=utf-8", PAGE),
+        ("GET", "/map") => match shared.map.lock().ok().and_then(|m| m.clone()) {
+            Some(json) => respond(&mut stream, "200 OK", "application/json", &json),
+            None => respond(
+                &mut stream,
+                "404 Not Found",
+                "text/plain",
+                "no map: start the ground station with --map\n",
+            ),
+        },
+        ("GET", "/" | "/index.html") => {
+            respond(&mut stream, "200 OK", "text/html; charset=utf-8", PAGE)
+        }
+        ("POST", "/mission/start" | "/mission/abort") => {
+            let order = if path.ends_with("start") {
+                MissionOrder::Start
+            } else {
+                MissionOrder::Abort
+            };
+            if let Ok(mut q) = shared.orders.lock() {
+                if q.len() >= MAX_PENDING_ORDERS {
+                    q.pop_front();
+                    shared.dropped_orders.fetch_add(1, Ordering::Relaxed);
+                }
+                q.push_back(order);
+            }
+            let json = format!("{{\"ordered\":\"{order:?}\"}}");
+            respond(&mut stream, "202 Accepted", "application/json", &json)
+        }
+        (_, "/status" | "/map" | "/" | "/index.html" | "/mission/start" | "/mission/abort") => {
+            respond(
+                &mut stream,
+                "405 Method Not Allowed",
+                "text/plain",
+                "GET /, /status, /map; POST /mission/start, /mission/abort\n",
+            )
+        }
         _ => respond(&mut stream, "404 Not Found", "text/plain", "not found\n"),
     }
 }
@@ -198,6 +242,28 @@ mod tests {
         assert!(page.contains("fetch('/status')"), "{page}");
         assert!(get(a, b"GET /nope HTTP/1.1\r\n\r\n").starts_with("HTTP/1.1 404"));
         assert!(get(a, b"POST /status HTTP/1.1\r\n\r\n").starts_with("HTTP/1.1 405"));
+        assert!(get(a, b"GET /mission/start HTTP/1.1\r\n\r\n").starts_with("HTTP/1.1 405"));
+        // No map until the station sets one.
+        assert!(get(a, b"GET /map HTTP/1.1\r\n\r\n").starts_with("HTTP/1.1 404"));
+        server.set_map(r#"{"rooms":[]}"#.to_string());
+        assert!(get(a, b"GET /map HTTP/1.1\r\n\r\n").ends_with(r#"{"rooms":[]}"#));
+        // Orders queue in order; past the bound the oldest go and are counted.
+        assert!(server.take_orders().is_empty());
+        let start = get(
+            a,
+            b"POST /mission/start HTTP/1.1\r\nContent-Length: 0\r\n\r\n",
+        );
+        assert!(start.starts_with("HTTP/1.1 202"), "{start}");
+        assert!(get(a, b"POST /mission/abort HTTP/1.1\r\n\r\n").starts_with("HTTP/1.1 202"));
+        assert_eq!(
+            server.take_orders(),
+            vec![MissionOrder::Start, MissionOrder::Abort]
+        );
+        for _ in 0..MAX_PENDING_ORDERS + 3 {
+            get(a, b"POST /mission/abort HTTP/1.1\r\n\r\n");
+        }
+        assert_eq!(server.take_orders().len(), MAX_PENDING_ORDERS);
+        assert_eq!(server.dropped_orders(), 3);
         let big = vec![b'a'; MAX_REQUEST_BYTES + 10];
         assert!(get(a, &big).starts_with("HTTP/1.1 413"));
         // A client that sends nothing is dropped after the read timeout; others still get in.

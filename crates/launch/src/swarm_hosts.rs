@@ -26,8 +26,9 @@ use scoutflow_msg::Pose2;
 use scoutflow_runner::{MissionConfig, Sensed, SwarmVehicle, room_distances};
 use scoutflow_simulator::{Measurement, SimConfig, Simulator, VehicleStatus};
 use scoutflow_transport::{
-    MissionKeys, NeighbourSample, OnboardNode, PoseSample, SWARM_LEASE_MS, VehicleScope,
-    VelocitySetpoint, WirePublisher, ZenohMode, ZenohOptions,
+    MissionCommand, MissionKeys, MissionOrder, NeighbourSample, OnboardNode, PoseSample,
+    SWARM_LEASE_MS, VehicleMode, VehicleScope, VelocitySetpoint, WirePublisher, WireSubscriber,
+    ZenohMode, ZenohOptions,
 };
 use scoutflow_vehicle::PoseNoise;
 use scoutflow_world::World;
@@ -66,6 +67,9 @@ pub struct SwarmRun {
     pub time_limit_s: f64,
     /// The router to connect to.
     pub connect: String,
+    /// Vehicles hover at their starts until a ground station orders the start
+    /// ([`MissionOrder::Start`]); without it they start at once.
+    pub hold: bool,
 }
 
 /// The simulator's report at the end of a launched swarm mission.
@@ -93,6 +97,61 @@ pub struct SwarmRunReport {
     pub delta_bytes_per_vehicle_s: f64,
     /// Ticks the simulator fell behind the wall clock (stepped late by more than one period).
     pub late_ticks: u64,
+    /// A ground station ordered an abort; the mission ended [`ABORT_END_S`] after it.
+    pub aborted: bool,
+}
+
+/// Simulated seconds the simulator runs on after an abort order (the vehicles hover), before
+/// it ends the mission.
+pub const ABORT_END_S: f64 = 2.0;
+
+/// Where a vehicle process is in the mission, as the ground station's orders move it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// Hovering at the start until a start order.
+    Waiting,
+    /// Searching.
+    Flying,
+    /// Hovering after an abort order (a start order resumes).
+    Aborted,
+}
+
+impl Phase {
+    /// The phase after `order`.
+    fn after(self, order: MissionOrder) -> Self {
+        match order {
+            MissionOrder::Start => Self::Flying,
+            MissionOrder::Abort => Self::Aborted,
+        }
+    }
+}
+
+/// The orders of one ground station's command key, each acted on once: a command equal to the
+/// last one acted on (the station sends its last command again every second) changes nothing.
+struct Orders {
+    sub: WireSubscriber<MissionCommand>,
+    last: Option<MissionCommand>,
+}
+
+impl Orders {
+    fn declare(session: &zenoh::Session, keys: &MissionKeys) -> anyhow::Result<Self> {
+        Ok(Self {
+            sub: WireSubscriber::declare(session, &keys.command())?,
+            last: None,
+        })
+    }
+
+    /// The new orders that arrived, oldest first.
+    fn poll(&mut self) -> anyhow::Result<Vec<MissionOrder>> {
+        let mut new = Vec::new();
+        while let Some((_, cmd)) = self.sub.recv_timeout(Duration::ZERO)? {
+            if self.last != Some(cmd) {
+                self.last = Some(cmd);
+                new.push(cmd.order);
+            }
+        }
+        Ok(new)
+    }
 }
 
 fn mission_of(run: &SwarmRun) -> anyhow::Result<(Map, MissionConfig)> {
@@ -165,6 +224,8 @@ pub fn run_swarm_sim(run: &SwarmRun, stop: &Shutdown) -> anyhow::Result<SwarmRun
     let session = client(&run.connect)?;
     let keys = MissionKeys::new(&run.mission)?;
     let mut ground = GroundMap::open(&session, &keys, run.vehicles, &world)?;
+    let mut orders = Orders::declare(&session, &keys)?;
+    let mut abort_at: Option<f64> = None;
     // Every vehicle listens before the first tick.
     let deadline = Instant::now() + Duration::from_secs(60);
     while ports.iter().any(|p| p.1.subscribers() == 0) {
@@ -237,6 +298,15 @@ pub fn run_swarm_sim(run: &SwarmRun, stop: &Shutdown) -> anyhow::Result<SwarmRun
         collisions += u32::try_from(sim.step_with(&commands).len()).unwrap_or(u32::MAX);
         tick += 1;
         ground.poll()?;
+        for order in orders.poll()? {
+            abort_at = match order {
+                MissionOrder::Abort => abort_at.or(Some(sim.time_s())),
+                MissionOrder::Start => None,
+            };
+        }
+        if abort_at.is_some_and(|t| sim.time_s() >= t + ABORT_END_S) {
+            break;
+        }
         if need
             .iter()
             .enumerate()
@@ -272,6 +342,7 @@ pub fn run_swarm_sim(run: &SwarmRun, stop: &Shutdown) -> anyhow::Result<SwarmRun
         delta_bytes_per_vehicle_s: ground.delta_bytes() as f64
             / (f64::from(run.vehicles) * sim.time_s()).max(1e-9),
         late_ticks,
+        aborted: abort_at.is_some() && !completed,
     })
 }
 
@@ -311,6 +382,12 @@ pub fn run_swarm_vehicle(run: &SwarmRun, id: u16, stop: &Shutdown) -> anyhow::Re
         &keys.status(u32::from(id)),
     )?;
     let cell_area = scoutflow_map::CELL_SIZE_M * scoutflow_map::CELL_SIZE_M;
+    let mut orders = Orders::declare(&session, &keys)?;
+    let mut phase = if run.hold {
+        Phase::Waiting
+    } else {
+        Phase::Flying
+    };
     let mut inbound = Vec::new();
     let mut outbox = Vec::new();
     let mut neighbours = NeighbourSample::default();
@@ -349,18 +426,31 @@ pub fn run_swarm_vehicle(run: &SwarmRun, id: u16, stop: &Shutdown) -> anyhow::Re
                 Inbound::Joined(_) => {}
             }
         }
+        for order in orders.poll()? {
+            let next = phase.after(order);
+            if next != phase {
+                tracing::info!(vehicle = id, ?order, "mission order");
+            }
+            phase = next;
+        }
         let meas = Measurement {
             time_s: pose.time_s,
             pose_estimate: pose.pose(),
             vel: pose.velocity(),
         };
         outbox.clear();
-        let step = vehicle.step(pose.seq, &meas, &sensed, &mut outbox)?;
+        let command = if phase == Phase::Flying {
+            vehicle.step(pose.seq, &meas, &sensed, &mut outbox)?.command
+        } else {
+            // Waiting or aborted: hover where it is (zero velocity keeps the autopilot's
+            // offboard link alive, so it does not land the vehicle).
+            scoutflow_msg::BodyVelocity::default()
+        };
         commands.send(VelocitySetpoint::new(
             pose.time_s,
             u32::from(id),
             pose.seq,
-            step.command,
+            command,
         ))?;
         for msg in &outbox {
             link.send(msg, pose.seq)?;
@@ -368,9 +458,9 @@ pub fn run_swarm_vehicle(run: &SwarmRun, id: u16, stop: &Shutdown) -> anyhow::Re
         if pose.seq.is_multiple_of(10) {
             link.publish_map(vehicle.map_manager())?;
         }
-        if pose.seq.is_multiple_of(20) {
+        if pose.seq.is_multiple_of(10) {
             let mode = vehicle.map_manager().task().mode();
-            status.send(&crate::hosts::vehicle_status(
+            let mut s = crate::hosts::vehicle_status(
                 pose.time_s,
                 u32::from(id),
                 pose.pose(),
@@ -378,7 +468,18 @@ pub fn run_swarm_vehicle(run: &SwarmRun, id: u16, stop: &Shutdown) -> anyhow::Re
                 mode,
                 None,
                 cell_area,
-            ))?;
+                if phase == Phase::Flying {
+                    vehicle.last_rays()
+                } else {
+                    &[]
+                },
+            );
+            match phase {
+                Phase::Waiting => s.mode = VehicleMode::Waiting,
+                Phase::Aborted => s.mode = VehicleMode::Aborted,
+                Phase::Flying => {}
+            }
+            status.send(&s)?;
         }
     }
     Ok(())

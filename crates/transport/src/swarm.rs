@@ -863,7 +863,7 @@ mod tests {
 
     #[test]
     fn a_delta_frame_byte_by_byte() {
-        // version, kind, vehicle 2, seq 300 = varint [0xac, 0x02], 2 cells: (1, 5), (0, 200).
+        // version (2), kind, vehicle 2, seq 300 = varint [0xac, 0x02], 2 cells: (1, 5), (0, 200).
         let d = SwarmDelta {
             vehicle: 2,
             seq: 300,
@@ -874,7 +874,7 @@ mod tests {
         };
         assert_eq!(
             encode(&d).unwrap(),
-            [1, 25, 2, 0xac, 0x02, 2, 1, 5, 0, 0xc8, 0x01]
+            [WIRE_VERSION, 25, 2, 0xac, 0x02, 2, 1, 5, 0, 0xc8, 0x01]
         );
     }
 

@@ -10,7 +10,7 @@ use scoutflow_msg::Pose2;
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
 
 /// Version byte of every frame; bump it when a message changes shape.
-pub const WIRE_VERSION: u8 = 1;
+pub const WIRE_VERSION: u8 = 2;
 /// Largest frame accepted or produced, bytes (header included).
 pub const MAX_FRAME_BYTES: usize = 64 * 1024;
 /// Bytes before the postcard body: version and kind.
@@ -35,6 +35,10 @@ pub enum VehicleMode {
     Done,
     /// Collided and stopped.
     Collided,
+    /// Hovering at its start until the ground station orders the start (`scoutflow swarm --hold`).
+    Waiting,
+    /// Stopped searching and hovering: the ground station ordered an abort.
+    Aborted,
 }
 
 /// Search progress of one room.
@@ -65,6 +69,9 @@ pub struct VehicleStatus {
     pub room: Option<u32>,
     /// Progress of every room it knows, by room index.
     pub rooms: Vec<RoomProgress>,
+    /// The hazard rays its local planner saw last, metres, evenly spaced counter-clockwise from
+    /// the heading (36 rays: 0, 10, ..., 350 degrees); empty while it hovers with no task.
+    pub rays_m: Vec<f32>,
 }
 
 impl WireMessage for VehicleStatus {

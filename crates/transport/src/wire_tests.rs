@@ -16,6 +16,8 @@ fn mode() -> impl Strategy<Value = VehicleMode> {
         Just(VehicleMode::Transit),
         Just(VehicleMode::Done),
         Just(VehicleMode::Collided),
+        Just(VehicleMode::Waiting),
+        Just(VehicleMode::Aborted),
     ]
 }
 
@@ -33,15 +35,17 @@ fn status() -> impl Strategy<Value = VehicleStatus> {
         mode(),
         proptest::option::of(any::<u32>()),
         proptest::collection::vec(room, 0..20),
+        proptest::collection::vec(0.0_f32..10.0, 0..37),
     )
         .prop_map(
-            |(vehicle_id, time_s, pose, mode, room, rooms)| VehicleStatus {
+            |(vehicle_id, time_s, pose, mode, room, rooms, rays_m)| VehicleStatus {
                 vehicle_id,
                 time_s,
                 pose,
                 mode,
                 room,
                 rooms,
+                rays_m,
             },
         )
 }

@@ -67,6 +67,8 @@ fn mode_name(mode: VehicleMode) -> &'static str {
         VehicleMode::Transit => "in transit",
         VehicleMode::Done => "done",
         VehicleMode::Collided => "COLLIDED",
+        VehicleMode::Waiting => "waiting for start",
+        VehicleMode::Aborted => "aborted (hovering)",
     }
 }
 
@@ -219,6 +221,7 @@ mod tests {
                 total_m2: 25.0,
                 searched,
             }],
+            rays_m: Vec::new(),
         }
     }
 

@@ -96,6 +96,18 @@ pub enum LocalObservation {
     Hover,
 }
 
+impl LocalObservation {
+    /// The hazard rays of the observation (SPEC.md: 36 distances, body angles 0, 10, ..., 350
+    /// degrees), metres; empty when hovering with no task.
+    pub fn hazard_rays(&self) -> &[f32] {
+        match self {
+            Self::Search { obs, .. } => &obs[..scoutflow_msg::HAZARD_RAYS],
+            Self::Transit { obs } => &obs[..scoutflow_msg::HAZARD_RAYS],
+            Self::Hover => &[],
+        }
+    }
+}
+
 /// A macro action that finished this tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Completed {

@@ -100,6 +100,8 @@ pub struct SwarmVehicle {
     /// Its last pose estimate (position).
     last_est: Vec2,
     static_rays: [f32; 36],
+    /// The hazard rays of its last local observation (empty while hovering with no task).
+    rays: Vec<f32>,
 }
 
 impl SwarmVehicle {
@@ -140,9 +142,16 @@ impl SwarmVehicle {
             known: starts.iter().map(|p| Some(*p)).collect(),
             last_est: starts.get(usize::from(id)).copied().unwrap_or([0.0, 0.0]),
             static_rays: [0.0; 36],
+            rays: Vec::new(),
             world,
             mm,
         })
+    }
+
+    /// The hazard rays its local planner saw at the last step, metres (SPEC.md order: body
+    /// angles 0, 10, ..., 350 degrees); empty while it hovers with no task.
+    pub fn last_rays(&self) -> &[f32] {
+        &self.rays
     }
 
     /// Its id.
@@ -232,6 +241,8 @@ impl SwarmVehicle {
             .collect();
         self.last_est = est.position();
         let obs = self.mm.on_pose(&est, &meas.vel, &in_est);
+        self.rays.clear();
+        self.rays.extend_from_slice(obs.local.hazard_rays());
         let mut searched_now = None;
         match obs.completed {
             Some(Completed::Searched(r)) => {
