@@ -319,9 +319,15 @@ pub fn follow(
             let json = status_json(mission, &gs, map.as_ref(), &extras);
             server.set(json);
         }
-        let dropped = status.drops().total() + drops.snapshot().total();
+        let dropped = status.drops().total()
+            + drops.snapshot().total()
+            + status.overflowed()
+            + watcher.overflowed()
+            + map.as_ref().map_or(0, |m| m.overflowed());
         if dropped > reported_drops {
-            println!("ground station: dropped {dropped} bad frame(s) so far");
+            println!(
+                "ground station: dropped {dropped} frame(s) so far (bad, or unread when a full queue took its oldest)"
+            );
             reported_drops = dropped;
         }
     }

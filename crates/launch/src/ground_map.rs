@@ -118,4 +118,9 @@ impl GroundMap {
     pub fn decode_drops(&self) -> [DropCounts; 2] {
         [self.deltas.drops(), self.snapshot_drops.snapshot()]
     }
+
+    /// Deltas dropped unread because the receive queue was full (the station fell behind).
+    pub fn overflowed(&self) -> u64 {
+        self.deltas.overflowed()
+    }
 }

@@ -390,14 +390,26 @@ pub fn run_swarm_vehicle(run: &SwarmRun, id: u16, stop: &Shutdown) -> anyhow::Re
     };
     let mut inbound = Vec::new();
     let mut outbox = Vec::new();
+    let (mut skipped_poses, mut reported_behind) = (0u64, 0u64);
     let mut neighbours = NeighbourSample::default();
     while !stop.requested() {
         let Some(mut pose) = poses.recv_timeout(Duration::from_millis(200))? else {
             continue;
         };
-        // Behind (a busy machine): act on the newest pose, not on a backlog.
+        // Behind (a busy machine): act on the newest pose, not on a backlog (counted).
         while let Some(newer) = poses.try_recv()? {
             pose = newer;
+            skipped_poses += 1;
+        }
+        let overflowed: u64 = link.overflowed().iter().sum();
+        if skipped_poses + overflowed > reported_behind && pose.seq.is_multiple_of(100) {
+            tracing::warn!(
+                vehicle = id,
+                skipped_poses,
+                overflowed,
+                "fell behind: acted on the newest pose, dropped the oldest swarm messages"
+            );
+            reported_behind = skipped_poses + overflowed;
         }
         while let Some(nb) = near.try_recv()? {
             neighbours = nb;

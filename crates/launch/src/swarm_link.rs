@@ -255,4 +255,15 @@ impl SwarmLink {
     pub fn decode_drops(&self) -> [DropCounts; 3] {
         [self.deltas.drops(), self.claims.drops(), self.poses.drops()]
     }
+
+    /// Messages dropped unread because a receive queue was full (this vehicle fell behind):
+    /// deltas, claims, poses, liveliness changes.
+    pub fn overflowed(&self) -> [u64; 4] {
+        [
+            self.deltas.overflowed(),
+            self.claims.overflowed(),
+            self.poses.overflowed(),
+            self.watcher.overflowed(),
+        ]
+    }
 }

@@ -19,6 +19,6 @@ pub use mission::{
 pub use parts::{mission_bound_s, room_distances};
 pub use swarm::{
     Kill, ReceiveError, Sensed, SwarmConfig, SwarmError, SwarmMessage, SwarmSummary, SwarmVehicle,
-    VehicleStep, VehicleSummary, run_swarm,
+    VehicleStep, VehicleSummary, run_swarm, run_swarm_observed,
 };
 pub use trace::{TraceHeader, TraceRecord, TraceSample, read_trace};

@@ -17,6 +17,7 @@ pub mod offboard;
 pub mod onboard;
 pub mod payload;
 pub mod probe;
+pub mod queue;
 pub mod swarm;
 pub mod wire;
 
@@ -34,6 +35,7 @@ pub use payload::{
     NeighbourSample, ObservationMode, ObservationSample, ObservationView, ObservationWire,
     OnboardPayload, PayloadError, PlanSample, PortPayload, PoseSample, TickAck, VelocitySetpoint,
 };
+pub use queue::BoundedQueue;
 pub use swarm::{
     MAX_DELTA_CELLS, MAX_SNAPSHOT_ROOMS, MapShape, MissionCommand, MissionOrder, RejectionCounts,
     SwarmCell, SwarmClaim, SwarmDelta, SwarmMap, SwarmPose, SwarmRejection, check_claim,

@@ -8,13 +8,13 @@ use std::marker::PhantomData;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use zenoh::handlers::{FifoChannelHandler, RingChannel, RingChannelHandler};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::query::{Query, Queryable};
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Config, Session, Wait};
 
+use crate::queue::BoundedQueue;
 use crate::wire::{CodecError, DropCounter, DropCounts, MAX_FRAME_BYTES, WireMessage, encode};
 
 /// Why an off-board operation failed.
@@ -272,11 +272,13 @@ impl<T: WireMessage> WirePublisher<T> {
 /// blocks the Zenoh session that carries the others.
 pub const SUBSCRIBER_QUEUE: usize = 256;
 
-/// Receives `T` frames on a key expression; garbage is dropped and counted. Its queue is a ring
-/// of [`SUBSCRIBER_QUEUE`] frames (the oldest goes when it is full).
+/// Receives `T` frames on a key expression; garbage is dropped and counted. Its queue holds
+/// [`SUBSCRIBER_QUEUE`] frames; when it is full the oldest goes and is counted
+/// ([`Self::overflowed`]).
 #[derive(Debug)]
 pub struct WireSubscriber<T: WireMessage> {
-    subscriber: Subscriber<RingChannelHandler<Sample>>,
+    _subscriber: Subscriber<()>,
+    queue: Arc<BoundedQueue<Sample>>,
     drops: Arc<DropCounter>,
     _msg: PhantomData<T>,
 }
@@ -293,13 +295,16 @@ fn decode_payload<T: WireMessage>(drops: &DropCounter, sample: &Sample) -> Optio
 impl<T: WireMessage> WireSubscriber<T> {
     /// Declares a subscriber on `key` (wildcards allowed).
     pub fn declare(session: &Session, key: &str) -> Result<Self, OffboardError> {
+        let queue = Arc::new(BoundedQueue::new(SUBSCRIBER_QUEUE));
+        let q = Arc::clone(&queue);
         let subscriber = session
             .declare_subscriber(key.to_string())
-            .with(RingChannel::new(SUBSCRIBER_QUEUE))
+            .callback(move |sample| q.push(sample))
             .wait()
             .map_err(zerr(format!("declare subscriber {key}")))?;
         Ok(Self {
-            subscriber,
+            _subscriber: subscriber,
+            queue,
             drops: Arc::new(DropCounter::default()),
             _msg: PhantomData,
         })
@@ -311,11 +316,7 @@ impl<T: WireMessage> WireSubscriber<T> {
         let deadline = Instant::now() + timeout;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
-            let Some(sample) = self
-                .subscriber
-                .recv_timeout(left)
-                .map_err(zerr("receive"))?
-            else {
+            let Some(sample) = self.queue.pop_timeout(left) else {
                 return Ok(None);
             };
             if sample.kind() != SampleKind::Put {
@@ -333,6 +334,11 @@ impl<T: WireMessage> WireSubscriber<T> {
     /// Frames dropped so far, by reason.
     pub fn drops(&self) -> DropCounts {
         self.drops.snapshot()
+    }
+
+    /// Frames dropped unread because the queue was full (the receiver fell behind).
+    pub fn overflowed(&self) -> u64 {
+        self.queue.overflowed()
     }
 }
 
@@ -363,21 +369,26 @@ pub struct Presence {
 #[derive(Debug)]
 pub struct VehicleWatcher {
     keys: MissionKeys,
-    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    _subscriber: Subscriber<()>,
+    queue: Arc<BoundedQueue<Sample>>,
 }
 
 impl VehicleWatcher {
     /// Starts watching; vehicles already alive are reported first.
     pub fn declare(session: &Session, keys: &MissionKeys) -> Result<Self, OffboardError> {
+        let queue = Arc::new(BoundedQueue::new(SUBSCRIBER_QUEUE));
+        let q = Arc::clone(&queue);
         let subscriber = session
             .liveliness()
             .declare_subscriber(keys.every_vehicle("alive"))
             .history(true)
+            .callback(move |sample| q.push(sample))
             .wait()
             .map_err(zerr("declare liveliness subscriber"))?;
         Ok(Self {
             keys: keys.clone(),
-            subscriber,
+            _subscriber: subscriber,
+            queue,
         })
     }
 
@@ -386,11 +397,7 @@ impl VehicleWatcher {
         let deadline = Instant::now() + timeout;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
-            let Some(sample) = self
-                .subscriber
-                .recv_timeout(left)
-                .map_err(zerr("receive liveliness"))?
-            else {
+            let Some(sample) = self.queue.pop_timeout(left) else {
                 return Ok(None);
             };
             if let Some(vehicle_id) = self.keys.vehicle_of(sample.key_expr().as_str()) {
@@ -398,6 +405,12 @@ impl VehicleWatcher {
                 return Ok(Some(Presence { vehicle_id, alive }));
             }
         }
+    }
+
+    /// Presence changes dropped unread because the queue was full (the receiver fell far
+    /// behind; the vehicles' liveliness may then be out of date).
+    pub fn overflowed(&self) -> u64 {
+        self.queue.overflowed()
     }
 }
 

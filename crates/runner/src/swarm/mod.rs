@@ -58,6 +58,10 @@ pub struct SwarmConfig {
     pub share_every_ticks: u64,
     /// How long after a vehicle dies the others drop its claims, seconds (Zenoh liveliness).
     pub liveliness_timeout_s: f64,
+    /// Rounds of a patrol: when every room is searched, every vehicle forgets the map and the
+    /// swarm searches again, until this many rounds are done or the time limit comes (1: one
+    /// search; `u32::MAX`: patrol until the time limit).
+    pub rounds: u32,
 }
 
 impl SwarmConfig {
@@ -69,6 +73,7 @@ impl SwarmConfig {
             kill: None,
             share_every_ticks: 10,
             liveliness_timeout_s: 1.0,
+            rounds: 1,
         }
     }
 }
@@ -134,8 +139,11 @@ pub struct SwarmSummary {
     pub seed: u64,
     /// The vehicle lost mid-mission, if any.
     pub kill: Option<Kill>,
-    /// Whether every room reached the threshold.
+    /// Whether every room reached the threshold (in every round asked for).
     pub completed: bool,
+    /// Rounds in which every room was searched (a patrol's; 1 for a completed search). The
+    /// per-round figures (times, duplicates, paths) are of the last round.
+    pub rounds_completed: u32,
     /// Simulated time at the end, seconds.
     pub sim_time_s: f64,
     /// Wall-clock time, seconds.
@@ -212,6 +220,16 @@ impl SwarmSummary {
 pub fn run_swarm(
     cfg: &SwarmConfig,
     make_lp: &dyn Fn() -> LocalPlanner,
+) -> Result<SwarmSummary, SwarmError> {
+    run_swarm_observed(cfg, make_lp, &mut |_| {})
+}
+
+/// [`run_swarm`], calling `every_second` with the simulated time once per simulated second (a
+/// soak test reads the process's memory there).
+pub fn run_swarm_observed(
+    cfg: &SwarmConfig,
+    make_lp: &dyn Fn() -> LocalPlanner,
+    every_second: &mut dyn FnMut(f64),
 ) -> Result<SwarmSummary, SwarmError> {
     let wall = Instant::now();
     let n = cfg.vehicles;
@@ -300,11 +318,37 @@ pub fn run_swarm(
     let mut completed = false;
     let mut killed_shared: Vec<scoutflow_msg::CellId> = Vec::new();
     let mut outbox: Vec<SwarmMessage> = Vec::new();
+    let mut rounds_completed = 0u32;
+    let ticks_per_s = (1.0 / m.dt_s).round().max(1.0) as u64;
     loop {
         let t = sim.time_s();
+        if tick.is_multiple_of(ticks_per_s) {
+            every_second(t);
+        }
         if room_searched_at_s.iter().all(Option::is_some) {
-            completed = true;
-            break;
+            rounds_completed += 1;
+            if rounds_completed >= cfg.rounds.max(1) {
+                completed = true;
+                break;
+            }
+            // A new round of the patrol: the messages of the last one are not delivered.
+            in_flight.clear();
+            for (i, s) in stacks.iter_mut().enumerate() {
+                if alive[i] {
+                    s.new_round();
+                }
+            }
+            room_searched_at_s.fill(None);
+            for v in per_vehicle.iter_mut() {
+                v.path.clear();
+                v.searched.clear();
+            }
+            for masks in [&mut search_mask, &mut seen_mask] {
+                masks.iter_mut().for_each(|r| r.fill(0));
+            }
+            for e in own_all.iter_mut().chain(own_search.iter_mut()) {
+                *e = Exploration::new(&world);
+            }
         }
         if t >= m.time_limit_s || alive.iter().all(|a| !a) {
             break;
@@ -486,6 +530,7 @@ pub fn run_swarm(
         seed: m.seed,
         kill: cfg.kill,
         completed,
+        rounds_completed,
         sim_time_s,
         wall_time_s,
         realtime_factor: sim_time_s / wall_time_s.max(1e-9),

@@ -102,6 +102,8 @@ pub struct SwarmVehicle {
     static_rays: [f32; 36],
     /// The hazard rays of its last local observation (empty while hovering with no task).
     rays: Vec<f32>,
+    /// Where lost vehicles' bodies stay (transits go around them), kept across rounds.
+    blockers: Vec<Vec2>,
 }
 
 impl SwarmVehicle {
@@ -143,6 +145,7 @@ impl SwarmVehicle {
             last_est: starts.get(usize::from(id)).copied().unwrap_or([0.0, 0.0]),
             static_rays: [0.0; 36],
             rays: Vec::new(),
+            blockers: Vec::new(),
             world,
             mm,
         })
@@ -152,6 +155,37 @@ impl SwarmVehicle {
     /// angles 0, 10, ..., 350 degrees); empty while it hovers with no task.
     pub fn last_rays(&self) -> &[f32] {
         &self.rays
+    }
+
+    /// Starts a new round of a patrol: the map is forgotten (every room unsearched again), the
+    /// claims go, the vehicles lost so far stay lost and their bodies stay blockers. The caller
+    /// must not deliver messages of the round before.
+    pub fn new_round(&mut self) {
+        let rooms = self.world.map().rooms.len();
+        let room = self
+            .world
+            .map()
+            .room_at(self.last_est)
+            .unwrap_or(self.mm.global_observation().location);
+        let cfg = *self.mm.config();
+        self.mm = MapManager::new(self.world.clone(), cfg, room);
+        self.mm.share_explored();
+        for b in &self.blockers {
+            self.mm.add_blocker(*b);
+        }
+        let n = self.known.len();
+        let lost: Vec<u16> = (0..n)
+            .filter_map(|v| u16::try_from(v).ok())
+            .filter(|&v| self.board.is_lost(v))
+            .collect();
+        self.board = ClaimBoard::new(rooms, n);
+        for v in lost {
+            self.board.lose(v);
+        }
+        self.target = None;
+        self.need_action = true;
+        self.withdrawn = false;
+        self.helping = false;
     }
 
     /// Its id.
@@ -212,6 +246,9 @@ impl SwarmVehicle {
         self.board.lose(vehicle);
         if let Some(k) = self.known.get_mut(usize::from(vehicle)) {
             *k = None;
+        }
+        if let Some(body) = stalled_at {
+            self.blockers.push(body);
         }
         if let Some(body) = stalled_at
             && self.mm.add_blocker(body)
