@@ -75,8 +75,8 @@ mod validate;
 pub use error::{GraphError, GraphProblem, ParseNameError};
 pub use load::{Overrides, load_graph, parse_graph};
 pub use model::{
-    Clock, ClockMode, Edge, Graph, Input, MODELS, Machine, MachineRole, Network, Node, NodeConfig,
-    PoseKind, Program, RestartPolicy, Transport, WorldSpec,
+    Backend, Clock, ClockMode, Edge, Graph, Input, MODELS, Machine, MachineRole, Network, Node,
+    NodeConfig, PoseKind, Program, RestartPolicy, Transport, WorldSpec,
 };
 pub use operator::{InputRole, MsgType, Operator, Placement, PortSpec};
 pub use validate::config::{BACKENDS, PLANNERS};

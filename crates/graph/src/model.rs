@@ -180,15 +180,37 @@ pub enum NodeConfig {
         /// The transit policy (ONNX), if any.
         transit_policy: Option<PathBuf>,
     },
-    /// Low-level control (backend `simulator`).
+    /// Low-level control.
     LowLevelControl {
         /// The failsafe's setpoint timeout, seconds; `None` for the operator's default.
         setpoint_timeout_s: Option<f64>,
+        /// The vehicle backend it commands.
+        backend: Backend,
     },
     /// Ground station.
     GroundStation {
         /// How often progress is printed, seconds.
         print_every_s: f64,
+    },
+}
+
+/// What a vehicle's low-level control commands: the simulated Iris of the graph's simulator
+/// node, or a PX4 autopilot over MAVLink. With MAVLink the vehicle's simulator node talks to the
+/// autopilot instead of simulating (pose from LOCAL_POSITION_NED and ATTITUDE, commands out as
+/// body-frame velocity setpoints), so nothing else in the graph changes.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Backend {
+    /// The simulator node's Iris model (the default).
+    #[default]
+    Simulator,
+    /// A MAVLink 2 autopilot (PX4, OFFBOARD mode).
+    Mavlink {
+        /// Where the autopilot is: `udpin:HOST:PORT`, `udpout:HOST:PORT` or
+        /// `serial:DEVICE:BAUD`.
+        address: String,
+        /// Where the autopilot's local frame sits in the map: `start` (its first pose is the
+        /// mission's start pose, the default) or `identity`.
+        anchor: String,
     },
 }
 

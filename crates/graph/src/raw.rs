@@ -183,6 +183,17 @@ pub(crate) struct LowLevelConfig {
     pub backend: String,
     #[serde(default)]
     pub setpoint_timeout_s: Option<f64>,
+    #[serde(default)]
+    pub mavlink: Option<MavlinkConfig>,
+}
+
+/// `config.mavlink` of a low-level-control node with `backend: mavlink`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct MavlinkConfig {
+    pub address: String,
+    #[serde(default)]
+    pub anchor: Option<String>,
 }
 
 fn default_print_every() -> f64 {

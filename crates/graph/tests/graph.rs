@@ -153,7 +153,8 @@ fn the_demo_graph_loads() {
     assert_eq!(
         g.node("low-level-control").unwrap().config,
         NodeConfig::LowLevelControl {
-            setpoint_timeout_s: None
+            setpoint_timeout_s: None,
+            backend: scoutflow_graph::Backend::Simulator,
         }
     );
     assert_eq!(
@@ -343,7 +344,8 @@ fn the_good_test_graphs_load_with_their_transports() {
     assert_eq!(
         g.node("low-level-control").unwrap().config,
         NodeConfig::LowLevelControl {
-            setpoint_timeout_s: Some(0.5)
+            setpoint_timeout_s: Some(0.5),
+            backend: scoutflow_graph::Backend::Simulator,
         }
     );
     assert_eq!(

@@ -143,7 +143,9 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
         Operator::LowLevelControl => {
             let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
             let timeout = match node.config {
-                NodeConfig::LowLevelControl { setpoint_timeout_s } => setpoint_timeout_s,
+                NodeConfig::LowLevelControl {
+                    setpoint_timeout_s, ..
+                } => setpoint_timeout_s,
                 _ => None,
             };
             low_level_control(&io, &cfg, timeout, shutdown).map(|()| 0)

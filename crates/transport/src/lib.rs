@@ -18,6 +18,7 @@ pub mod onboard;
 pub mod payload;
 pub mod probe;
 pub mod queue;
+pub mod secure;
 pub mod swarm;
 pub mod wire;
 
@@ -36,6 +37,7 @@ pub use payload::{
     OnboardPayload, PayloadError, PlanSample, PortPayload, PoseSample, TickAck, VelocitySetpoint,
 };
 pub use queue::BoundedQueue;
+pub use secure::{AccessPolicy, LinkRole, SecureLink, SecureLinkError};
 pub use swarm::{
     MAX_DELTA_CELLS, MAX_SNAPSHOT_ROOMS, MapShape, MissionCommand, MissionOrder, RejectionCounts,
     SwarmCell, SwarmClaim, SwarmDelta, SwarmMap, SwarmPose, SwarmRejection, check_claim,

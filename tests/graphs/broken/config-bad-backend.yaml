@@ -1,5 +1,5 @@
-# expect: 46: config.backend "mavlink" is not one of simulator
-# Broken on purpose: a low-level backend that does not exist yet.
+# expect: 46: config.backend "px4" is not one of simulator, mavlink
+# Broken on purpose: a low-level backend that does not exist.
 version: 1
 mission: broken
 clock:
@@ -43,7 +43,7 @@ nodes:
     inputs:
       setpoint: local-planner/setpoint
     outputs: [command]
-    config: {backend: mavlink}
+    config: {backend: px4}
   - id: global-planner
     crate: scoutflow-global-planner
     machine: ground

@@ -16,7 +16,10 @@ use crate::raw::{
 pub const PLANNERS: [&str; 3] = ["exact", "greedy", "policy"];
 
 /// The low-level-control backends `config.backend` may name.
-pub const BACKENDS: [&str; 1] = ["simulator"];
+pub const BACKENDS: [&str; 2] = ["simulator", "mavlink"];
+
+/// The anchors `config.mavlink.anchor` may name.
+pub const ANCHORS: [&str; 2] = ["start", "identity"];
 
 impl Checker<'_> {
     /// Read `value` as `T`; a problem (at the offending key where it can be found) if it does
@@ -215,8 +218,52 @@ impl Checker<'_> {
                         t,
                     );
                 }
+                let backend = match (c.backend.as_str(), c.mavlink) {
+                    ("mavlink", Some(m)) => {
+                        let anchor = m.anchor.unwrap_or_else(|| "start".to_string());
+                        if !ANCHORS.contains(&anchor.as_str()) {
+                            self.at(
+                                &format!("{at}.mavlink.anchor"),
+                                format!(
+                                    "node {id}: config.mavlink.anchor \"{anchor}\" is not one of {}",
+                                    ANCHORS.join(", ")
+                                ),
+                            );
+                        }
+                        if m.address.trim().is_empty() {
+                            self.at(
+                                &format!("{at}.mavlink.address"),
+                                format!(
+                                    "node {id}: config.mavlink.address is empty (udpin:0.0.0.0:14540, udpout:HOST:PORT or serial:/dev/ttyACM0:57600)"
+                                ),
+                            );
+                        }
+                        crate::model::Backend::Mavlink {
+                            address: m.address,
+                            anchor,
+                        }
+                    }
+                    ("mavlink", None) => {
+                        self.at(
+                            &format!("{at}.backend"),
+                            format!(
+                                "node {id}: backend mavlink needs config.mavlink.address (for example udpin:0.0.0.0:14540 for PX4 SITL)"
+                            ),
+                        );
+                        crate::model::Backend::Simulator
+                    }
+                    (_, Some(_)) => {
+                        self.at(
+                            &format!("{at}.mavlink"),
+                            format!("node {id}: config.mavlink is only for backend: mavlink"),
+                        );
+                        crate::model::Backend::Simulator
+                    }
+                    _ => crate::model::Backend::Simulator,
+                };
                 Some(NodeConfig::LowLevelControl {
                     setpoint_timeout_s: c.setpoint_timeout_s,
+                    backend,
                 })
             }
             Operator::GroundStation => {

@@ -11,7 +11,7 @@ use crate::error::GraphProblem;
 use crate::lines::LineIndex;
 use crate::load::Overrides;
 use crate::model::{
-    Clock, ClockMode, Graph, MODELS, Machine, MachineRole, Network, PoseKind, WorldSpec,
+    Clock, ClockMode, Graph, MODELS, Machine, MachineRole, Network, NodeConfig, PoseKind, WorldSpec,
 };
 use crate::raw::{RawGraph, RawMachine, RawWorld};
 
@@ -135,6 +135,23 @@ pub(crate) fn build(
     let network = c.network(&raw.network.listen);
     let machines = c.machines(&raw.machines);
     let nodes = c.nodes(&raw.nodes, &raw.machines, &machines);
+    // A real autopilot keeps the wall clock: MAVLink backends fly realtime graphs only.
+    for (k, d) in nodes.iter().enumerate() {
+        if let Some(NodeConfig::LowLevelControl {
+            backend: crate::model::Backend::Mavlink { .. },
+            ..
+        }) = &d.config
+            && clock.mode == ClockMode::Lockstep
+        {
+            c.at(
+                &format!("nodes[{k}].config.backend"),
+                format!(
+                    "node {}: backend mavlink flies a real autopilot, which keeps the wall clock: set clock.mode: realtime",
+                    d.id
+                ),
+            );
+        }
+    }
     // Loops are judged against a valid clock source only; a bad one is reported by itself.
     if c.clock_source(&clock.source, &raw.nodes, &nodes) {
         c.cycles(&clock.source, &nodes);
