@@ -651,3 +651,33 @@ fn the_edge_table_in_the_demo_comments_is_true() {
         .collect();
     assert_eq!(table, edges);
 }
+
+#[test]
+fn the_mavlink_graph_differs_from_the_demo_only_in_the_backend_and_the_clock() {
+    let g = load_graph(
+        &root().join("tests/graphs/mavlink.yaml"),
+        &Overrides::default(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(g.clock.mode, ClockMode::Realtime);
+    assert_eq!(
+        g.node("low-level-control").unwrap().config,
+        NodeConfig::LowLevelControl {
+            setpoint_timeout_s: None,
+            backend: scoutflow_graph::Backend::Mavlink {
+                address: "udpin:0.0.0.0:14540".into(),
+                anchor: "start".into(),
+            },
+        }
+    );
+    let demo = demo();
+    let ids = |g: &Graph| g.nodes.iter().map(|n| n.id.clone()).collect::<Vec<_>>();
+    assert_eq!(ids(&g), ids(&demo));
+    let edges = |g: &Graph| {
+        g.edges()
+            .into_iter()
+            .map(|e| (e.input, e.transport))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(edges(&g), edges(&demo));
+}

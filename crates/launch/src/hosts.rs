@@ -120,6 +120,11 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
         .clone();
     let cfg = mission_config(&run.graph)?;
     match node.operator {
+        Operator::Simulator if mavlink_backend(&run.graph, &node).is_some() => {
+            let (address, anchor) = mavlink_backend(&run.graph, &node).unwrap_or_default();
+            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
+            crate::mavlink_host::run(&io, &cfg, &address, &anchor, &run.run_dir, shutdown)
+        }
         Operator::Simulator => {
             let trace = run.trace.clone().or(match &node.config {
                 NodeConfig::Simulator { trace } => trace.clone(),
@@ -142,13 +147,17 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
         }
         Operator::LowLevelControl => {
             let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
-            let timeout = match node.config {
+            let (timeout, wall_clock_commands) = match &node.config {
                 NodeConfig::LowLevelControl {
-                    setpoint_timeout_s, ..
-                } => setpoint_timeout_s,
-                _ => None,
+                    setpoint_timeout_s,
+                    backend,
+                } => (
+                    *setpoint_timeout_s,
+                    *backend == scoutflow_graph::Backend::Simulator,
+                ),
+                _ => (None, true),
             };
-            low_level_control(&io, &cfg, timeout, shutdown).map(|()| 0)
+            low_level_control(&io, &cfg, timeout, wall_clock_commands, shutdown).map(|()| 0)
         }
         Operator::GroundStation => {
             let every = match node.config {
@@ -168,6 +177,25 @@ fn completed_of(s: &MapStatusSample) -> Option<Completed> {
         2 => Some(Completed::Arrived(s.completed_room as usize)),
         _ => None,
     }
+}
+
+/// Whether a map status ends the mission (the map manager is done, or stuck).
+pub(crate) fn mission_ends(s: &MapStatusSample) -> bool {
+    matches!(action_of(s), Some(MapAction::Done | MapAction::Stuck))
+}
+
+/// The MAVLink backend of the low-level control on `node`'s vehicle, if it has one.
+fn mavlink_backend(
+    graph: &scoutflow_graph::Graph,
+    node: &scoutflow_graph::Node,
+) -> Option<(String, String)> {
+    graph.nodes.iter().find_map(|n| match &n.config {
+        NodeConfig::LowLevelControl {
+            backend: scoutflow_graph::Backend::Mavlink { address, anchor },
+            ..
+        } if n.machine == node.machine => Some((address.clone(), anchor.clone())),
+        _ => None,
+    })
 }
 
 fn action_of(s: &MapStatusSample) -> Option<MapAction> {
@@ -774,10 +802,14 @@ fn local_planner(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyho
 }
 
 /// The low-level-control node (simulator backend): limits and the setpoint-timeout failsafe.
+/// `wall_clock_commands`: in realtime, also command when no setpoint came for a tick (the
+/// simulator backend, whose failsafe is this operator's); the MAVLink backend gets only what
+/// answers a setpoint, so its own failsafe sees the planner stop.
 fn low_level_control(
     io: &NodeIo,
     cfg: &MissionConfig,
     timeout_s: Option<f64>,
+    wall_clock_commands: bool,
     shutdown: &Shutdown,
 ) -> anyhow::Result<()> {
     let mut config = LowLevelConfig {
@@ -816,7 +848,7 @@ fn low_level_control(
                     cmd.setpoint,
                 ))?;
             }
-            None if !lockstep => {
+            None if !lockstep && wall_clock_commands => {
                 // No setpoint for a tick: command on the wall clock; the failsafe decides.
                 let t = last_t + last_wall.elapsed().as_secs_f64();
                 let cmd = llc.command(t);
