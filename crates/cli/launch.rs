@@ -204,6 +204,11 @@ pub struct GroundStationArgs {
     /// 127.0.0.1:8080.
     #[arg(long)]
     pub http: Option<String>,
+    /// Join a secured swarm (`scoutflow swarm --tls DIR`) with the certificates in this folder
+    /// (ca.pem, ground.pem, ground.key; docs/security.md): a mutual-TLS client of the router,
+    /// the one member allowed to send mission orders. `--connect` must be `tls/HOST:PORT`.
+    #[arg(long, value_name = "DIR")]
+    pub tls: Option<PathBuf>,
 }
 
 /// Runs `ground-station`.
@@ -221,8 +226,9 @@ pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> 
         None => None,
     };
     let opts = ZenohOptions {
-        // A client of the router reaches the vehicles' map queryables; a peer did not (docs/transport.md).
-        mode: if swarm.is_some() && args.listen.is_empty() {
+        // A client of the router reaches the vehicles' map queryables; a peer did not
+        // (docs/transport.md). A secured station is always a client of the router.
+        mode: if (swarm.is_some() && args.listen.is_empty()) || args.tls.is_some() {
             ZenohMode::Client
         } else {
             ZenohMode::Peer
@@ -248,7 +254,18 @@ pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> 
         }
         None => None,
     };
+    let session = match &args.tls {
+        Some(dir) => scoutflow_transport::SecureLink::in_dir(
+            dir,
+            scoutflow_transport::LinkRole::GroundStation,
+        )
+        .open(&opts)
+        .map_err(anyhow::Error::from),
+        None => opts.open().map_err(anyhow::Error::from),
+    }
+    .with_context(|| format!("joining Zenoh at {:?}", opts.connect))?;
     let gs = scoutflow_launch::ground::follow(
+        session,
         &opts,
         &args.mission,
         args.print_every,

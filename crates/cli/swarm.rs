@@ -63,6 +63,12 @@ pub struct SwarmArgs {
     /// makes them hover and ends the mission 2 s later (exit status 3).
     #[arg(long)]
     pub hold: bool,
+    /// Secure the swarm's Zenoh link with the certificates in this folder (docs/security.md:
+    /// ca.pem, router.pem/.key, observer.pem/.key, uav0.pem/.key, ...): mutual TLS, and the
+    /// router's access control (only vehicle i writes vehicle i's keys, only the ground station
+    /// commands). `--listen` must then be `tls/HOST:PORT`.
+    #[arg(long, value_name = "DIR")]
+    pub tls: Option<PathBuf>,
 }
 
 /// One process of a launched swarm (started by `scoutflow swarm`).
@@ -88,6 +94,8 @@ pub struct SwarmNodeArgs {
     mission: String,
     #[arg(long)]
     hold: bool,
+    #[arg(long)]
+    tls: Option<PathBuf>,
 }
 
 fn run_of(a: &SwarmNodeArgs) -> SwarmRun {
@@ -101,6 +109,7 @@ fn run_of(a: &SwarmNodeArgs) -> SwarmRun {
         time_limit_s: a.time_limit,
         connect: a.connect.clone(),
         hold: a.hold,
+        tls: a.tls.clone(),
     }
 }
 
@@ -137,6 +146,9 @@ fn node_cmd(exe: &std::path::Path, a: &SwarmArgs, role: &str) -> Command {
     }
     if a.hold {
         c.arg("--hold");
+    }
+    if let Some(dir) = &a.tls {
+        c.arg("--tls").arg(dir);
     }
     c
 }
@@ -193,14 +205,27 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<ExitCode> {
     for s in &scopes {
         clean_domain(s)?;
     }
-    let _router = ZenohOptions {
+    let router_options = ZenohOptions {
         mode: ZenohMode::Router,
         listen: vec![args.listen.clone()],
         lease_ms: Some(scoutflow_transport::SWARM_LEASE_MS),
         ..ZenohOptions::default()
-    }
-    .open()
-    .with_context(|| format!("opening the router on {}", args.listen))?;
+    };
+    let router = match &args.tls {
+        Some(dir) => {
+            scoutflow_transport::AccessPolicy::new(&args.mission, u32::from(args.vehicles))
+                .and_then(|policy| {
+                    scoutflow_transport::SecureLink::in_dir(
+                        dir,
+                        scoutflow_transport::LinkRole::Router(policy),
+                    )
+                    .open(&router_options)
+                })
+                .map_err(anyhow::Error::from)
+        }
+        None => router_options.open().map_err(anyhow::Error::from),
+    };
+    let _router = router.with_context(|| format!("opening the router on {}", args.listen))?;
     let exe = std::env::current_exe().context("locating the scoutflow binary")?;
     let mut vehicles: Vec<Child> = Vec::new();
     for i in 0..args.vehicles {

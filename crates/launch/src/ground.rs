@@ -7,7 +7,6 @@
 
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use scoutflow_ground_station::GroundStation;
 use scoutflow_transport::{
     DropCounter, MissionCommand, MissionKeys, MissionOrder, MissionState, VehicleStatus,
@@ -209,11 +208,14 @@ pub struct SwarmMapOptions {
 /// How often the merged map's size is printed, wall seconds.
 const MAP_LINE_EVERY: Duration = Duration::from_secs(1);
 
-/// Follows mission `mission` over the Zenoh network of `options`, printing what happens, until
+/// Follows mission `mission` on `session` (opened with `options`, which the first line names),
+/// printing what happens, until
 /// a stop is requested or `until` passes; returns what it saw. With `swarm`, it also holds the
 /// swarm's merged map ([`GroundMap`]): gathered whole from the vehicles when it starts (and when
 /// a vehicle comes back), followed from the deltas, answered on `swarm/map`.
+#[allow(clippy::too_many_arguments)]
 pub fn follow(
+    session: zenoh::Session,
     options: &ZenohOptions,
     mission: &str,
     print_every_s: f64,
@@ -222,9 +224,6 @@ pub fn follow(
     swarm: Option<&SwarmMapOptions>,
     http: Option<&StatusServer>,
 ) -> anyhow::Result<GroundStation> {
-    let session = options
-        .open()
-        .with_context(|| format!("joining Zenoh at {:?}", options.connect))?;
     let keys = MissionKeys::new(mission)?;
     let watcher = VehicleWatcher::declare(&session, &keys)?;
     let status = WireSubscriber::<VehicleStatus>::declare(&session, &keys.every_vehicle("status"))?;

@@ -165,8 +165,20 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
                 _ => 10.0,
             };
             let opts = crate::ports::client_options(&run.graph);
-            crate::ground::follow(&opts, &run.graph.mission, every, None, shutdown, None, None)
-                .map(|_| 0)
+            let session = opts
+                .open()
+                .with_context(|| format!("joining Zenoh at {:?}", opts.connect))?;
+            crate::ground::follow(
+                session,
+                &opts,
+                &run.graph.mission,
+                every,
+                None,
+                shutdown,
+                None,
+                None,
+            )
+            .map(|_| 0)
         }
     }
 }

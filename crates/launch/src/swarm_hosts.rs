@@ -26,9 +26,9 @@ use scoutflow_msg::Pose2;
 use scoutflow_runner::{MissionConfig, Sensed, SwarmVehicle, room_distances};
 use scoutflow_simulator::{Measurement, SimConfig, Simulator, VehicleStatus};
 use scoutflow_transport::{
-    MissionCommand, MissionKeys, MissionOrder, NeighbourSample, OnboardNode, PoseSample,
-    SWARM_LEASE_MS, VehicleMode, VehicleScope, VelocitySetpoint, WirePublisher, WireSubscriber,
-    ZenohMode, ZenohOptions,
+    LinkRole, MissionCommand, MissionKeys, MissionOrder, NeighbourSample, OnboardNode, PoseSample,
+    SWARM_LEASE_MS, SecureLink, VehicleMode, VehicleScope, VelocitySetpoint, WirePublisher,
+    WireSubscriber, ZenohMode, ZenohOptions,
 };
 use scoutflow_vehicle::PoseNoise;
 use scoutflow_world::World;
@@ -70,6 +70,9 @@ pub struct SwarmRun {
     /// Vehicles hover at their starts until a ground station orders the start
     /// ([`MissionOrder::Start`]); without it they start at once.
     pub hold: bool,
+    /// The folder of the mission's certificates (docs/security.md): every session is then a
+    /// mutual-TLS client of the router (the simulator as `observer`, vehicle i as `uav<i>`).
+    pub tls: Option<PathBuf>,
 }
 
 /// The simulator's report at the end of a launched swarm mission.
@@ -178,14 +181,17 @@ fn mission_of(run: &SwarmRun) -> anyhow::Result<(Map, MissionConfig)> {
     Ok((map, m))
 }
 
-fn client(connect: &str) -> anyhow::Result<zenoh::Session> {
-    Ok(ZenohOptions {
+fn client(run: &SwarmRun, role: LinkRole) -> anyhow::Result<zenoh::Session> {
+    let options = ZenohOptions {
         mode: ZenohMode::Client,
-        connect: vec![connect.to_string()],
+        connect: vec![run.connect.clone()],
         lease_ms: Some(SWARM_LEASE_MS),
         ..ZenohOptions::default()
-    }
-    .open()?)
+    };
+    Ok(match &run.tls {
+        Some(dir) => SecureLink::in_dir(dir, role).open(&options)?,
+        None => options.open()?,
+    })
 }
 
 fn starts_of(map: &Map, n: usize) -> Vec<Pose2> {
@@ -221,7 +227,7 @@ pub fn run_swarm_sim(run: &SwarmRun, stop: &Shutdown) -> anyhow::Result<SwarmRun
         let cmd = node.subscriber_on::<VelocitySetpoint>(TOPIC_COMMAND)?;
         ports.push((node, pose, near, cmd));
     }
-    let session = client(&run.connect)?;
+    let session = client(run, LinkRole::Observer)?;
     let keys = MissionKeys::new(&run.mission)?;
     let mut ground = GroundMap::open(&session, &keys, run.vehicles, &world)?;
     let mut orders = Orders::declare(&session, &keys)?;
@@ -373,7 +379,7 @@ pub fn run_swarm_vehicle(run: &SwarmRun, id: u16, stop: &Shutdown) -> anyhow::Re
     let poses = node.subscriber_on::<PoseSample>(TOPIC_POSE)?;
     let near = node.subscriber_on::<NeighbourSample>(TOPIC_NEIGHBOURS)?;
     let commands = node.publisher_on::<VelocitySetpoint>(TOPIC_COMMAND)?;
-    let session = client(&run.connect)?;
+    let session = client(run, LinkRole::Vehicle(u32::from(id)))?;
     let keys = MissionKeys::new(&run.mission)?;
     let mut link = SwarmLink::open(&session, &keys, id, run.vehicles, &world)?;
     // Progress for any ground station, as the graph's map manager publishes it.

@@ -225,7 +225,17 @@ impl MissionKeys {
             .strip_prefix("scoutflow/")?
             .strip_prefix(&self.mission)?;
         let rest = rest.strip_prefix("/uav/")?;
-        rest.split('/').next()?.parse().ok()
+        // The id as the key builders write it: decimal digits, no sign, no leading zero (the
+        // fuzzer found `uav/+1/...` and `uav/01/...` read as vehicle 1, a second name for
+        // vehicle 1's keys that the router's access rules do not cover).
+        let id = rest.split('/').next()?;
+        let canonical = !id.is_empty()
+            && id.bytes().all(|b| b.is_ascii_digit())
+            && (id == "0" || !id.starts_with('0'));
+        if !canonical {
+            return None;
+        }
+        id.parse().ok()
     }
 }
 
@@ -537,5 +547,26 @@ mod tests {
         );
         let session = opts.open().unwrap();
         session.close().wait().unwrap();
+    }
+
+    #[test]
+    fn a_vehicle_key_has_one_spelling() {
+        let keys = MissionKeys::new("m").unwrap();
+        for v in [0, 1, 7, 63, 4_000_000_000] {
+            assert_eq!(keys.vehicle_of(&keys.status(v)), Some(v));
+            assert_eq!(keys.vehicle_of(&keys.swarm_delta(v)), Some(v));
+        }
+        // Found by the offboard_keys fuzz target: other spellings of vehicle 1 (fuzz/artifacts-found).
+        for key in [
+            "scoutflow/m/uav/01/status",
+            "scoutflow/m/uav/+1/status",
+            "scoutflow/m/uav//status",
+            "scoutflow/m/uav/1a/status",
+            "scoutflow/m/uav/ 1/status",
+            "scoutflow/m/uav/99999999999/status",
+            "scoutflow/mm/uav/1/status",
+        ] {
+            assert_eq!(keys.vehicle_of(key), None, "{key}");
+        }
     }
 }
