@@ -1,0 +1,108 @@
+# A benchmark variant of dataflow.yaml: the same loop, but every on-board node on a machine of
+# its own, so every edge of the loop goes over Zenoh (through the launcher's router) instead of
+# iceoryx2 shared memory. `cargo bench --bench launched_loop` flies both graphs side by side.
+# (The extra "vehicles" uav1..uav3 are only places; the mission still has one vehicle.)
+version: 1
+mission: loopzenoh
+
+clock:
+  mode: lockstep                  # lockstep (sim advances when every node answered the tick) | realtime
+  source: simulator               # id of the node that drives the clock (a simulator node);
+                                  # every loop of trigger inputs must pass through it
+  dt_s: 0.05                      # tick, seconds; > 0 and <= 1 (0.05 s: the map manager's 20 Hz)
+
+world:
+  map: ../../maps/case3-four-rooms.yaml # relative to this file's folder; at most 32 rooms
+  start: 0                        # index into the map's start poses (default 0)
+  model: iris                     # vehicle model: basic | approximate | iris (default iris)
+  pose: clean                     # clean | noisy pose for the map manager (default clean)
+  seed: 0                         # seeds the simulator's pose noise (default 0)
+  time_limit_s: 1800              # simulated seconds before the mission gives up (default 1800)
+  threshold: 0.5                  # fraction of a room's cells that makes it searched, in (0, 1] (default 0.5)
+  view_radius_m: 1.0              # cells this close to the vehicle count as explored (default 1.0)
+
+network:
+  listen: tcp/127.0.0.1:7447      # the Zenoh endpoint the launcher's router listens on (tcp/HOST:PORT or udp/HOST:PORT)
+
+# Where nodes run. A vehicle machine has a vehicle number (unique): it names the vehicle's
+# shared-memory domain. A ground machine has none.
+machines:
+  - id: ground
+    role: ground
+  - id: uav0
+    role: vehicle
+    vehicle: 0
+  - id: uav1
+    role: vehicle
+    vehicle: 1
+  - id: uav2
+    role: vehicle
+    vehicle: 2
+  - id: uav3
+    role: vehicle
+    vehicle: 3
+
+# The nodes. Each names its program: `crate:` a built-in operator, or `path:` an executable
+# (relative to this file's folder) plus `interface:` the operator whose ports it speaks.
+# `inputs:` maps each input of the operator (all are required) to `node/output`; `outputs:`
+# lists what the node publishes. Optional: restart (never | on-failure | always, default
+# never), max_restarts (default 3), config (per operator; unknown fields are refused).
+nodes:
+  # The swarm simulator: vehicle model, pose noise, collisions, true coverage; it drives the
+  # clock. Each tick it waits for the low-level command and the map manager's status.
+  - id: simulator
+    crate: scoutflow-simulator
+    machine: uav0                 # simulator, map-manager, local-planner and low-level-control run on a vehicle
+    inputs:
+      command: low-level-control/command   # velocity-setpoint (trigger)
+      status: map-manager/status           # map-status (trigger)
+    outputs: [pose]                        # pose
+    restart: never
+    config: {}                    # optional `trace: PATH` writes a JSONL trace there
+
+  # Map management: belief map, tasks (search / transit), the observations of both planners.
+  - id: map-manager
+    crate: scoutflow-map-manager
+    machine: uav1
+    inputs:
+      pose: simulator/pose                 # pose (trigger)
+      plan: global-planner/plan            # plan (reply: answers its own request, starts no tick)
+    outputs: [observation, global, status, progress]
+
+  # The local planner: a policy per room kind plus transit; no policies = the scripted planner.
+  - id: local-planner
+    crate: scoutflow-local-planner
+    machine: uav2
+    inputs:
+      observation: map-manager/observation # observation (trigger)
+    outputs: [setpoint]                    # velocity-setpoint
+    # config: {search_policies: [policies/search-iris-general.onnx], transit_policy: policies/transit.onnx}
+
+  # Low-level control: limits and the setpoint-timeout failsafe in front of the simulator.
+  - id: low-level-control
+    crate: scoutflow-low-level-control
+    machine: uav3
+    inputs:
+      setpoint: local-planner/setpoint     # velocity-setpoint (trigger)
+    outputs: [command]                     # velocity-setpoint
+
+  # The global planner, on the ground: asked only when a macro action completes.
+  - id: global-planner
+    crate: scoutflow-global-planner
+    machine: ground               # ground or vehicle; on uav0, global and plan would use shared memory
+    inputs:
+      global: map-manager/global           # global-observation (trigger)
+    outputs: [plan]                        # plan
+    restart: on-failure           # it keeps no state between questions: safe to restart
+    max_restarts: 3
+    config:
+      planner: exact              # exact | greedy | policy (policy needs `policy: FILE.onnx`)
+
+  # The ground station: prints each vehicle's progress as it comes.
+  - id: ground-station
+    crate: scoutflow-ground-station
+    machine: ground               # ground only
+    inputs:
+      progress: map-manager/progress       # vehicle-status (event; network only)
+    outputs: []
+    restart: on-failure

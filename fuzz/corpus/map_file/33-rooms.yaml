@@ -1,0 +1,72 @@
+# 33 rooms of 2 m x 2 m in a row, each joined to the next by a 1 m door: a valid map with
+# one room more than a launched graph carries (scoutflow_graph::MAX_ROOMS is 32).
+name: 33-rooms
+rooms:
+  - {id: r0, min: [0, 0], max: [2, 2]}
+  - {id: r1, min: [2, 0], max: [4, 2]}
+  - {id: r2, min: [4, 0], max: [6, 2]}
+  - {id: r3, min: [6, 0], max: [8, 2]}
+  - {id: r4, min: [8, 0], max: [10, 2]}
+  - {id: r5, min: [10, 0], max: [12, 2]}
+  - {id: r6, min: [12, 0], max: [14, 2]}
+  - {id: r7, min: [14, 0], max: [16, 2]}
+  - {id: r8, min: [16, 0], max: [18, 2]}
+  - {id: r9, min: [18, 0], max: [20, 2]}
+  - {id: r10, min: [20, 0], max: [22, 2]}
+  - {id: r11, min: [22, 0], max: [24, 2]}
+  - {id: r12, min: [24, 0], max: [26, 2]}
+  - {id: r13, min: [26, 0], max: [28, 2]}
+  - {id: r14, min: [28, 0], max: [30, 2]}
+  - {id: r15, min: [30, 0], max: [32, 2]}
+  - {id: r16, min: [32, 0], max: [34, 2]}
+  - {id: r17, min: [34, 0], max: [36, 2]}
+  - {id: r18, min: [36, 0], max: [38, 2]}
+  - {id: r19, min: [38, 0], max: [40, 2]}
+  - {id: r20, min: [40, 0], max: [42, 2]}
+  - {id: r21, min: [42, 0], max: [44, 2]}
+  - {id: r22, min: [44, 0], max: [46, 2]}
+  - {id: r23, min: [46, 0], max: [48, 2]}
+  - {id: r24, min: [48, 0], max: [50, 2]}
+  - {id: r25, min: [50, 0], max: [52, 2]}
+  - {id: r26, min: [52, 0], max: [54, 2]}
+  - {id: r27, min: [54, 0], max: [56, 2]}
+  - {id: r28, min: [56, 0], max: [58, 2]}
+  - {id: r29, min: [58, 0], max: [60, 2]}
+  - {id: r30, min: [60, 0], max: [62, 2]}
+  - {id: r31, min: [62, 0], max: [64, 2]}
+  - {id: r32, min: [64, 0], max: [66, 2]}
+doors:
+  - {id: d0, rooms: [r0, r1], center: [2, 1], width_m: 1}
+  - {id: d1, rooms: [r1, r2], center: [4, 1], width_m: 1}
+  - {id: d2, rooms: [r2, r3], center: [6, 1], width_m: 1}
+  - {id: d3, rooms: [r3, r4], center: [8, 1], width_m: 1}
+  - {id: d4, rooms: [r4, r5], center: [10, 1], width_m: 1}
+  - {id: d5, rooms: [r5, r6], center: [12, 1], width_m: 1}
+  - {id: d6, rooms: [r6, r7], center: [14, 1], width_m: 1}
+  - {id: d7, rooms: [r7, r8], center: [16, 1], width_m: 1}
+  - {id: d8, rooms: [r8, r9], center: [18, 1], width_m: 1}
+  - {id: d9, rooms: [r9, r10], center: [20, 1], width_m: 1}
+  - {id: d10, rooms: [r10, r11], center: [22, 1], width_m: 1}
+  - {id: d11, rooms: [r11, r12], center: [24, 1], width_m: 1}
+  - {id: d12, rooms: [r12, r13], center: [26, 1], width_m: 1}
+  - {id: d13, rooms: [r13, r14], center: [28, 1], width_m: 1}
+  - {id: d14, rooms: [r14, r15], center: [30, 1], width_m: 1}
+  - {id: d15, rooms: [r15, r16], center: [32, 1], width_m: 1}
+  - {id: d16, rooms: [r16, r17], center: [34, 1], width_m: 1}
+  - {id: d17, rooms: [r17, r18], center: [36, 1], width_m: 1}
+  - {id: d18, rooms: [r18, r19], center: [38, 1], width_m: 1}
+  - {id: d19, rooms: [r19, r20], center: [40, 1], width_m: 1}
+  - {id: d20, rooms: [r20, r21], center: [42, 1], width_m: 1}
+  - {id: d21, rooms: [r21, r22], center: [44, 1], width_m: 1}
+  - {id: d22, rooms: [r22, r23], center: [46, 1], width_m: 1}
+  - {id: d23, rooms: [r23, r24], center: [48, 1], width_m: 1}
+  - {id: d24, rooms: [r24, r25], center: [50, 1], width_m: 1}
+  - {id: d25, rooms: [r25, r26], center: [52, 1], width_m: 1}
+  - {id: d26, rooms: [r26, r27], center: [54, 1], width_m: 1}
+  - {id: d27, rooms: [r27, r28], center: [56, 1], width_m: 1}
+  - {id: d28, rooms: [r28, r29], center: [58, 1], width_m: 1}
+  - {id: d29, rooms: [r29, r30], center: [60, 1], width_m: 1}
+  - {id: d30, rooms: [r30, r31], center: [62, 1], width_m: 1}
+  - {id: d31, rooms: [r31, r32], center: [64, 1], width_m: 1}
+starts:
+  - {position: [1, 1]}

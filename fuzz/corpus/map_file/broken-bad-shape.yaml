@@ -1,0 +1,14 @@
+# Broken on purpose: An obstacle shape with both box and polygon.
+name: bad-shape
+rooms:
+  - {id: r0, min: [0, 0], max: [10, 10]}
+  - {id: r1, min: [10, 0], max: [20, 10]}
+doors:
+  - {id: d01, rooms: [r0, r1], center: [10, 5], width_m: 1.5}
+obstacles:
+  - id: crate
+    shape:
+      box: {center: [15, 5], size: [1, 1]}
+      polygon: {points: [[1, 1], [2, 1], [2, 2]]}
+starts:
+  - {position: [5, 5]}

@@ -1,0 +1,10 @@
+# Broken on purpose: Two rooms called r1.
+name: duplicate-room-id
+rooms:
+  - {id: r0, min: [0, 0], max: [10, 10]}
+  - {id: r1, min: [10, 0], max: [20, 10]}
+  - {id: r1, min: [0, 10], max: [10, 20]}
+doors:
+  - {id: d01, rooms: [r0, r1], center: [10, 5], width_m: 1.5}
+starts:
+  - {position: [5, 5]}

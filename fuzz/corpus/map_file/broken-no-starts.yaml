@@ -1,0 +1,8 @@
+# Broken on purpose: An empty list of starts.
+name: no-starts
+rooms:
+  - {id: r0, min: [0, 0], max: [10, 10]}
+  - {id: r1, min: [10, 0], max: [20, 10]}
+doors:
+  - {id: d01, rooms: [r0, r1], center: [10, 5], width_m: 1.5}
+starts: []

@@ -1,0 +1,12 @@
+# Broken on purpose: An obstacle beyond the rooms.
+name: obstacle-outside
+rooms:
+  - {id: r0, min: [0, 0], max: [10, 10]}
+  - {id: r1, min: [10, 0], max: [20, 10]}
+doors:
+  - {id: d01, rooms: [r0, r1], center: [10, 5], width_m: 1.5}
+obstacles:
+  - id: crate
+    shape: {box: {center: [25, 5], size: [1, 1]}}
+starts:
+  - {position: [5, 5]}

@@ -1,0 +1,73 @@
+# Broken on purpose: sixty-five start poses; at most 64 vehicles.
+name: too-many-starts
+rooms:
+  - {id: r0, min: [0, 0], max: [10, 10]}
+  - {id: r1, min: [10, 0], max: [20, 10]}
+doors:
+  - {id: d01, rooms: [r0, r1], center: [10, 5], width_m: 1.5}
+starts:
+  - {position: [1.0, 1.0]}
+  - {position: [2.6, 1.0]}
+  - {position: [4.2, 1.0]}
+  - {position: [5.8, 1.0]}
+  - {position: [7.4, 1.0]}
+  - {position: [9.0, 1.0]}
+  - {position: [1.0, 2.6]}
+  - {position: [2.6, 2.6]}
+  - {position: [4.2, 2.6]}
+  - {position: [5.8, 2.6]}
+  - {position: [7.4, 2.6]}
+  - {position: [9.0, 2.6]}
+  - {position: [1.0, 4.2]}
+  - {position: [2.6, 4.2]}
+  - {position: [4.2, 4.2]}
+  - {position: [5.8, 4.2]}
+  - {position: [7.4, 4.2]}
+  - {position: [9.0, 4.2]}
+  - {position: [1.0, 5.8]}
+  - {position: [2.6, 5.8]}
+  - {position: [4.2, 5.8]}
+  - {position: [5.8, 5.8]}
+  - {position: [7.4, 5.8]}
+  - {position: [9.0, 5.8]}
+  - {position: [1.0, 7.4]}
+  - {position: [2.6, 7.4]}
+  - {position: [4.2, 7.4]}
+  - {position: [5.8, 7.4]}
+  - {position: [7.4, 7.4]}
+  - {position: [9.0, 7.4]}
+  - {position: [1.0, 9.0]}
+  - {position: [2.6, 9.0]}
+  - {position: [4.2, 9.0]}
+  - {position: [11.0, 1.0]}
+  - {position: [12.6, 1.0]}
+  - {position: [14.2, 1.0]}
+  - {position: [15.8, 1.0]}
+  - {position: [17.4, 1.0]}
+  - {position: [19.0, 1.0]}
+  - {position: [11.0, 2.6]}
+  - {position: [12.6, 2.6]}
+  - {position: [14.2, 2.6]}
+  - {position: [15.8, 2.6]}
+  - {position: [17.4, 2.6]}
+  - {position: [19.0, 2.6]}
+  - {position: [11.0, 4.2]}
+  - {position: [12.6, 4.2]}
+  - {position: [14.2, 4.2]}
+  - {position: [15.8, 4.2]}
+  - {position: [17.4, 4.2]}
+  - {position: [19.0, 4.2]}
+  - {position: [11.0, 5.8]}
+  - {position: [12.6, 5.8]}
+  - {position: [14.2, 5.8]}
+  - {position: [15.8, 5.8]}
+  - {position: [17.4, 5.8]}
+  - {position: [19.0, 5.8]}
+  - {position: [11.0, 7.4]}
+  - {position: [12.6, 7.4]}
+  - {position: [14.2, 7.4]}
+  - {position: [15.8, 7.4]}
+  - {position: [17.4, 7.4]}
+  - {position: [19.0, 7.4]}
+  - {position: [11.0, 9.0]}
+  - {position: [12.6, 9.0]}

@@ -1,0 +1,12 @@
+# Broken on purpose: A field the format does not have (colour) in a room.
+name: unknown-field
+rooms:
+  - {id: r0, min: [0, 0], max: [10, 10]}
+  - id: r1
+    min: [10, 0]
+    max: [20, 10]
+    colour: red
+doors:
+  - {id: d01, rooms: [r0, r1], center: [10, 5], width_m: 1.5}
+starts:
+  - {position: [5, 5]}
