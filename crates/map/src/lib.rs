@@ -33,4 +33,6 @@ mod walls;
 pub use error::{MapError, Problem};
 pub use load::{load_map, parse_map};
 pub use model::*;
-pub use validate::{MAX_ELEMENTS, MAX_STARTS, MAX_WALL_THICKNESS_M, START_CLEARANCE_M};
+pub use validate::{
+    MAX_ELEMENTS, MAX_ROOM_SIZE_LIMIT_M, MAX_STARTS, MAX_WALL_THICKNESS_M, START_CLEARANCE_M,
+};

@@ -188,6 +188,10 @@ const TABLE: &[(&str, Expect)] = &[
         Invalid(&[("max_room_size_m", "is 0; it must be a positive number")]),
     ),
     (
+        "max-room-size-huge",
+        Invalid(&[("max_room_size_m", "is 1000000; it must be at most 64 m")]),
+    ),
+    (
         "many-defects",
         Invalid(&[
             ("wall_thickness_m", "is 0;"),

@@ -28,6 +28,10 @@ pub const MAX_ELEMENTS: usize = 1024;
 /// The wall thickness a map may use is in `(0, MAX_WALL_THICKNESS_M)`, metres.
 pub const MAX_WALL_THICKNESS_M: f64 = 0.5;
 
+/// The largest `max_room_size_m` a map may set, metres: 64 m x 64 m is 16 384 cells of 0.5 m,
+/// the most a room's 16-bit cell index names.
+pub const MAX_ROOM_SIZE_LIMIT_M: f64 = 64.0;
+
 /// How a room is named in a problem: `room "r2"`, or `room 2` when it has no id.
 pub(crate) fn element(kind: &str, index: usize, id: &str) -> String {
     if id.is_empty() {
@@ -80,6 +84,16 @@ fn check_top(spec: &MapSpec, problems: &mut Vec<Problem>) {
         problems.push(Problem::new(
             "max_room_size_m",
             format!("is {s}; it must be a positive number of metres"),
+        ));
+    } else if s > MAX_ROOM_SIZE_LIMIT_M {
+        // A room's cells are indexed in 16 bits and allocated up front: a larger limit would
+        // let a six-line file ask for trillions of cells (found by the map_file fuzz target).
+        problems.push(Problem::new(
+            "max_room_size_m",
+            format!(
+                "is {s}; it must be at most {} m (a room of 0.5 m cells indexed in 16 bits)",
+                MAX_ROOM_SIZE_LIMIT_M
+            ),
         ));
     }
     if spec.rooms.is_empty() {
