@@ -10,101 +10,28 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const PYMAVLINK: &str = "2.4.50";
+#[path = "../crates/mavlink/tests/support/python.rs"]
+mod python;
+use python::python_with_pymavlink;
+
+/// The pymavlink autopilot stand-in's folder.
+fn autopilot_dir() -> PathBuf {
+    root().join("crates/mavlink/autopilot")
+}
+
+mod common;
+use common::{Killed, free_port, free_udp_port};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn python_with_pymavlink() -> Result<PathBuf, String> {
-    let python = match std::env::var_os("SCOUTFLOW_PYTHON") {
-        Some(p) => PathBuf::from(p),
-        None => {
-            let home = std::env::var_os("HOME").ok_or("HOME is not set")?;
-            let venv = Path::new(&home).join(".cache/scoutflow-venv");
-            let python = venv.join("bin/python");
-            if !python.exists() {
-                let ok = Command::new("python3")
-                    .args(["-m", "venv"])
-                    .arg(&venv)
-                    .status()
-                    .map_err(|e| format!("python3 -m venv: {e}"))?
-                    .success();
-                if !ok || !python.exists() {
-                    return Err(format!("python3 -m venv {} failed", venv.display()));
-                }
-            }
-            python
-        }
-    };
-    let has_it = || {
-        Command::new(&python)
-            .args([
-                "-c",
-                &format!(
-                    "import importlib.metadata as m, pymavlink; \
-                     raise SystemExit(m.version('pymavlink') != '{PYMAVLINK}')"
-                ),
-            ])
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    if !has_it() {
-        let out = Command::new(&python)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-                "-r",
-            ])
-            .arg(root().join("crates/mavlink/autopilot/requirements.txt"))
-            .output()
-            .map_err(|e| format!("{} -m pip: {e}", python.display()))?;
-        if !out.status.success() || !has_it() {
-            return Err(format!(
-                "pip install pymavlink=={PYMAVLINK} failed: {}",
-                String::from_utf8_lossy(&out.stderr).trim()
-            ));
-        }
-    }
-    Ok(python)
-}
-
-/// Kills a child process when the test ends, however it ends.
-struct Killed(Child);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_port(udp: bool) -> u16 {
-    if udp {
-        std::net::UdpSocket::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port()
-    } else {
-        std::net::TcpListener::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port()
-    }
-}
-
 #[test]
 fn the_demo_graph_flies_a_pymavlink_autopilot_in_offboard() {
-    let python = match python_with_pymavlink() {
+    let python = match python_with_pymavlink(&autopilot_dir()) {
         Ok(p) => p,
         Err(e) => {
             assert!(
@@ -119,7 +46,7 @@ fn the_demo_graph_flies_a_pymavlink_autopilot_in_offboard() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(&mission);
     std::fs::create_dir_all(&dir).unwrap();
     // The shipped graph, with the stand-in's port and an absolute map path.
-    let port = free_port(true);
+    let port = free_udp_port();
     let text = std::fs::read_to_string(root().join("tests/graphs/mavlink.yaml"))
         .unwrap()
         .replace("udpin:0.0.0.0:14540", &format!("udpin:127.0.0.1:{port}"))
@@ -134,7 +61,7 @@ fn the_demo_graph_flies_a_pymavlink_autopilot_in_offboard() {
     // pose at the map's start pose), disarmed in position mode.
     let _autopilot = Killed(
         Command::new(&python)
-            .arg(root().join("crates/mavlink/autopilot/standin.py"))
+            .arg(autopilot_dir().join("standin.py"))
             .args(["--port", &port.to_string(), "--record"])
             .arg(&record)
             .args([
@@ -159,7 +86,7 @@ fn the_demo_graph_flies_a_pymavlink_autopilot_in_offboard() {
         .arg("launch")
         .arg(&graph)
         .args(["--mission", &mission, "--listen"])
-        .arg(format!("tcp/127.0.0.1:{}", free_port(false)))
+        .arg(format!("tcp/127.0.0.1:{}", free_port()))
         .args(["--time-limit", "12", "--health-every", "0", "--run-dir"])
         .arg(&run_dir)
         .output()

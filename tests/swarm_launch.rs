@@ -5,6 +5,9 @@
 
 use std::process::Command;
 
+mod common;
+use common::http_get;
+
 fn free_endpoint() -> String {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
@@ -188,16 +191,6 @@ fn a_killed_ground_station_gets_the_whole_map_back_from_the_vehicles() {
 }
 
 /// One HTTP GET, the whole answer.
-fn http_get(addr: &str, path: &str) -> Option<String> {
-    use std::io::{Read, Write};
-    let mut s = std::net::TcpStream::connect(addr).ok()?;
-    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes())
-        .ok()?;
-    let mut out = String::new();
-    s.read_to_string(&mut out).ok()?;
-    Some(out)
-}
-
 #[test]
 fn the_ground_station_serves_the_swarm_as_json_and_a_live_page() {
     use std::process::Stdio;
@@ -288,4 +281,77 @@ fn the_ground_station_serves_the_swarm_as_json_and_a_live_page() {
     let pid = nix::unistd::Pid::from_raw(i32::try_from(swarm.id()).unwrap());
     nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
     swarm.wait().unwrap();
+}
+
+/// The processes whose parent is `pid` (from /proc).
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...: the command name may hold spaces, so split after ')'.
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(pid) {
+            out.push(child);
+        }
+    }
+    out
+}
+
+// A launcher killed with SIGKILL cannot stop its children: each swarm node watches its parent
+// and stops by itself once it is gone, so no vehicle flies on without its swarm.
+#[test]
+fn the_nodes_of_a_swarm_killed_with_sigkill_stop_by_themselves() {
+    let mission = format!("swo{}", std::process::id());
+    let mut swarm = Command::new(env!("CARGO_BIN_EXE_scoutflow"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["swarm", "--vehicles", "2", "--hold", "--mission", &mission])
+        .args(["--listen", &free_endpoint()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    let nodes = loop {
+        let nodes = children_of(swarm.id());
+        if nodes.len() == 3 {
+            break nodes;
+        }
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(20),
+            "the swarm never started its simulator and 2 vehicles: {nodes:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    swarm.kill().unwrap();
+    swarm.wait().unwrap();
+    let killed = std::time::Instant::now();
+    let alive = |p: &u32| {
+        std::fs::read_to_string(format!("/proc/{p}/stat")).is_ok_and(|s| {
+            !s.rsplit_once(')')
+                .is_some_and(|(_, r)| r.trim_start().starts_with('Z'))
+        })
+    };
+    while nodes.iter().any(alive) {
+        if killed.elapsed() > std::time::Duration::from_secs(10) {
+            let left: Vec<_> = nodes.iter().copied().filter(alive).collect();
+            for p in &left {
+                let _ = Command::new("kill").args(["-9", &p.to_string()]).status();
+            }
+            panic!("swarm nodes {left:?} still run 10 s after their launcher was killed");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    eprintln!(
+        "orphaned swarm nodes stopped {:?} after the launcher's SIGKILL",
+        killed.elapsed()
+    );
 }

@@ -25,6 +25,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+mod common;
+use common::{free_port, sh};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use scoutflow_launch::swarm_link::{Inbound, SwarmLink};
@@ -46,15 +48,6 @@ const MAP: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/maps/case3-four-rooms.ya
 
 /// One swarm at a time: the machine is small, and the times measured should be the lease's.
 static SERIAL: Mutex<()> = Mutex::new(());
-
-fn sh(args: &[&str]) -> bool {
-    Command::new(args[0])
-        .args(&args[1..])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
 
 /// A namespace with a veth link to this host; removed on drop.
 struct Netns {
@@ -253,14 +246,6 @@ fn sender(m: &SwarmMessage) -> u16 {
         SwarmMessage::Claim(c) => c.vehicle,
         SwarmMessage::Pose { vehicle, .. } => *vehicle,
     }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 fn vanish(wanted: Cut) {

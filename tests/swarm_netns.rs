@@ -6,14 +6,8 @@
 
 use std::process::{Command, Stdio};
 
-fn sh(args: &[&str]) -> bool {
-    Command::new(args[0])
-        .args(&args[1..])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
+mod common;
+use common::sh;
 
 /// A namespace with a veth link to this host; removed on drop.
 struct Netns {

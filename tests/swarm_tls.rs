@@ -4,33 +4,17 @@
 //! progress, the merged map); a ground station without a certificate cannot join.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::io::{Read, Write};
+use std::io::Read;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+use common::{Killed, free_port, free_udp_port, http_get};
 use rcgen::{
     BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
     KeyUsagePurpose,
 };
-
-/// Kills a child process when dropped.
-struct Killed(Child);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// The mission's certificates in `dir`, named as docs/security.md makes them.
 fn make_pki(dir: &Path, clients: &[&str]) {
@@ -69,21 +53,13 @@ fn make_pki(dir: &Path, clients: &[&str]) {
     }
 }
 
-fn http_get(addr: &str, path: &str) -> Option<String> {
-    let mut s = std::net::TcpStream::connect(addr).ok()?;
-    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes())
-        .ok()?;
-    let mut out = String::new();
-    s.read_to_string(&mut out).ok()?;
-    Some(out.split_once("\r\n\r\n")?.1.to_string())
-}
-
 #[test]
 fn a_secured_swarm_completes_and_only_a_certified_station_joins() {
     let mission = format!("tls{}", std::process::id());
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(&mission);
     make_pki(&dir, &["observer", "uav0", "uav1", "ground"]);
-    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let log = dir.join("swarm.log");
+    let endpoint = format!("quic/127.0.0.1:{}", free_udp_port());
     let exe = env!("CARGO_BIN_EXE_scoutflow");
     let mut swarm = Killed(
         Command::new(exe)
@@ -92,10 +68,19 @@ fn a_secured_swarm_completes_and_only_a_certified_station_joins() {
             .args(["--mission", &mission, "--listen", &endpoint, "--tls"])
             .arg(&dir)
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
             .spawn()
             .unwrap(),
     );
+    // The swarm's log (router, simulator and vehicles), shown when an assertion fails.
+    let log_tail = || {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        let lines: Vec<&str> = text
+            .lines()
+            .filter(|l| !l.contains("can be read by other"))
+            .collect();
+        lines[lines.len().saturating_sub(30)..].join("\n")
+    };
     std::thread::sleep(Duration::from_secs(2));
     // A station without a certificate: the router refuses it, it cannot join.
     let refused = Command::new(exe)
@@ -139,6 +124,7 @@ fn a_secured_swarm_completes_and_only_a_certified_station_joins() {
     let deadline = Instant::now() + Duration::from_secs(30);
     let seen = loop {
         let status = http_get(&http, "/status")
+            .and_then(|r| r.split_once("\r\n\r\n").map(|(_, body)| body.to_string()))
             .and_then(|b| serde_json::from_str::<serde_json::Value>(&b).ok());
         if let Some(s) = status {
             let live = s["vehicles"].as_array().map_or(0, |v| {
@@ -152,7 +138,8 @@ fn a_secured_swarm_completes_and_only_a_certified_station_joins() {
         }
         assert!(
             Instant::now() < deadline,
-            "the certified station never saw the two vehicles and their map"
+            "the certified station never saw the two vehicles and their map; the swarm's log:\n{}",
+            log_tail()
         );
         std::thread::sleep(Duration::from_millis(250));
     };
@@ -164,7 +151,8 @@ fn a_secured_swarm_completes_and_only_a_certified_station_joins() {
         }
         assert!(
             Instant::now() < deadline,
-            "the secured swarm did not finish"
+            "the secured swarm did not finish; its log:\n{}",
+            log_tail()
         );
         std::thread::sleep(Duration::from_millis(100));
     };
@@ -176,7 +164,12 @@ fn a_secured_swarm_completes_and_only_a_certified_station_joins() {
         .unwrap()
         .read_to_string(&mut out)
         .unwrap();
-    let report: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let report: serde_json::Value = serde_json::from_str(out.trim()).unwrap_or_else(|e| {
+        panic!(
+            "the swarm (exit {code:?}) printed no report ({e}): {out:?}; its log:\n{}",
+            log_tail()
+        )
+    });
     assert_eq!(code, Some(0), "{report}");
     assert_eq!(report["completed"], true, "{report}");
     assert_eq!(report["collisions"], 0, "{report}");

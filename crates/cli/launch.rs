@@ -157,6 +157,9 @@ pub struct NodeArgs {
 pub fn run_node_cmd(args: &NodeArgs) -> anyhow::Result<ExitCode> {
     scoutflow_transport::init_iceoryx2_logging();
     let shutdown = Shutdown::on_signals().context("installing the signal handlers")?;
+    shutdown
+        .stop_when_orphaned()
+        .context("watching the launcher")?;
     let graph = load_graph(&args.graph, &args.overrides.overrides())?;
     let run = NodeRun {
         graph: Arc::new(graph),
@@ -206,7 +209,7 @@ pub struct GroundStationArgs {
     pub http: Option<String>,
     /// Join a secured swarm (`scoutflow swarm --tls DIR`) with the certificates in this folder
     /// (ca.pem, ground.pem, ground.key; docs/security.md): a mutual-TLS client of the router,
-    /// the one member allowed to send mission orders. `--connect` must be `tls/HOST:PORT`.
+    /// the one member allowed to send mission orders. `--connect` must be `quic/HOST:PORT`.
     #[arg(long, value_name = "DIR")]
     pub tls: Option<PathBuf>,
 }

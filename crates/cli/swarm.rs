@@ -66,7 +66,7 @@ pub struct SwarmArgs {
     /// Secure the swarm's Zenoh link with the certificates in this folder (docs/security.md:
     /// ca.pem, router.pem/.key, observer.pem/.key, uav0.pem/.key, ...): mutual TLS, and the
     /// router's access control (only vehicle i writes vehicle i's keys, only the ground station
-    /// commands). `--listen` must then be `tls/HOST:PORT`.
+    /// commands). `--listen` must then be `quic/HOST:PORT` (mutual TLS 1.3 over UDP).
     #[arg(long, value_name = "DIR")]
     pub tls: Option<PathBuf>,
 }
@@ -117,6 +117,7 @@ fn run_of(a: &SwarmNodeArgs) -> SwarmRun {
 pub fn run_node(args: &SwarmNodeArgs) -> anyhow::Result<ExitCode> {
     scoutflow_transport::init_iceoryx2_logging();
     let stop = Shutdown::on_signals()?;
+    stop.stop_when_orphaned()?;
     let run = run_of(args);
     if args.role == "sim" {
         let report = run_swarm_sim(&run, &stop)?;

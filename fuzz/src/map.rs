@@ -4,8 +4,8 @@
 use std::collections::BTreeSet;
 
 use scoutflow_map::{
-    CELL_SIZE_M, MAX_ELEMENTS, MAX_STARTS, MAX_WALL_THICKNESS_M, Map, MapError, MapSpec,
-    START_CLEARANCE_M, WallSource, parse_map,
+    CELL_SIZE_M, MAX_ELEMENTS, MAX_ROOM_SIZE_LIMIT_M, MAX_STARTS, MAX_WALL_THICKNESS_M, Map,
+    MapError, MapSpec, START_CLEARANCE_M, WallSource, parse_map,
 };
 
 /// The name the fuzz inputs are parsed under.
@@ -101,7 +101,10 @@ pub fn invariants(m: &Map) {
         "wall thickness {t}"
     );
     let max_side = m.max_room_size_m;
-    assert!(max_side.is_finite() && max_side > 0.0);
+    assert!(
+        max_side.is_finite() && max_side > 0.0 && max_side <= MAX_ROOM_SIZE_LIMIT_M,
+        "max_room_size_m {max_side}"
+    );
 
     distinct("room", m.rooms.iter().map(|r| r.id.as_str()));
     distinct("door", m.doors.iter().map(|d| d.id.as_str()));
@@ -214,6 +217,15 @@ pub fn invariants(m: &Map) {
         }
     }
 
+    // A room's cells are indexed in 16 bits (`SwarmCell::cell`, the swarm's bitsets).
+    for (i, r) in m.rooms.iter().enumerate() {
+        let [w, h] = r.size();
+        let cells = (w / CELL_SIZE_M).round() * (h / CELL_SIZE_M).round();
+        assert!(
+            cells <= f64::from(u16::MAX) + 1.0,
+            "room {i} has {cells} cells"
+        );
+    }
     let hazards = m.walls.len() + m.obstacles.len();
     let cells: usize = m
         .rooms

@@ -60,6 +60,35 @@ impl Shutdown {
         Ok(Self(flag))
     }
 
+    /// Also raises the flag when this process's launcher dies: a thread polls the parent
+    /// process id every 100 ms and requests a stop once it changes (the process was
+    /// reparented). A launched node (`scoutflow node`, `scoutflow swarm-node`) calls it so a
+    /// launcher killed with SIGKILL, which cannot stop its children, leaves none running.
+    /// A process whose parent is already init (1) has no launcher to watch.
+    pub fn stop_when_orphaned(&self) -> std::io::Result<()> {
+        let parent = std::os::unix::process::parent_id();
+        if parent == 1 {
+            return Ok(());
+        }
+        let flag = Arc::clone(&self.0);
+        std::thread::Builder::new()
+            .name("orphan-watch".into())
+            .spawn(move || {
+                while !flag.load(Ordering::SeqCst) {
+                    if std::os::unix::process::parent_id() != parent {
+                        tracing::warn!(
+                            launcher = parent,
+                            "the launcher is gone (killed?): stopping this node"
+                        );
+                        flag.store(true, Ordering::SeqCst);
+                        return;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(100));
+                }
+            })?;
+        Ok(())
+    }
+
     /// Whether a stop was requested.
     pub fn requested(&self) -> bool {
         self.0.load(Ordering::SeqCst)

@@ -22,70 +22,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-const PYMAVLINK: &str = "2.4.50";
+#[path = "support/python.rs"]
+mod python;
+use python::python_with_pymavlink;
 
 fn autopilot_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("autopilot")
-}
-
-/// A Python with the pinned pymavlink, or why there is none.
-fn python_with_pymavlink() -> Result<PathBuf, String> {
-    let python = match std::env::var_os("SCOUTFLOW_PYTHON") {
-        Some(p) => PathBuf::from(p),
-        None => {
-            let home = std::env::var_os("HOME").ok_or("HOME is not set")?;
-            let venv = Path::new(&home).join(".cache/scoutflow-venv");
-            let python = venv.join("bin/python");
-            if !python.exists() {
-                let ok = Command::new("python3")
-                    .args(["-m", "venv"])
-                    .arg(&venv)
-                    .status()
-                    .map_err(|e| format!("python3 -m venv: {e}"))?
-                    .success();
-                if !ok || !python.exists() {
-                    return Err(format!("python3 -m venv {} failed", venv.display()));
-                }
-            }
-            python
-        }
-    };
-    let has_it = || {
-        Command::new(&python)
-            .args([
-                "-c",
-                &format!(
-                    "import importlib.metadata as m, pymavlink; \
-                     raise SystemExit(m.version('pymavlink') != '{PYMAVLINK}')"
-                ),
-            ])
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    if has_it() {
-        return Ok(python);
-    }
-    let out = Command::new(&python)
-        .args([
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-            "-r",
-        ])
-        .arg(autopilot_dir().join("requirements.txt"))
-        .output()
-        .map_err(|e| format!("{} -m pip: {e}", python.display()))?;
-    if !out.status.success() || !has_it() {
-        return Err(format!(
-            "pip install pymavlink=={PYMAVLINK} into {} failed: {}",
-            python.display(),
-            String::from_utf8_lossy(&out.stderr).trim()
-        ));
-    }
-    Ok(python)
 }
 
 /// Kills the stand-in when the test ends, however it ends.
@@ -162,7 +104,7 @@ fn f(v: &Value, key: &str) -> f64 {
 
 #[test]
 fn a_search_pattern_through_a_pymavlink_autopilot() {
-    let python = match python_with_pymavlink() {
+    let python = match python_with_pymavlink(&autopilot_dir()) {
         Ok(p) => p,
         Err(why) => {
             assert!(

@@ -160,6 +160,14 @@ impl Sidecar {
             .keys()
             .find(|k| !REQUIRED.contains(&k.as_str()) && !OPTIONAL.contains(&k.as_str()))
         {
+            // A key that cannot stand as a field's name (empty, or with control characters)
+            // is named quoted on the object itself.
+            if k.is_empty() || k.chars().any(char::is_control) {
+                return Err(issue(
+                    "(json)",
+                    format!("has the key {k:?}, which is not a sidecar field"),
+                ));
+            }
             return Err(issue(k.as_str(), "is not a sidecar field"));
         }
         if let Some(k) = REQUIRED.iter().find(|k| !obj.contains_key(**k)) {

@@ -168,6 +168,26 @@ fn invalid_sidecars_are_refused_naming_the_field() {
             other => panic!("{field}: {other}"),
         }
     }
+    // An unknown key is named; one that cannot stand as a name (the fuzzer's `{"":null}`)
+    // is named quoted, on the object.
+    std::fs::write(sidecar_path(&path), &pristine).unwrap();
+    let json_path = edit_sidecar(&path, Box::new(|v: &mut Value| v["colour"] = json!("red")));
+    assert!(matches!(
+        refuse(&path, &json_path),
+        PolicyError::InvalidSidecar { field, reason, .. } if field == "colour" && reason == "is not a sidecar field"
+    ));
+    for key in ["", "a\nb"] {
+        let key: &'static str = key;
+        std::fs::write(sidecar_path(&path), &pristine).unwrap();
+        let json_path = edit_sidecar(&path, Box::new(move |v: &mut Value| v[key] = json!(null)));
+        match refuse(&path, &json_path) {
+            PolicyError::InvalidSidecar { field, reason, .. } => {
+                assert_eq!(field, "(json)");
+                assert!(reason.contains(&format!("{key:?}")), "{reason}");
+            }
+            other => panic!("{key:?}: {other}"),
+        }
+    }
     std::fs::write(sidecar_path(&path), b"{ \"format\": ").unwrap();
     assert!(matches!(
         refuse(&path, &sidecar_path(&path)),

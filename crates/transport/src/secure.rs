@@ -88,9 +88,16 @@ pub enum SecureLinkError {
     /// A path that is not UTF-8 (Zenoh's configuration holds strings).
     #[error("path {0:?} is not UTF-8")]
     NonUtf8Path(PathBuf),
-    /// An endpoint that is not TLS.
-    #[error("endpoint {0:?} is not TLS: the authenticated link takes only `tls/HOST:PORT`")]
-    NotTls(String),
+    /// An endpoint that is not QUIC (TLS 1.3 inside). Zenoh 1.10's `tls/` (TLS over TCP)
+    /// link is refused: it reads and writes one rustls connection from two tasks without a
+    /// lock and crashes the process under load (eclipse-zenoh/zenoh#2557; we saw it as a
+    /// SIGILL in `rustls::conn::check_error` on the router).
+    #[error(
+        "endpoint {0:?} is not QUIC: the authenticated link takes only `quic/HOST:PORT` \
+         (mutual TLS 1.3 over UDP; Zenoh 1.10's `tls/` link is unsound under load, \
+         eclipse-zenoh/zenoh#2557, docs/security.md)"
+    )]
+    NotQuic(String),
     /// A session mode that does not fit the role.
     #[error("the {role} must be a Zenoh {expected}, not a {found}")]
     WrongMode {
@@ -113,10 +120,10 @@ pub enum SecureLinkError {
         endpoints: Vec<String>,
     },
     /// A router with nothing to listen on.
-    #[error("the router needs a `tls/HOST:PORT` endpoint to listen on")]
+    #[error("the router needs a `quic/HOST:PORT` endpoint to listen on")]
     NoListen,
     /// A client with no router to connect to.
-    #[error("the {0} needs the router's `tls/HOST:PORT` endpoint to connect to")]
+    #[error("the {0} needs the router's `quic/HOST:PORT` endpoint to connect to")]
     NoConnect(String),
     /// Multicast scouting asked for: it would find endpoints outside the router.
     #[error("multicast scouting must be off on the authenticated link (connect to the router)")]
@@ -495,9 +502,9 @@ impl SecureLink {
             .listen
             .iter()
             .chain(&options.connect)
-            .find(|e| !e.starts_with("tls/"))
+            .find(|e| !e.starts_with("quic/"))
         {
-            return Err(SecureLinkError::NotTls(e.clone()));
+            return Err(SecureLinkError::NotQuic(e.clone()));
         }
         if options.multicast_scouting {
             return Err(SecureLinkError::Scouting);
@@ -517,7 +524,7 @@ impl SecureLink {
     /// The Zenoh configuration (JSON5) of this link with `options`' endpoints and lease: TLS
     /// with client certificates required and the server's name verified, multicast scouting
     /// and gossip off, and for the router its access control. Refuses a mode that does not
-    /// fit the role ([`LinkRole::mode`]), an endpoint that is not `tls/`, a client that
+    /// fit the role ([`LinkRole::mode`]), an endpoint that is not `quic/`, a client that
     /// listens, and multicast scouting. Does not read the files ([`Self::config`] does).
     pub fn json5(&self, options: &ZenohOptions) -> Result<String, SecureLinkError> {
         self.check_options(options)?;
@@ -626,10 +633,16 @@ mod tests {
         let v = SecureLink::in_dir(Path::new("/pki"), LinkRole::Vehicle(0));
         let e = v.json5(&client("tcp/127.0.0.1:7447")).unwrap_err();
         assert!(
-            matches!(e, SecureLinkError::NotTls(ref s) if s == "tcp/127.0.0.1:7447"),
+            matches!(e, SecureLinkError::NotQuic(ref s) if s == "tcp/127.0.0.1:7447"),
             "{e}"
         );
-        let mut peer = client("tls/127.0.0.1:7447");
+        // TLS over TCP is refused too, naming the upstream bug that rules it out.
+        let e = v.json5(&client("tls/127.0.0.1:7447")).unwrap_err();
+        assert!(
+            matches!(e, SecureLinkError::NotQuic(_)) && e.to_string().contains("zenoh#2557"),
+            "{e}"
+        );
+        let mut peer = client("quic/127.0.0.1:7447");
         peer.mode = ZenohMode::Peer;
         let e = v.json5(&peer).unwrap_err();
         assert!(matches!(e, SecureLinkError::WrongMode { .. }), "{e}");
@@ -637,13 +650,13 @@ mod tests {
             e.to_string().contains("must be a Zenoh client, not a peer"),
             "{e}"
         );
-        let mut listens = client("tls/127.0.0.1:7447");
-        listens.listen = vec!["tls/0.0.0.0:7448".into()];
+        let mut listens = client("quic/127.0.0.1:7447");
+        listens.listen = vec!["quic/0.0.0.0:7448".into()];
         assert!(matches!(
             v.json5(&listens).unwrap_err(),
             SecureLinkError::ClientListens { .. }
         ));
-        let mut scouting = client("tls/127.0.0.1:7447");
+        let mut scouting = client("quic/127.0.0.1:7447");
         scouting.multicast_scouting = true;
         assert!(matches!(
             v.json5(&scouting).unwrap_err(),
@@ -669,7 +682,7 @@ mod tests {
             r.json5(&no_listen).unwrap_err(),
             SecureLinkError::NoListen
         ));
-        assert!(r.json5(&router("tls/0.0.0.0:7447")).is_ok());
+        assert!(r.json5(&router("quic/0.0.0.0:7447")).is_ok());
     }
 
     #[test]
@@ -688,7 +701,7 @@ mod tests {
     fn missing_unreadable_and_non_pem_files_are_named() {
         let dir = scratch("files");
         let link = SecureLink::in_dir(&dir, LinkRole::GroundStation);
-        let opts = client("tls/127.0.0.1:7447");
+        let opts = client("quic/127.0.0.1:7447");
         let e = link.config(&opts).unwrap_err();
         assert!(
             matches!(
@@ -759,7 +772,7 @@ mod tests {
             Path::new("/pki"),
             LinkRole::Router(AccessPolicy::new("m1", 2).unwrap()),
         );
-        let mut opts = router("tls/0.0.0.0:7447");
+        let mut opts = router("quic/0.0.0.0:7447");
         opts.lease_ms = Some(1500);
         let text = r.json5(&opts).unwrap();
         // Zenoh takes it.
@@ -789,7 +802,7 @@ mod tests {
         assert!(!acl.contains("scoutflow/m1/uav/2/"), "{acl}");
         // A client config has its certificate on the connect side and no policy.
         let v = SecureLink::in_dir(Path::new("/pki"), LinkRole::Vehicle(1));
-        let config = Config::from_json5(&v.json5(&client("tls/127.0.0.1:7447")).unwrap()).unwrap();
+        let config = Config::from_json5(&v.json5(&client("quic/127.0.0.1:7447")).unwrap()).unwrap();
         assert_eq!(
             config
                 .get_json("transport/link/tls/connect_private_key")

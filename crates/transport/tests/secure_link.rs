@@ -1,5 +1,5 @@
 //! The authenticated off-board link on loopback: real Zenoh sessions over mutual TLS
-//! (`tls/127.0.0.1:<port>`) through a router that enforces the mission's access policy.
+//! (`quic/127.0.0.1:<port>`, TLS 1.3 inside QUIC) through a router that enforces the mission's access policy.
 //!
 //! Each test makes a throwaway CA and certificates (rcgen), starts its own router and checks
 //! one promise of docs/security.md. Every "nothing arrived" is paired with a control message
@@ -92,15 +92,16 @@ impl Drop for World {
     }
 }
 
+/// A UDP port free now (QUIC runs over UDP).
 fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().port()
+    let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    s.local_addr().unwrap().port()
 }
 
 fn router_options(port: u16) -> ZenohOptions {
     ZenohOptions {
         mode: ZenohMode::Router,
-        listen: vec![format!("tls/127.0.0.1:{port}")],
+        listen: vec![format!("quic/127.0.0.1:{port}")],
         ..ZenohOptions::default()
     }
 }
@@ -108,7 +109,7 @@ fn router_options(port: u16) -> ZenohOptions {
 fn client_options(port: u16) -> ZenohOptions {
     ZenohOptions {
         mode: ZenohMode::Client,
-        connect: vec![format!("tls/127.0.0.1:{port}")],
+        connect: vec![format!("quic/127.0.0.1:{port}")],
         ..ZenohOptions::default()
     }
 }
@@ -312,7 +313,7 @@ fn a_client_without_a_certificate_cannot_connect() {
     let commands = WireSubscriber::<MissionCommand>::declare(&uav0, &k.command()).unwrap();
     let deltas = WireSubscriber::<SwarmDelta>::declare(&ground, &k.every_vehicle("delta")).unwrap();
 
-    let endpoint = format!("tls/127.0.0.1:{}", w.port);
+    let endpoint = format!("quic/127.0.0.1:{}", w.port);
     let ca = w.pki.join("ca.pem");
     // It trusts the router (it has the public CA certificate) but has no certificate of its own.
     let no_cert = raw_client(
