@@ -12,6 +12,8 @@ pub mod graph;
 #[cfg(feature = "transport")]
 pub mod keys;
 pub mod map;
+#[cfg(feature = "mavlink")]
+pub mod mavlink;
 #[cfg(feature = "transport")]
 pub mod seeds;
 #[cfg(feature = "policy")]

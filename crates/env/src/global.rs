@@ -58,6 +58,12 @@ pub struct GlobalConfig {
     pub max_steps: Option<u32>,
     /// Four-room graphs: relabel the rooms at random at each reset.
     pub permute: bool,
+    /// Exploring starts: each reset draws the searched set too, uniformly from the sets that
+    /// leave at least one room unsearched (the start room searched or not), so that training
+    /// visits every state of the MDP, not only those a mission from scratch reaches: a swarm
+    /// vehicle meets rooms searched or claimed by others. Off: nothing is searched at reset
+    /// (the paper's episodes).
+    pub exploring_starts: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -337,6 +343,14 @@ impl Env for GlobalEnv {
         let n = self.rooms();
         self.location = self.rng.random_range(0..n);
         self.searched = vec![false; n];
+        if self.cfg.exploring_starts {
+            // A uniform set among the 2^n - 1 that are not "all searched" (n <= 16).
+            let all = (1u32 << n) - 1;
+            let set = self.rng.random_range(0..all);
+            for (i, s) in self.searched.iter_mut().enumerate() {
+                *s = set & (1 << i) != 0;
+            }
+        }
         self.steps = 0;
         self.done = false;
         self.write_obs();

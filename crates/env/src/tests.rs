@@ -307,6 +307,42 @@ fn global_truncates_after_twenty_actions_and_solves_exactly() {
 }
 
 #[test]
+fn exploring_starts_reach_every_state_and_the_paper_form_none_searched() {
+    let mut seen = std::collections::BTreeSet::new();
+    let mut env = GlobalEnv::four_room(GlobalConfig {
+        exploring_starts: true,
+        ..GlobalConfig::default()
+    })
+    .unwrap();
+    env.reset(Some(3)).unwrap();
+    for _ in 0..3000 {
+        env.reset(None).unwrap();
+        let (loc, searched) = env.state();
+        assert!(
+            searched.iter().any(|s| !s),
+            "a start with every room searched"
+        );
+        let set: u32 = searched
+            .iter()
+            .enumerate()
+            .map(|(i, &s)| u32::from(s) << i)
+            .sum();
+        seen.insert((loc, set));
+        // The observation shows the drawn set.
+        let obs = env.observation();
+        for (i, &s) in searched.iter().enumerate() {
+            assert_eq!(obs[obs.len() - 4 + i], f32::from(u8::from(s)));
+        }
+    }
+    assert_eq!(seen.len(), 4 * 15, "every non-terminal state is drawn");
+    let mut paper = GlobalEnv::four_room(GlobalConfig::default()).unwrap();
+    for seed in 0..50 {
+        paper.reset(Some(seed)).unwrap();
+        assert!(paper.state().1.iter().all(|s| !s));
+    }
+}
+
+#[test]
 fn global_from_a_map_uses_its_rooms_and_distances() {
     let map = scoutflow_map::parse_map(CASE2_TRANSIT_YAML, "case2").unwrap();
     let mut env = GlobalEnv::from_map(map, GlobalConfig::default()).unwrap();

@@ -28,6 +28,7 @@ const GLOBAL_KEYS: &[&str] = &[
     "distance_weight",
     "max_steps",
     "permute",
+    "exploring_starts",
     "map_path",
 ];
 
@@ -154,6 +155,9 @@ pub(crate) fn build(kind: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<
             }
             if let Some(b) = o.get::<bool>("permute", "a bool")? {
                 cfg.permute = b;
+            }
+            if let Some(b) = o.get::<bool>("exploring_starts", "a bool")? {
+                cfg.exploring_starts = b;
             }
             let env = match o.get::<String>("map_path", "a string")? {
                 None => GlobalEnv::four_room(cfg),

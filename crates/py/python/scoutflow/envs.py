@@ -92,8 +92,9 @@ class TransitEnv(_LocalEnv):
 class GlobalEnv(gym.Env):
     """The paper's global MDP: Discrete(n) rooms, observation adjacency bits (upper triangle),
     location, searched flags. Options: ``cost`` (paper|distance), ``distance_weight``,
-    ``max_steps`` (20), ``permute`` (relabel the four-room graphs, default True), ``map_path``
-    (the N-room form of a map; use ``action_masks()``)."""
+    ``max_steps`` (20), ``permute`` (relabel the four-room graphs, default True),
+    ``exploring_starts`` (draw the searched set at reset too, so training visits every state;
+    default False), ``map_path`` (the N-room form of a map; use ``action_masks()``)."""
 
     metadata = {"render_modes": []}
 
