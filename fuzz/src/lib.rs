@@ -23,6 +23,28 @@ pub mod swarm;
 #[cfg(feature = "transport")]
 pub mod wire;
 
+/// The environment variable naming the folder a target writes its generated seeds into.
+pub const SEEDS_ENV: &str = "SCOUTFLOW_FUZZ_SEEDS";
+
+/// Writes `seeds` into the folder `SCOUTFLOW_FUZZ_SEEDS` names, as `gen-<name>`; nothing when
+/// it is unset. Failures are reported, never fatal (the target still runs).
+pub fn write_seeds(seeds: impl FnOnce() -> Vec<(String, Vec<u8>)>) {
+    let Some(dir) = std::env::var_os(SEEDS_ENV) else {
+        return;
+    };
+    let dir = std::path::Path::new(&dir);
+    if let Err(e) = std::fs::create_dir_all(dir) {
+        eprintln!("cannot create {}: {e}", dir.display());
+        return;
+    }
+    for (name, bytes) in seeds() {
+        let path = dir.join(format!("gen-{name}"));
+        if let Err(e) = std::fs::write(&path, bytes) {
+            eprintln!("cannot write {}: {e}", path.display());
+        }
+    }
+}
+
 /// The text of a fuzz input when it is UTF-8 (file decoders take `&str`; a file that is not
 /// UTF-8 is refused by `read_to_string` before any of them sees it).
 pub fn text(data: &[u8]) -> Option<&str> {

@@ -314,22 +314,9 @@ fn ack(command: MavCmd, result: MavResult) -> MavMessage {
     MavMessage::COMMAND_ACK(COMMAND_ACK_DATA { command, result })
 }
 
-/// Writes the seeds into `dir` as `gen-<name>` when `SCOUTFLOW_FUZZ_SEEDS` names it.
+/// Writes the seeds when `SCOUTFLOW_FUZZ_SEEDS` names a folder ([`crate::write_seeds`]).
 pub fn write_seeds_if_asked() {
-    let Some(dir) = std::env::var_os("SCOUTFLOW_FUZZ_SEEDS") else {
-        return;
-    };
-    let dir = std::path::Path::new(&dir);
-    if let Err(e) = std::fs::create_dir_all(dir) {
-        eprintln!("cannot create {}: {e}", dir.display());
-        return;
-    }
-    for (name, bytes) in seeds() {
-        let path = dir.join(format!("gen-{name}"));
-        if let Err(e) = std::fs::write(&path, bytes) {
-            eprintln!("cannot write {}: {e}", path.display());
-        }
-    }
+    crate::write_seeds(seeds);
 }
 
 #[cfg(test)]
@@ -341,7 +328,12 @@ mod tests {
     #[test]
     fn the_seeds_fly_and_hold() {
         let seeds: std::collections::BTreeMap<_, _> = seeds().into_iter().collect();
-        for name in ["offboard-v2", "offboard-v1", "offboard-far-setpoint", "stranger-between"] {
+        for name in [
+            "offboard-v2",
+            "offboard-v1",
+            "offboard-far-setpoint",
+            "stranger-between",
+        ] {
             let s = run(&seeds[name]);
             assert!(s.frames > 100, "{name}: {s:?}");
             assert!(s.flew, "{name}: {s:?}");

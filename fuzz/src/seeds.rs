@@ -7,8 +7,6 @@
 //! `MissionState`) are built from JSON, so that a new field makes this skip one seed (and say
 //! so) instead of breaking the fuzz build.
 
-use std::path::Path;
-
 use scoutflow_map::RoomKind;
 use scoutflow_msg::{BodyVelocity, GlobalObservation, LocalAction, Pose2};
 use scoutflow_transport::probe::{ProbeCommand, ProbePose};
@@ -21,7 +19,7 @@ use scoutflow_transport::{
 use serde_json::json;
 
 /// The environment variable naming the folder to write seeds into.
-pub const ENV: &str = "SCOUTFLOW_FUZZ_SEEDS";
+pub const ENV: &str = crate::SEEDS_ENV;
 
 type Seeds = Vec<(String, Vec<u8>)>;
 
@@ -274,24 +272,11 @@ pub fn offboard_keys() -> Seeds {
 /// Writes the seeds of `target` into the folder `SCOUTFLOW_FUZZ_SEEDS` names, if it is set;
 /// file names start with `gen-`. Targets whose seeds are repository files write none.
 pub fn write_if_asked(target: &str) {
-    let Some(dir) = std::env::var_os(ENV) else {
-        return;
-    };
-    let seeds = match target {
-        "wire_frames" => wire_frames(),
-        "swarm_messages" => swarm_messages(),
-        "offboard_keys" => offboard_keys(),
+    let seeds: fn() -> Seeds = match target {
+        "wire_frames" => wire_frames,
+        "swarm_messages" => swarm_messages,
+        "offboard_keys" => offboard_keys,
         _ => return,
     };
-    let dir = Path::new(&dir);
-    if let Err(e) = std::fs::create_dir_all(dir) {
-        eprintln!("cannot create {}: {e}", dir.display());
-        return;
-    }
-    for (name, bytes) in seeds {
-        let path = dir.join(format!("gen-{name}"));
-        if let Err(e) = std::fs::write(&path, bytes) {
-            eprintln!("cannot write {}: {e}", path.display());
-        }
-    }
+    crate::write_seeds(seeds);
 }
