@@ -1,4 +1,5 @@
-//! Env steps per second on one core: search (basic and iris models) and a VecEnv of 16.
+//! Env steps per second: search (basic and iris models) on one core, and a VecEnv of 16 stepped
+//! on one thread and on two (`VecEnv::with_threads`; the dev machine has 2 cores).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use scoutflow_env::{Env, LocalOptions, SearchConfig, SearchEnv, VecEnv};
@@ -44,15 +45,21 @@ fn bench_vec(c: &mut Criterion) {
     const N: usize = 16;
     let mut g = c.benchmark_group("search_vec16_step");
     g.throughput(Throughput::Elements(N as u64));
-    for model in [ModelKind::Basic, ModelKind::Iris] {
-        let Ok(mut venv) = VecEnv::new((0..N).map(|_| search(model)).collect()) else {
+    for (model, threads) in [
+        (ModelKind::Basic, 1),
+        (ModelKind::Basic, 2),
+        (ModelKind::Iris, 1),
+        (ModelKind::Iris, 2),
+    ] {
+        let Ok(venv) = VecEnv::new((0..N).map(|_| search(model)).collect()) else {
             panic!("vec env")
         };
+        let mut venv = venv.with_threads(threads);
         let mut obs = vec![0.0; N * venv.obs_len()];
         venv.reset_into(Some(1), &mut obs).ok();
         let actions: Vec<f32> = (0..N).flat_map(|_| ACTION).collect();
         let (mut rew, mut term, mut trunc) = (vec![0.0; N], vec![false; N], vec![false; N]);
-        g.bench_function(model.name(), |b| {
+        g.bench_function(format!("{}/threads-{threads}", model.name()), |b| {
             b.iter(|| venv.step_into(&actions, &mut obs, &mut rew, &mut term, &mut trunc))
         });
     }

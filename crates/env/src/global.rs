@@ -1,7 +1,8 @@
 //! The global env: the paper's MDP over rooms.
 //!
 //! Observation: the upper triangle of the adjacency matrix (row by row: (0,1), (0,2), ...,
-//! (n-2,n-1)), the location (room index as a float), one searched flag per room. Action: a room
+//! (n-2,n-1)), the location (the room index as one float, the paper's form, or a one-hot of n
+//! flags: [`LocationEncoding`]), one searched flag per room. Action: a room
 //! index; the current room means "search it", another room "move there" (instantly, as in the
 //! paper's training). Rewards: +1 searching an unsearched room, -1 searching a searched room, a
 //! move costs 0.1 (paper form) or `distance_weight` times the distance (hops on the four-room
@@ -46,6 +47,57 @@ impl std::str::FromStr for MoveCost {
     }
 }
 
+/// How the observation gives the vehicle's room.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LocationEncoding {
+    /// One value, the room index as a float (0, 1, ..., n-1).
+    #[default]
+    Index,
+    /// n flags, 1 at the vehicle's room. A small network reads "the current room is searched"
+    /// from it with one layer; from the index it must carve a bump per inner room out of tanh
+    /// units, which TRPO with 2 x 8 units did not find (docs/eval/global.md).
+    OneHot,
+}
+
+impl LocationEncoding {
+    /// Values the location takes in the observation of `n` rooms.
+    pub fn len(self, n: usize) -> usize {
+        match self {
+            Self::Index => 1,
+            Self::OneHot => n,
+        }
+    }
+
+    /// The encoding whose observation of `n` rooms has `obs_len` values, if one has.
+    pub fn for_obs_len(n: usize, obs_len: usize) -> Option<Self> {
+        [Self::Index, Self::OneHot]
+            .into_iter()
+            .find(|e| upper_triangle_len(n) + e.len(n) + n == obs_len)
+    }
+
+    /// Its name in configs and sidecars.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Index => "index",
+            Self::OneHot => "one-hot",
+        }
+    }
+}
+
+impl std::str::FromStr for LocationEncoding {
+    type Err = EnvError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "index" => Ok(Self::Index),
+            "one-hot" => Ok(Self::OneHot),
+            other => Err(EnvError::BadConfig(format!(
+                "unknown location encoding {other:?}; choose index or one-hot"
+            ))),
+        }
+    }
+}
+
 /// Configuration of [`GlobalEnv`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct GlobalConfig {
@@ -64,6 +116,8 @@ pub struct GlobalConfig {
     /// vehicle meets rooms searched or claimed by others. Off: nothing is searched at reset
     /// (the paper's episodes).
     pub exploring_starts: bool,
+    /// How the observation gives the vehicle's room.
+    pub location: LocationEncoding,
 }
 
 #[derive(Debug, Clone)]
@@ -181,7 +235,7 @@ impl GlobalEnv {
             graph: None,
             location: 0,
             searched: vec![false; n],
-            obs: vec![0.0; upper_triangle_len(n) + 1 + n],
+            obs: vec![0.0; upper_triangle_len(n) + cfg.location.len(n) + n],
             steps: 0,
             done: true,
         })
@@ -293,8 +347,19 @@ impl GlobalEnv {
                 k += 1;
             }
         }
-        self.obs[k] = self.location as f32;
-        for (o, s) in self.obs[k + 1..].iter_mut().zip(&self.searched) {
+        let flags = match self.cfg.location {
+            LocationEncoding::Index => {
+                self.obs[k] = self.location as f32;
+                k + 1
+            }
+            LocationEncoding::OneHot => {
+                for (r, o) in self.obs[k..k + n].iter_mut().enumerate() {
+                    *o = f32::from(u8::from(r == self.location));
+                }
+                k + n
+            }
+        };
+        for (o, s) in self.obs[flags..].iter_mut().zip(&self.searched) {
             *o = f32::from(u8::from(*s));
         }
     }

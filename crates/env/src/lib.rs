@@ -31,7 +31,7 @@ mod vec;
 mod tests;
 
 pub use any::AnyEnv;
-pub use global::{GlobalConfig, GlobalEnv, MAX_GLOBAL_ROOMS, MoveCost};
+pub use global::{GlobalConfig, GlobalEnv, LocationEncoding, MAX_GLOBAL_ROOMS, MoveCost};
 pub use graphs::{FOUR_ROOM_GRAPHS, four_room_adjacency, upper_triangle_len};
 pub use options::{CASE2_TRANSIT_YAML, LocalOptions, RoomGen, SearchConfig, TransitConfig};
 pub use roomgen::{START_CLEARANCE_M, generate_room, sample_start};

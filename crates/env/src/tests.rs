@@ -343,6 +343,52 @@ fn exploring_starts_reach_every_state_and_the_paper_form_none_searched() {
 }
 
 #[test]
+fn the_one_hot_location_flags_the_vehicles_room_and_nothing_else_changes() {
+    let one_hot = GlobalConfig {
+        location: LocationEncoding::OneHot,
+        ..GlobalConfig::default()
+    };
+    let mut a = GlobalEnv::four_room(GlobalConfig::default()).unwrap();
+    let mut b = GlobalEnv::four_room(one_hot).unwrap();
+    assert_eq!((a.obs_len(), b.obs_len()), (11, 14));
+    assert_eq!(
+        LocationEncoding::for_obs_len(4, 11),
+        Some(LocationEncoding::Index)
+    );
+    assert_eq!(
+        LocationEncoding::for_obs_len(4, 14),
+        Some(LocationEncoding::OneHot)
+    );
+    assert_eq!(LocationEncoding::for_obs_len(4, 12), None);
+    a.reset(Some(9)).unwrap();
+    b.reset(Some(9)).unwrap();
+    for (k, act) in [2usize, 2, 0, 3, 1, 1].into_iter().enumerate() {
+        let (oa, ob) = (a.observation().to_vec(), b.observation().to_vec());
+        let loc = a.state().0;
+        assert_eq!(loc, b.state().0, "step {k}");
+        assert_eq!(oa[..6], ob[..6]);
+        assert_eq!(oa[6], loc as f32);
+        let flags: Vec<f32> = (0..4).map(|r| f32::from(u8::from(r == loc))).collect();
+        assert_eq!(ob[6..10], flags[..], "step {k}");
+        assert_eq!(oa[7..], ob[10..]);
+        let (ra, rb) = (
+            a.step(&[act as f32]).unwrap(),
+            b.step(&[act as f32]).unwrap(),
+        );
+        assert_eq!(ra.reward, rb.reward);
+    }
+    assert_eq!(
+        "one-hot".parse::<LocationEncoding>().unwrap(),
+        LocationEncoding::OneHot
+    );
+    let err = "onehot"
+        .parse::<LocationEncoding>()
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("index or one-hot"), "{err}");
+}
+
+#[test]
 fn global_from_a_map_uses_its_rooms_and_distances() {
     let map = scoutflow_map::parse_map(CASE2_TRANSIT_YAML, "case2").unwrap();
     let mut env = GlobalEnv::from_map(map, GlobalConfig::default()).unwrap();
@@ -386,4 +432,47 @@ fn vec_env_auto_resets_and_keeps_the_final_observation() {
         .step_into(&actions[..3], &mut obs, &mut r, &mut te, &mut tr)
         .unwrap_err();
     assert_eq!(err.to_string(), "action buffer has 3 values, expected 12");
+}
+
+#[test]
+fn a_threaded_vec_env_steps_exactly_as_a_single_threaded_one() {
+    // 7 iris copies, short episodes so that copies finish and reset mid-run, varied actions.
+    let mut cfg = search_cfg(ModelKind::Iris, RoomGen::General);
+    cfg.local.max_steps = 40;
+    let n = 7;
+    let make = || VecEnv::new((0..n).map(|_| SearchEnv::new(cfg).unwrap()).collect()).unwrap();
+    let run = |mut venv: VecEnv<SearchEnv>| {
+        let mut obs = vec![0.0; n * 47];
+        venv.reset_into(Some(300), &mut obs).unwrap();
+        let (mut r, mut te, mut tr) = (vec![0.0; n], vec![false; n], vec![false; n]);
+        let mut trace = Vec::new();
+        let mut finals = 0;
+        for k in 0..120 {
+            let actions: Vec<f32> = (0..n * 3)
+                .map(|j| ((k * 7 + j * 13) % 11) as f32 / 20.0 - 0.25)
+                .collect();
+            venv.step_into(&actions, &mut obs, &mut r, &mut te, &mut tr)
+                .unwrap();
+            trace.extend_from_slice(&obs);
+            trace.extend_from_slice(&r);
+            for i in 0..n {
+                if let Some(f) = venv.final_obs(i) {
+                    finals += 1;
+                    trace.extend_from_slice(f);
+                }
+            }
+        }
+        (trace, te, tr, finals)
+    };
+    let one = run(make());
+    assert!(
+        one.3 >= n,
+        "every copy should finish at least once, {} did",
+        one.3
+    );
+    for threads in [2, 3, 7, 50] {
+        let venv = make().with_threads(threads);
+        assert_eq!(venv.threads(), threads.min(n));
+        assert!(run(venv) == one, "{threads} threads gave another result");
+    }
 }

@@ -14,9 +14,10 @@ pub struct VecEnv<E> {
     has_final: Vec<bool>,
     infos: Vec<StepInfo>,
     scratch: Vec<f32>,
+    threads: usize,
 }
 
-impl<E: Env> VecEnv<E> {
+impl<E: Env + Send> VecEnv<E> {
     /// A batch of `envs` (at least one, all of one observation and action length).
     pub fn new(envs: Vec<E>) -> Result<Self, EnvError> {
         let first = envs
@@ -40,7 +41,27 @@ impl<E: Env> VecEnv<E> {
             has_final: vec![false; n],
             infos: vec![StepInfo::default(); n],
             scratch: vec![0.0; obs_len],
+            threads: 1,
         })
+    }
+
+    /// Steps the copies on `threads` OS threads (at least 1, at most one per copy), each taking
+    /// a contiguous share of them; 1 (the default) steps them all on the caller's thread. The
+    /// result does not depend on the thread count: every copy steps with its own generator and
+    /// writes only its own slots.
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        self.set_threads(threads);
+        self
+    }
+
+    /// See [`VecEnv::with_threads`].
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.clamp(1, self.envs.len().max(1));
+    }
+
+    /// Threads [`VecEnv::step_into`] uses.
+    pub fn threads(&self) -> usize {
+        self.threads
     }
 
     /// Number of copies.
@@ -106,23 +127,44 @@ impl<E: Env> VecEnv<E> {
         check_len("terminated buffer", terminated.len(), n)?;
         check_len("truncated buffer", truncated.len(), n)?;
         let (ol, al) = (self.obs_len, self.act_len);
-        for i in 0..n {
-            let env = &mut self.envs[i];
-            let obs = &mut obs_out[i * ol..(i + 1) * ol];
-            let out = env.step_into(&actions[i * al..(i + 1) * al], obs)?;
-            rewards[i] = out.reward;
-            terminated[i] = out.terminated;
-            truncated[i] = out.truncated;
-            self.infos[i] = out.info;
-            let done = out.terminated || out.truncated;
-            self.has_final[i] = done;
-            if done {
-                self.final_obs[i * ol..(i + 1) * ol].copy_from_slice(obs);
-                env.reset_into(None, &mut self.scratch)?;
-                obs.copy_from_slice(&self.scratch);
-            }
+        let parts = Parts {
+            envs: &mut self.envs,
+            actions,
+            obs: obs_out,
+            rewards,
+            terminated,
+            truncated,
+            final_obs: &mut self.final_obs,
+            has_final: &mut self.has_final,
+            infos: &mut self.infos,
+        };
+        if self.threads <= 1 {
+            return parts.step(ol, al, &mut self.scratch);
         }
-        Ok(())
+        let chunk = n.div_ceil(self.threads);
+        let mut shares = parts.split(chunk, ol, al);
+        let first = shares.remove(0);
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = shares
+                .into_iter()
+                .map(|share| {
+                    scope.spawn(move || {
+                        let mut scratch = vec![0.0; ol];
+                        share.step(ol, al, &mut scratch)
+                    })
+                })
+                .collect();
+            let mut result = first.step(ol, al, &mut self.scratch);
+            for h in handles {
+                let r = h.join().unwrap_or_else(|_| {
+                    Err(EnvError::BadConfig("an env step thread panicked".into()))
+                });
+                if result.is_ok() {
+                    result = r;
+                }
+            }
+            result
+        })
     }
 
     /// The last observation of the episode copy `i` finished in the latest step, if it did.
@@ -143,6 +185,90 @@ impl<E: Env> VecEnv<E> {
         if k > 0 {
             for (env, m) in self.envs.iter().zip(out.chunks_exact_mut(k)) {
                 env.action_mask_into(m);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One share of a VecEnv's copies and of the step buffers, copy after copy.
+struct Parts<'a, E> {
+    envs: &'a mut [E],
+    actions: &'a [f32],
+    obs: &'a mut [f32],
+    rewards: &'a mut [f32],
+    terminated: &'a mut [bool],
+    truncated: &'a mut [bool],
+    final_obs: &'a mut [f32],
+    has_final: &'a mut [bool],
+    infos: &'a mut [StepInfo],
+}
+
+impl<'a, E: Env> Parts<'a, E> {
+    /// Shares of `chunk` copies (the last may be shorter).
+    fn split(self, chunk: usize, ol: usize, al: usize) -> Vec<Self> {
+        let mut out = Vec::new();
+        let mut rest = self;
+        while rest.envs.len() > chunk {
+            let (head, tail) = rest.split_at(chunk, ol, al);
+            out.push(head);
+            rest = tail;
+        }
+        out.push(rest);
+        out
+    }
+
+    fn split_at(self, k: usize, ol: usize, al: usize) -> (Self, Self) {
+        let (e0, e1) = self.envs.split_at_mut(k);
+        let (a0, a1) = self.actions.split_at(k * al);
+        let (o0, o1) = self.obs.split_at_mut(k * ol);
+        let (r0, r1) = self.rewards.split_at_mut(k);
+        let (t0, t1) = self.terminated.split_at_mut(k);
+        let (u0, u1) = self.truncated.split_at_mut(k);
+        let (f0, f1) = self.final_obs.split_at_mut(k * ol);
+        let (h0, h1) = self.has_final.split_at_mut(k);
+        let (i0, i1) = self.infos.split_at_mut(k);
+        (
+            Parts {
+                envs: e0,
+                actions: a0,
+                obs: o0,
+                rewards: r0,
+                terminated: t0,
+                truncated: u0,
+                final_obs: f0,
+                has_final: h0,
+                infos: i0,
+            },
+            Parts {
+                envs: e1,
+                actions: a1,
+                obs: o1,
+                rewards: r1,
+                terminated: t1,
+                truncated: u1,
+                final_obs: f1,
+                has_final: h1,
+                infos: i1,
+            },
+        )
+    }
+
+    /// Steps this share's copies in order; a finished copy is reset (the VecEnv's docs).
+    fn step(self, ol: usize, al: usize, scratch: &mut [f32]) -> Result<(), EnvError> {
+        for (i, env) in self.envs.iter_mut().enumerate() {
+            let obs = &mut self.obs[i * ol..(i + 1) * ol];
+            let out = env.step_into(&self.actions[i * al..(i + 1) * al], obs)?;
+            self.rewards[i] = out.reward;
+            self.terminated[i] = out.terminated;
+            self.truncated[i] = out.truncated;
+            self.infos[i] = out.info;
+            let done = out.terminated || out.truncated;
+            self.has_final[i] = done;
+            if done {
+                self.final_obs[i * ol..(i + 1) * ol].copy_from_slice(obs);
+                env.reset_into(None, scratch)?;
+                obs.copy_from_slice(scratch);
             }
         }
         Ok(())

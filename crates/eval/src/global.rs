@@ -688,7 +688,7 @@ pub struct GlobalReport {
 }
 
 /// The env configuration a policy was trained with (sidecar `training.environment`: `cost`,
-/// `distance_weight`, `max_steps`; absent fields take the env's defaults).
+/// `distance_weight`, `max_steps`, `location`; absent fields take the env's defaults).
 pub fn training_config(policy: &Policy) -> Result<GlobalConfig, GlobalEvalError> {
     let bad = |reason: String| GlobalEvalError::TrainingEnv {
         name: policy.name().to_string(),
@@ -727,6 +727,17 @@ pub fn training_config(policy: &Policy) -> Result<GlobalConfig, GlobalEvalError>
                 steps
                     .ok_or_else(|| bad(format!("max_steps is {s}, expected a positive integer")))?,
             )
+        }
+    }
+    match &env["location"] {
+        serde_json::Value::Null => {}
+        serde_json::Value::String(l) => {
+            cfg.location = l.parse().map_err(|e: EnvError| bad(e.to_string()))?
+        }
+        other => {
+            return Err(bad(format!(
+                "location is {other}, expected \"index\" or \"one-hot\""
+            )));
         }
     }
     Ok(cfg)

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use scoutflow_env::{Env, GlobalConfig, GlobalEnv, MoveCost};
+use scoutflow_env::{Env, GlobalConfig, GlobalEnv, LocationEncoding, MoveCost};
 use scoutflow_eval::{
     FOUR_ROOM_GRAPH_NAMES, GlobalDecider, GlobalOptions, GlobalWorld, PolicyDecider, SolverDecider,
     StateOptions, eval_global, q_from_values, score_decider, score_solver, score_worlds,
@@ -217,31 +217,25 @@ fn shipped_global_4room_on_the_six_graphs() {
     let p = policy("global-4room");
     let cfg = training_config(&p).unwrap();
     assert_eq!(cfg.cost, MoveCost::Paper);
+    assert_eq!(
+        p.sidecar().training["environment"]["exploring_starts"],
+        true
+    );
+    assert_eq!(cfg.location, LocationEncoding::OneHot);
     let opts = StateOptions::default();
-    // Measured (docs/eval/global.md): optimal in 55, 54, 55, 55, 56, 56 of the 60 states (raw
-    // argmax, as trained), 55, 55, 55, 55, 56, 56 masked (as missions decide). Every miss is in
-    // room 2, unsearched, with one or two other rooms searched: it leaves instead of searching.
-    let measured = [[55, 54, 55, 55, 56, 56], [55, 55, 55, 55, 56, 56]];
-    for (masked, counts) in [false, true].into_iter().zip(measured) {
+    // Measured (docs/eval/global.md): optimal in every one of the 60 states of each graph, raw
+    // argmax (as trained) and masked (as missions decide). The index-location policy it
+    // replaced missed 4 to 6 a graph, all at room 2.
+    for masked in [false, true] {
         for (k, w) in six_graphs(cfg).iter().enumerate() {
             let mut d = PolicyDecider::new(p.clone(), masked).unwrap();
             let s = score_decider(w, &mut d, &opts).unwrap();
             let name = FOUR_ROOM_GRAPH_NAMES[k];
             assert_eq!(d.error_count(), 0);
-            assert_eq!(
-                (s.states, s.optimal),
-                (60, counts[k]),
-                "{name} masked {masked}"
-            );
+            assert_eq!((s.states, s.optimal), (60, 60), "{name} masked {masked}");
             assert_eq!(s.tour_optimal, s.optimal, "hop distances are a metric");
-            let worst = s.worst.unwrap();
-            assert_eq!(
-                (worst.location, worst.optimal.clone()),
-                (2, vec![2]),
-                "{name}"
-            );
-            assert!((worst.regret - 0.1).abs() < 1e-9);
-            assert!((s.max_regret - 0.1).abs() < 1e-9);
+            assert!(s.worst.is_none(), "{name}");
+            assert!(s.max_regret.abs() < 1e-9);
             // From every start room (nothing searched) it plays optimally all the way.
             assert_eq!((s.rollouts, s.incomplete), (4, 0));
             assert_eq!(
@@ -257,7 +251,7 @@ fn shipped_global_4room_on_the_six_graphs() {
 fn shipped_global_4room_on_every_labelling() {
     let p = policy("global-4room");
     let cfg = training_config(&p).unwrap();
-    for (masked, measured) in [(false, 2111), (true, 2115)] {
+    for (masked, measured) in [(false, 38 * 60), (true, 38 * 60)] {
         let (mut states, mut optimal) = (0, 0);
         for k in 0..6 {
             let ws = GlobalWorld::four_room_labellings(k, cfg).unwrap();
@@ -315,10 +309,10 @@ fn the_report_has_rows_skips_maps_no_policy_fits_and_serialises() {
     let md = report.markdown();
     assert_eq!(md.lines().count(), 2 + report.rows.len());
     assert!(md.contains("| exact | path | 4 | paper | raw | 60 | 60 (100.0 %) | 60 (100.0 %) |"));
-    assert!(md.contains("| global-4room | path | 4 | paper | masked | 60 | 55 (91.7 %) |"));
+    assert!(md.contains("| global-4room | path | 4 | paper | masked | 60 | 60 (100.0 %) |"));
     assert!(
-        !report.policies_optimal(),
-        "global-4room misses 4 to 6 states a graph"
+        report.policies_optimal(),
+        "global-4room is optimal in every state of every world it fits"
     );
 }
 

@@ -683,15 +683,23 @@ impl Decider {
                     graph.map.name
                 );
             }
-            let env = scoutflow_env::GlobalEnv::from_map(graph.map.clone(), Default::default())?;
+            // The location encoding (index or one-hot) is the one whose observation of this
+            // map has the policy's input size.
             let want = policy.policy().input_size();
-            let have = scoutflow_env::Env::obs_len(&env);
-            if want != have {
+            let Some(location) = scoutflow_env::LocationEncoding::for_obs_len(rooms, want) else {
+                let index = scoutflow_env::upper_triangle_len(rooms) + 1 + rooms;
                 bail!(
-                    "global policy {} takes {want} observation values; the map's global observation has {have}",
-                    path.display()
+                    "global policy {} takes {want} observation values; the global observation of map {} has {index} (location as an index) or {} (one-hot)",
+                    path.display(),
+                    graph.map.name,
+                    index + rooms - 1
                 );
-            }
+            };
+            let cfg = scoutflow_env::GlobalConfig {
+                location,
+                ..Default::default()
+            };
+            let env = scoutflow_env::GlobalEnv::from_map(graph.map.clone(), cfg)?;
             tracing::info!("global planner: policy {}", path.display());
             return Ok(Self::Policy {
                 policy: Box::new(policy),

@@ -6,8 +6,8 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use scoutflow_env::{
-    AnyEnv, GlobalConfig, GlobalEnv, LocalOptions, MoveCost, RoomGen, SearchConfig, SearchEnv,
-    TransitConfig, TransitEnv,
+    AnyEnv, GlobalConfig, GlobalEnv, LocalOptions, LocationEncoding, MoveCost, RoomGen,
+    SearchConfig, SearchEnv, TransitConfig, TransitEnv,
 };
 use scoutflow_vehicle::ModelKind;
 
@@ -29,6 +29,7 @@ const GLOBAL_KEYS: &[&str] = &[
     "max_steps",
     "permute",
     "exploring_starts",
+    "location",
     "map_path",
 ];
 
@@ -158,6 +159,9 @@ pub(crate) fn build(kind: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<
             }
             if let Some(b) = o.get::<bool>("exploring_starts", "a bool")? {
                 cfg.exploring_starts = b;
+            }
+            if let Some(l) = o.get::<String>("location", "a string")? {
+                cfg.location = l.parse::<LocationEncoding>().map_err(env_err)?;
             }
             let env = match o.get::<String>("map_path", "a string")? {
                 None => GlobalEnv::four_room(cfg),

@@ -88,6 +88,29 @@ def test_global_rewards_and_solver():
     assert r == -1.0
 
 
+def test_global_one_hot_location_passes_the_checker_and_lays_out_its_sidecar():
+    env = scoutflow.GlobalEnv(location="one-hot", exploring_starts=True)
+    assert env.observation_space.shape == (14,)
+    assert env.observation_space.high.max() == 1.0
+    check_env(env, skip_render_check=True)
+    index = scoutflow.GlobalEnv()
+    for seed in range(5):
+        a, _ = env.reset(seed=seed)
+        b, _ = index.reset(seed=seed)
+        assert list(a[:6]) == list(b[:6])
+        assert a[6:10].sum() == 1.0
+    from scoutflow import sidecar
+
+    blocks = sidecar.observation_layout("global", 14, "one-hot")
+    assert [(b["name"], b["count"]) for b in blocks] == [
+        ("adjacency", 6),
+        ("location", 4),
+        ("searched", 4),
+    ]
+    with pytest.raises(ValueError, match="location"):
+        scoutflow.GlobalEnv(location="binary")
+
+
 def test_bad_input_raises():
     with pytest.raises(ValueError, match="unknown model"):
         scoutflow.SearchEnv(model="gazebo")

@@ -94,7 +94,9 @@ class GlobalEnv(gym.Env):
     location, searched flags. Options: ``cost`` (paper|distance), ``distance_weight``,
     ``max_steps`` (20), ``permute`` (relabel the four-room graphs, default True),
     ``exploring_starts`` (draw the searched set at reset too, so training visits every state;
-    default False), ``map_path`` (the N-room form of a map; use ``action_masks()``)."""
+    default False), ``location`` (``"index"``: the room index as one value, the paper's form
+    and the default; ``"one-hot"``: n flags), ``map_path`` (the N-room form of a map; use
+    ``action_masks()``)."""
 
     metadata = {"render_modes": []}
 
@@ -105,9 +107,11 @@ class GlobalEnv(gym.Env):
         self._env = _native.Env("global", **options)
         n = self._env.n_actions
         tri = n * (n - 1) // 2
-        low = np.zeros(tri + 1 + n, np.float32)
-        high = np.ones(tri + 1 + n, np.float32)
-        high[tri] = n - 1
+        size = self._env.obs_len
+        low = np.zeros(size, np.float32)
+        high = np.ones(size, np.float32)
+        if size == tri + 1 + n:
+            high[tri] = n - 1  # the room index
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Discrete(n)
         self.render_mode = None

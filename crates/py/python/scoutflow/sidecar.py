@@ -37,14 +37,15 @@ def _block(name: str, count: int, low: float, high: float) -> Dict[str, Any]:
     return {"name": name, "count": int(count), "low": float(low), "high": float(high)}
 
 
-def observation_layout(kind: str, obs_size: int) -> List[Dict[str, Any]]:
+def observation_layout(kind: str, obs_size: int, location: str = "index") -> List[Dict[str, Any]]:
     """The observation layout (blocks in order) of an env kind, checked against ``obs_size``.
 
     search (47): 36 hazard rays clipped to 6 m, 8 sector distances, 3 velocities.
     transit (48): 36 hazard rays clipped to 2.5 m, 8 sector distances, bearing, 3 velocities.
     global (paper form, 11): 6 adjacency bits of the 4-room graph's upper triangle, location
     (room index), 4 searched flags. global (N rooms): ``n(n-1)/2`` adjacency bits, location,
-    ``n`` searched flags, where ``n`` follows from ``obs_size``.
+    ``n`` searched flags, where ``n`` follows from ``obs_size``. With ``location="one-hot"``
+    (the global env's option) the location block is ``n`` flags in [0, 1].
     """
     vel = _block("velocity", 3, -VELOCITY_LIMIT, VELOCITY_LIMIT)
     if kind == "search":
@@ -61,10 +62,17 @@ def observation_layout(kind: str, obs_size: int) -> List[Dict[str, Any]]:
             vel,
         ]
     elif kind == "global":
-        n = global_rooms_from_obs(obs_size)
+        if location not in ("index", "one-hot"):
+            raise ValueError(f"unknown location encoding {location!r} (index or one-hot)")
+        n = global_rooms_from_obs(obs_size, location)
+        where = (
+            _block("location", 1, 0.0, float(n - 1))
+            if location == "index"
+            else _block("location", n, 0.0, 1.0)
+        )
         blocks = [
             _block("adjacency", n * (n - 1) // 2, 0.0, 1.0),
-            _block("location", 1, 0.0, float(n - 1)),
+            where,
             _block("searched", n, 0.0, 1.0),
         ]
     else:
@@ -77,10 +85,12 @@ def observation_layout(kind: str, obs_size: int) -> List[Dict[str, Any]]:
     return blocks
 
 
-def global_rooms_from_obs(obs_size: int) -> int:
-    """The room count ``n`` of a global observation of ``n(n-1)/2 + 1 + n`` values."""
+def global_rooms_from_obs(obs_size: int, location: str = "index") -> int:
+    """The room count ``n`` of a global observation of ``n(n-1)/2 + 1 + n`` values (``n(n-1)/2
+    + 2n`` with a one-hot location)."""
+    width = (lambda n: 1) if location == "index" else (lambda n: n)
     for n in range(2, 65):
-        if n * (n - 1) // 2 + 1 + n == obs_size:
+        if n * (n - 1) // 2 + width(n) + n == obs_size:
             return n
     raise ValueError(f"no room count gives a global observation of {obs_size} values")
 

@@ -334,7 +334,8 @@ def train_and_export(cfg: Dict[str, Any], args: argparse.Namespace, out_dir: str
         layout = layout or [{"name": "obs", "count": obs_size, "low": lo, "high": hi}]
     sidecar_kind = kind[4:] if kind.startswith("gym:") else kind
     if sidecar_kind in ("search", "transit", "global"):
-        layout = layout or sidecar.observation_layout(sidecar_kind, obs_size)
+        location = str(env_kwargs.get("location", "index")) if sidecar_kind == "global" else "index"
+        layout = layout or sidecar.observation_layout(sidecar_kind, obs_size, location)
     else:
         sidecar_kind = "global" if discrete else "search"
     algo_cls = _algorithm(train["algorithm"])
