@@ -88,6 +88,13 @@ pub struct EvalArgs {
     /// swarm: clean pose instead of noisy.
     #[arg(long)]
     pub clean: bool,
+    /// case1, case2: also run every planner with the collision-prevention filter on (rows
+    /// named `<planner>+guard`; scoutflow_local_planner::guard).
+    #[arg(long)]
+    pub guard: bool,
+    /// With --guard: only the guarded rows.
+    #[arg(long, requires = "guard")]
+    pub guard_only: bool,
 }
 
 /// The evaluation cases.
@@ -113,6 +120,26 @@ fn scripted() -> Contender {
     }
 }
 
+/// The scripted planner and, unless `--scripted-only`, every policy of `--policies` the case
+/// takes (search policies for case1, transit for case2).
+fn contenders_for(args: &EvalArgs) -> Vec<Contender> {
+    let mut contenders = vec![scripted()];
+    if !args.scripted_only {
+        let kind = match args.case {
+            Case::Case1 => Some(scoutflow_policy::PolicyKind::Search),
+            Case::Case2 => Some(scoutflow_policy::PolicyKind::Transit),
+            Case::Case3 | Case::Global | Case::Swarm => None,
+        };
+        for p in kind
+            .map(|k| crate::policies::discover(&args.policies, k))
+            .unwrap_or_default()
+        {
+            contenders.push(crate::policies::contender(p, Limits::default()));
+        }
+    }
+    contenders
+}
+
 /// Runs the subcommand.
 pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
@@ -127,18 +154,18 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
             None
         }
     };
-    let mut contenders = vec![scripted()];
-    if !args.scripted_only {
-        let kind = match args.case {
-            Case::Case1 => Some(scoutflow_policy::PolicyKind::Search),
-            Case::Case2 => Some(scoutflow_policy::PolicyKind::Transit),
-            Case::Case3 | Case::Global | Case::Swarm => None,
-        };
-        for p in kind
-            .map(|k| crate::policies::discover(&args.policies, k))
-            .unwrap_or_default()
-        {
-            contenders.push(crate::policies::contender(p, Limits::default()));
+    let mut contenders = contenders_for(args);
+    if args.guard {
+        // Each contender's factory makes fresh planners; the guarded twins get their own.
+        let cfg = scoutflow_local_planner::guard::GuardConfig::default();
+        let twins: Vec<Contender> = contenders_for(args)
+            .into_iter()
+            .map(|c| c.guarded(cfg))
+            .collect();
+        if args.guard_only {
+            contenders = twins;
+        } else {
+            contenders.extend(twins);
         }
     }
     let quiet = args.json;

@@ -65,6 +65,10 @@ pub struct RunArgs {
     /// A transit policy (ONNX with its sidecar) instead of the scripted transit.
     #[arg(long)]
     pub transit_policy: Option<PathBuf>,
+    /// Collision prevention between the planner and low-level control: the setpoint towards
+    /// each hazard ray is capped (scoutflow_local_planner::guard; docs/eval/case1.md).
+    #[arg(long)]
+    pub guard: bool,
     /// Write the run's trace (JSON Lines) here, for `scoutflow render --trace`.
     #[arg(long)]
     pub trace: Option<PathBuf>,
@@ -142,11 +146,20 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     cfg.map_manager.search_threshold = args.threshold;
     cfg.world.view_radius_m = args.view_radius;
     cfg.time_limit_s = args.time_limit;
-    let (planner, name) = crate::policies::planner(
+    let (mut planner, name) = crate::policies::planner(
         &args.search_policy,
         args.transit_policy.as_deref(),
         cfg.limits,
     )?;
+    let guard = args
+        .guard
+        .then(scoutflow_local_planner::guard::GuardConfig::default);
+    planner.set_guard(guard);
+    let name = if args.guard {
+        format!("{name}+guard")
+    } else {
+        name
+    };
     if args.vehicles > 1 || args.kill.is_some() {
         return run_swarm(args, cfg, planner);
     }
@@ -198,14 +211,18 @@ fn run_swarm(
     swarm.kill = args.kill;
     let limits = swarm.mission.limits;
     // The planner was checked once above; each further vehicle loads its own copy.
+    let guard = first.guard();
     let first = std::sync::Mutex::new(Some(first));
     let make = || {
         if let Some(p) = first.lock().ok().and_then(|mut f| f.take()) {
             return p;
         }
-        crate::policies::planner(&args.search_policy, args.transit_policy.as_deref(), limits)
-            .map(|(p, _)| p)
-            .unwrap_or_else(|_| scoutflow_local_planner::LocalPlanner::scripted(limits))
+        let mut p =
+            crate::policies::planner(&args.search_policy, args.transit_policy.as_deref(), limits)
+                .map(|(p, _)| p)
+                .unwrap_or_else(|_| scoutflow_local_planner::LocalPlanner::scripted(limits));
+        p.set_guard(guard);
+        p
     };
     let summary = scoutflow_runner::run_swarm(&swarm, &make)?;
     if let Some(path) = &args.picture {

@@ -22,6 +22,23 @@ pub struct Contender {
     pub make: Box<PlannerFactory>,
 }
 
+impl Contender {
+    /// The same planner with the collision-prevention filter on, named `<name>+guard`
+    /// (`scoutflow_local_planner::guard`).
+    pub fn guarded(self, cfg: scoutflow_local_planner::guard::GuardConfig) -> Self {
+        let make = self.make;
+        Self {
+            name: format!("{}+guard", self.name),
+            room_kinds: self.room_kinds,
+            make: Box::new(move || {
+                let mut lp = make()?;
+                lp.set_guard(Some(cfg));
+                Ok(lp)
+            }),
+        }
+    }
+}
+
 impl std::fmt::Debug for Contender {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Contender")

@@ -179,6 +179,9 @@ pub enum NodeConfig {
         search_policies: Vec<PathBuf>,
         /// The transit policy (ONNX), if any.
         transit_policy: Option<PathBuf>,
+        /// Collision prevention between the policies and low-level control
+        /// (`scoutflow_local_planner::guard`, default tuning); off by default.
+        guard: bool,
     },
     /// Low-level control.
     LowLevelControl {

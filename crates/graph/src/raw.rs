@@ -169,6 +169,8 @@ pub(crate) struct LocalPlannerConfig {
     pub search_policies: Vec<String>,
     #[serde(default)]
     pub transit_policy: Option<String>,
+    #[serde(default)]
+    pub guard: bool,
 }
 
 fn default_backend() -> String {

@@ -147,7 +147,8 @@ fn the_demo_graph_loads() {
         g.node("local-planner").unwrap().config,
         NodeConfig::LocalPlanner {
             search_policies: vec![],
-            transit_policy: None
+            transit_policy: None,
+            guard: false
         }
     );
     assert_eq!(
@@ -466,6 +467,24 @@ fn policies_resolve_against_the_graph_folder() {
         "    config: {search_policies: [policies/search-iris-general.onnx], transit_policy: policies/transit.onnx}",
         1,
     );
+    // The collision-prevention filter is a flag of the same config (off unless given).
+    let guarded = text.replacen(
+        "transit_policy: policies/transit.onnx}",
+        "transit_policy: policies/transit.onnx, guard: true}",
+        1,
+    );
+    let g = parse(&guarded).unwrap_or_else(|e| panic!("{e}"));
+    assert!(matches!(
+        g.node("local-planner").unwrap().config,
+        NodeConfig::LocalPlanner { guard: true, .. }
+    ));
+    let err = parse(&text.replacen(
+        "transit_policy: policies/transit.onnx}",
+        "transit_policy: policies/transit.onnx, guard: 1}",
+        1,
+    ))
+    .unwrap_err();
+    assert!(err.to_string().contains("guard"), "{err}");
     let g = parse(&text).unwrap_or_else(|e| panic!("{e}"));
     let r = root();
     assert_eq!(
@@ -479,7 +498,8 @@ fn policies_resolve_against_the_graph_folder() {
         g.node("local-planner").unwrap().config,
         NodeConfig::LocalPlanner {
             search_policies: vec![r.join("policies/search-iris-general.onnx")],
-            transit_policy: Some(r.join("policies/transit.onnx"))
+            transit_policy: Some(r.join("policies/transit.onnx")),
+            guard: false
         }
     );
     // A policy with another planner is refused.

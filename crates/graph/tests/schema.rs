@@ -77,7 +77,7 @@ fn full(bin: &Path) -> Value {
              "machine": "uav0", "inputs": {"observation": "map-manager/observation"},
              "outputs": ["setpoint"],
              "config": {"search_policies": [p("policies/search-iris-general.onnx")],
-                        "transit_policy": p("policies/transit.onnx")}},
+                        "transit_policy": p("policies/transit.onnx"), "guard": true}},
             {"id": "low-level-control", "crate": "scoutflow-low-level-control", "machine": "uav0",
              "inputs": {"setpoint": "local-planner/setpoint"}, "outputs": ["command"],
              "config": {"backend": "mavlink", "setpoint_timeout_s": 0.5,

@@ -82,8 +82,8 @@ pub fn mission_config(graph: &Graph) -> anyhow::Result<MissionConfig> {
     Ok(cfg)
 }
 
-/// The local planner's configuration in the graph: search policies and transit policy.
-fn local_planner_config(graph: &Graph) -> (Vec<PathBuf>, Option<PathBuf>) {
+/// The local planner's configuration in the graph: search policies, transit policy, guard.
+fn local_planner_config(graph: &Graph) -> (Vec<PathBuf>, Option<PathBuf>, bool) {
     graph
         .nodes
         .iter()
@@ -91,7 +91,8 @@ fn local_planner_config(graph: &Graph) -> (Vec<PathBuf>, Option<PathBuf>) {
             NodeConfig::LocalPlanner {
                 search_policies,
                 transit_policy,
-            } => Some((search_policies.clone(), transit_policy.clone())),
+                guard,
+            } => Some((search_policies.clone(), transit_policy.clone(), *guard)),
             _ => None,
         })
         .unwrap_or_default()
@@ -287,7 +288,7 @@ fn simulator(
         noise: cfg.noise,
     };
     let mut sim = Simulator::new(setup.world.clone(), sim_cfg, &[setup.start_pose], cfg.seed);
-    let (search, transit) = local_planner_config(graph);
+    let (search, transit, _) = local_planner_config(graph);
     let (_, planner_name) = crate::policies::planner(&search, transit.as_deref(), cfg.limits)?;
     let pose_out: Output<PoseSample> = io.output("pose")?;
     let mut cmd_in: Input<VelocitySetpoint> = io.input("command")?;
@@ -780,9 +781,19 @@ fn global_planner(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyh
 
 /// The local planner node: observation in, velocity setpoint out, acting every second tick.
 fn local_planner(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow::Result<()> {
-    let (search, transit) = local_planner_config(io.graph());
+    let (search, transit, guard) = local_planner_config(io.graph());
     let (mut lp, name) = crate::policies::planner(&search, transit.as_deref(), cfg.limits)?;
-    tracing::info!("local planner: {name}");
+    if guard {
+        lp.set_guard(Some(scoutflow_local_planner::guard::GuardConfig::default()));
+    }
+    tracing::info!(
+        "local planner: {name}{}",
+        if guard {
+            " (collision prevention on)"
+        } else {
+            ""
+        }
+    );
     let vehicle = io.vehicle().unwrap_or(0);
     let mut obs_in: Input<ObservationSample> = io.input("observation")?;
     let sp_out: Output<VelocitySetpoint> = io.output("setpoint")?;

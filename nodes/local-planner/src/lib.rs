@@ -6,6 +6,7 @@
 //! limits. Policies implement [`LocalPolicy`]; the classical [`scripted`] planner lives here, the
 //! learned ONNX policies plug in through the same trait.
 
+pub mod guard;
 pub mod recording;
 pub mod scripted;
 pub mod separation;
@@ -69,6 +70,7 @@ pub struct LocalPlanner {
     fallback_search: Box<dyn LocalPolicy>,
     transit: Box<dyn LocalPolicy>,
     last_mode: Option<(bool, Option<RoomKind>)>,
+    guard: Option<guard::GuardConfig>,
 }
 
 impl std::fmt::Debug for LocalPlanner {
@@ -81,6 +83,9 @@ impl std::fmt::Debug for LocalPlanner {
             .finish()
     }
 }
+
+/// Hazard rays at the head of the search and transit observations (SPEC.md).
+const HAZARD_RAYS: usize = 36;
 
 /// The largest change one action may make to each setpoint component (SPEC.md).
 pub const MAX_ACTION: f32 = 0.25;
@@ -99,7 +104,20 @@ impl LocalPlanner {
             fallback_search: search,
             transit,
             last_mode: None,
+            guard: None,
         }
+    }
+
+    /// Puts the collision-prevention filter ([`guard`]) between the policies and low-level
+    /// control (`None`: off, the default). It caps each new setpoint against the observation's
+    /// hazard rays.
+    pub fn set_guard(&mut self, cfg: Option<guard::GuardConfig>) {
+        self.guard = cfg;
+    }
+
+    /// The collision-prevention filter in force, if any.
+    pub fn guard(&self) -> Option<guard::GuardConfig> {
+        self.guard
     }
 
     /// The classical planner of this crate for search and transit.
@@ -157,7 +175,13 @@ impl LocalPlanner {
                 toward(&setpoint, &BodyVelocity::default())
             }
         };
-        self.setpoint = apply_action(&self.limits, &setpoint, &action);
+        let mut next = apply_action(&self.limits, &setpoint, &action);
+        if let (Some(cfg), LocalInput::Search { obs, .. } | LocalInput::Transit { obs }) =
+            (&self.guard, input)
+        {
+            next = guard::guard(cfg, next, &obs[..HAZARD_RAYS]);
+        }
+        self.setpoint = next;
         Ok(self.setpoint)
     }
 

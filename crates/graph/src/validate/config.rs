@@ -196,6 +196,7 @@ impl Checker<'_> {
                 Some(NodeConfig::LocalPlanner {
                     search_policies,
                     transit_policy,
+                    guard: c.guard,
                 })
             }
             Operator::LowLevelControl => {
