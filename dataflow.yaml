@@ -95,6 +95,7 @@ nodes:
       observation: map-manager/observation # observation (trigger)
     outputs: [setpoint]                    # velocity-setpoint
     # config: {search_policies: [policies/search-iris-general.onnx], transit_policy: policies/transit.onnx}
+    # (add guard: true for collision prevention between the policies and low-level control)
 
   # Low-level control: limits and the setpoint-timeout failsafe in front of the simulator.
   - id: low-level-control
