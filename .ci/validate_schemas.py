@@ -18,6 +18,7 @@ import yaml
 # (schema, glob of files it must accept). Later issues add rows.
 SCHEMAS = [
     ("maps/map.schema.json", "maps/*.yaml"),
+    ("maps/map.schema.json", "maps/generalise/*/*.yaml"),
     ("policies/policy.schema.json", "policies/search-*.json"),
     ("policies/policy.schema.json", "policies/transit*.json"),
     ("policies/policy.schema.json", "policies/global-*.json"),
