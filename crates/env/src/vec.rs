@@ -15,6 +15,9 @@ pub struct VecEnv<E> {
     infos: Vec<StepInfo>,
     scratch: Vec<f32>,
     threads: usize,
+    /// Worker threads when `threads > 1`: kept for the VecEnv's life, because an OS thread
+    /// spawned per step costs about 80 us on the 2-core dev machine, as much as the step itself.
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
 }
 
 impl<E: Env + Send> VecEnv<E> {
@@ -42,6 +45,7 @@ impl<E: Env + Send> VecEnv<E> {
             infos: vec![StepInfo::default(); n],
             scratch: vec![0.0; obs_len],
             threads: 1,
+            pool: None,
         })
     }
 
@@ -54,9 +58,22 @@ impl<E: Env + Send> VecEnv<E> {
         self
     }
 
-    /// See [`VecEnv::with_threads`].
+    /// See [`VecEnv::with_threads`]. Falls back to one thread if the pool cannot be built.
     pub fn set_threads(&mut self, threads: usize) {
         self.threads = threads.clamp(1, self.envs.len().max(1));
+        self.pool = if self.threads > 1 {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(self.threads)
+                .thread_name(|i| format!("scoutflow-env-{i}"))
+                .build()
+                .ok()
+                .map(std::sync::Arc::new)
+        } else {
+            None
+        };
+        if self.pool.is_none() {
+            self.threads = 1;
+        }
     }
 
     /// Threads [`VecEnv::step_into`] uses.
@@ -138,33 +155,23 @@ impl<E: Env + Send> VecEnv<E> {
             has_final: &mut self.has_final,
             infos: &mut self.infos,
         };
-        if self.threads <= 1 {
+        let Some(pool) = self.pool.as_ref().filter(|_| self.threads > 1) else {
             return parts.step(ol, al, &mut self.scratch);
-        }
+        };
         let chunk = n.div_ceil(self.threads);
-        let mut shares = parts.split(chunk, ol, al);
-        let first = shares.remove(0);
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = shares
-                .into_iter()
+        let shares = parts.split(chunk, ol, al);
+        let mut results = Vec::with_capacity(shares.len());
+        pool.install(|| {
+            use rayon::prelude::*;
+            shares
+                .into_par_iter()
                 .map(|share| {
-                    scope.spawn(move || {
-                        let mut scratch = vec![0.0; ol];
-                        share.step(ol, al, &mut scratch)
-                    })
+                    let mut scratch = vec![0.0; ol];
+                    share.step(ol, al, &mut scratch)
                 })
-                .collect();
-            let mut result = first.step(ol, al, &mut self.scratch);
-            for h in handles {
-                let r = h.join().unwrap_or_else(|_| {
-                    Err(EnvError::BadConfig("an env step thread panicked".into()))
-                });
-                if result.is_ok() {
-                    result = r;
-                }
-            }
-            result
-        })
+                .collect_into_vec(&mut results);
+        });
+        results.into_iter().collect()
     }
 
     /// The last observation of the episode copy `i` finished in the latest step, if it did.

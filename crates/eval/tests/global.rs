@@ -276,10 +276,19 @@ fn shipped_global_nroom_on_office_8() {
     let s = score_decider(&w, &mut d, &StateOptions::default()).unwrap();
     assert_eq!(d.error_count(), 0);
     assert_eq!((s.states, s.no_action, s.incomplete), (10 * 1023, 0, 0));
-    // Measured (docs/eval/global.md): far from the exact planner (8097 and 9437).
-    assert_eq!((s.optimal, s.tour_optimal), (2981, 3453));
-    assert!((s.mean_cost_ratio.unwrap() - 1.501).abs() < 5e-4);
-    assert!((s.max_cost_ratio.unwrap() - 1.729).abs() < 5e-4);
+    // Measured (docs/eval/global.md): near the exact planner (8097 and 9437 of the states;
+    // rollouts 1.007x) and better than the greedy one (7435, 7897; 1.131x). Trained with
+    // exploring starts and a one-hot location; without them it was 2981, 3453 and 1.501x.
+    assert_eq!((s.optimal, s.tour_optimal), (8036, 9104));
+    assert!((s.mean_cost_ratio.unwrap() - 1.0117).abs() < 5e-4);
+    assert!((s.max_cost_ratio.unwrap() - 1.0385).abs() < 5e-4);
+    let g = score_solver(
+        std::slice::from_ref(&w),
+        GlobalPlannerKind::Greedy,
+        &StateOptions::default(),
+    )
+    .unwrap();
+    assert!(g.mean_cost_ratio.unwrap() > s.mean_cost_ratio.unwrap() + 0.1);
 }
 
 #[test]

@@ -218,6 +218,22 @@ impl PyVecEnv {
         self.inner.envs().first().map_or(0, Env::discrete_actions)
     }
 
+    /// OS threads `step_into` steps the copies on (1: the caller's thread only). The result
+    /// does not depend on it.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.inner.threads()
+    }
+
+    #[setter]
+    fn set_threads(&mut self, threads: usize) -> PyResult<()> {
+        if threads == 0 {
+            return Err(PyValueError::new_err("threads must be at least 1"));
+        }
+        self.inner.set_threads(threads);
+        Ok(())
+    }
+
     /// Resets every copy (copy i with `seed + i`) into `obs` (float32, `[num_envs, obs_len]`).
     #[pyo3(signature = (obs, seed=None))]
     fn reset_into(

@@ -41,6 +41,24 @@ def test_seeds_reproduce():
     assert not np.array_equal(run(1), run(2))
 
 
+def test_threads_change_nothing_but_the_speed():
+    def run(threads):
+        venv = scoutflow.make_vec_env("search", 5, seed=3, threads=threads, model="iris", max_steps=30)
+        out = [venv.reset()]
+        for k in range(60):
+            a = np.full((5, 3), 0.3 if k % 7 else -0.6, np.float32)
+            o, r, d, _ = venv.step(a)
+            out += [o, r[:, None], d[:, None].astype(np.float32)]
+        assert venv._native.threads == min(threads, 5)
+        return np.concatenate(out, axis=1)
+
+    one = run(1)
+    assert np.array_equal(one, run(2))
+    assert np.array_equal(one, run(8))
+    with pytest.raises(ValueError, match="threads"):
+        scoutflow.make_vec_env("search", 2, threads=0)
+
+
 def test_global_vec_env_and_masks():
     venv = scoutflow.make_vec_env("global", 5, seed=0)
     obs = venv.reset()

@@ -158,9 +158,14 @@ def _vec_class():
     return _CLASS
 
 
-def make_vec_env(kind: str, num_envs: int, seed: int | None = 0, **options: Any):
+def make_vec_env(
+    kind: str, num_envs: int, seed: int | None = 0, *, threads: int = 1, **options: Any
+):
     """``num_envs`` copies of env ``kind`` (search, transit, global) with ``options`` (the
-    envs' keyword options), copy i seeded ``seed + i`` at the first reset."""
+    envs' keyword options), copy i seeded ``seed + i`` at the first reset. ``threads``: OS
+    threads a step runs the copies on (the Rust side; the result does not depend on it)."""
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise ValueError(f"threads must be a positive int, got {threads!r}")
     if kind not in KINDS:
         raise ValueError(f"unknown env kind {kind!r}; choose search, transit or global")
     if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -171,5 +176,6 @@ def make_vec_env(kind: str, num_envs: int, seed: int | None = 0, **options: Any)
     obs_space, act_space = _BatchMixin.spaces_for(kind, options)
     env = cls.__new__(cls)
     env._setup(kind, int(num_envs), seed, options)
+    env._native.threads = int(threads)
     cls.__bases__[1].__init__(env, int(num_envs), obs_space, act_space)
     return env
