@@ -209,12 +209,14 @@ fn checked_messages_arrive_bad_ones_are_counted_and_the_lost_lose_their_claims()
             r.summary()
         );
     }
-    assert_eq!(
-        got.len(),
-        before,
-        "no attack got through: {:?}",
-        &got[before..]
-    );
+    // Vehicle 1's own messages were sent in rounds until all three had arrived, so copies of the
+    // last round may still come in here; anything else came from the attacker.
+    let genuine = [&delta, &claim, &pose].map(|m| Inbound::Message((*m).clone()));
+    let through: Vec<&Inbound> = got[before..]
+        .iter()
+        .filter(|m| !genuine.contains(m))
+        .collect();
+    assert!(through.is_empty(), "an attack got through: {through:?}");
 
     // What got through changes a real swarm vehicle; nothing of room 3 (attacked) is in it.
     let dist = room_distances(&world);
