@@ -492,7 +492,10 @@ fn learned_policies_fly_the_launched_graph() {
     let all = text(&out);
     assert_eq!(out.status.code(), Some(0), "{all}");
     assert!(all.contains("global planner: policy"), "{all}");
-    assert!(all.contains("local planner: search-iris-dart"), "{all}");
+    assert!(
+        all.contains("local planner: search-iris-dart (collision prevention on)"),
+        "{all}"
+    );
     let r = report(&out);
     assert_eq!(r["summary"]["completed"], true);
     assert_eq!(r["summary"]["collisions"], 0);

@@ -69,6 +69,7 @@ nodes:
     outputs: [setpoint]                    # velocity-setpoint
     config:
       search_policies: [../../policies/search-iris-dart.onnx]
+      guard: true                          # collision prevention before low-level control
 
   # Low-level control: limits and the setpoint-timeout failsafe in front of the simulator.
   - id: low-level-control
