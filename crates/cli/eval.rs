@@ -147,6 +147,10 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         args.view_radius.is_finite() && args.view_radius > 0.0,
         "--view-radius must be positive"
     );
+    anyhow::ensure!(
+        !args.guard || matches!(args.case, Case::Case1 | Case::Case2),
+        "--guard is for case1 and case2 (the local planners in one room or one transit)"
+    );
     let paper = match PaperReference::load(&args.paper) {
         Ok(p) => Some(p),
         Err(e) => {
