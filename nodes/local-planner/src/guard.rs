@@ -33,7 +33,7 @@ pub struct GuardConfig {
 impl Default for GuardConfig {
     fn default() -> Self {
         Self {
-            stop_m: 0.50,
+            stop_m: 0.55,
             gain_per_s: 1.0,
             range_m: 2.0,
         }
@@ -108,9 +108,9 @@ mod tests {
     #[test]
     fn speed_towards_a_close_wall_is_capped_and_along_it_kept() {
         let cfg = GuardConfig::default();
-        // A wall 0.8 m ahead (ray 0): forward speed capped at 1.0 * (0.8 - 0.5) = 0.3.
+        // A wall 0.8 m ahead (ray 0): forward speed capped at 1.0 * (0.8 - 0.55) = 0.25.
         let out = guard(&cfg, BodyVelocity::new(0.5, 0.4, 0.1), &rays_with(0, 0.8));
-        assert!((out.vx_mps - 0.3).abs() < 1e-6, "{out:?}");
+        assert!((out.vx_mps - 0.25).abs() < 1e-6, "{out:?}");
         assert!((out.vy_mps - 0.4).abs() < 1e-9, "{out:?}");
         assert_eq!(out.yaw_rate_radps, 0.1);
         // Within stop_m: nothing forward, backing away still allowed.
@@ -119,7 +119,7 @@ mod tests {
         let back = BodyVelocity::new(-0.3, 0.0, 0.0);
         assert_eq!(guard(&cfg, back, &rays_with(0, 0.4)), back);
         // A wall on the left (ray 9, 90 degrees) caps vy only.
-        let out = guard(&cfg, BodyVelocity::new(0.2, 0.5, 0.0), &rays_with(9, 0.6));
+        let out = guard(&cfg, BodyVelocity::new(0.2, 0.5, 0.0), &rays_with(9, 0.65));
         assert!((out.vy_mps - 0.1).abs() < 1e-6 && (out.vx_mps - 0.2).abs() < 1e-9);
     }
 
