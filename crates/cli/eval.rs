@@ -120,22 +120,25 @@ fn scripted() -> Contender {
     }
 }
 
-/// The scripted planner and, unless `--scripted-only`, every policy of `--policies` the case
-/// takes (search policies for case1, transit for case2).
-fn contenders_for(args: &EvalArgs) -> Vec<Contender> {
+/// The policies of `--policies` the case takes (search policies for case1, transit for case2),
+/// none with `--scripted-only`. Refused files are reported once, here.
+fn case_policies(args: &EvalArgs) -> Vec<scoutflow_policy::Policy> {
+    let kind = match args.case {
+        Case::Case1 => scoutflow_policy::PolicyKind::Search,
+        Case::Case2 => scoutflow_policy::PolicyKind::Transit,
+        Case::Case3 | Case::Global | Case::Swarm => return Vec::new(),
+    };
+    if args.scripted_only {
+        return Vec::new();
+    }
+    crate::policies::discover(&args.policies, kind)
+}
+
+/// The scripted planner and a contender for each of `policies` (fresh factories each call).
+fn contenders_for(policies: &[scoutflow_policy::Policy]) -> Vec<Contender> {
     let mut contenders = vec![scripted()];
-    if !args.scripted_only {
-        let kind = match args.case {
-            Case::Case1 => Some(scoutflow_policy::PolicyKind::Search),
-            Case::Case2 => Some(scoutflow_policy::PolicyKind::Transit),
-            Case::Case3 | Case::Global | Case::Swarm => None,
-        };
-        for p in kind
-            .map(|k| crate::policies::discover(&args.policies, k))
-            .unwrap_or_default()
-        {
-            contenders.push(crate::policies::contender(p, Limits::default()));
-        }
+    for p in policies {
+        contenders.push(crate::policies::contender(p.clone(), Limits::default()));
     }
     contenders
 }
@@ -158,11 +161,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
             None
         }
     };
-    let mut contenders = contenders_for(args);
+    let policies = case_policies(args);
+    let mut contenders = contenders_for(&policies);
     if args.guard {
         // Each contender's factory makes fresh planners; the guarded twins get their own.
         let cfg = scoutflow_local_planner::guard::GuardConfig::default();
-        let twins: Vec<Contender> = contenders_for(args)
+        let twins: Vec<Contender> = contenders_for(&policies)
             .into_iter()
             .map(|c| c.guarded(cfg))
             .collect();
