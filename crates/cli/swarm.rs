@@ -121,7 +121,12 @@ pub fn run_node(args: &SwarmNodeArgs) -> anyhow::Result<ExitCode> {
     let run = run_of(args);
     if args.role == "sim" {
         let report = run_swarm_sim(&run, &stop)?;
-        println!("{}", serde_json::to_string(&report)?);
+        // The launcher reads this; if it is gone (killed), there is no one to tell, and a
+        // closed pipe must not panic the node.
+        use std::io::Write;
+        if writeln!(std::io::stdout(), "{}", serde_json::to_string(&report)?).is_err() {
+            tracing::warn!("the launcher stopped reading: the report was not delivered");
+        }
         return Ok(ExitCode::SUCCESS);
     }
     let id: u16 = args

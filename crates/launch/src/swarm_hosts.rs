@@ -100,6 +100,9 @@ pub struct SwarmRunReport {
     pub delta_bytes_per_vehicle_s: f64,
     /// Ticks the simulator fell behind the wall clock (stepped late by more than one period).
     pub late_ticks: u64,
+    /// Cells the simulator's map had missed (a delta lost on the way) and gathered from the
+    /// vehicles' maps after it stopped growing ([`MAP_STALL_RECOVER_S`]).
+    pub recovered_cells: usize,
     /// A ground station ordered an abort; the mission ended [`ABORT_END_S`] after it.
     pub aborted: bool,
 }
@@ -107,6 +110,15 @@ pub struct SwarmRunReport {
 /// Simulated seconds the simulator runs on after an abort order (the vehicles hover), before
 /// it ends the mission.
 pub const ABORT_END_S: f64 = 2.0;
+
+/// Simulated seconds without a new cell in the simulator's map after which it asks the vehicles
+/// for their whole maps. Deltas are sent once and Zenoh drops a put under congestion, so a lost
+/// delta would otherwise keep its cells out of the completion check for good while the vehicles,
+/// whose own maps have them, hover with nothing left to search.
+const MAP_STALL_RECOVER_S: f64 = 5.0;
+
+/// How long the simulator waits for the vehicles' map replies (a tick is 50 ms of sim time).
+const MAP_RECOVER_TIMEOUT: Duration = Duration::from_millis(50);
 
 /// Where a vehicle process is in the mission, as the ground station's orders move it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -253,6 +265,8 @@ pub fn run_swarm_sim(run: &SwarmRun, stop: &Shutdown) -> anyhow::Result<SwarmRun
     let mut collisions = 0u32;
     let mut completed = false;
     let mut late_ticks = 0u64;
+    let mut grew_at = 0.0f64;
+    let mut recovered_cells = 0usize;
     let range = m.world.search_ray_max_m + 1.0;
     while !stop.requested() && sim.time_s() < m.time_limit_s {
         let truths: Vec<Pose2> = sim.vehicles().iter().map(|v| v.state().pose).collect();
@@ -303,7 +317,18 @@ pub fn run_swarm_sim(run: &SwarmRun, stop: &Shutdown) -> anyhow::Result<SwarmRun
             .collect();
         collisions += u32::try_from(sim.step_with(&commands).len()).unwrap_or(u32::MAX);
         tick += 1;
-        ground.poll()?;
+        if ground.poll()? > 0 {
+            grew_at = sim.time_s();
+        } else if sim.time_s() - grew_at >= MAP_STALL_RECOVER_S {
+            let gathered = ground.recover(&session, MAP_RECOVER_TIMEOUT)?;
+            if gathered > 0 {
+                tracing::info!(
+                    "the simulator's map had not grown for {MAP_STALL_RECOVER_S} s: {gathered} cells gathered from the vehicles' maps"
+                );
+                recovered_cells += gathered;
+            }
+            grew_at = sim.time_s();
+        }
         for order in orders.poll()? {
             abort_at = match order {
                 MissionOrder::Abort => abort_at.or(Some(sim.time_s())),
@@ -348,6 +373,7 @@ pub fn run_swarm_sim(run: &SwarmRun, stop: &Shutdown) -> anyhow::Result<SwarmRun
         delta_bytes_per_vehicle_s: ground.delta_bytes() as f64
             / (f64::from(run.vehicles) * sim.time_s()).max(1e-9),
         late_ticks,
+        recovered_cells,
         aborted: abort_at.is_some() && !completed,
     })
 }
