@@ -19,8 +19,8 @@
 //!   waits for an autopilot).
 
 use mavlink::dialects::common::{
-    ATTITUDE_DATA, COMMAND_ACK_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, MavAutopilot, MavCmd,
-    MavMessage, MavModeFlag, MavResult, MavState, MavType,
+    ATTITUDE_DATA, COMMAND_ACK_DATA, LOCAL_POSITION_NED_DATA, MavCmd, MavMessage, MavResult,
+    MavState,
 };
 use mavlink::error::MessageReadError;
 use mavlink::{MavHeader, MavlinkReader, MavlinkVersion};
@@ -296,18 +296,7 @@ pub fn seeds() -> Vec<(String, Vec<u8>)> {
 }
 
 fn heartbeat(mode: Px4Mode, armed: bool) -> MavMessage {
-    let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-    if armed {
-        base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
-    }
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: mode.custom_mode(),
-        mavtype: MavType::MAV_TYPE_QUADROTOR,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
-        base_mode: base,
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    })
+    mode.heartbeat(armed, MavState::MAV_STATE_ACTIVE)
 }
 
 fn ack(command: MavCmd, result: MavResult) -> MavMessage {

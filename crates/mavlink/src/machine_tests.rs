@@ -15,18 +15,7 @@ const AP: MavHeader = MavHeader {
 };
 
 fn heartbeat(mode: Px4Mode, armed: bool) -> MavMessage {
-    let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-    if armed {
-        base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
-    }
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: mode.custom_mode(),
-        mavtype: MavType::MAV_TYPE_QUADROTOR,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
-        base_mode: base,
-        system_status: MavState::MAV_STATE_STANDBY,
-        mavlink_version: 3,
-    })
+    mode.heartbeat(armed, MavState::MAV_STATE_STANDBY)
 }
 
 fn ack(command: MavCmd, result: MavResult) -> MavMessage {

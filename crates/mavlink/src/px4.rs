@@ -7,6 +7,10 @@
 
 use core::fmt;
 
+use mavlink::dialects::common::{
+    HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType,
+};
+
 /// PX4 main mode MANUAL.
 pub const MAIN_MANUAL: u8 = 1;
 /// PX4 main mode ALTCTL.
@@ -69,6 +73,23 @@ impl Px4Mode {
     /// Whether this is AUTO.LOITER (Hold).
     pub const fn is_hold(self) -> bool {
         self.main == MAIN_AUTO && self.sub == AUTO_LOITER
+    }
+
+    /// The HEARTBEAT a PX4 quadrotor in this mode sends (what the protocol tests and the
+    /// `mavlink_frames` fuzz target play as the autopilot).
+    pub fn heartbeat(self, armed: bool, system_status: MavState) -> MavMessage {
+        let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+        if armed {
+            base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+        }
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: self.custom_mode(),
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            base_mode,
+            system_status,
+            mavlink_version: 3,
+        })
     }
 
     /// The DO_SET_MODE parameters 1 to 3 that request this mode.
