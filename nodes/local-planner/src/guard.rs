@@ -76,14 +76,8 @@ pub fn guard(cfg: &GuardConfig, cmd: BodyVelocity, rays: &[f32]) -> BodyVelocity
                 continue;
             }
             let a = k as f64 * std::f64::consts::TAU / n as f64;
-            let u = [a.cos(), a.sin()];
-            let closing = v[0] * u[0] + v[1] * u[1];
             let allowed = (cfg.gain_per_s * (d - cfg.stop_m)).max(0.0);
-            if closing > allowed {
-                let cut = closing - allowed;
-                v[0] -= cut * u[0];
-                v[1] -= cut * u[1];
-            }
+            crate::cap_along(&mut v, [a.cos(), a.sin()], allowed);
         }
     }
     BodyVelocity::new(v[0], v[1], cmd.yaw_rate_radps)

@@ -84,6 +84,17 @@ impl std::fmt::Debug for LocalPlanner {
     }
 }
 
+/// Caps the component of `v` along the unit vector `u` at `allowed` (the safety filters'
+/// one operation: speed towards a hazard or a neighbour cut, speed across it kept).
+pub(crate) fn cap_along(v: &mut [f64; 2], u: [f64; 2], allowed: f64) {
+    let closing = v[0] * u[0] + v[1] * u[1];
+    if closing > allowed {
+        let cut = closing - allowed;
+        v[0] -= cut * u[0];
+        v[1] -= cut * u[1];
+    }
+}
+
 /// Hazard rays at the head of the search and transit observations (SPEC.md).
 const HAZARD_RAYS: usize = 36;
 

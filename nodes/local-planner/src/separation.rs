@@ -89,13 +89,7 @@ pub fn separate(
             continue;
         }
         let u = [nb.rel[0] / d, nb.rel[1] / d];
-        let closing = v[0] * u[0] + v[1] * u[1];
-        let allowed = (cfg.gain_per_s * (d - cfg.safe_m)).max(0.0);
-        if closing > allowed {
-            let cut = closing - allowed;
-            v[0] -= cut * u[0];
-            v[1] -= cut * u[1];
-        }
+        crate::cap_along(&mut v, u, (cfg.gain_per_s * (d - cfg.safe_m)).max(0.0));
         if nb.outranks_me && d <= cfg.yield_within_m {
             // Away from it and to our right of the line to it.
             let away = [-u[0], -u[1]];
@@ -128,16 +122,11 @@ pub fn separate(
         let a = k as f64 * std::f64::consts::TAU / n as f64;
         let (sa, ca) = a.sin_cos();
         let dir = [c * ca - s * sa, s * ca + c * sa];
-        let closing = v[0] * dir[0] + v[1] * dir[1];
         let before = orig[0] * dir[0] + orig[1] * dir[1];
         let allowed = before
             .max(cfg.gain_per_s * (ray - cfg.wall_safe_m))
             .max(0.0);
-        if closing > allowed {
-            let cut = closing - allowed;
-            v[0] -= cut * dir[0];
-            v[1] -= cut * dir[1];
-        }
+        crate::cap_along(&mut v, dir, allowed);
     }
     // World to body.
     BodyVelocity::new(
