@@ -696,16 +696,8 @@ pub fn training_config(policy: &Policy) -> Result<GlobalConfig, GlobalEvalError>
     };
     let env = &policy.sidecar().training["environment"];
     let mut cfg = GlobalConfig::default();
-    match &env["cost"] {
-        serde_json::Value::Null => {}
-        serde_json::Value::String(c) => {
-            cfg.cost = c.parse().map_err(|e: EnvError| bad(e.to_string()))?
-        }
-        other => {
-            return Err(bad(format!(
-                "cost is {other}, expected \"paper\" or \"distance\""
-            )));
-        }
+    if let Some(c) = named(&env["cost"], "cost", "\"paper\" or \"distance\"").map_err(bad)? {
+        cfg.cost = c;
     }
     match &env["distance_weight"] {
         serde_json::Value::Null => {}
@@ -729,18 +721,24 @@ pub fn training_config(policy: &Policy) -> Result<GlobalConfig, GlobalEvalError>
             )
         }
     }
-    match &env["location"] {
-        serde_json::Value::Null => {}
-        serde_json::Value::String(l) => {
-            cfg.location = l.parse().map_err(|e: EnvError| bad(e.to_string()))?
-        }
-        other => {
-            return Err(bad(format!(
-                "location is {other}, expected \"index\" or \"one-hot\""
-            )));
-        }
+    if let Some(l) = named(&env["location"], "location", "\"index\" or \"one-hot\"").map_err(bad)? {
+        cfg.location = l;
     }
     Ok(cfg)
+}
+
+/// A sidecar field holding one of an env enum's names: absent is `None`, a known name its value,
+/// anything else the reason it is refused.
+fn named<T: std::str::FromStr<Err = EnvError>>(
+    value: &serde_json::Value,
+    key: &str,
+    choices: &str,
+) -> Result<Option<T>, String> {
+    match value {
+        serde_json::Value::Null => Ok(None),
+        serde_json::Value::String(v) => v.parse().map(Some).map_err(|e: EnvError| e.to_string()),
+        other => Err(format!("{key} is {other}, expected {choices}")),
+    }
 }
 
 /// Whether the policy was trained with action masks (sidecar `training.algorithm`
