@@ -13,7 +13,6 @@ pub struct VecEnv<E> {
     final_obs: Vec<f32>,
     has_final: Vec<bool>,
     infos: Vec<StepInfo>,
-    scratch: Vec<f32>,
     threads: usize,
     /// Worker threads when `threads > 1`: kept for the VecEnv's life, because an OS thread
     /// spawned per step costs about 80 us on the 2-core dev machine, as much as the step itself.
@@ -43,7 +42,6 @@ impl<E: Env + Send> VecEnv<E> {
             final_obs: vec![0.0; n * obs_len],
             has_final: vec![false; n],
             infos: vec![StepInfo::default(); n],
-            scratch: vec![0.0; obs_len],
             threads: 1,
             pool: None,
         })
@@ -155,8 +153,8 @@ impl<E: Env + Send> VecEnv<E> {
             has_final: &mut self.has_final,
             infos: &mut self.infos,
         };
-        let Some(pool) = self.pool.as_ref().filter(|_| self.threads > 1) else {
-            return parts.step(ol, al, &mut self.scratch);
+        let Some(pool) = self.pool.as_ref() else {
+            return parts.step(ol, al);
         };
         let chunk = n.div_ceil(self.threads);
         let shares = parts.split(chunk, ol, al);
@@ -165,10 +163,7 @@ impl<E: Env + Send> VecEnv<E> {
             use rayon::prelude::*;
             shares
                 .into_par_iter()
-                .map(|share| {
-                    let mut scratch = vec![0.0; ol];
-                    share.step(ol, al, &mut scratch)
-                })
+                .map(|share| share.step(ol, al))
                 .collect_into_vec(&mut results);
         });
         results.into_iter().collect()
@@ -262,7 +257,7 @@ impl<'a, E: Env> Parts<'a, E> {
     }
 
     /// Steps this share's copies in order; a finished copy is reset (the VecEnv's docs).
-    fn step(self, ol: usize, al: usize, scratch: &mut [f32]) -> Result<(), EnvError> {
+    fn step(self, ol: usize, al: usize) -> Result<(), EnvError> {
         for (i, env) in self.envs.iter_mut().enumerate() {
             let obs = &mut self.obs[i * ol..(i + 1) * ol];
             let out = env.step_into(&self.actions[i * al..(i + 1) * al], obs)?;
@@ -274,8 +269,7 @@ impl<'a, E: Env> Parts<'a, E> {
             self.has_final[i] = done;
             if done {
                 self.final_obs[i * ol..(i + 1) * ol].copy_from_slice(obs);
-                env.reset_into(None, scratch)?;
-                obs.copy_from_slice(scratch);
+                env.reset_into(None, obs)?;
             }
         }
         Ok(())
