@@ -7,6 +7,7 @@
 //! learned ONNX policies plug in through the same trait.
 
 pub mod guard;
+pub mod lanes;
 pub mod recording;
 pub mod scripted;
 pub mod separation;

@@ -91,7 +91,7 @@ pub fn avoid(v: [f64; 2], hazards: &[f32], p: &AvoidanceParams) -> [f64; 2] {
 }
 
 /// The fastest velocity in direction `angle_rad` (body frame) within the per-axis limit.
-fn full_speed(angle_rad: f64, max_axis_mps: f64) -> [f64; 2] {
+pub fn full_speed(angle_rad: f64, max_axis_mps: f64) -> [f64; 2] {
     let (s, c) = angle_rad.sin_cos();
     let scale = max_axis_mps / c.abs().max(s.abs()).max(1e-9);
     [c * scale, s * scale]
