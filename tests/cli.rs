@@ -205,8 +205,11 @@ fn eval_cases_print_their_json_rows() {
     let v = json(&out);
     assert_eq!(v["case"], "case1");
     let rows = v["rows"].as_array().unwrap();
-    // The scripted planner in both environments, clean and noisy.
-    assert_eq!(rows.len(), 4);
+    // The scripted planner and the lane search in both environments, clean and noisy.
+    assert_eq!(rows.len(), 8);
+    let names: Vec<&str> = rows.iter().filter_map(|r| r["policy"].as_str()).collect();
+    assert_eq!(names.iter().filter(|n| **n == "scripted").count(), 4);
+    assert_eq!(names.iter().filter(|n| **n == "lanes").count(), 4);
     for r in rows {
         for key in [
             "policy",
@@ -348,4 +351,42 @@ fn a_swarm_run_shares_the_rooms_and_survives_a_lost_vehicle() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("start poses"));
     let bad = scoutflow(&["run", "--kill", "one@two"]);
     assert!(String::from_utf8_lossy(&bad.stderr).contains("not a vehicle number"));
+}
+
+#[test]
+fn lanes_search_a_room_for_a_small_camera() {
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--map",
+            "maps/case1-empty.yaml",
+            "--view-radius",
+            "0.5",
+            "--threshold",
+            "0.9",
+            "--time-limit",
+            "180",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let out = scoutflow(&args);
+        assert!(
+            out.status.success() || out.status.code() == Some(2),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        json(&out)
+    };
+    let lanes = run(&["--lanes"]);
+    let scripted = run(&[]);
+    assert_eq!(lanes["planner"], "lanes");
+    assert_eq!(lanes["collisions"], 0);
+    assert_eq!(lanes["completed"], true, "{lanes}");
+    let area = |s: &serde_json::Value| s["rooms"][0]["area_pct"].as_f64().unwrap();
+    assert!(
+        area(&lanes) > area(&scripted) + 5.0,
+        "lanes {} % against scripted {} %",
+        area(&lanes),
+        area(&scripted)
+    );
 }

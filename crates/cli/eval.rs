@@ -57,7 +57,8 @@ pub struct EvalArgs {
     /// Folder of policies: every search policy (case1) or transit policy (case2) in it joins.
     #[arg(long, default_value = "policies")]
     pub policies: PathBuf,
-    /// Only the scripted planner (no policies).
+    /// Only the classical planners (the scripted planner and, in case 1, the lane search; no
+    /// learned policies).
     #[arg(long)]
     pub scripted_only: bool,
     /// Write the report (markdown), the JSON and the pictures into this folder.
@@ -148,7 +149,9 @@ fn lanes(view_radius_m: f64) -> Contender {
                     limits,
                     view_radius_m,
                 )),
-                Box::new(scoutflow_local_planner::scripted::ScriptedTransit::new(limits)),
+                Box::new(scoutflow_local_planner::scripted::ScriptedTransit::new(
+                    limits,
+                )),
             ))
         }),
     }

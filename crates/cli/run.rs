@@ -69,6 +69,11 @@ pub struct RunArgs {
     /// each hazard ray is capped (scoutflow_local_planner::guard; docs/eval/case1.md).
     #[arg(long)]
     pub guard: bool,
+    /// Search rooms that have no learned policy with the lane search instead of the scripted
+    /// planner: lanes spaced for --view-radius, for small cameras
+    /// (scoutflow_local_planner::lanes; docs/eval/README.md, "View radius 0.5 m").
+    #[arg(long)]
+    pub lanes: bool,
     /// Write the run's trace (JSON Lines) here, for `scoutflow render --trace`.
     #[arg(long)]
     pub trace: Option<PathBuf>,
@@ -155,6 +160,14 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         .guard
         .then(scoutflow_local_planner::guard::GuardConfig::default);
     planner.set_guard(guard);
+    if args.lanes {
+        planner.set_fallback_search(lane_search(cfg.limits, args.view_radius));
+    }
+    let name = match (args.lanes, args.search_policy.is_empty()) {
+        (false, _) => name,
+        (true, true) => "lanes".to_string(),
+        (true, false) => format!("{name}+lanes"),
+    };
     let name = if args.guard {
         format!("{name}+guard")
     } else {
@@ -195,6 +208,17 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
+/// The lane search for `view_radius_m` (`run --lanes`).
+fn lane_search(
+    limits: scoutflow_vehicle::Limits,
+    view_radius_m: f64,
+) -> Box<dyn scoutflow_local_planner::LocalPolicy> {
+    Box::new(scoutflow_local_planner::lanes::LaneSearch::new(
+        limits,
+        view_radius_m,
+    ))
+}
+
 /// `run --vehicles N`: one swarm mission.
 fn run_swarm(
     args: &RunArgs,
@@ -222,6 +246,9 @@ fn run_swarm(
                 .map(|(p, _)| p)
                 .unwrap_or_else(|_| scoutflow_local_planner::LocalPlanner::scripted(limits));
         p.set_guard(guard);
+        if args.lanes {
+            p.set_fallback_search(lane_search(limits, view_radius_m));
+        }
         p
     };
     let summary = scoutflow_runner::run_swarm(&swarm, &make)?;

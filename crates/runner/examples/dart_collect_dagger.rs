@@ -5,12 +5,19 @@
 //!
 //! ```text
 //! cargo run -p scoutflow-runner --example dart_collect_dagger -- \
-//!     WEIGHTS.json OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA]
+//!     WEIGHTS.json OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA] [VIEW_RADIUS]
 //! ```
 //!
 //! Episodes as `dart_collect_obstacle` draws them; with probability `BETA` (default 0) per step
 //! the expert's action flies instead of the learner's. Writes `OUT_PREFIX.bin`/`.json`
 //! (format `scoutflow-dart-target/1`).
+//!
+//! With `VIEW_RADIUS`, the expert is the lane search (`scoutflow_local_planner::lanes`) for
+//! that view radius, the camera has it too, and the shipped rooms are both case 1 rooms, as
+//! `dart_collect_lanes` draws them. The lane search keeps state (its lane, its distance from
+//! the wall it began at); beside the learner it keeps tracking the vehicle, so its label is
+//! what it would do from where the learner took it. Its rows carry its goal
+//! (`LocalPolicy::goal`), not where its clipped step leads.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -18,6 +25,7 @@ use std::time::Instant;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use scoutflow_local_planner::lanes::LaneSearch;
 use scoutflow_local_planner::recording::RecordBuffer;
 use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit};
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy, MAX_ACTION, apply_action};
@@ -81,11 +89,12 @@ impl Mlp {
 /// Flies the learner (or, with probability beta, the expert) and records the expert's target.
 struct Dagger {
     learner: Mlp,
-    expert: ScriptedSearch,
+    expert: Box<dyn LocalPolicy>,
     limits: Limits,
     buffer: Arc<Mutex<RecordBuffer>>,
     beta: f64,
     rng: ChaCha8Rng,
+    goal_labels: bool,
 }
 
 impl LocalPolicy for Dagger {
@@ -95,7 +104,12 @@ impl LocalPolicy for Dagger {
 
     fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
         let clean = self.expert.act(obs, setpoint);
-        let next = apply_action(&self.limits, setpoint, &clean);
+        // The expert's goal where it has one (the lane search), else where its step leads.
+        let next = self
+            .expert
+            .goal()
+            .filter(|_| self.goal_labels)
+            .unwrap_or_else(|| apply_action(&self.limits, setpoint, &clean));
         let label = LocalAction {
             dvx_mps: next.vx_mps as f32,
             dvy_mps: next.vy_mps as f32,
@@ -136,7 +150,7 @@ fn arg<T: std::str::FromStr>(args: &[String], i: usize, default: T) -> Result<T,
 
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: dart_collect_dagger WEIGHTS.json OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA]";
+    let usage = "usage: dart_collect_dagger WEIGHTS.json OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA] [VIEW_RADIUS]";
     let weights = args.get(1).ok_or(usage)?;
     let prefix = PathBuf::from(args.get(2).ok_or(usage)?);
     let episodes: usize = arg(&args, 3, 400)?;
@@ -145,11 +159,25 @@ fn main() -> Result<(), String> {
     let p_obstacle: f64 = arg(&args, 6, 0.85)?;
     let shipped_every: usize = arg(&args, 7, 3)?;
     let beta: f64 = arg(&args, 8, 0.0)?;
+    let view_radius: Option<f64> = match args.get(9) {
+        None => None,
+        Some(_) => Some(arg(&args, 9, 0.0)?).filter(|r: &f64| r.is_finite() && *r > 0.0),
+    };
+    if args.get(9).is_some() && view_radius.is_none() {
+        return Err("VIEW_RADIUS must be a positive number of metres".into());
+    }
     let text = std::fs::read_to_string(weights).map_err(|e| format!("{weights}: {e}"))?;
     let mlp: Mlp = serde_json::from_str(&text).map_err(|e| format!("{weights}: {e}"))?;
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let shipped =
-        vec![load_map(&root.join("maps/case1-one-obstacle.yaml")).map_err(|e| e.to_string())?];
+    let names: &[&str] = if view_radius.is_some() {
+        &["case1-empty.yaml", "case1-one-obstacle.yaml"]
+    } else {
+        &["case1-one-obstacle.yaml"]
+    };
+    let mut shipped = Vec::new();
+    for name in names {
+        shipped.push(load_map(&root.join("maps").join(name)).map_err(|e| e.to_string())?);
+    }
     let eps = draw_episodes_with(seed, episodes, &shipped, shipped_every, p_obstacle);
     let t0 = Instant::now();
     let next = Mutex::new(0usize);
@@ -173,14 +201,22 @@ fn main() -> Result<(), String> {
             cfg.time_limit_s = TIME_LIMIT_S;
             cfg.map_manager.search_threshold = 1.0;
             cfg.start_pose = Some(ep.start);
+            if let Some(r) = view_radius {
+                cfg.world.view_radius_m = r;
+            }
+            let expert: Box<dyn LocalPolicy> = match view_radius {
+                Some(r) => Box::new(LaneSearch::new(cfg.limits, r)),
+                None => Box::new(ScriptedSearch::new(cfg.limits)),
+            };
             let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
             let policy = Dagger {
                 learner: mlp.clone(),
-                expert: ScriptedSearch::new(cfg.limits),
+                expert,
                 limits: cfg.limits,
                 buffer: buffer.clone(),
                 beta,
                 rng: ChaCha8Rng::seed_from_u64(ep.seed ^ 0xDA66_0000_0000_0003),
+                goal_labels: view_radius.is_some(),
             };
             let lp = LocalPlanner::new(
                 cfg.limits,
@@ -224,7 +260,10 @@ fn main() -> Result<(), String> {
         episodes: eps.len(),
         seed,
         sigma: [0.0; 3],
-        expert: "scripted-search (dagger: learner flies)".into(),
+        expert: match view_radius {
+            Some(r) => format!("lane-search(r={r}), goal labels (dagger: learner flies)"),
+            None => "scripted-search (dagger: learner flies)".into(),
+        },
         vehicle_model: "iris".into(),
         mean_area_pct: area_sum / eps.len().max(1) as f64,
         collisions,

@@ -13,6 +13,7 @@ use std::sync::{Arc, Mutex};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use scoutflow_local_planner::LocalPlanner;
+use scoutflow_local_planner::lanes::LaneSearch;
 use scoutflow_local_planner::recording::{ActionNoise, RecordBuffer, Recorder};
 use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit};
 use scoutflow_map::{Map, MapSpec, ObstacleSpec, RoomKind, ShapeSpec};
@@ -311,6 +312,11 @@ pub enum Label {
     /// force): (vx, vy, yaw rate) it wants next, which, unlike the action, does not depend on
     /// the (unobserved) setpoint when the expert's step is not clipped.
     Target,
+    /// The setpoint the expert steered toward before the per-step limit cut its step
+    /// (`LocalPolicy::goal`; [`Label::Target`] for an expert without one): a function of what
+    /// the expert saw and remembers, never of the setpoint in force. Rows are stored as
+    /// target rows (format `scoutflow-dart-target/1`).
+    Goal,
 }
 
 impl Label {
@@ -319,6 +325,7 @@ impl Label {
         match self {
             Label::Action => "action",
             Label::Target => "target",
+            Label::Goal => "goal",
         }
     }
 }
@@ -328,6 +335,8 @@ impl Label {
 /// (seeded ChaCha8, Box-Muller), clipped to +-0.25.
 pub struct TargetRecorder<P> {
     inner: P,
+    /// Record the expert's goal where it has one ([`Label::Goal`]).
+    goal: bool,
     limits: scoutflow_vehicle::Limits,
     buffer: Arc<Mutex<RecordBuffer>>,
     sigma: [f32; 3],
@@ -344,11 +353,18 @@ impl<P: scoutflow_local_planner::LocalPolicy> TargetRecorder<P> {
     ) -> Self {
         Self {
             inner,
+            goal: false,
             limits,
             buffer,
             sigma: noise.sigma,
             rng: ChaCha8Rng::seed_from_u64(noise.seed),
         }
+    }
+
+    /// Records the expert's goal ([`Label::Goal`]) instead of the setpoint its step leads to.
+    pub fn with_goal(mut self) -> Self {
+        self.goal = true;
+        self
     }
 
     fn gauss(&mut self) -> f32 {
@@ -371,7 +387,10 @@ impl<P: scoutflow_local_planner::LocalPolicy> scoutflow_local_planner::LocalPoli
         setpoint: &scoutflow_msg::BodyVelocity,
     ) -> scoutflow_msg::LocalAction {
         let clean = self.inner.act(obs, setpoint);
-        let next = scoutflow_local_planner::apply_action(&self.limits, setpoint, &clean);
+        let next = match self.inner.goal().filter(|_| self.goal) {
+            Some(goal) => goal,
+            None => scoutflow_local_planner::apply_action(&self.limits, setpoint, &clean),
+        };
         let label = scoutflow_msg::LocalAction {
             dvx_mps: next.vx_mps as f32,
             dvy_mps: next.vy_mps as f32,
@@ -404,6 +423,30 @@ impl<P: scoutflow_local_planner::LocalPolicy> scoutflow_local_planner::LocalPoli
     }
 }
 
+/// Which planner flies and labels a search data set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SearchExpert {
+    /// The nearest-sector search (`scoutflow_local_planner::scripted::ScriptedSearch`) at the
+    /// default view radius.
+    Scripted,
+    /// The lane search (`scoutflow_local_planner::lanes::LaneSearch`), its lanes and the
+    /// camera both at this view radius, metres.
+    Lanes {
+        /// View radius, metres.
+        view_radius_m: f64,
+    },
+}
+
+impl SearchExpert {
+    /// The name a data set header gives the expert.
+    pub fn name(&self) -> String {
+        match self {
+            SearchExpert::Scripted => "scripted-search".to_string(),
+            SearchExpert::Lanes { view_radius_m } => format!("lane-search(r={view_radius_m})"),
+        }
+    }
+}
+
 /// [`collect_episode`] (`transit: false`, a [`Episode`]'s fields) or
 /// [`collect_transit_episode`] (`transit: true`) with the rows' label chosen.
 #[allow(clippy::too_many_arguments)]
@@ -417,7 +460,36 @@ pub fn collect_labelled(
     time_limit_s: f64,
     label: Label,
 ) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
+    collect_labelled_with(
+        map,
+        start,
+        goal,
+        noisy_pose,
+        seed,
+        sigma,
+        time_limit_s,
+        label,
+        SearchExpert::Scripted,
+    )
+}
+
+/// [`collect_labelled`] with the search expert chosen (its view radius is also the camera's).
+#[allow(clippy::too_many_arguments)]
+pub fn collect_labelled_with(
+    map: &Map,
+    start: Pose2,
+    goal: Goal,
+    noisy_pose: bool,
+    seed: u64,
+    sigma: [f32; 3],
+    time_limit_s: f64,
+    label: Label,
+    expert: SearchExpert,
+) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
     let mut cfg = MissionConfig::new(map.clone());
+    if let SearchExpert::Lanes { view_radius_m } = expert {
+        cfg.world.view_radius_m = view_radius_m;
+    }
     cfg.model = ModelKind::Iris;
     cfg.noise = if noisy_pose {
         PoseNoise::default()
@@ -453,6 +525,9 @@ pub fn collect_labelled(
         match label {
             Label::Action => Box::new(Recorder::new(p, buffer.clone(), noise)),
             Label::Target => Box::new(TargetRecorder::new(p, limits, buffer.clone(), noise)),
+            Label::Goal => {
+                Box::new(TargetRecorder::new(p, limits, buffer.clone(), noise).with_goal())
+            }
         }
     }
     let lp = if transit {
@@ -468,11 +543,19 @@ pub fn collect_labelled(
             ),
         )
     } else {
-        LocalPlanner::new(
-            limits,
-            wrap(ScriptedSearch::new(limits), label, limits, &buffer, noise),
-            Box::new(ScriptedTransit::new(limits)),
-        )
+        let search = match expert {
+            SearchExpert::Scripted => {
+                wrap(ScriptedSearch::new(limits), label, limits, &buffer, noise)
+            }
+            SearchExpert::Lanes { view_radius_m } => wrap(
+                LaneSearch::new(limits, view_radius_m),
+                label,
+                limits,
+                &buffer,
+                noise,
+            ),
+        };
+        LocalPlanner::new(limits, search, Box::new(ScriptedTransit::new(limits)))
     };
     let summary = run_mission_with(&cfg, lp, "dart-scripted", None)?;
     let mut guard = match buffer.lock() {
@@ -612,6 +695,64 @@ mod tests {
         }
         // The expert moves: some targets are far from zero, unlike steps near hover.
         assert!(buf.actions.iter().any(|v| v.abs() > 0.3));
+    }
+
+    #[test]
+    fn goal_labels_are_the_experts_goal_not_where_its_clipped_step_leads() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps");
+        let map = scoutflow_map::load_map(&root.join("case1-empty.yaml")).unwrap();
+        let start = Pose2::new(3.0, 4.0, 2.0);
+        let expert = SearchExpert::Lanes { view_radius_m: 0.5 };
+        let run = |label| {
+            collect_labelled_with(
+                &map,
+                start,
+                Goal::SearchAll,
+                false,
+                7,
+                [0.05; 3],
+                20.0,
+                label,
+                expert,
+            )
+            .unwrap()
+            .1
+        };
+        let (goal, target) = (run(Label::Goal), run(Label::Target));
+        // The labels do not change the flight: the same observations, row for row.
+        assert_eq!(goal.obs, target.obs);
+        assert!((199..=200).contains(&goal.len()), "{}", goal.len());
+        let limits = scoutflow_vehicle::Limits::default();
+        for g in goal.actions.chunks_exact(3) {
+            assert!(
+                f64::from(g[0].abs()) <= limits.max_vel_xy_mps + 1e-6,
+                "{g:?}"
+            );
+            assert!(
+                f64::from(g[2].abs()) <= limits.max_yaw_rate_radps + 1e-6,
+                "{g:?}"
+            );
+        }
+        // Where the expert turns round (lane ends, the first turn of the body) its goal lies
+        // beyond the 0.25 step the target label is cut to.
+        let far = goal
+            .actions
+            .iter()
+            .zip(&target.actions)
+            .filter(|(g, t)| (*g - *t).abs() > 0.2)
+            .count();
+        assert!(far > 0, "no row where the goal outran the step");
+        let same = goal
+            .actions
+            .iter()
+            .zip(&target.actions)
+            .filter(|(g, t)| (*g - *t).abs() < 1e-6)
+            .count();
+        assert!(
+            same > goal.actions.len() / 2,
+            "{same} of {}",
+            goal.actions.len()
+        );
     }
 
     #[test]

@@ -127,6 +127,8 @@ pub struct LaneSearch {
     stuck_steps: u32,
     /// Steps since the room axes were first seen.
     seen_steps: u32,
+    /// The setpoint the last step steered toward.
+    goal: Option<BodyVelocity>,
     mop: ScriptedSearch,
 }
 
@@ -198,6 +200,7 @@ impl LaneSearch {
             ahead_m: None,
             stuck_steps: 0,
             seen_steps: 0,
+            goal: None,
             mop: ScriptedSearch::new(limits),
         }
     }
@@ -302,7 +305,9 @@ impl LocalPolicy for LaneSearch {
 
     fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
         if self.phase == LanePhase::MopUp {
-            return self.mop.act(obs, setpoint);
+            let a = self.mop.act(obs, setpoint);
+            self.goal = self.mop.goal();
+            return a;
         }
         let hazards = &obs[..HAZARD_RAYS.min(obs.len())];
         let sectors = obs.get(HAZARD_RAYS..HAZARD_RAYS + SECTORS).unwrap_or(&[]);
@@ -336,7 +341,12 @@ impl LocalPolicy for LaneSearch {
                     self.target_m = self.params.lane_offset_m(0);
                     self.phase = LanePhase::Lane(0);
                 }
-                self.arrive(self.step_dir + PI, self.offset_m - self.params.wall_m, WALL_BRAKE_MPS2, hazards)
+                self.arrive(
+                    self.step_dir + PI,
+                    self.offset_m - self.params.wall_m,
+                    WALL_BRAKE_MPS2,
+                    hazards,
+                )
             }
             LanePhase::Step(k) => {
                 let err = self.target_m - self.offset_m;
@@ -380,8 +390,13 @@ impl LocalPolicy for LaneSearch {
             self.phase = LanePhase::MopUp;
             self.mop.reset();
         }
-        let target = BodyVelocity::new(v[0], v[1], yaw_rate);
-        toward(setpoint, &self.limits.clamp(target))
+        let target = self.limits.clamp(BodyVelocity::new(v[0], v[1], yaw_rate));
+        self.goal = Some(target);
+        toward(setpoint, &target)
+    }
+
+    fn goal(&self) -> Option<BodyVelocity> {
+        self.goal
     }
 
     fn reset(&mut self) {

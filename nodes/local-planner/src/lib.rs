@@ -27,6 +27,13 @@ pub trait LocalPolicy: Send {
     fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction;
     /// Forgets any state (a new room or a new transit begins).
     fn reset(&mut self) {}
+    /// The setpoint the last [`act`](Self::act) steered toward, before the per-step limit
+    /// of [`MAX_ACTION`] cut the step (`None` for policies without one, such as a learned
+    /// one). Unlike the action, it does not depend on the setpoint in force: imitation learns
+    /// it (`Label::Goal` of the DART data sets).
+    fn goal(&self) -> Option<BodyVelocity> {
+        None
+    }
 }
 
 /// What the local planner is asked to do this step.
@@ -139,6 +146,12 @@ impl LocalPlanner {
             Box::new(scripted::ScriptedSearch::new(limits)),
             Box::new(scripted::ScriptedTransit::new(limits)),
         )
+    }
+
+    /// Uses `policy` to search rooms of every kind that has no policy of its own (the
+    /// scripted search unless changed; `scoutflow run --lanes` puts the lane search here).
+    pub fn set_fallback_search(&mut self, policy: Box<dyn LocalPolicy>) {
+        self.fallback_search = policy;
     }
 
     /// Uses `policy` to search rooms of `kind` (other kinds use the general search policy).

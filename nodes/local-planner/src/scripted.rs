@@ -251,6 +251,8 @@ pub struct ScriptedSearch {
     /// A sector left out of the choice (its cells could not be reached), for this many steps.
     banned: Option<(usize, u32)>,
     yaw: AxisYawHold,
+    /// The setpoint the last step steered toward.
+    goal: Option<BodyVelocity>,
 }
 
 /// Below this measured speed, m/s, a vehicle heading for a sector is not getting there.
@@ -275,6 +277,7 @@ impl ScriptedSearch {
             stuck_steps: 0,
             banned: None,
             yaw: AxisYawHold::new(),
+            goal: None,
         }
     }
 
@@ -437,7 +440,9 @@ impl LocalPolicy for ScriptedSearch {
             self.current = None;
             self.slide_ccw = None;
         }
-        toward(setpoint, &self.limits.clamp(target))
+        let target = self.limits.clamp(target);
+        self.goal = Some(target);
+        toward(setpoint, &target)
     }
 
     fn reset(&mut self) {
@@ -446,6 +451,11 @@ impl LocalPolicy for ScriptedSearch {
         self.stuck_steps = 0;
         self.banned = None;
         self.yaw.reset();
+        self.goal = None;
+    }
+
+    fn goal(&self) -> Option<BodyVelocity> {
+        self.goal
     }
 }
 

@@ -1,0 +1,157 @@
+//! Collects a DART imitation data set from the lane search expert
+//! (`scoutflow_local_planner::lanes`) on the iris model, camera and lanes at one view radius
+//! (the sibling of `dart_collect_obstacle`, for small cameras).
+//!
+//! ```text
+//! cargo run -p scoutflow-runner --example dart_collect_lanes -- \
+//!     OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [LABEL] [VIEW_RADIUS]
+//! ```
+//!
+//! Writes `OUT_PREFIX.bin` (rows of 47 + 3 little-endian f32) and `OUT_PREFIX.json` (header).
+//! Episodes: random single rooms that hold a box with probability `P_OBSTACLE` (default 0.5)
+//! plus, every `SHIPPED_EVERY`-th episode (default 2), `maps/case1-empty.yaml` and
+//! `maps/case1-one-obstacle.yaml` in turn; 180 s each, search threshold 1.0, pose noise on
+//! every second one, view radius `VIEW_RADIUS` (default 0.5 m). The rows are in episode order
+//! whatever the thread count, so one seed gives one file.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use scoutflow_local_planner::recording::RecordBuffer;
+use scoutflow_map::load_map;
+use scoutflow_runner::Goal;
+use scoutflow_runner::dataset::{
+    DatasetHeader, Episode, Label, SearchExpert, collect_labelled_with, draw_episodes_with,
+    write_dataset,
+};
+
+const TIME_LIMIT_S: f64 = 180.0;
+
+fn arg<T: std::str::FromStr>(args: &[String], i: usize, default: T) -> Result<T, String> {
+    match args.get(i) {
+        None => Ok(default),
+        Some(s) => s
+            .parse()
+            .map_err(|_| format!("argument {i} ({s:?}) is not valid")),
+    }
+}
+
+fn main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().collect();
+    let prefix = PathBuf::from(
+        args.get(1)
+            .ok_or("usage: dart_collect_lanes OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [LABEL] [VIEW_RADIUS]")?,
+    );
+    let episodes: usize = arg(&args, 2, 400)?;
+    let seed: u64 = arg(&args, 3, 0)?;
+    let sigma: f32 = arg(&args, 4, 0.08)?;
+    let threads: usize = arg(&args, 5, 2)?;
+    let label = match args.get(8).map(String::as_str) {
+        None | Some("action") => Label::Action,
+        Some("target") => Label::Target,
+        Some("goal") => Label::Goal,
+        Some(other) => return Err(format!("label {other:?}: action, target or goal")),
+    };
+    let p_obstacle: f64 = arg(&args, 6, 0.5)?;
+    let shipped_every: usize = arg(&args, 7, 2)?;
+    let view_radius_m: f64 = arg(&args, 9, 0.5)?;
+    if !(view_radius_m.is_finite() && view_radius_m > 0.0) {
+        return Err(format!("view radius {view_radius_m}: must be positive"));
+    }
+    let expert = SearchExpert::Lanes { view_radius_m };
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut shipped = Vec::new();
+    for name in ["case1-empty.yaml", "case1-one-obstacle.yaml"] {
+        shipped.push(load_map(&root.join("maps").join(name)).map_err(|e| e.to_string())?);
+    }
+    let eps = draw_episodes_with(seed, episodes, &shipped, shipped_every, p_obstacle);
+    let sigmas = [sigma; 3];
+    let t0 = Instant::now();
+    let next = Mutex::new(0usize);
+    let results: Mutex<Vec<Option<(f64, u32, RecordBuffer)>>> = Mutex::new(vec![None; eps.len()]);
+    let work = |eps: &[Episode]| -> Result<(), String> {
+        loop {
+            let i = {
+                let mut n = next.lock().map_err(|e| e.to_string())?;
+                let i = *n;
+                *n += 1;
+                i
+            };
+            let Some(ep) = eps.get(i) else { return Ok(()) };
+            let (summary, buf) = collect_labelled_with(
+                &ep.map,
+                ep.start,
+                Goal::SearchAll,
+                ep.noisy_pose,
+                ep.seed,
+                sigmas,
+                TIME_LIMIT_S,
+                label,
+                expert,
+            )
+            .map_err(|e| e.to_string())?;
+            let area = summary.rooms.first().map_or(0.0, |r| r.area_pct);
+            let mut res = results.lock().map_err(|e| e.to_string())?;
+            res[i] = Some((area, summary.collisions, buf));
+            let done = res.iter().filter(|r| r.is_some()).count();
+            if done % 20 == 0 || done == eps.len() {
+                eprintln!(
+                    "{done}/{} episodes, {:.0} s",
+                    eps.len(),
+                    t0.elapsed().as_secs_f64()
+                );
+            }
+        }
+    };
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads.max(1))
+            .map(|_| s.spawn(|| work(&eps)))
+            .collect();
+        handles
+            .into_iter()
+            .try_for_each(|h| h.join().map_err(|_| "a worker panicked".to_string())?)
+    })?;
+    let mut all = RecordBuffer::default();
+    let (mut area_sum, mut collisions) = (0.0, 0u32);
+    for (area, coll, mut buf) in results
+        .into_inner()
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .flatten()
+    {
+        area_sum += area;
+        collisions += coll;
+        all.append(&mut buf);
+    }
+    let wall_time_s = t0.elapsed().as_secs_f64();
+    let header = DatasetHeader {
+        format: if label != Label::Action {
+            "scoutflow-dart-target/1".into()
+        } else {
+            "scoutflow-dart/1".into()
+        },
+        rows: all.len(),
+        obs_len: all.obs_len,
+        action_len: 3,
+        dtype: "<f4".into(),
+        episodes: eps.len(),
+        seed,
+        sigma: sigmas,
+        expert: format!("{}, {} labels", expert.name(), label.as_str()),
+        vehicle_model: "iris".into(),
+        mean_area_pct: area_sum / eps.len().max(1) as f64,
+        collisions,
+        wall_time_s,
+        command: format!(
+            "cargo run -p scoutflow-runner --example dart_collect_lanes -- {}",
+            args[1..].join(" ")
+        ),
+    };
+    write_dataset(&prefix, &all, &header).map_err(|e| e.to_string())?;
+    eprintln!(
+        "wrote {} rows from {} episodes ({:.1} % mean area, {} collisions) in {:.1} s",
+        header.rows, header.episodes, header.mean_area_pct, collisions, wall_time_s
+    );
+    Ok(())
+}
