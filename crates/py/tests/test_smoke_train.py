@@ -237,3 +237,71 @@ def test_cli_entry_point_runs_as_a_module(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "wrote " in proc.stdout
     assert os.path.isfile(tmp_path / "smoke-search.onnx")
+
+
+def write_imitate2_config(tmp_path, prefix: str, period: str) -> str:
+    """A tiny ``scoutflow.imitate2`` config with ``[policy] ray_period_m = period``."""
+    path = tmp_path / "lanes.toml"
+    path.write_text(
+        f'''name = "tiny-lanes"
+kind = "search"
+seed = 0
+room_kinds = ["empty"]
+
+[dataset]
+prefix = "{prefix}"
+
+[env]
+model = "iris"
+view_radius = 0.5
+
+[policy]
+hidden = [8]
+ray_period_m = {period}
+
+[train]
+epochs = 1
+batch_size = 256
+''',
+        encoding="utf-8",
+    )
+    return str(path)
+
+
+def test_imitate2_ray_period_features_live_in_the_graph(tmp_path):
+    from scoutflow import imitate2
+
+    prefix = str(tmp_path / "data" / "dart")
+    os.makedirs(os.path.dirname(prefix))
+    write_dart_dataset(prefix)
+    out = tmp_path / "out"
+    weights = tmp_path / "w.json"
+    cfg = write_imitate2_config(tmp_path, prefix, "[1.0, 2.0]")
+    rc = imitate2.main([cfg, "--out-dir", str(out), "--weights", str(weights)])
+    assert rc == 0
+    with open(weights, encoding="utf-8") as f:
+        w = json.load(f)
+    assert w["ray_period_m"] == [1.0, 2.0]
+    # 47 observation values plus sin and cos of 36 rays at two periods feed the first layer.
+    assert len(w["layers"][0][0][0]) == 47 + 2 * 36 * 2
+    with open(out / "tiny-lanes.json", encoding="utf-8") as f:
+        doc = json.load(f)
+    assert doc["training"]["hyperparameters"]["ray_period_m"] == [1.0, 2.0]
+    # The graph takes the raw 47 values: the features are computed inside it.
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(out / "tiny-lanes.onnx"))
+    assert sess.get_inputs()[0].shape[1] == 47
+
+
+def test_imitate2_refuses_a_ray_period_that_is_not_a_length(tmp_path, capsys):
+    from scoutflow import imitate2
+
+    prefix = str(tmp_path / "data" / "dart")
+    os.makedirs(os.path.dirname(prefix))
+    write_dart_dataset(prefix)
+    cfg = write_imitate2_config(tmp_path, prefix, "-1.0")
+    rc = imitate2.main([cfg, "--out-dir", str(tmp_path / "out")])
+    assert rc == 2
+    assert "ray_period_m" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

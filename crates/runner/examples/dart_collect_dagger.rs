@@ -50,6 +50,10 @@ struct Mlp {
     target_scale: f32,
     action_scale: f32,
     step_gain: f32,
+    /// `[policy] ray_period_m`: for each period, sin and cos of 2 pi ray / period for each
+    /// hazard ray follow the normalised observation (absent or null: none).
+    #[serde(default)]
+    ray_period_m: Option<Vec<f32>>,
 }
 
 impl Mlp {
@@ -59,6 +63,12 @@ impl Mlp {
             .zip(self.mean.iter().zip(&self.std))
             .map(|(o, (m, s))| ((o - m) / s).clamp(-self.clip, self.clip))
             .collect();
+        for p in self.ray_period_m.iter().flatten() {
+            let rays = &obs[..scoutflow_msg::HAZARD_RAYS.min(obs.len())];
+            let phase: Vec<f32> = rays.iter().map(|h| h * std::f32::consts::TAU / p).collect();
+            x.extend(phase.iter().map(|a| a.sin()));
+            x.extend(phase.iter().map(|a| a.cos()));
+        }
         for (i, (w, b)) in self.layers.iter().enumerate() {
             let mut y: Vec<f32> = w
                 .iter()

@@ -76,6 +76,8 @@ const RAY_TRUST_M: f64 = 5.5;
 const GATE_M: f64 = 0.4;
 /// Weight of one wall measurement in the distance estimate.
 const WALL_GAIN: f64 = 0.1;
+/// Weight of one ray in the filtered hazard distance ahead (noisy-pose rays scatter by 0.1 m).
+const AHEAD_GAIN: f64 = 0.25;
 /// A step to the next lane shorter than this means no lane is left, metres.
 const MIN_STEP_M: f64 = 0.25;
 /// Below this speed, m/s, for [`STUCK_STEPS`] steps, the lanes are given up for the mop-up.
@@ -371,7 +373,7 @@ impl LocalPolicy for LaneSearch {
         if let LanePhase::Lane(k) = self.phase {
             let raw = ray_at(hazards, self.lane_dir, 2);
             let ahead = match self.ahead_m {
-                Some(a) => a + 0.5 * (raw - a),
+                Some(a) => a + AHEAD_GAIN * (raw - a),
                 None => raw,
             };
             self.ahead_m = Some(ahead);

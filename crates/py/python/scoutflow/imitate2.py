@@ -78,11 +78,19 @@ def load_rows(prefix: str, obs_size: int):
 TARGET_SCALE = 0.5
 
 
+HAZARD_RAYS = 36
+
+
 def build_model(mean, std, hidden: List[int], obs_size: int, bearing: bool,
-                target: bool = False, step_gain: float = 1.0):
+                target: bool = False, step_gain: float = 1.0,
+                ray_period_m: Optional[List[float]] = None):
     """Normalisation (+ bearing sin/cos for transit) -> tanh MLP -> clip(-1, 1) x 0.25; with
     ``target``: the MLP's output x 0.5 is a target velocity and the action is the clipped step
-    from the observation's velocity block (its last 3 values) toward it."""
+    from the observation's velocity block (its last 3 values) toward it. With
+    ``ray_period_m`` (``[policy] ray_period_m``, one length or a list) the net also gets sin
+    and cos of 2 pi x ray / period for each of the 36 hazard rays and each period, inside the
+    graph: a lattice of lanes spaced that far apart (the lane search's 2 r) is then linear in
+    the inputs, and twice that period tells a lane from its neighbours."""
     import torch
     from torch import nn
 
@@ -93,7 +101,8 @@ def build_model(mean, std, hidden: List[int], obs_size: int, bearing: bool,
             super().__init__()
             self.normalizer = ObsNormalizer(mean, std**2, 0.0, 10.0)
             layers: List[nn.Module] = []
-            width = obs_size + (2 if bearing else 0)
+            periods = list(ray_period_m or [])
+            width = obs_size + (2 if bearing else 0) + 2 * HAZARD_RAYS * len(periods)
             for h in hidden:
                 layers += [nn.Linear(width, h), nn.Tanh()]
                 width = h
@@ -105,6 +114,9 @@ def build_model(mean, std, hidden: List[int], obs_size: int, bearing: bool,
             if bearing:
                 b = obs[:, BEARING_INDEX : BEARING_INDEX + 1]
                 x = torch.cat([x, torch.sin(b), torch.cos(b)], dim=1)
+            for period in ray_period_m or []:
+                phase = obs[:, :HAZARD_RAYS] * (2.0 * math.pi / period)
+                x = torch.cat([x, torch.sin(phase), torch.cos(phase)], dim=1)
             return self.net(x)
 
         def forward(self, obs: torch.Tensor) -> torch.Tensor:  # noqa: D102
@@ -138,7 +150,17 @@ def train(cfg: Dict[str, Any], obs, act, obs_size: int, bearing: bool, seed: int
     mean = obs.mean(axis=0)
     std = np.maximum(obs.std(axis=0), 1e-3)
     step_gain = float(t.get("step_gain", 1.0))
-    model = build_model(mean, std, hidden, obs_size, bearing, target, step_gain)
+    period = cfg.get("policy", {}).get("ray_period_m")
+    if period is not None:
+        periods = period if isinstance(period, list) else [period]
+        try:
+            period = [float(p) for p in periods]
+        except (TypeError, ValueError) as e:
+            raise ImitateError(f"[policy] ray_period_m = {periods!r}: not lengths") from e
+        if not period or not all(p > 0 and math.isfinite(p) for p in period):
+            raise ImitateError(f"[policy] ray_period_m = {periods!r}: must be positive lengths")
+    model = build_model(mean, std, hidden, obs_size, bearing, target, step_gain, period)
+    model.ray_period_m = period
     x = torch.from_numpy(obs)
     scale = TARGET_SCALE if target else ACTION_SCALE
     y = torch.from_numpy(np.clip(act / scale, -1.0, 1.0).astype(np.float32))
@@ -179,6 +201,7 @@ def train(cfg: Dict[str, Any], obs, act, obs_size: int, bearing: bool, seed: int
              "lr_schedule": "cosine", "val_fraction": val_frac, "activation": "tanh",
              "loss": "mse on action / 0.25", "hazard_weight": hz_w, "hazard_scale_m": hz_s,
              "bearing_sin_cos": bearing,
+             **({"ray_period_m": period} if period else {}),
              "label": "target" if target else "action",
              **({"step_gain": step_gain} if target else {})}
     return model.eval(), rows, steps, hyper
@@ -204,7 +227,8 @@ def write_weights(model, path: str, target: bool, step_gain: float) -> None:
               for m in model.net if hasattr(m, "weight")]
     doc = {"mean": norm.mean.tolist(), "std": (1.0 / norm.inv_std).tolist(), "clip": norm.clip,
            "layers": layers, "target": target, "target_scale": TARGET_SCALE,
-           "action_scale": ACTION_SCALE, "step_gain": step_gain}
+           "action_scale": ACTION_SCALE, "step_gain": step_gain,
+           "ray_period_m": getattr(model, "ray_period_m", None)}
     with open(path, "w", encoding="utf-8") as f:
         json.dump(doc, f)
 
@@ -306,8 +330,12 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     target = formats == {"scoutflow-dart-target/1"}
     t0 = time.perf_counter()
-    model, rows, steps, hyper = train(cfg, obs, act, obs_size, bearing, seed,
-                                      lambda m: print(m, flush=True), target)
+    try:
+        model, rows, steps, hyper = train(cfg, obs, act, obs_size, bearing, seed,
+                                          lambda m: print(m, flush=True), target)
+    except ImitateError as e:
+        print(f"error: {args.config}: {e}", file=sys.stderr)
+        return 2
     wall_s = time.perf_counter() - t0
     os.makedirs(args.out_dir, exist_ok=True)
     onnx_path = os.path.join(args.out_dir, f"{name}.onnx")
