@@ -27,7 +27,12 @@ fn observations(batch: usize, len: usize) -> Vec<f32> {
 }
 
 fn bench_inference(c: &mut Criterion) {
-    let shipped = ["search-basic-general", "search-iris-dart", "global-4room"];
+    let shipped = [
+        "search-basic-general",
+        "search-iris-dart",
+        "search-iris-lanes",
+        "global-4room",
+    ];
     let policies = ["search-mlp-torch", "search-linear-rust"]
         .into_iter()
         .map(|n| (n, fixture(n)))
