@@ -21,7 +21,6 @@
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -31,7 +30,9 @@ use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit};
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy, MAX_ACTION, apply_action};
 use scoutflow_map::load_map;
 use scoutflow_msg::{BodyVelocity, LocalAction};
-use scoutflow_runner::dataset::{DatasetHeader, draw_episodes_with, write_dataset};
+use scoutflow_runner::dataset::{
+    Collected, DatasetHeader, collect_parallel, draw_episodes_with, write_dataset,
+};
 use scoutflow_runner::{MissionConfig, run_mission_with};
 use scoutflow_vehicle::{Limits, ModelKind, PoseNoise};
 use serde::Deserialize;
@@ -189,78 +190,54 @@ fn main() -> Result<(), String> {
         shipped.push(load_map(&root.join("maps").join(name)).map_err(|e| e.to_string())?);
     }
     let eps = draw_episodes_with(seed, episodes, &shipped, shipped_every, p_obstacle);
-    let t0 = Instant::now();
-    let next = Mutex::new(0usize);
-    let results: Mutex<Vec<Option<(f64, u32, RecordBuffer)>>> = Mutex::new(vec![None; eps.len()]);
-    let work = || -> Result<(), String> {
-        loop {
-            let i = {
-                let mut n = next.lock().map_err(|e| e.to_string())?;
-                *n += 1;
-                *n - 1
-            };
-            let Some(ep) = eps.get(i) else { return Ok(()) };
-            let mut cfg = MissionConfig::new(ep.map.clone());
-            cfg.model = ModelKind::Iris;
-            cfg.noise = if ep.noisy_pose {
-                PoseNoise::default()
-            } else {
-                PoseNoise::none()
-            };
-            cfg.seed = ep.seed;
-            cfg.time_limit_s = TIME_LIMIT_S;
-            cfg.map_manager.search_threshold = 1.0;
-            cfg.start_pose = Some(ep.start);
-            if let Some(r) = view_radius {
-                cfg.world.view_radius_m = r;
-            }
-            let expert: Box<dyn LocalPolicy> = match view_radius {
-                Some(r) => Box::new(LaneSearch::new(cfg.limits, r)),
-                None => Box::new(ScriptedSearch::new(cfg.limits)),
-            };
-            let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
-            let policy = Dagger {
-                learner: mlp.clone(),
-                expert,
-                limits: cfg.limits,
-                buffer: buffer.clone(),
-                beta,
-                rng: ChaCha8Rng::seed_from_u64(ep.seed ^ 0xDA66_0000_0000_0003),
-                goal_labels: view_radius.is_some(),
-            };
-            let lp = LocalPlanner::new(
-                cfg.limits,
-                Box::new(policy),
-                Box::new(ScriptedTransit::new(cfg.limits)),
-            );
-            let s = run_mission_with(&cfg, lp, "dagger", None).map_err(|e| e.to_string())?;
-            let buf = match buffer.lock() {
-                Ok(mut b) => std::mem::take(&mut *b),
-                Err(p) => std::mem::take(&mut *p.into_inner()),
-            };
-            let area = s.rooms.first().map_or(0.0, |r| r.area_pct);
-            let mut res = results.lock().map_err(|e| e.to_string())?;
-            res[i] = Some((area, s.collisions, buf));
+    let Collected {
+        rows: all,
+        figure_sum: area_sum,
+        collisions,
+        wall_time_s,
+    } = collect_parallel(eps.len(), threads, false, |i| {
+        let ep = &eps[i];
+        let mut cfg = MissionConfig::new(ep.map.clone());
+        cfg.model = ModelKind::Iris;
+        cfg.noise = if ep.noisy_pose {
+            PoseNoise::default()
+        } else {
+            PoseNoise::none()
+        };
+        cfg.seed = ep.seed;
+        cfg.time_limit_s = TIME_LIMIT_S;
+        cfg.map_manager.search_threshold = 1.0;
+        cfg.start_pose = Some(ep.start);
+        if let Some(r) = view_radius {
+            cfg.world.view_radius_m = r;
         }
-    };
-    std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads.max(1)).map(|_| s.spawn(work)).collect();
-        handles
-            .into_iter()
-            .try_for_each(|h| h.join().map_err(|_| "a worker panicked".to_string())?)
+        let expert: Box<dyn LocalPolicy> = match view_radius {
+            Some(r) => Box::new(LaneSearch::new(cfg.limits, r)),
+            None => Box::new(ScriptedSearch::new(cfg.limits)),
+        };
+        let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
+        let policy = Dagger {
+            learner: mlp.clone(),
+            expert,
+            limits: cfg.limits,
+            buffer: buffer.clone(),
+            beta,
+            rng: ChaCha8Rng::seed_from_u64(ep.seed ^ 0xDA66_0000_0000_0003),
+            goal_labels: view_radius.is_some(),
+        };
+        let lp = LocalPlanner::new(
+            cfg.limits,
+            Box::new(policy),
+            Box::new(ScriptedTransit::new(cfg.limits)),
+        );
+        let s = run_mission_with(&cfg, lp, "dagger", None).map_err(|e| e.to_string())?;
+        let buf = match buffer.lock() {
+            Ok(mut b) => std::mem::take(&mut *b),
+            Err(p) => std::mem::take(&mut *p.into_inner()),
+        };
+        let area = s.rooms.first().map_or(0.0, |r| r.area_pct);
+        Ok((area, s.collisions, buf))
     })?;
-    let mut all = RecordBuffer::default();
-    let (mut area_sum, mut collisions) = (0.0, 0u32);
-    for (area, coll, mut buf) in results
-        .into_inner()
-        .map_err(|e| e.to_string())?
-        .into_iter()
-        .flatten()
-    {
-        area_sum += area;
-        collisions += coll;
-        all.append(&mut buf);
-    }
     let header = DatasetHeader {
         format: "scoutflow-dart-target/1".into(),
         rows: all.len(),
@@ -277,7 +254,7 @@ fn main() -> Result<(), String> {
         vehicle_model: "iris".into(),
         mean_area_pct: area_sum / eps.len().max(1) as f64,
         collisions,
-        wall_time_s: t0.elapsed().as_secs_f64(),
+        wall_time_s,
         command: format!(
             "cargo run -p scoutflow-runner --example dart_collect_dagger -- {}",
             args[1..].join(" ")

@@ -13,14 +13,12 @@
 //! whatever the thread count, so one seed gives one file.
 
 use std::path::PathBuf;
-use std::sync::Mutex;
-use std::time::Instant;
 
-use scoutflow_local_planner::recording::RecordBuffer;
 use scoutflow_map::load_map;
 use scoutflow_runner::Goal;
 use scoutflow_runner::dataset::{
-    DatasetHeader, Episode, Label, collect_labelled, draw_episodes_with, write_dataset,
+    Collected, DatasetHeader, Label, collect_labelled, collect_parallel, draw_episodes_with,
+    write_dataset,
 };
 
 const TIME_LIMIT_S: f64 = 180.0;
@@ -56,63 +54,27 @@ fn main() -> Result<(), String> {
         vec![load_map(&root.join("maps/case1-one-obstacle.yaml")).map_err(|e| e.to_string())?];
     let eps = draw_episodes_with(seed, episodes, &shipped, shipped_every, p_obstacle);
     let sigmas = [sigma; 3];
-    let t0 = Instant::now();
-    let next = Mutex::new(0usize);
-    let results: Mutex<Vec<Option<(f64, u32, RecordBuffer)>>> = Mutex::new(vec![None; eps.len()]);
-    let work = |eps: &[Episode]| -> Result<(), String> {
-        loop {
-            let i = {
-                let mut n = next.lock().map_err(|e| e.to_string())?;
-                let i = *n;
-                *n += 1;
-                i
-            };
-            let Some(ep) = eps.get(i) else { return Ok(()) };
-            let (summary, buf) = collect_labelled(
-                &ep.map,
-                ep.start,
-                Goal::SearchAll,
-                ep.noisy_pose,
-                ep.seed,
-                sigmas,
-                TIME_LIMIT_S,
-                label,
-            )
-            .map_err(|e| e.to_string())?;
-            let area = summary.rooms.first().map_or(0.0, |r| r.area_pct);
-            let mut res = results.lock().map_err(|e| e.to_string())?;
-            res[i] = Some((area, summary.collisions, buf));
-            let done = res.iter().filter(|r| r.is_some()).count();
-            if done % 20 == 0 || done == eps.len() {
-                eprintln!(
-                    "{done}/{} episodes, {:.0} s",
-                    eps.len(),
-                    t0.elapsed().as_secs_f64()
-                );
-            }
-        }
-    };
-    std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads.max(1))
-            .map(|_| s.spawn(|| work(&eps)))
-            .collect();
-        handles
-            .into_iter()
-            .try_for_each(|h| h.join().map_err(|_| "a worker panicked".to_string())?)
+    let Collected {
+        rows: all,
+        figure_sum: area_sum,
+        collisions,
+        wall_time_s,
+    } = collect_parallel(eps.len(), threads, true, |i| {
+        let ep = &eps[i];
+        let (summary, buf) = collect_labelled(
+            &ep.map,
+            ep.start,
+            Goal::SearchAll,
+            ep.noisy_pose,
+            ep.seed,
+            sigmas,
+            TIME_LIMIT_S,
+            label,
+        )
+        .map_err(|e| e.to_string())?;
+        let area = summary.rooms.first().map_or(0.0, |r| r.area_pct);
+        Ok((area, summary.collisions, buf))
     })?;
-    let mut all = RecordBuffer::default();
-    let (mut area_sum, mut collisions) = (0.0, 0u32);
-    for (area, coll, mut buf) in results
-        .into_inner()
-        .map_err(|e| e.to_string())?
-        .into_iter()
-        .flatten()
-    {
-        area_sum += area;
-        collisions += coll;
-        all.append(&mut buf);
-    }
-    let wall_time_s = t0.elapsed().as_secs_f64();
     let header = DatasetHeader {
         format: if label == Label::Target {
             "scoutflow-dart-target/1".into()

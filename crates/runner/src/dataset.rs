@@ -565,6 +565,82 @@ pub fn collect_labelled_with(
     Ok((summary, std::mem::take(&mut *guard)))
 }
 
+/// One flown episode's share of a data set: its figure (true area %, or 100 / 0 for a transit
+/// that arrived or not), its collisions and its rows.
+pub type EpisodeRows = (f64, u32, RecordBuffer);
+
+/// What [`collect_parallel`] gathered.
+#[derive(Debug, Default)]
+pub struct Collected {
+    /// Every episode's rows, in episode order.
+    pub rows: RecordBuffer,
+    /// Sum of the episodes' figures (divide by the count for the mean).
+    pub figure_sum: f64,
+    /// Collisions over all episodes.
+    pub collisions: u32,
+    /// Wall time of the whole collection, seconds.
+    pub wall_time_s: f64,
+}
+
+/// Flies episodes `0..count` on `threads` worker threads (`fly(i)` flies episode `i`) and
+/// joins their rows in episode order, so one seed gives one file whatever the thread count.
+/// With `progress`, prints a line to stderr every 20 episodes. The data set examples
+/// (`dart_collect*`, `dart_transit_collect`) share it.
+pub fn collect_parallel<F>(
+    count: usize,
+    threads: usize,
+    progress: bool,
+    fly: F,
+) -> Result<Collected, String>
+where
+    F: Fn(usize) -> Result<EpisodeRows, String> + Sync,
+{
+    let t0 = std::time::Instant::now();
+    let next = Mutex::new(0usize);
+    let results: Mutex<Vec<Option<EpisodeRows>>> = Mutex::new(vec![None; count]);
+    let work = || -> Result<(), String> {
+        loop {
+            let i = {
+                let mut n = next.lock().map_err(|e| e.to_string())?;
+                *n += 1;
+                *n - 1
+            };
+            if i >= count {
+                return Ok(());
+            }
+            let episode = fly(i)?;
+            let mut res = results.lock().map_err(|e| e.to_string())?;
+            res[i] = Some(episode);
+            let done = res.iter().filter(|r| r.is_some()).count();
+            if progress && (done % 20 == 0 || done == count) {
+                eprintln!(
+                    "{done}/{count} episodes, {:.0} s",
+                    t0.elapsed().as_secs_f64()
+                );
+            }
+        }
+    };
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads.max(1)).map(|_| s.spawn(work)).collect();
+        handles
+            .into_iter()
+            .try_for_each(|h| h.join().map_err(|_| "a worker panicked".to_string())?)
+    })?;
+    let mut out = Collected::default();
+    for (figure, collisions, mut rows) in results
+        .into_inner()
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .flatten()
+    {
+        out.figure_sum += figure;
+        out.collisions += collisions;
+        out.rows.append(&mut rows);
+    }
+    out.wall_time_s = t0.elapsed().as_secs_f64();
+    Ok(out)
+}
+
 /// The JSON header written beside a data set.
 #[derive(Debug, Clone, Serialize)]
 pub struct DatasetHeader {
@@ -695,6 +771,34 @@ mod tests {
         }
         // The expert moves: some targets are far from zero, unlike steps near hover.
         assert!(buf.actions.iter().any(|v| v.abs() > 0.3));
+    }
+
+    #[test]
+    fn parallel_collection_keeps_episode_order_whatever_the_threads() {
+        let fly = |i: usize| -> Result<EpisodeRows, String> {
+            let mut rows = RecordBuffer::default();
+            let action = scoutflow_msg::LocalAction {
+                dvx_mps: i as f32,
+                dvy_mps: 0.0,
+                dyaw_rate_radps: 0.0,
+            };
+            rows.push(&[i as f32; 2], &action);
+            Ok((i as f64, (i % 2) as u32, rows))
+        };
+        let one = collect_parallel(7, 1, false, fly).unwrap();
+        let three = collect_parallel(7, 3, false, fly).unwrap();
+        assert_eq!(one.rows, three.rows);
+        let expected: Vec<f32> = (0..7).flat_map(|i| [i as f32; 2]).collect();
+        assert_eq!(three.rows.obs, expected);
+        assert_eq!((three.figure_sum, three.collisions), (21.0, 3));
+        let failing = collect_parallel(3, 2, false, |i| {
+            if i == 1 {
+                Err("boom".to_string())
+            } else {
+                fly(i)
+            }
+        });
+        assert_eq!(failing.unwrap_err(), "boom");
     }
 
     #[test]
