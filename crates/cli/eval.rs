@@ -135,34 +135,15 @@ fn case_policies(args: &EvalArgs) -> Vec<scoutflow_policy::Policy> {
     crate::policies::discover(&args.policies, kind)
 }
 
-/// The lane search of `scoutflow_local_planner::lanes`, its lanes spaced for `view_radius_m`
-/// (case 1's second classical baseline).
-fn lanes(view_radius_m: f64) -> Contender {
-    Contender {
-        name: "lanes".to_string(),
-        room_kinds: vec![RoomKind::Empty, RoomKind::OneObstacle],
-        make: Box::new(move || {
-            let limits = Limits::default();
-            Ok(LocalPlanner::new(
-                limits,
-                Box::new(scoutflow_local_planner::lanes::LaneSearch::new(
-                    limits,
-                    view_radius_m,
-                )),
-                Box::new(scoutflow_local_planner::scripted::ScriptedTransit::new(
-                    limits,
-                )),
-            ))
-        }),
-    }
-}
-
 /// The scripted planner (and, for case 1, the lane search for the view radius) and a contender
 /// for each of `policies` (fresh factories each call).
 fn contenders_for(args: &EvalArgs, policies: &[scoutflow_policy::Policy]) -> Vec<Contender> {
     let mut contenders = vec![scripted()];
     if args.case == Case::Case1 {
-        contenders.push(lanes(args.view_radius));
+        contenders.push(scoutflow_eval::lanes_contender(
+            Limits::default(),
+            args.view_radius,
+        ));
     }
     for p in policies {
         contenders.push(crate::policies::contender(p.clone(), Limits::default()));

@@ -10,6 +10,27 @@ use scoutflow_world::bounds;
 use serde::Serialize;
 
 use crate::common::{Contender, EvalError, Trial, draw_start, fmt_opt, mean};
+
+/// The lane search (`scoutflow_local_planner::lanes`), its lanes spaced for `view_radius_m`, as a
+/// contender in both case 1 rooms (named `lanes`): case 1's second classical baseline.
+pub fn lanes_contender(limits: scoutflow_vehicle::Limits, view_radius_m: f64) -> Contender {
+    Contender {
+        name: "lanes".to_string(),
+        room_kinds: vec![RoomKind::Empty, RoomKind::OneObstacle],
+        make: Box::new(move || {
+            Ok(scoutflow_local_planner::LocalPlanner::new(
+                limits,
+                Box::new(scoutflow_local_planner::lanes::LaneSearch::new(
+                    limits,
+                    view_radius_m,
+                )),
+                Box::new(scoutflow_local_planner::scripted::ScriptedTransit::new(
+                    limits,
+                )),
+            ))
+        }),
+    }
+}
 use crate::paper::PaperReference;
 
 /// How to run case 1.

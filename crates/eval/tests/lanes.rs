@@ -5,26 +5,11 @@
 
 use std::path::PathBuf;
 
-use scoutflow_eval::{Case1Options, Contender, eval_case1, scripted_contender};
-use scoutflow_local_planner::LocalPlanner;
-use scoutflow_local_planner::lanes::LaneSearch;
-use scoutflow_local_planner::scripted::ScriptedTransit;
-use scoutflow_map::RoomKind;
+use scoutflow_eval::{Case1Options, Contender, eval_case1, lanes_contender, scripted_contender};
 use scoutflow_vehicle::Limits;
 
 fn lanes(view_radius_m: f64) -> Contender {
-    Contender {
-        name: "lanes".into(),
-        room_kinds: vec![RoomKind::Empty, RoomKind::OneObstacle],
-        make: Box::new(move || {
-            let limits = Limits::default();
-            Ok(LocalPlanner::new(
-                limits,
-                Box::new(LaneSearch::new(limits, view_radius_m)),
-                Box::new(ScriptedTransit::new(limits)),
-            ))
-        }),
-    }
+    lanes_contender(Limits::default(), view_radius_m)
 }
 
 #[test]
