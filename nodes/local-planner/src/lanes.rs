@@ -313,11 +313,14 @@ impl LocalPolicy for LaneSearch {
         }
         let hazards = &obs[..HAZARD_RAYS.min(obs.len())];
         let sectors = obs.get(HAZARD_RAYS..HAZARD_RAYS + SECTORS).unwrap_or(&[]);
-        let measured = obs
+        // The measured velocities (body x, y, yaw rate); zeros where they are missing or not
+        // finite.
+        let measured: [f64; 3] = obs
             .get(HAZARD_RAYS + SECTORS..HAZARD_RAYS + SECTORS + 3)
-            .map(|v| v.iter().map(|&x| f64::from(x)).collect::<Vec<_>>())
+            .and_then(|v| <[f32; 3]>::try_from(v).ok())
+            .map(|v| v.map(f64::from))
             .filter(|v| v.iter().all(|x| x.is_finite()))
-            .unwrap_or_else(|| vec![0.0; 3]);
+            .unwrap_or([0.0; 3]);
         let vel = [measured[0], measured[1]];
         self.yaw.update(hazards, measured[2]);
         let yaw_rate = self
