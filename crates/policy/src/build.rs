@@ -13,7 +13,7 @@ use tract_onnx::pb;
 use tract_onnx::pb::tensor_shape_proto::{Dimension, dimension};
 
 use crate::runtime::sha256_hex;
-use crate::sidecar::Sidecar;
+use crate::sidecar::{Sidecar, StateSpec};
 
 /// ONNX IR version written (opset 17 needs at least 8).
 const IR_VERSION: i64 = 8;
@@ -119,31 +119,40 @@ fn check_layers(layers: &[DenseLayer]) -> Result<(), BuildError> {
         return Err(BuildError::NoLayers);
     }
     for (i, l) in layers.iter().enumerate() {
-        let bad = |reason: String| Err(BuildError::BadLayer { layer: i, reason });
-        if l.inputs == 0 || l.outputs == 0 {
-            return bad("sizes must be positive".into());
-        }
-        if l.weights.len() != l.inputs * l.outputs {
-            return bad(format!(
-                "{} weights for {}x{}",
-                l.weights.len(),
-                l.outputs,
-                l.inputs
-            ));
-        }
-        if l.bias.len() != l.outputs {
-            return bad(format!("{} biases for {} outputs", l.bias.len(), l.outputs));
-        }
+        check_layer(i, l)?;
         if i > 0 && layers[i - 1].outputs != l.inputs {
-            return bad(format!(
-                "takes {} inputs, the layer before gives {}",
-                l.inputs,
-                layers[i - 1].outputs
-            ));
+            return Err(BuildError::BadLayer {
+                layer: i,
+                reason: format!(
+                    "takes {} inputs, the layer before gives {}",
+                    l.inputs,
+                    layers[i - 1].outputs
+                ),
+            });
         }
-        if l.weights.iter().chain(&l.bias).any(|v| !v.is_finite()) {
-            return bad("a weight or bias is not finite".into());
-        }
+    }
+    Ok(())
+}
+
+/// Checks one layer's arrays against its sizes (`i` names it in the error).
+fn check_layer(i: usize, l: &DenseLayer) -> Result<(), BuildError> {
+    let bad = |reason: String| Err(BuildError::BadLayer { layer: i, reason });
+    if l.inputs == 0 || l.outputs == 0 {
+        return bad("sizes must be positive".into());
+    }
+    if l.weights.len() != l.inputs * l.outputs {
+        return bad(format!(
+            "{} weights for {}x{}",
+            l.weights.len(),
+            l.outputs,
+            l.inputs
+        ));
+    }
+    if l.bias.len() != l.outputs {
+        return bad(format!("{} biases for {} outputs", l.bias.len(), l.outputs));
+    }
+    if l.weights.iter().chain(&l.bias).any(|v| !v.is_finite()) {
+        return bad("a weight or bias is not finite".into());
     }
     Ok(())
 }
@@ -157,12 +166,7 @@ pub fn mlp_onnx(
     head: Head,
 ) -> Result<Vec<u8>, BuildError> {
     check_layers(layers)?;
-    let trans_b = pb::AttributeProto {
-        name: "transB".into(),
-        r#type: pb::attribute_proto::AttributeType::Int as i32,
-        i: 1,
-        ..Default::default()
-    };
+    let trans_b = trans_b();
     let mut nodes = Vec::new();
     let mut inits = Vec::new();
     let mut current = input_name.to_string();
@@ -191,18 +195,54 @@ pub fn mlp_onnx(
         }
     }
     if let Head::ClipScale { scale } = head {
-        inits.push(tensor("clip.min", &[], &[-1.0]));
-        inits.push(tensor("clip.max", &[], &[1.0]));
-        inits.push(tensor("scale", &[], &[scale]));
-        nodes.push(node(
-            "Clip",
-            &[&current, "clip.min", "clip.max"],
-            "clipped",
-            vec![],
-        ));
-        nodes.push(node("Mul", &["clipped", "scale"], output_name, vec![]));
+        push_clip_scale(&mut nodes, &mut inits, &current, output_name, scale);
     }
     let n_out = layers[last].outputs;
+    Ok(encode(
+        nodes,
+        inits,
+        vec![value_info(input_name, layers[0].inputs)],
+        vec![value_info(output_name, n_out)],
+    ))
+}
+
+/// The `transB = 1` attribute of every `Gemm` (weights stored `outputs x inputs`, as torch).
+fn trans_b() -> pb::AttributeProto {
+    pb::AttributeProto {
+        name: "transB".into(),
+        r#type: pb::attribute_proto::AttributeType::Int as i32,
+        i: 1,
+        ..Default::default()
+    }
+}
+
+/// Appends `output = clip(current, -1, 1) * scale`.
+fn push_clip_scale(
+    nodes: &mut Vec<pb::NodeProto>,
+    inits: &mut Vec<pb::TensorProto>,
+    current: &str,
+    output_name: &str,
+    scale: f32,
+) {
+    inits.push(tensor("clip.min", &[], &[-1.0]));
+    inits.push(tensor("clip.max", &[], &[1.0]));
+    inits.push(tensor("scale", &[], &[scale]));
+    nodes.push(node(
+        "Clip",
+        &[current, "clip.min", "clip.max"],
+        "clipped",
+        vec![],
+    ));
+    nodes.push(node("Mul", &["clipped", "scale"], output_name, vec![]));
+}
+
+/// The model around a graph: IR 8, opset 17, our producer name.
+fn encode(
+    node: Vec<pb::NodeProto>,
+    initializer: Vec<pb::TensorProto>,
+    input: Vec<pb::ValueInfoProto>,
+    output: Vec<pb::ValueInfoProto>,
+) -> Vec<u8> {
     let model = pb::ModelProto {
         ir_version: IR_VERSION,
         opset_import: vec![pb::OperatorSetIdProto {
@@ -213,15 +253,111 @@ pub fn mlp_onnx(
         producer_version: env!("CARGO_PKG_VERSION").into(),
         graph: Some(pb::GraphProto {
             name: "policy".into(),
-            node: nodes,
-            initializer: inits,
-            input: vec![value_info(input_name, layers[0].inputs)],
-            output: vec![value_info(output_name, n_out)],
+            node,
+            initializer,
+            input,
+            output,
             ..Default::default()
         }),
         ..Default::default()
     };
-    Ok(model.encode_to_vec())
+    model.encode_to_vec()
+}
+
+/// A recurrent local policy's cell, torch `RNNCell` style (tanh) with a dense head:
+/// `state_out = tanh(W_ih obs + b_ih + W_hh state + b_hh)`, `y = W_o state_out + b_o`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecurrentCell {
+    /// `W_ih`, `b_ih`: observation (n) to state (m).
+    pub input: DenseLayer,
+    /// `W_hh`, `b_hh`: state (m) to state (m).
+    pub recurrent: DenseLayer,
+    /// `W_o`, `b_o`: new state (m) to the output (3 for an action).
+    pub head: DenseLayer,
+}
+
+/// Encodes a recurrent policy: inputs `input_name` `[batch, n]` and `state.input`
+/// `[batch, m]`, outputs `output_name` `[batch, k]` (the head's `y`, then `head`) and
+/// `state.output` `[batch, m]` (see [`RecurrentCell`]); `m` is `state.size`. Opset 17, weights
+/// inside the file, deterministic bytes. Errors name layer 0 (input), 1 (recurrent) or 2 (head).
+pub fn recurrent_onnx(
+    input_name: &str,
+    output_name: &str,
+    state: &StateSpec,
+    cell: &RecurrentCell,
+    head: Head,
+) -> Result<Vec<u8>, BuildError> {
+    let m = state.size;
+    let layers = [&cell.input, &cell.recurrent, &cell.head];
+    for (i, l) in layers.iter().enumerate() {
+        check_layer(i, l)?;
+        let (ins, outs) = match i {
+            0 => (None, Some(m)),
+            1 => (Some(m), Some(m)),
+            _ => (Some(m), None),
+        };
+        if ins.is_some_and(|n| n != l.inputs) || outs.is_some_and(|n| n != l.outputs) {
+            return Err(BuildError::BadLayer {
+                layer: i,
+                reason: format!("is {}x{}, the state has {m} values", l.outputs, l.inputs),
+            });
+        }
+    }
+    let trans_b = trans_b();
+    let mut inits = Vec::new();
+    for (prefix, l) in [
+        ("ih", &cell.input),
+        ("hh", &cell.recurrent),
+        ("out", &cell.head),
+    ] {
+        inits.push(tensor(
+            &format!("rnn.{prefix}.weight"),
+            &[l.outputs, l.inputs],
+            &l.weights,
+        ));
+        inits.push(tensor(&format!("rnn.{prefix}.bias"), &[l.outputs], &l.bias));
+    }
+    let head_out = match head {
+        Head::Identity => output_name,
+        Head::ClipScale { .. } => "rnn.head",
+    };
+    let mut nodes = vec![
+        node(
+            "Gemm",
+            &[input_name, "rnn.ih.weight", "rnn.ih.bias"],
+            "rnn.ih",
+            vec![trans_b.clone()],
+        ),
+        node(
+            "Gemm",
+            &[&state.input, "rnn.hh.weight", "rnn.hh.bias"],
+            "rnn.hh",
+            vec![trans_b.clone()],
+        ),
+        node("Add", &["rnn.ih", "rnn.hh"], "rnn.pre", vec![]),
+        node("Tanh", &["rnn.pre"], &state.output, vec![]),
+        node(
+            "Gemm",
+            &[&state.output, "rnn.out.weight", "rnn.out.bias"],
+            head_out,
+            vec![trans_b],
+        ),
+    ];
+    if let Head::ClipScale { scale } = head {
+        push_clip_scale(&mut nodes, &mut inits, head_out, output_name, scale);
+    }
+    Ok(encode(
+        nodes,
+        inits,
+        vec![
+            value_info(input_name, cell.input.inputs),
+            value_info(&state.input, m),
+        ],
+        vec![
+            value_info(output_name, cell.head.outputs),
+            value_info(&state.output, m),
+        ],
+    ))
 }
 
 /// Writes `DIR/NAME.onnx` and `DIR/NAME.json`, where NAME is `sidecar.name`; fills the sidecar's

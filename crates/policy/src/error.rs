@@ -74,6 +74,26 @@ pub enum PolicyError {
         /// Values received.
         got: usize,
     },
+    /// A recurrent policy was given a state of the wrong length.
+    #[error("policy {}: state has {got} values, expected {expected}", .path.display())]
+    StateLength {
+        /// The ONNX file of the policy.
+        path: PathBuf,
+        /// Values expected (batch times the state size; 0 for a stateless policy).
+        expected: usize,
+        /// Values received.
+        got: usize,
+    },
+    /// A recurrent policy's next state holds a NaN or an infinity.
+    #[error("policy {}: state output value {index} is not finite ({value})", .path.display())]
+    NonFiniteState {
+        /// The ONNX file of the policy.
+        path: PathBuf,
+        /// Flat index of the first bad value.
+        index: usize,
+        /// The value.
+        value: f32,
+    },
     /// The graph produced a NaN or an infinity.
     #[error("policy {}: output value {index} is not finite ({value})", .path.display())]
     NonFiniteOutput {

@@ -122,15 +122,38 @@ fn check_value(
     }
 }
 
+/// What the sidecar declares about the graph's interface.
+pub(crate) struct Expected<'a> {
+    /// The observation input's name and feature count.
+    pub input: (&'a str, usize),
+    /// The main output's name and size.
+    pub output: (&'a str, usize),
+    /// Recurrent policies: the state input's name, the state output's name, the state size.
+    pub state: Option<(&'a str, &'a str, usize)>,
+}
+
+/// Where the declared tensors sit in the graph's input and output lists (tract numbers its
+/// inputs and outputs in the same order), and the batch dimension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Interface {
+    pub batch: BatchDim,
+    /// Index of the observation input.
+    pub obs_input: usize,
+    /// Index of the main output.
+    pub main_output: usize,
+    /// Indices of the state input and output (recurrent policies).
+    pub state: Option<(usize, usize)>,
+}
+
 /// Checks that the graph has one float input `[batch, in_size]` named `in_name` and one float
-/// output `[batch, out_size]` named `out_name`, and that its weights live in the file.
+/// output `[batch, out_size]` named `out_name` (and, for a recurrent policy, a state input and
+/// output `[batch, size]` besides them), and that its weights live in the file.
 pub(crate) fn check_interface(
     model: &pb::ModelProto,
-    in_name: &str,
-    in_size: usize,
-    out_name: &str,
-    out_size: usize,
-) -> Result<BatchDim, CheckError> {
+    expected: &Expected<'_>,
+) -> Result<Interface, CheckError> {
+    let (in_name, in_size) = expected.input;
+    let (out_name, out_size) = expected.output;
     let Some(graph) = model.graph.as_ref() else {
         return Err(CheckError::NotAModel(NotAModel(
             "the file holds no graph".into(),
@@ -157,32 +180,78 @@ pub(crate) fn check_interface(
         .iter()
         .filter(|i| !graph.initializer.iter().any(|t| t.name == i.name))
         .collect();
+    let outputs: Vec<&pb::ValueInfoProto> = graph.output.iter().collect();
     let names = |vs: &[&pb::ValueInfoProto]| {
         format!(
             "{:?}",
             vs.iter().map(|v| v.name.as_str()).collect::<Vec<_>>()
         )
     };
-    if inputs.len() != 1 {
-        return Err(mismatch(
-            "input list",
-            format!("[{in_name:?}]"),
-            names(&inputs),
-        ));
-    }
-    let outputs: Vec<&pb::ValueInfoProto> = graph.output.iter().collect();
-    if outputs.len() != 1 {
-        return Err(mismatch(
-            "output list",
-            format!("[{out_name:?}]"),
-            names(&outputs),
-        ));
-    }
-    let b_in = check_value("input", inputs[0], in_name, in_size)?;
-    let b_out = check_value("output", outputs[0], out_name, out_size)?;
-    Ok(if b_in == BatchDim::One || b_out == BatchDim::One {
+    let Some((state_in, state_out, state_size)) = expected.state else {
+        let hint = " (a graph with a second input and output is recurrent: its sidecar declares \"state\")";
+        if inputs.len() != 1 {
+            let why = if inputs.len() > 1 { hint } else { "" };
+            return Err(mismatch(
+                "input list",
+                format!("[{in_name:?}]{why}"),
+                names(&inputs),
+            ));
+        }
+        if outputs.len() != 1 {
+            let why = if outputs.len() > 1 { hint } else { "" };
+            return Err(mismatch(
+                "output list",
+                format!("[{out_name:?}]{why}"),
+                names(&outputs),
+            ));
+        }
+        let b_in = check_value("input", inputs[0], in_name, in_size)?;
+        let b_out = check_value("output", outputs[0], out_name, out_size)?;
+        return Ok(Interface {
+            batch: combine(&[b_in, b_out]),
+            obs_input: 0,
+            main_output: 0,
+            state: None,
+        });
+    };
+    let find = |role: &str,
+                vs: &[&pb::ValueInfoProto],
+                wanted: [&str; 2]|
+     -> Result<[usize; 2], CheckError> {
+        let position = |name: &str| vs.iter().position(|v| v.name == name);
+        match (vs.len(), position(wanted[0]), position(wanted[1])) {
+            (2, Some(a), Some(b)) => Ok([a, b]),
+            _ => Err(mismatch(
+                format!("{role} list"),
+                format!(
+                    "{:?} (a recurrent policy, as its sidecar's \"state\" says)",
+                    wanted
+                ),
+                names(vs),
+            )),
+        }
+    };
+    let [obs_i, state_i] = find("input", &inputs, [in_name, state_in])?;
+    let [main_o, state_o] = find("output", &outputs, [out_name, state_out])?;
+    let batch = combine(&[
+        check_value("input", inputs[obs_i], in_name, in_size)?,
+        check_value("input", inputs[state_i], state_in, state_size)?,
+        check_value("output", outputs[main_o], out_name, out_size)?,
+        check_value("output", outputs[state_o], state_out, state_size)?,
+    ]);
+    Ok(Interface {
+        batch,
+        obs_input: obs_i,
+        main_output: main_o,
+        state: Some((state_i, state_o)),
+    })
+}
+
+/// A batch fixed to 1 anywhere fixes it for the whole graph.
+fn combine(dims: &[BatchDim]) -> BatchDim {
+    if dims.contains(&BatchDim::One) {
         BatchDim::One
     } else {
         BatchDim::Dynamic
-    })
+    }
 }

@@ -3,7 +3,8 @@
 //! A policy is a file pair `NAME.onnx` + `NAME.json` (the sidecar; `docs/policy-format.md`).
 //! [`Policy::load`] refuses a pair whose files are missing, truncated, of the wrong shape, or
 //! whose sidecar disagrees, with an error that names the file; [`Policy::act`] runs the
-//! deterministic action. [`OnnxLocalPolicy`] plugs a search or transit policy into the local
+//! deterministic action (a recurrent policy carries a state: [`Policy::act_with_state`]).
+//! [`OnnxLocalPolicy`] plugs a search or transit policy into the local
 //! planner, [`OnnxGlobalPolicy`] picks the next room from a global policy's logits. [`build`]
 //! is our own export pipeline: it writes ONNX from Rust.
 
@@ -17,4 +18,4 @@ pub mod sidecar;
 pub use error::PolicyError;
 pub use planners::{OnnxGlobalPolicy, OnnxLocalPolicy, masked_argmax};
 pub use runtime::{Policy, sha256_hex, sidecar_path};
-pub use sidecar::{PolicyKind, Sidecar};
+pub use sidecar::{PolicyKind, Sidecar, StateSpec};

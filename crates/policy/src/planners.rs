@@ -25,9 +25,14 @@ fn wrong_kind(policy: &Policy, expected: &str) -> PolicyError {
 ///
 /// On an inference error it returns the zero action (the setpoint stays) and counts the error;
 /// callers read [`error_count`](Self::error_count) and [`last_error`](Self::last_error).
+///
+/// A recurrent policy's state lives here: zeros when wrapped, fed to each step and replaced by
+/// the step's next state, zeroed again by [`LocalPolicy::reset`] (a new room or transit) and
+/// by an inference error.
 #[derive(Debug, Clone)]
 pub struct OnnxLocalPolicy {
     policy: Policy,
+    state: Vec<f32>,
     errors: u64,
     last_error: Option<String>,
 }
@@ -39,6 +44,7 @@ impl OnnxLocalPolicy {
             return Err(wrong_kind(&policy, "search or transit"));
         }
         Ok(Self {
+            state: vec![0.0; policy.state_size()],
             policy,
             errors: 0,
             last_error: None,
@@ -65,9 +71,22 @@ impl OnnxLocalPolicy {
         self.last_error.as_deref()
     }
 
-    /// The action for `obs`, or the error (no counting; [`LocalPolicy::act`] counts).
-    pub fn try_act(&self, obs: &[f32]) -> Result<LocalAction, PolicyError> {
-        let out = self.policy.act(obs)?;
+    /// The recurrent state the next step starts from (empty for a stateless policy).
+    pub fn state(&self) -> &[f32] {
+        &self.state
+    }
+
+    /// The action for `obs`, or the error (no counting; [`LocalPolicy::act`] counts). A
+    /// recurrent policy's state advances on success and is zeroed on an error.
+    pub fn try_act(&mut self, obs: &[f32]) -> Result<LocalAction, PolicyError> {
+        let (out, next) = match self.policy.act_with_state(obs, &self.state) {
+            Ok(step) => step,
+            Err(e) => {
+                self.state.fill(0.0);
+                return Err(e);
+            }
+        };
+        self.state = next;
         let clip = |v: f32| v.clamp(-MAX_ACTION, MAX_ACTION);
         Ok(LocalAction {
             dvx_mps: clip(out[0]),
@@ -91,6 +110,10 @@ impl LocalPolicy for OnnxLocalPolicy {
                 LocalAction::default()
             }
         }
+    }
+
+    fn reset(&mut self) {
+        self.state.fill(0.0);
     }
 }
 

@@ -11,7 +11,7 @@ use tract_onnx::pb;
 use tract_onnx::prelude::*;
 
 use crate::error::PolicyError;
-use crate::graph_check::{BatchDim, CheckError, check_interface};
+use crate::graph_check::{BatchDim, CheckError, Expected, Interface, check_interface};
 use crate::sidecar::{PolicyKind, Sidecar};
 
 /// Lower-case hex sha256 of `bytes` (the sidecar's `sha256`).
@@ -27,11 +27,17 @@ pub fn sidecar_path(onnx_path: &Path) -> PathBuf {
     onnx_path.with_extension("json")
 }
 
-/// A loaded, checked policy ready to run (deterministic action, no state between calls).
+/// A loaded, checked policy ready to run (the deterministic action).
+///
+/// A policy keeps nothing between calls. A recurrent one (sidecar field `state`) takes its
+/// memory as a second input and returns the next memory: the caller carries it
+/// ([`act_with_state`](Self::act_with_state); [`crate::OnnxLocalPolicy`] does it for the
+/// local planner).
 #[derive(Debug, Clone)]
 pub struct Policy {
     onnx_path: PathBuf,
     sidecar: Sidecar,
+    io: Interface,
     plans: Plans,
 }
 
@@ -67,14 +73,15 @@ impl Policy {
                 "protobuf decoding failed ({e}); truncated or not ONNX"
             ))
         })?;
-        let batch = check_interface(
-            &proto,
-            &sidecar.input.name,
-            sidecar.input.size,
-            &sidecar.output.name,
-            sidecar.output.size,
-        )
-        .map_err(|e| match e {
+        let expected = Expected {
+            input: (&sidecar.input.name, sidecar.input.size),
+            output: (&sidecar.output.name, sidecar.output.size),
+            state: sidecar
+                .state
+                .as_ref()
+                .map(|s| (s.input.as_str(), s.output.as_str(), s.size)),
+        };
+        let io = check_interface(&proto, &expected).map_err(|e| match e {
             CheckError::NotAModel(m) => bad(m.0),
             CheckError::Mismatch(m) => PolicyError::ShapeMismatch {
                 path: onnx_path.clone(),
@@ -83,23 +90,27 @@ impl Policy {
                 got: m.got,
             },
         })?;
+        let state_size = sidecar.state.as_ref().map_or(0, |s| s.size);
         let plans = catch_unwind(AssertUnwindSafe(|| {
-            build_plans(&proto, sidecar.input.size, batch)
+            build_plans(&proto, sidecar.input.size, state_size, &io)
         }))
         .map_err(|_| bad("tract panicked while building the plan".to_string()))?
         .map_err(|e| bad(format!("tract could not build a plan: {e:#}")))?;
         let policy = Policy {
             onnx_path,
             sidecar,
+            io,
             plans,
         };
         policy.probe()?;
         Ok(policy)
     }
 
-    /// Runs one zero observation and checks the output's shape, so a bad graph fails at load.
+    /// Runs one zero observation (and zero state) and checks the outputs' shapes, so a bad
+    /// graph fails at load.
     fn probe(&self) -> Result<(), PolicyError> {
         let n = self.sidecar.input.size;
+        let m = self.state_size();
         // Batch 1 runs the concrete plan, batch 2 the symbolic one (when there is one).
         let batches: &[usize] = if self.plans.any.is_some() {
             &[1, 2]
@@ -107,20 +118,31 @@ impl Policy {
             &[1]
         };
         for &batch in batches {
-            let out = self
-                .run_raw(&vec![0.0; n * batch], batch)
-                .map_err(|e| match e {
-                    PolicyError::Inference { path, reason } => {
-                        PolicyError::BadOnnx { path, reason }
-                    }
-                    other => other,
-                })?;
+            let state = vec![0.0; m * batch];
+            let (out, state_out) =
+                self.run_raw(&vec![0.0; n * batch], &state, batch)
+                    .map_err(|e| match e {
+                        PolicyError::Inference { path, reason } => {
+                            PolicyError::BadOnnx { path, reason }
+                        }
+                        other => other,
+                    })?;
             if out.len() != batch * self.sidecar.output.size {
                 return Err(PolicyError::ShapeMismatch {
                     path: self.onnx_path.clone(),
                     what: format!("output of a batch of {batch}"),
                     expected: format!("{} values", batch * self.sidecar.output.size),
                     got: format!("{} values", out.len()),
+                });
+            }
+            if let Some(spec) = &self.sidecar.state
+                && state_out.len() != batch * m
+            {
+                return Err(PolicyError::ShapeMismatch {
+                    path: self.onnx_path.clone(),
+                    what: format!("state output {:?} of a batch of {batch}", spec.output),
+                    expected: format!("{} values", batch * m),
+                    got: format!("{} values", state_out.len()),
                 });
             }
         }
@@ -157,15 +179,57 @@ impl Policy {
         self.sidecar.output.size
     }
 
+    /// Values of a recurrent policy's state (sidecar `state.size`); 0 for a stateless one.
+    pub fn state_size(&self) -> usize {
+        self.sidecar.state.as_ref().map_or(0, |s| s.size)
+    }
+
+    /// Whether the policy carries a state from one step to the next.
+    pub fn is_recurrent(&self) -> bool {
+        self.sidecar.state.is_some()
+    }
+
     /// The deterministic output for one observation of `input_size()` values.
+    ///
+    /// A recurrent policy runs from the zero state (the state of a room's first step) and only
+    /// its main output is returned; use [`act_with_state`](Self::act_with_state) to carry the
+    /// state.
     pub fn act(&self, obs: &[f32]) -> Result<Vec<f32>, PolicyError> {
         self.act_batch(obs, 1)
     }
 
     /// The outputs for `batch` observations laid out row after row; returns
     /// `batch * output_size()` values. A graph with a fixed batch of 1 is run row by row.
+    /// A recurrent policy runs every row from the zero state, as [`act`](Self::act).
     pub fn act_batch(&self, obs: &[f32], batch: usize) -> Result<Vec<f32>, PolicyError> {
+        let state = vec![0.0; batch.saturating_mul(self.state_size())];
+        Ok(self.act_batch_with_state(obs, &state, batch)?.0)
+    }
+
+    /// One step of a recurrent policy: the output for `obs` (`input_size()` values) from the
+    /// state `state` (`state_size()` values), and the next state. A stateless policy takes and
+    /// returns an empty state.
+    pub fn act_with_state(
+        &self,
+        obs: &[f32],
+        state: &[f32],
+    ) -> Result<(Vec<f32>, Vec<f32>), PolicyError> {
+        self.act_batch_with_state(obs, state, 1)
+    }
+
+    /// [`act_with_state`](Self::act_with_state) for `batch` rows: observations and states laid
+    /// out row after row; returns `batch * output_size()` outputs and `batch * state_size()`
+    /// next states. Errors: `ObservationLength`, `StateLength`, `NonFiniteOutput`,
+    /// `NonFiniteState`, `Inference`.
+    pub fn act_batch_with_state(
+        &self,
+        obs: &[f32],
+        state: &[f32],
+        batch: usize,
+    ) -> Result<(Vec<f32>, Vec<f32>), PolicyError> {
         let n = self.sidecar.input.size;
+        let m = self.state_size();
+        let k = self.sidecar.output.size;
         let expected = batch.saturating_mul(n);
         if obs.len() != expected {
             return Err(PolicyError::ObservationLength {
@@ -174,26 +238,40 @@ impl Policy {
                 got: obs.len(),
             });
         }
-        let out = if batch == 0 {
-            Vec::new()
-        } else if self.plans.any.is_none() && batch > 1 {
-            let mut all = Vec::with_capacity(batch * self.sidecar.output.size);
-            for row in obs.chunks_exact(n) {
-                all.extend(self.run_raw(row, 1)?);
-            }
-            all
-        } else {
-            self.run_raw(obs, batch)?
-        };
-        if out.len() != batch * self.sidecar.output.size {
-            return Err(PolicyError::Inference {
+        let expected = batch.saturating_mul(m);
+        if state.len() != expected {
+            return Err(PolicyError::StateLength {
                 path: self.onnx_path.clone(),
-                reason: format!(
-                    "graph returned {} values for a batch of {batch}, expected {}",
-                    out.len(),
-                    batch * self.sidecar.output.size
-                ),
+                expected,
+                got: state.len(),
             });
+        }
+        let (out, state_out) = if batch == 0 {
+            (Vec::new(), Vec::new())
+        } else if self.plans.any.is_none() && batch > 1 {
+            let mut all = Vec::with_capacity(batch * k);
+            let mut all_state = Vec::with_capacity(batch * m);
+            for (i, row) in obs.chunks_exact(n).enumerate() {
+                let (o, s) = self.run_raw(row, &state[i * m..(i + 1) * m], 1)?;
+                all.extend(o);
+                all_state.extend(s);
+            }
+            (all, all_state)
+        } else {
+            self.run_raw(obs, state, batch)?
+        };
+        for (what, got, want) in [
+            ("values", out.len(), batch * k),
+            ("state values", state_out.len(), batch * m),
+        ] {
+            if got != want {
+                return Err(PolicyError::Inference {
+                    path: self.onnx_path.clone(),
+                    reason: format!(
+                        "graph returned {got} {what} for a batch of {batch}, expected {want}"
+                    ),
+                });
+            }
         }
         if let Some((index, value)) = out.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(PolicyError::NonFiniteOutput {
@@ -202,26 +280,62 @@ impl Policy {
                 value: *value,
             });
         }
-        Ok(out)
+        if let Some((index, value)) = state_out.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(PolicyError::NonFiniteState {
+                path: self.onnx_path.clone(),
+                index,
+                value: *value,
+            });
+        }
+        Ok((out, state_out))
     }
 
-    fn run_raw(&self, obs: &[f32], batch: usize) -> Result<Vec<f32>, PolicyError> {
+    /// Runs the plan for `batch` rows; `state` is ignored (and the returned state empty) for a
+    /// stateless policy.
+    fn run_raw(
+        &self,
+        obs: &[f32],
+        state: &[f32],
+        batch: usize,
+    ) -> Result<(Vec<f32>, Vec<f32>), PolicyError> {
         let fail = |e: TractError| PolicyError::Inference {
             path: self.onnx_path.clone(),
             reason: format!("{e:#}"),
         };
         let input = Tensor::from_shape(&[batch, self.sidecar.input.size], obs).map_err(fail)?;
+        let inputs: TVec<TValue> = match self.io.state {
+            None => tvec!(input.into()),
+            Some((state_input, _)) => {
+                let state = Tensor::from_shape(&[batch, self.state_size()], state).map_err(fail)?;
+                // check_interface placed the two inputs at 0 and 1.
+                if state_input < self.io.obs_input {
+                    tvec!(state.into(), input.into())
+                } else {
+                    tvec!(input.into(), state.into())
+                }
+            }
+        };
         let plan = self.plans.plan_for(batch);
-        let outputs = plan.run(tvec!(input.into())).map_err(fail)?;
-        let first = outputs.first().ok_or_else(|| PolicyError::Inference {
-            path: self.onnx_path.clone(),
-            reason: "the plan returned no output".into(),
-        })?;
-        let values = first
-            .try_as_plain_ram()
-            .and_then(|v| v.as_slice::<f32>().map(|s| s.to_vec()))
-            .map_err(fail)?;
-        Ok(values)
+        let outputs = plan.run(inputs).map_err(fail)?;
+        let take = |index: usize| -> Result<Vec<f32>, PolicyError> {
+            let value = outputs.get(index).ok_or_else(|| PolicyError::Inference {
+                path: self.onnx_path.clone(),
+                reason: format!(
+                    "the plan returned {} outputs, output {index} is missing",
+                    outputs.len()
+                ),
+            })?;
+            value
+                .try_as_plain_ram()
+                .and_then(|v| v.as_slice::<f32>().map(|s| s.to_vec()))
+                .map_err(fail)
+        };
+        let out = take(self.io.main_output)?;
+        let state_out = match self.io.state {
+            Some((_, state_output)) => take(state_output)?,
+            None => Vec::new(),
+        };
+        Ok((out, state_out))
     }
 }
 
@@ -297,7 +411,12 @@ fn concrete_plan(typed: &TypedModel, sym: &Symbol, batch: usize) -> TractResult<
     typed.set_symbols(&subs)?.into_optimized()?.into_runnable()
 }
 
-fn build_plans(proto: &pb::ModelProto, in_size: usize, batch: BatchDim) -> TractResult<Plans> {
+fn build_plans(
+    proto: &pb::ModelProto,
+    in_size: usize,
+    state_size: usize,
+    io: &Interface,
+) -> TractResult<Plans> {
     // Our own checks cover the declared outputs; tract infers them (value_info of other
     // exporters carries symbols that would clash with ours, see FACTS.md).
     let framework = tract_onnx::onnx()
@@ -305,8 +424,11 @@ fn build_plans(proto: &pb::ModelProto, in_size: usize, batch: BatchDim) -> Tract
         .with_ignore_value_info(true);
     let mut model = framework.model_for_proto_model(proto)?;
     let concrete = Arc::new(Mutex::new(BTreeMap::new()));
-    if batch == BatchDim::One {
-        model = model.with_input_fact(0, f32::fact([1, in_size]).into())?;
+    if io.batch == BatchDim::One {
+        model = model.with_input_fact(io.obs_input, f32::fact([1, in_size]).into())?;
+        if let Some((state_input, _)) = io.state {
+            model = model.with_input_fact(state_input, f32::fact([1, state_size]).into())?;
+        }
         let one = model.into_optimized()?.into_runnable()?;
         return Ok(Plans {
             one,
@@ -317,10 +439,12 @@ fn build_plans(proto: &pb::ModelProto, in_size: usize, batch: BatchDim) -> Tract
     }
     let b = model.symbols.sym("batch");
     let fact = f32::fact(&[b.to_dim(), in_size.to_dim()]);
-    let typed = model
-        .with_input_fact(0, fact.into())?
-        .into_typed()?
-        .into_decluttered()?;
+    model = model.with_input_fact(io.obs_input, fact.into())?;
+    if let Some((state_input, _)) = io.state {
+        let fact = f32::fact(&[b.to_dim(), state_size.to_dim()]);
+        model = model.with_input_fact(state_input, fact.into())?;
+    }
+    let typed = model.into_typed()?.into_decluttered()?;
     let one = concrete_plan(&typed, &b, 1)?;
     let any = typed.clone().into_optimized()?.into_runnable()?;
     Ok(Plans {

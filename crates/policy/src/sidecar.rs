@@ -70,6 +70,19 @@ pub struct OutputSpec {
     pub high: Option<f64>,
 }
 
+/// The memory of a recurrent local policy: a second graph input and output that carry a vector
+/// of `size` values from one step to the next (all zeros when a room or transit begins).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateSpec {
+    /// Graph input that takes the state before the step (`state`), `[batch, size]`.
+    pub input: String,
+    /// Graph output that gives the state after the step (`state_out`), `[batch, size]`.
+    pub output: String,
+    /// Values of the state vector (>= 1).
+    pub size: usize,
+}
+
 /// One block of the observation vector, in order.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -104,6 +117,9 @@ pub struct Sidecar {
     pub output: OutputSpec,
     /// Observation layout; the counts sum to `input.size`.
     pub observation: Vec<ObservationBlock>,
+    /// Recurrent local policies: the state input and output (absent for stateless policies).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state: Option<StateSpec>,
     /// Search policies: the room kinds the policy is meant for (non-empty).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub room_kinds: Vec<RoomKind>,
@@ -141,7 +157,7 @@ const REQUIRED: [&str; 8] = [
     "output",
     "observation",
 ];
-const OPTIONAL: [&str; 3] = ["room_kinds", "training", "evaluation"];
+const OPTIONAL: [&str; 4] = ["state", "room_kinds", "training", "evaluation"];
 
 fn take<T: DeserializeOwned>(obj: &Map<String, Value>, key: &str) -> Result<T, SidecarIssue> {
     let v = obj.get(key).cloned().unwrap_or(Value::Null);
@@ -182,6 +198,7 @@ impl Sidecar {
                     .map_err(|e| issue(format!("observation[{i}]"), format!("is invalid: {e}")))
             })
             .collect::<Result<Vec<ObservationBlock>, _>>()?;
+        let state: Option<StateSpec> = take(&obj, "state")?;
         let room_kinds: Option<Vec<RoomKind>> = take(&obj, "room_kinds")?;
         let training: Value = take(&obj, "training")?;
         let evaluation: Value = take(&obj, "evaluation")?;
@@ -199,6 +216,7 @@ impl Sidecar {
             input: take(&obj, "input")?,
             output: take(&obj, "output")?,
             observation,
+            state,
             room_kinds: room_kinds.unwrap_or_default(),
             training,
             evaluation,
@@ -236,6 +254,7 @@ impl Sidecar {
             return Err(issue("sha256", "is not 64 hexadecimal digits"));
         }
         self.validate_io()?;
+        self.validate_state()?;
         self.validate_layout()?;
         match (self.kind, self.room_kinds.is_empty()) {
             (PolicyKind::Search, true) => Err(issue(
@@ -319,6 +338,47 @@ impl Sidecar {
             {
                 return Err(issue("output.low", "must be below output.high"));
             }
+        }
+        Ok(())
+    }
+
+    fn validate_state(&self) -> Result<(), SidecarIssue> {
+        let Some(state) = &self.state else {
+            return Ok(());
+        };
+        if !self.kind.is_local() {
+            return Err(issue(
+                "state",
+                "is only allowed on local (search or transit) policies, this one is global",
+            ));
+        }
+        if state.size == 0 {
+            return Err(issue("state.size", "is 0 (a state has at least one value)"));
+        }
+        for (field, name) in [
+            ("state.input", &state.input),
+            ("state.output", &state.output),
+        ] {
+            if name.trim().is_empty() {
+                return Err(issue(field, "is empty"));
+            }
+            for (other, taken) in [
+                ("input.name", &self.input.name),
+                ("output.name", &self.output.name),
+            ] {
+                if name == taken {
+                    return Err(issue(
+                        field,
+                        format!("is {name:?}, the same tensor name as {other}"),
+                    ));
+                }
+            }
+        }
+        if state.input == state.output {
+            return Err(issue(
+                "state.output",
+                format!("is {:?}, the same tensor name as state.input", state.output),
+            ));
         }
         Ok(())
     }
@@ -421,7 +481,8 @@ impl Sidecar {
     /// A sidecar for a new policy: format, input (`obs`, sized by `observation`), output
     /// (`action` with bounds +-0.25 for local kinds, `logits` of `output_size` for global).
     /// `onnx` and `sha256` are left empty for [`crate::build::write_policy_pair`] to fill;
-    /// search policies get `room_kinds = [general]`; `training` and `evaluation` are null.
+    /// search policies get `room_kinds = [general]`; `training` and `evaluation` are null; no
+    /// `state` (set [`Sidecar::state`] for a recurrent policy).
     pub fn template(
         kind: PolicyKind,
         name: &str,
@@ -446,6 +507,7 @@ impl Sidecar {
                 high: local.then_some(LOCAL_ACTION_BOUND),
             },
             observation,
+            state: None,
             room_kinds: if kind == PolicyKind::Search {
                 vec![RoomKind::General]
             } else {

@@ -71,8 +71,10 @@ def at_repo_root(monkeypatch):
     monkeypatch.chdir(ROOT)
 
 
-def check_policy_pair(out_dir, name, kind, obs_size, out_name, out_size, validator):
-    """The checks every smoke output must pass; returns the sidecar."""
+def check_policy_pair(out_dir, name, kind, obs_size, out_name, out_size, validator,
+                      state_size=0):
+    """The checks every smoke output must pass (``state_size``: a recurrent graph's memory,
+    fed as zeros); returns the sidecar."""
     onnx_path = os.path.join(out_dir, f"{name}.onnx")
     json_path = os.path.join(out_dir, f"{name}.json")
     assert os.path.isfile(onnx_path), f"{onnx_path} was not written"
@@ -93,7 +95,10 @@ def check_policy_pair(out_dir, name, kind, obs_size, out_name, out_size, validat
     import onnxruntime as ort
 
     sess = ort.InferenceSession(onnx_path, providers=["CPUExecutionProvider"])
-    (out,) = sess.run(None, {"obs": np.zeros((2, obs_size), np.float32)})
+    feed = {"obs": np.zeros((2, obs_size), np.float32)}
+    if state_size:
+        feed["state"] = np.zeros((2, state_size), np.float32)
+    out = sess.run(None, feed)[0]
     assert out.shape == (2, out_size) and np.all(np.isfinite(out))
     if out_name == "action":
         assert np.all(np.abs(out) <= doc["output"]["high"] + 1e-6)
@@ -137,17 +142,20 @@ def test_smoke_key_must_be_a_bool(tmp_path):
         train.load_config(str(bad))
 
 
-def write_dart_dataset(prefix: str, episodes: int = 3, steps: int = 400, seed: int = 0) -> int:
+def write_dart_dataset(prefix: str, episodes: int = 3, steps: int = 400, seed: int = 0,
+                       target: bool = False) -> int:
     """A small data set in ``dart_collect``'s format (docs/imitation.md): real observations of
-    ``scoutflow.SearchEnv`` flown by a noisy wall-avoiding rule, labelled with its clean action.
-    (The expert itself is Rust; CI's smoke step collects with it. Here the format and the
-    training pipeline are under test.) Returns the row count."""
+    ``scoutflow.SearchEnv`` flown by a noisy wall-avoiding rule, labelled with its clean action
+    (``target``: with the velocity it steers toward, the target-label format, and the rows of
+    each episode). (The expert itself is Rust; CI's smoke step collects with it. Here the
+    format and the training pipeline are under test.) Returns the row count."""
     import scoutflow
 
     rng = np.random.default_rng(seed)
     env = scoutflow.SearchEnv(model="iris", max_steps=steps)
-    rows = []
+    rows, lengths = [], []
     for ep in range(episodes):
+        lengths.append(len(rows))
         obs, _ = env.reset(seed=seed + ep)
         done = False
         while not done:
@@ -156,13 +164,15 @@ def write_dart_dataset(prefix: str, episodes: int = 3, steps: int = 400, seed: i
             bearing = 2.0 * np.pi * ray / 36.0
             clean = np.array([0.2 * np.cos(bearing), 0.2 * np.sin(bearing), 0.0], np.float32)
             noisy = np.clip(clean + rng.normal(0.0, 0.08, 3), -0.25, 0.25).astype(np.float32)
-            rows.append(np.concatenate([obs.astype(np.float32), clean]))
+            label = 2.0 * clean if target else clean
+            rows.append(np.concatenate([obs.astype(np.float32), label]))
             obs, _, term, trunc, _ = env.step(noisy / 0.25)
             done = term or trunc
     data = np.stack(rows).astype("<f4")
     data.tofile(prefix + ".bin")
+    lengths = [b - a for a, b in zip(lengths, lengths[1:] + [len(rows)])]
     header = {
-        "format": "scoutflow-dart/1",
+        "format": "scoutflow-dart-target/1" if target else "scoutflow-dart/1",
         "rows": len(rows),
         "obs_len": 47,
         "action_len": 3,
@@ -176,6 +186,7 @@ def write_dart_dataset(prefix: str, episodes: int = 3, steps: int = 400, seed: i
         "collisions": 0,
         "wall_time_s": 0.0,
         "command": "crates/py/tests/test_smoke_train.py",
+        **({"episode_rows": lengths} if target else {}),
     }
     with open(prefix + ".json", "w", encoding="utf-8") as f:
         json.dump(header, f)
@@ -305,3 +316,121 @@ def test_imitate2_refuses_a_ray_period_that_is_not_a_length(tmp_path, capsys):
     assert rc == 2
     assert "ray_period_m" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def write_memory_config(tmp_path, prefix: str, memory: str = "8") -> str:
+    """A tiny recurrent ``scoutflow.imitate2`` config (``[policy] memory``)."""
+    path = tmp_path / "memory.toml"
+    path.write_text(
+        f'''name = "tiny-memory"
+kind = "search"
+seed = 0
+room_kinds = ["empty"]
+smoke = true
+
+[dataset]
+prefix = "{prefix}"
+
+[env]
+model = "iris"
+view_radius = 0.5
+
+[policy]
+memory = {memory}
+encoder = 8
+hidden = [8]
+ray_period_m = 1.0
+
+[train]
+epochs = 1
+chunk = 50
+batch_episodes = 2
+step_gain = 0.6
+''',
+        encoding="utf-8",
+    )
+    return str(path)
+
+
+def test_imitate2_memory_makes_a_recurrent_graph_whose_state_matters(tmp_path, validator):
+    from scoutflow import imitate2
+
+    prefix = str(tmp_path / "data" / "dart")
+    os.makedirs(os.path.dirname(prefix))
+    write_dart_dataset(prefix, target=True)
+    out = tmp_path / "out"
+    rc = imitate2.main([write_memory_config(tmp_path, prefix), "--out-dir", str(out)])
+    assert rc == 0
+    doc = check_policy_pair(out, "tiny-memory", "search", 47, "action", 3, validator,
+                            state_size=8)
+    assert doc["state"] == {"input": "state", "output": "state_out", "size": 8}
+    assert doc["training"]["hyperparameters"]["memory"] == 8
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(out / "tiny-memory.onnx"), providers=["CPUExecutionProvider"])
+    assert [i.name for i in sess.get_inputs()] == ["obs", "state"]
+    assert [o.name for o in sess.get_outputs()] == ["action", "state_out"]
+    obs = np.full((1, 47), 2.0, np.float32)
+    obs[0, 44:] = 0.0  # hovering: the step toward the target is not clipped
+    a0, h1 = sess.run(None, {"obs": obs, "state": np.zeros((1, 8), np.float32)})
+    a1, h2 = sess.run(None, {"obs": obs, "state": h1})
+    # The state carries something, and the next action reads it.
+    assert np.max(np.abs(h1)) > 0.0 and np.max(np.abs(h2 - h1)) > 0.0
+    assert np.max(np.abs(a1 - a0)) > 0.0
+
+
+def test_imitate2_memory_needs_the_episode_boundaries(tmp_path, capsys):
+    from scoutflow import imitate2
+
+    prefix = str(tmp_path / "data" / "dart")
+    os.makedirs(os.path.dirname(prefix))
+    write_dart_dataset(prefix, target=True)
+    with open(prefix + ".json", encoding="utf-8") as f:
+        header = json.load(f)
+    del header["episode_rows"]
+    with open(prefix + ".json", "w", encoding="utf-8") as f:
+        json.dump(header, f)
+    rc = imitate2.main([write_memory_config(tmp_path, prefix), "--out-dir", str(tmp_path / "out")])
+    assert rc == 2
+    assert "episode_rows" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_imitate2_memory_refuses_a_size_that_is_not_positive(tmp_path, capsys):
+    from scoutflow import imitate2
+
+    prefix = str(tmp_path / "data" / "dart")
+    os.makedirs(os.path.dirname(prefix))
+    write_dart_dataset(prefix, target=True)
+    rc = imitate2.main([write_memory_config(tmp_path, prefix, "0"), "--out-dir",
+                        str(tmp_path / "out")])
+    assert rc == 2
+    assert "[policy] memory = 0" in capsys.readouterr().err
+
+
+def test_imitate2_memory_starts_from_an_earlier_policy_file(tmp_path, capsys):
+    # A DAgger round fine-tunes the last round's policy: --init NAME.onnx.
+    from scoutflow import imitate2
+
+    prefix = str(tmp_path / "data" / "dart")
+    os.makedirs(os.path.dirname(prefix))
+    write_dart_dataset(prefix, target=True)
+    first, second = tmp_path / "first", tmp_path / "second"
+    cfg = write_memory_config(tmp_path, prefix)
+    assert imitate2.main([cfg, "--out-dir", str(first)]) == 0
+    assert imitate2.main([cfg, "--out-dir", str(second), "--init",
+                          str(first / "tiny-memory.onnx")]) == 0
+    with open(second / "tiny-memory.json", encoding="utf-8") as f:
+        doc = json.load(f)
+    assert doc["training"]["hyperparameters"]["init"] == str(first / "tiny-memory.onnx")
+    # The starting weights are the first run's: a second run from them fits the data better.
+    with open(first / "tiny-memory.json", encoding="utf-8") as f:
+        before = json.load(f)["training"]["final_train_mse"]
+    assert doc["training"]["final_train_mse"] < before
+    # A net of another size is refused by name, and nothing is written.
+    bigger = write_memory_config(tmp_path, prefix, "16")
+    rc = imitate2.main([bigger, "--out-dir", str(tmp_path / "third"), "--init",
+                        str(first / "tiny-memory.onnx")])
+    assert rc == 2
+    assert "gru.weight_ih_l0` is (24, 8), the config's net has (48, 8)" in capsys.readouterr().err
+    assert not (tmp_path / "third").exists()

@@ -50,6 +50,7 @@ fn main() -> Result<(), String> {
         figure_sum: area_sum,
         collisions,
         wall_time_s,
+        episode_rows,
     } = collect_parallel(eps.len(), threads, true, |i| {
         let (summary, buf) =
             collect_episode(&eps[i], sigmas, TIME_LIMIT_S).map_err(|e| e.to_string())?;
@@ -74,6 +75,7 @@ fn main() -> Result<(), String> {
             "cargo run --release -p scoutflow-runner --example dart_collect -- {}",
             args[1..].join(" ")
         ),
+        episode_rows,
     };
     write_dataset(&prefix, &all, &header).map_err(|e| e.to_string())?;
     eprintln!(

@@ -1,11 +1,13 @@
 //! DAgger round for the search policy (Ross et al. 2011) on the iris model: the *learned* policy
 //! flies (its MLP read from the weights JSON that `python -m scoutflow.imitate2 ... --weights`
-//! writes), the scripted search expert runs beside it on every observation and its label
-//! (the setpoint its clean action leads to, `Label::Target`) is recorded.
+//! writes, or, for `LEARNER.onnx`, the policy file itself run by `scoutflow-policy`, which is
+//! how a recurrent policy, `[policy] memory`, flies here), the scripted search expert runs
+//! beside it on every observation and its label (the setpoint its clean action leads to,
+//! `Label::Target`) is recorded.
 //!
 //! ```text
 //! cargo run -p scoutflow-runner --example dart_collect_dagger -- \
-//!     WEIGHTS.json OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA] [VIEW_RADIUS]
+//!     WEIGHTS.json|LEARNER.onnx OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA] [VIEW_RADIUS]
 //! ```
 //!
 //! Episodes as `dart_collect_obstacle` draws them; with probability `BETA` (default 0) per step
@@ -30,6 +32,7 @@ use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit};
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy, MAX_ACTION, apply_action};
 use scoutflow_map::load_map;
 use scoutflow_msg::{BodyVelocity, LocalAction};
+use scoutflow_policy::OnnxLocalPolicy;
 use scoutflow_runner::dataset::{
     Collected, DatasetHeader, collect_parallel, draw_episodes_with, write_dataset,
 };
@@ -97,9 +100,34 @@ impl Mlp {
     }
 }
 
+/// The policy being trained: an MLP from its weights, or a policy file (with memory or not).
+enum Learner {
+    Mlp(Mlp),
+    Onnx(Box<OnnxLocalPolicy>),
+}
+
+impl Learner {
+    /// Its action for `obs`; a policy with memory steps its state on every call.
+    fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> [f32; 3] {
+        match self {
+            Learner::Mlp(m) => m.act(obs),
+            Learner::Onnx(p) => {
+                let a = p.act(obs, setpoint);
+                [a.dvx_mps, a.dvy_mps, a.dyaw_rate_radps]
+            }
+        }
+    }
+
+    fn reset(&mut self) {
+        if let Learner::Onnx(p) = self {
+            p.reset();
+        }
+    }
+}
+
 /// Flies the learner (or, with probability beta, the expert) and records the expert's target.
 struct Dagger {
-    learner: Mlp,
+    learner: Learner,
     expert: Box<dyn LocalPolicy>,
     limits: Limits,
     buffer: Arc<Mutex<RecordBuffer>>,
@@ -134,10 +162,11 @@ impl LocalPolicy for Dagger {
                 p.into_inner().push(obs, &label);
             }
         }
+        // The learner sees every step, so that a learner with memory keeps its state.
+        let a = self.learner.act(obs, setpoint);
         if self.beta > 0.0 && self.rng.random_bool(self.beta.min(1.0)) {
             return clean;
         }
-        let a = self.learner.act(obs);
         LocalAction {
             dvx_mps: a[0].clamp(-MAX_ACTION, MAX_ACTION),
             dvy_mps: a[1].clamp(-MAX_ACTION, MAX_ACTION),
@@ -147,6 +176,7 @@ impl LocalPolicy for Dagger {
 
     fn reset(&mut self) {
         self.expert.reset();
+        self.learner.reset();
     }
 }
 
@@ -161,7 +191,7 @@ fn arg<T: std::str::FromStr>(args: &[String], i: usize, default: T) -> Result<T,
 
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: dart_collect_dagger WEIGHTS.json OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA] [VIEW_RADIUS]";
+    let usage = "usage: dart_collect_dagger WEIGHTS.json|LEARNER.onnx OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA] [VIEW_RADIUS]";
     let weights = args.get(1).ok_or(usage)?;
     let prefix = PathBuf::from(args.get(2).ok_or(usage)?);
     let episodes: usize = arg(&args, 3, 400)?;
@@ -177,8 +207,19 @@ fn main() -> Result<(), String> {
     if args.get(9).is_some() && view_radius.is_none() {
         return Err("VIEW_RADIUS must be a positive number of metres".into());
     }
-    let text = std::fs::read_to_string(weights).map_err(|e| format!("{weights}: {e}"))?;
-    let mlp: Mlp = serde_json::from_str(&text).map_err(|e| format!("{weights}: {e}"))?;
+    // Loaded once: a policy file is checked here (its sidecar, its shapes), then cloned.
+    let onnx = if weights.ends_with(".onnx") {
+        Some(OnnxLocalPolicy::load(weights).map_err(|e| e.to_string())?)
+    } else {
+        None
+    };
+    let mlp: Option<Mlp> = match onnx {
+        Some(_) => None,
+        None => {
+            let text = std::fs::read_to_string(weights).map_err(|e| format!("{weights}: {e}"))?;
+            Some(serde_json::from_str(&text).map_err(|e| format!("{weights}: {e}"))?)
+        }
+    };
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let names: &[&str] = if view_radius.is_some() {
         &["case1-empty.yaml", "case1-one-obstacle.yaml"]
@@ -195,6 +236,7 @@ fn main() -> Result<(), String> {
         figure_sum: area_sum,
         collisions,
         wall_time_s,
+        episode_rows,
     } = collect_parallel(eps.len(), threads, false, |i| {
         let ep = &eps[i];
         let mut cfg = MissionConfig::new(ep.map.clone());
@@ -217,7 +259,11 @@ fn main() -> Result<(), String> {
         };
         let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
         let policy = Dagger {
-            learner: mlp.clone(),
+            learner: match (&mlp, &onnx) {
+                (Some(m), _) => Learner::Mlp(m.clone()),
+                (None, Some(p)) => Learner::Onnx(Box::new(p.clone())),
+                (None, None) => return Err("no learner".into()),
+            },
             expert,
             limits: cfg.limits,
             buffer: buffer.clone(),
@@ -259,6 +305,7 @@ fn main() -> Result<(), String> {
             "cargo run -p scoutflow-runner --example dart_collect_dagger -- {}",
             args[1..].join(" ")
         ),
+        episode_rows,
     };
     write_dataset(&prefix, &all, &header).map_err(|e| e.to_string())?;
     eprintln!(

@@ -69,6 +69,7 @@ fn main() -> Result<(), String> {
         figure_sum: area_sum,
         collisions,
         wall_time_s,
+        episode_rows,
     } = collect_parallel(eps.len(), threads, true, |i| {
         let ep = &eps[i];
         let (summary, buf) = collect_labelled_with(
@@ -108,6 +109,7 @@ fn main() -> Result<(), String> {
             "cargo run -p scoutflow-runner --example dart_collect_lanes -- {}",
             args[1..].join(" ")
         ),
+        episode_rows,
     };
     write_dataset(&prefix, &all, &header).map_err(|e| e.to_string())?;
     eprintln!(

@@ -59,6 +59,7 @@ fn main() -> Result<(), String> {
         figure_sum: area_sum,
         collisions,
         wall_time_s,
+        episode_rows,
     } = collect_parallel(eps.len(), threads, true, |i| {
         let ep = &eps[i];
         let (summary, buf) = collect_labelled(
@@ -97,6 +98,7 @@ fn main() -> Result<(), String> {
             "cargo run -p scoutflow-runner --example dart_collect_obstacle -- {}",
             args[1..].join(" ")
         ),
+        episode_rows,
     };
     write_dataset(&prefix, &all, &header).map_err(|e| e.to_string())?;
     eprintln!(

@@ -580,6 +580,9 @@ pub struct Collected {
     pub collisions: u32,
     /// Wall time of the whole collection, seconds.
     pub wall_time_s: f64,
+    /// Rows of each episode, in episode order (they sum to the rows' length): where one
+    /// episode ends and the next begins, for learners with memory.
+    pub episode_rows: Vec<usize>,
 }
 
 /// Flies episodes `0..count` on `threads` worker threads (`fly(i)` flies episode `i`) and
@@ -635,6 +638,7 @@ where
     {
         out.figure_sum += figure;
         out.collisions += collisions;
+        out.episode_rows.push(rows.len());
         out.rows.append(&mut rows);
     }
     out.wall_time_s = t0.elapsed().as_secs_f64();
@@ -672,6 +676,10 @@ pub struct DatasetHeader {
     pub wall_time_s: f64,
     /// The command that made it.
     pub command: String,
+    /// Rows of each episode, in order (empty where not recorded): a learner with memory
+    /// needs to know where each episode starts.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub episode_rows: Vec<usize>,
 }
 
 /// Writes `buf` to `PREFIX.bin` and `header` to `PREFIX.json`.
@@ -790,6 +798,8 @@ mod tests {
         assert_eq!(one.rows, three.rows);
         let expected: Vec<f32> = (0..7).flat_map(|i| [i as f32; 2]).collect();
         assert_eq!(three.rows.obs, expected);
+        assert_eq!(three.episode_rows, vec![1; 7]);
+        assert_eq!(one.episode_rows, three.episode_rows);
         assert_eq!((three.figure_sum, three.collisions), (21.0, 3));
         let failing = collect_parallel(3, 2, false, |i| {
             if i == 1 {
@@ -920,6 +930,7 @@ mod tests {
             collisions: 0,
             wall_time_s: 0.0,
             command: "test".into(),
+            episode_rows: vec![buf.len()],
         };
         write_dataset(&dir.join("d"), &buf, &header).unwrap();
         let bytes = std::fs::read(dir.join("d.bin")).unwrap();

@@ -215,6 +215,9 @@ def parse_args(argv: Optional[List[str]]) -> argparse.Namespace:
     p.add_argument("--epochs", type=int, help="override [train] epochs")
     p.add_argument("--evaluation", help="a JSON file of Rust evaluation figures for the sidecar")
     p.add_argument("--weights", help="also write the MLP as JSON here (for dart_collect_dagger)")
+    p.add_argument("--init", help="[policy] memory: start from the weights of this recurrent "
+                   "policy file (NAME.onnx of an earlier run; a DAgger round's fine-tuning), "
+                   "not from a random net")
     return p.parse_args(argv)
 
 
@@ -286,7 +289,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     import numpy as np
     import torch
 
-    from . import export, sidecar
+    from . import export, memory, sidecar
 
     raw = sys.argv[1:] if argv is None else argv
     if raw[:1] == ["weights"]:
@@ -329,23 +332,43 @@ def main(argv: Optional[List[str]] = None) -> int:
               file=sys.stderr)
         return 2
     target = formats == {"scoutflow-dart-target/1"}
+    recurrent = "memory" in cfg.get("policy", {})
     t0 = time.perf_counter()
     try:
-        model, rows, steps, hyper = train(cfg, obs, act, obs_size, bearing, seed,
-                                          lambda m: print(m, flush=True), target)
+        if recurrent:
+            if kind != "search" or not target:
+                raise ImitateError("[policy] memory needs a search data set with target labels")
+            lengths = []
+            for p, h in zip(prefixes, headers):
+                if not h.get("episode_rows"):
+                    raise ImitateError(f"{p}.json: no `episode_rows` (collect it again: a "
+                                       "policy with memory learns from whole episodes)")
+                lengths += [int(k) for k in h["episode_rows"]]
+            model, rows, steps, hyper = memory.train_recurrent(
+                cfg, obs, act, lengths, obs_size, seed, lambda m: print(m, flush=True),
+                init=args.init)
+        else:
+            model, rows, steps, hyper = train(cfg, obs, act, obs_size, bearing, seed,
+                                              lambda m: print(m, flush=True), target)
     except ImitateError as e:
         print(f"error: {args.config}: {e}", file=sys.stderr)
         return 2
     wall_s = time.perf_counter() - t0
     os.makedirs(args.out_dir, exist_ok=True)
     onnx_path = os.path.join(args.out_dir, f"{name}.onnx")
-    export.export_onnx(model, obs_size, onnx_path, discrete=False)
     layout = sidecar.observation_layout(kind, obs_size)
     low = np.concatenate([[b["low"]] * b["count"] for b in layout]).astype(np.float32)
     high = np.concatenate([[b["high"]] * b["count"] for b in layout]).astype(np.float32)
-    diff, n = export.verify_onnx(model, onnx_path, low, high, seed)
+    if recurrent:
+        memory.export_recurrent(model, obs_size, onnx_path)
+        diff, n = memory.verify_recurrent(model, onnx_path, low, high, seed)
+    else:
+        export.export_onnx(model, obs_size, onnx_path, discrete=False)
+        diff, n = export.verify_onnx(model, onnx_path, low, high, seed)
     print(f"onnx {onnx_path}: onnxruntime vs torch max abs diff {diff:.3g} on {n}", flush=True)
-    if args.weights:
+    if args.weights and recurrent:
+        print("note: --weights is for memoryless MLPs; not written", flush=True)
+    elif args.weights:
         write_weights(model, args.weights, target, hyper.get("step_gain", 1.0))
     evaluation = None
     if args.evaluation:
@@ -367,7 +390,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                      "command": h["command"]} for p, h in zip(prefixes, headers)],
         "seed": seed,
         "steps": steps,
-        "samples_seen": steps * hyper["batch_size"],
+        "samples_seen": (hyper.pop("samples_seen") if "samples_seen" in hyper
+                         else steps * hyper["batch_size"]),
         "wall_time_s": round(wall_s, 1),
         "final_train_mse": round(rows[-1]["train_mse"], 6),
         "final_val_mse": None if math.isnan(rows[-1]["val_mse"]) else round(rows[-1]["val_mse"], 6),
@@ -380,6 +404,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                                 action_size=ACTION_SIZE, training=training,
                                 room_kinds=cfg.get("room_kinds") if kind == "search" else None,
                                 observation=layout)
+    if recurrent:  # beside the graph's input and output, where the sidecar's reader looks
+        doc = {k: v for item in doc.items() for k, v in
+               ([item, ("state", memory.state_spec(model))] if item[0] == "output" else [item])}
     sidecar.write_sidecar(os.path.join(args.out_dir, f"{name}.json"), doc)
     written = write_curve(rows, name, os.path.join(args.out_dir, "training"))
     print(f"trained in {wall_s:.1f} s; wrote {onnx_path} " + " ".join(written), flush=True)
