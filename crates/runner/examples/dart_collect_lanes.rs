@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! cargo run -p scoutflow-runner --example dart_collect_lanes -- \
-//!     OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [LABEL] [VIEW_RADIUS]
+//!     OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [LABEL] [VIEW_RADIUS] [AXIS]
 //! ```
 //!
 //! Writes `OUT_PREFIX.bin` (rows of 47 + 3 little-endian f32) and `OUT_PREFIX.json` (header).
@@ -12,7 +12,9 @@
 //! plus, every `SHIPPED_EVERY`-th episode (default 2), `maps/case1-empty.yaml` and
 //! `maps/case1-one-obstacle.yaml` in turn; 180 s each, search threshold 1.0, pose noise on
 //! every second one, view radius `VIEW_RADIUS` (default 0.5 m). The rows are in episode order
-//! whatever the thread count, so one seed gives one file.
+//! whatever the thread count, so one seed gives one file. `AXIS`: `nearest` (default: the lanes
+//! run along the nearest wall) or `fixed` (`LaneParams::fixed_axis`: always along the body's
+//! 135 / 315 degree diagonal).
 
 use std::path::PathBuf;
 
@@ -38,7 +40,7 @@ fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().collect();
     let prefix = PathBuf::from(
         args.get(1)
-            .ok_or("usage: dart_collect_lanes OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [LABEL] [VIEW_RADIUS]")?,
+            .ok_or("usage: dart_collect_lanes OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [LABEL] [VIEW_RADIUS] [AXIS]")?,
     );
     let episodes: usize = arg(&args, 2, 400)?;
     let seed: u64 = arg(&args, 3, 0)?;
@@ -56,7 +58,19 @@ fn main() -> Result<(), String> {
     if !(view_radius_m.is_finite() && view_radius_m > 0.0) {
         return Err(format!("view radius {view_radius_m}: must be positive"));
     }
-    let expert = SearchExpert::Lanes { view_radius_m };
+    let fixed_axis = match args.get(10).map(String::as_str) {
+        None | Some("nearest") => false,
+        Some("fixed") => true,
+        Some(other) => {
+            return Err(format!(
+                "AXIS must be `nearest` (the nearest wall's) or `fixed` (body 135/315 degrees), got {other:?}"
+            ));
+        }
+    };
+    let expert = SearchExpert::Lanes {
+        view_radius_m,
+        fixed_axis,
+    };
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mut shipped = Vec::new();
     for name in ["case1-empty.yaml", "case1-one-obstacle.yaml"] {

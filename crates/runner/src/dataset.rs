@@ -13,7 +13,7 @@ use std::sync::{Arc, Mutex};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use scoutflow_local_planner::LocalPlanner;
-use scoutflow_local_planner::lanes::LaneSearch;
+use scoutflow_local_planner::lanes::{LaneParams, LaneSearch};
 use scoutflow_local_planner::recording::{ActionNoise, RecordBuffer, Recorder};
 use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit};
 use scoutflow_map::{Map, MapSpec, ObstacleSpec, RoomKind, ShapeSpec};
@@ -434,6 +434,9 @@ pub enum SearchExpert {
     Lanes {
         /// View radius, metres.
         view_radius_m: f64,
+        /// [`LaneParams::fixed_axis`](scoutflow_local_planner::lanes::LaneParams): lanes
+        /// along the body's 135 / 315 degree diagonal.
+        fixed_axis: bool,
     },
 }
 
@@ -442,7 +445,14 @@ impl SearchExpert {
     pub fn name(&self) -> String {
         match self {
             SearchExpert::Scripted => "scripted-search".to_string(),
-            SearchExpert::Lanes { view_radius_m } => format!("lane-search(r={view_radius_m})"),
+            SearchExpert::Lanes {
+                view_radius_m,
+                fixed_axis: false,
+            } => format!("lane-search(r={view_radius_m})"),
+            SearchExpert::Lanes {
+                view_radius_m,
+                fixed_axis: true,
+            } => format!("lane-search(r={view_radius_m}, fixed axis)"),
         }
     }
 }
@@ -487,7 +497,7 @@ pub fn collect_labelled_with(
     expert: SearchExpert,
 ) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
     let mut cfg = MissionConfig::new(map.clone());
-    if let SearchExpert::Lanes { view_radius_m } = expert {
+    if let SearchExpert::Lanes { view_radius_m, .. } = expert {
         cfg.world.view_radius_m = view_radius_m;
     }
     cfg.model = ModelKind::Iris;
@@ -547,8 +557,17 @@ pub fn collect_labelled_with(
             SearchExpert::Scripted => {
                 wrap(ScriptedSearch::new(limits), label, limits, &buffer, noise)
             }
-            SearchExpert::Lanes { view_radius_m } => wrap(
-                LaneSearch::new(limits, view_radius_m),
+            SearchExpert::Lanes {
+                view_radius_m,
+                fixed_axis,
+            } => wrap(
+                LaneSearch::with_params(
+                    limits,
+                    LaneParams {
+                        fixed_axis,
+                        ..LaneParams::for_view_radius(view_radius_m)
+                    },
+                ),
                 label,
                 limits,
                 &buffer,
@@ -816,7 +835,10 @@ mod tests {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps");
         let map = scoutflow_map::load_map(&root.join("case1-empty.yaml")).unwrap();
         let start = Pose2::new(3.0, 4.0, 2.0);
-        let expert = SearchExpert::Lanes { view_radius_m: 0.5 };
+        let expert = SearchExpert::Lanes {
+            view_radius_m: 0.5,
+            fixed_axis: false,
+        };
         let run = |label| {
             collect_labelled_with(
                 &map,

@@ -25,7 +25,7 @@
 //!
 //! [`scripted`]: crate::scripted
 
-use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
 use scoutflow_msg::{BodyVelocity, HAZARD_RAYS, LocalAction, SECTORS};
 use scoutflow_vehicle::Limits;
@@ -48,6 +48,11 @@ pub struct LaneParams {
     /// Steering toward the lane: direction change per metre of lateral error (as the tangent
     /// of the angle), saturating at [`MAX_STEER`].
     pub lateral_gain_per_m: f64,
+    /// Lanes always along the body's 135 / 315 degree diagonal (the origin wall is the nearer
+    /// of the walls at body 45 and 225 degrees), not along whichever axis the nearest wall
+    /// gives: the lanes' axis is then a function of the body frame alone, which a policy
+    /// without memory can imitate (docs/imitation.md, "a fixed lane axis").
+    pub fixed_axis: bool,
 }
 
 impl LaneParams {
@@ -58,6 +63,7 @@ impl LaneParams {
             wall_m: 0.6,
             end_m: 0.66,
             lateral_gain_per_m: 2.0,
+            fixed_axis: false,
         }
     }
 
@@ -222,11 +228,17 @@ impl LaneSearch {
         self.offset_m
     }
 
-    /// Picks the origin wall (the nearest along an axis) and the first lane's direction (the
+    /// Picks the origin wall (the nearest along an axis; with [`LaneParams::fixed_axis`], the
+    /// nearer of the two near body 45 and 225 degrees) and the first lane's direction (the
     /// longer way along it).
     fn begin(&mut self, hazards: &[f32], axes_rad: f64) {
         let dirs: Vec<f64> = (0..4)
             .map(|k| wrap(axes_rad + k as f64 * FRAC_PI_2))
+            .filter(|&d| {
+                !self.params.fixed_axis
+                    || wrap(d - FRAC_PI_4).abs() < FRAC_PI_4
+                    || wrap(d + 3.0 * FRAC_PI_4).abs() < FRAC_PI_4
+            })
             .collect();
         let dist = |a: f64| ray_at(hazards, a, 1);
         let origin = dirs
@@ -412,7 +424,6 @@ impl LocalPolicy for LaneSearch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::f64::consts::FRAC_PI_4;
 
     #[test]
     fn lanes_are_spaced_for_the_view_radius_and_keep_off_the_wall() {
@@ -431,6 +442,66 @@ mod tests {
         assert!((snap(-PI + 0.05, a) - wrap(0.1 + PI)).abs() < 1e-12);
         assert!((wrap(3.0 * PI) - PI).abs() < 1e-12);
         assert!((wrap(-FRAC_PI_4) + FRAC_PI_4).abs() < 1e-12);
+    }
+
+    /// Hazard rays in a rectangular room whose walls lie `walls[k]` metres away at body angle
+    /// `axes + k pi/2`.
+    fn room_rays(axes: f64, walls: [f64; 4]) -> Vec<f32> {
+        (0..HAZARD_RAYS)
+            .map(|i| {
+                let a = TAU * i as f64 / HAZARD_RAYS as f64;
+                (0..4)
+                    .filter_map(|k| {
+                        let c = (a - axes - k as f64 * FRAC_PI_2).cos();
+                        (c > 1e-6).then(|| walls[k] / c)
+                    })
+                    .fold(6.0f64, f64::min) as f32
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_fixed_axis_takes_its_origin_from_the_two_walls_on_the_body_45_degree_diagonal() {
+        let limits = Limits::default();
+        // The nearest wall is at body 135 degrees; those at 45 and 225 are 3 and 4 m away.
+        let h = room_rays(FRAC_PI_4, [3.0, 1.0, 4.0, 5.0]);
+        let mut nearest = LaneSearch::new(limits, 0.5);
+        nearest.begin(&h, FRAC_PI_4);
+        assert!(
+            (wrap(nearest.step_dir - (-FRAC_PI_4))).abs() < 1e-9,
+            "{}",
+            nearest.step_dir
+        );
+        let mut fixed = LaneSearch::with_params(
+            limits,
+            LaneParams {
+                fixed_axis: true,
+                ..LaneParams::for_view_radius(0.5)
+            },
+        );
+        fixed.begin(&h, FRAC_PI_4);
+        // Origin at 45 degrees (3 m), so the lanes step toward 225 and run along 135 / 315,
+        // the longer way first (5 m at 315 against 1 m at 135).
+        assert!(
+            (wrap(fixed.step_dir - 5.0 * FRAC_PI_4)).abs() < 1e-9,
+            "{}",
+            fixed.step_dir
+        );
+        assert!(
+            (wrap(fixed.lane_dir + FRAC_PI_4)).abs() < 1e-9,
+            "{}",
+            fixed.lane_dir
+        );
+        assert!((fixed.offset_m - 3.0).abs() < 0.05, "{}", fixed.offset_m);
+        // Whatever the nearest wall, the lanes' axis is the same in the body frame.
+        let h = room_rays(FRAC_PI_4, [2.0, 5.0, 1.0, 0.8]);
+        fixed.reset();
+        fixed.begin(&h, FRAC_PI_4);
+        assert!(
+            (wrap(fixed.step_dir - FRAC_PI_4)).abs() < 1e-9,
+            "{}",
+            fixed.step_dir
+        );
     }
 
     #[test]
