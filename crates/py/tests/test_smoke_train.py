@@ -318,8 +318,8 @@ def test_imitate2_refuses_a_ray_period_that_is_not_a_length(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def write_memory_config(tmp_path, prefix: str, memory: str = "8") -> str:
-    """A tiny recurrent ``scoutflow.imitate2`` config (``[policy] memory``)."""
+def write_memory_config(tmp_path, prefix: str, memory: str = "8", sees: str = "all") -> str:
+    """A tiny recurrent ``scoutflow.imitate2`` config (``[policy] memory``, ``memory_sees``)."""
     path = tmp_path / "memory.toml"
     path.write_text(
         f'''name = "tiny-memory"
@@ -337,6 +337,7 @@ view_radius = 0.5
 
 [policy]
 memory = {memory}
+memory_sees = "{sees}"
 encoder = 8
 hidden = [8]
 ray_period_m = 1.0
@@ -434,3 +435,33 @@ def test_imitate2_memory_starts_from_an_earlier_policy_file(tmp_path, capsys):
     assert rc == 2
     assert "gru.weight_ih_l0` is (24, 8), the config's net has (48, 8)" in capsys.readouterr().err
     assert not (tmp_path / "third").exists()
+
+
+def test_imitate2_memory_that_sees_rays_and_sectors_ignores_the_velocities(tmp_path, capsys):
+    from scoutflow import imitate2
+
+    prefix = str(tmp_path / "data" / "dart")
+    os.makedirs(os.path.dirname(prefix))
+    write_dart_dataset(prefix, target=True)
+    out = tmp_path / "out"
+    cfg = write_memory_config(tmp_path, prefix, sees="rays-and-sectors")
+    assert imitate2.main([cfg, "--out-dir", str(out)]) == 0
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(out / "tiny-memory.onnx"), providers=["CPUExecutionProvider"])
+    slow = np.full((1, 47), 2.0, np.float32)
+    slow[0, 44:] = 0.0
+    fast = slow.copy()
+    fast[0, 44:] = [0.4, -0.3, 0.2]
+    h = np.zeros((1, 8), np.float32)
+    a_slow, h_slow = sess.run(None, {"obs": slow, "state": h})
+    a_fast, h_fast = sess.run(None, {"obs": fast, "state": h})
+    # The memory is the same whatever the measured velocity; the action is not.
+    assert np.array_equal(h_slow, h_fast)
+    assert np.max(np.abs(a_slow - a_fast)) > 0.0
+    moved = slow.copy()
+    moved[0, 0] = 0.5  # one hazard ray nearer: the memory reads it
+    assert np.max(np.abs(sess.run(None, {"obs": moved, "state": h})[1] - h_slow)) > 0.0
+    bad = write_memory_config(tmp_path, prefix, sees="everything")
+    assert imitate2.main([bad, "--out-dir", str(tmp_path / "bad")]) == 2
+    assert "memory_sees = 'everything'" in capsys.readouterr().err

@@ -34,8 +34,15 @@ ACTION_SIZE = 3
 TARGET_SCALE = 0.5
 
 
+#: ``[policy] memory_sees``: what the GRU reads. ``"all"``: the encoded observation;
+#: ``"rays-and-sectors"``: its own encoding of the hazard rays, their features and the sector
+#: distances, without the measured velocities (which tell a net what the last command was).
+MEMORY_SEES = ("all", "rays-and-sectors")
+
+
 def build_recurrent_model(mean, std, obs_size: int, periods: List[float], encoder: int,
-                          memory: int, head: List[int], step_gain: float):
+                          memory: int, head: List[int], step_gain: float,
+                          memory_sees: str = "all"):
     """The recurrent imitator (module docstring). ``forward(obs, state) -> (action, state_out)``
     is the exported step; ``sequence(obs [B, T, n], h [1, B, m])`` the training form."""
     import torch
@@ -50,6 +57,9 @@ def build_recurrent_model(mean, std, obs_size: int, periods: List[float], encode
             self.periods = list(periods)
             width = obs_size + 2 * HAZARD_RAYS * len(self.periods)
             self.encoder = nn.Linear(width, encoder)
+            self.blind = memory_sees == "rays-and-sectors"
+            if self.blind:
+                self.memory_encoder = nn.Linear(width - 3, encoder)
             self.gru = nn.GRU(encoder, memory, batch_first=True)
             layers: List[nn.Module] = []
             w = encoder + memory
@@ -61,18 +71,23 @@ def build_recurrent_model(mean, std, obs_size: int, periods: List[float], encode
             self.memory = memory
             self.step_gain = step_gain
 
-        def encode(self, obs: torch.Tensor) -> torch.Tensor:
+        def encode(self, obs: torch.Tensor):
+            """(the head's encoding, the GRU's input)."""
             x = self.normalizer(obs)
-            feats = [x]
+            feats = []
             for period in self.periods:
                 phase = obs[..., :HAZARD_RAYS] * (2.0 * math.pi / period)
                 feats += [torch.sin(phase), torch.cos(phase)]
-            return torch.tanh(self.encoder(torch.cat(feats, dim=-1)))
+            e = torch.tanh(self.encoder(torch.cat([x] + feats, dim=-1)))
+            if not self.blind:
+                return e, e
+            seen = torch.cat([x[..., : obs_size - 3]] + feats, dim=-1)
+            return e, torch.tanh(self.memory_encoder(seen))
 
         def sequence(self, obs: torch.Tensor, h: torch.Tensor):
             """Raw outputs [B, T, 3] (the label's units, before the clip) and the last state."""
-            e = self.encode(obs)
-            out, h_last = self.gru(e, h)
+            e, em = self.encode(obs)
+            out, h_last = self.gru(em, h)
             return self.head(torch.cat([e, out], dim=-1)), h_last
 
         def cell(self, e: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
@@ -86,8 +101,8 @@ def build_recurrent_model(mean, std, obs_size: int, periods: List[float], encode
             return (1.0 - z) * n + z * h
 
         def forward(self, obs: torch.Tensor, state: torch.Tensor):  # noqa: D102
-            e = self.encode(obs)
-            h = self.cell(e, state)
+            e, em = self.encode(obs)
+            h = self.cell(em, state)
             raw = self.head(torch.cat([e, h], dim=-1))
             goal = torch.clamp(raw, -1.0, 1.0) * TARGET_SCALE
             step = self.step_gain * (goal - obs[:, obs_size - 3 : obs_size])
@@ -135,6 +150,9 @@ def train_recurrent(cfg: Dict[str, Any], obs: np.ndarray, act: np.ndarray, lengt
     periods = [float(p) for p in (period if isinstance(period, list) else [period])]
     if not all(p > 0 and math.isfinite(p) for p in periods):
         raise ImitateError(f"[policy] ray_period_m = {period!r}: must be positive lengths")
+    sees = str(pol.get("memory_sees", "all"))
+    if sees not in MEMORY_SEES:
+        raise ImitateError(f"[policy] memory_sees = {sees!r}: one of {', '.join(MEMORY_SEES)}")
     epochs = int(t.get("epochs", 20))
     chunk = int(t.get("chunk", 100))
     batch_eps = int(t.get("batch_episodes", 32))
@@ -150,7 +168,8 @@ def train_recurrent(cfg: Dict[str, Any], obs: np.ndarray, act: np.ndarray, lengt
     rng = np.random.default_rng(seed)
     mean = obs.mean(axis=0)
     std = np.maximum(obs.std(axis=0), 1e-3)
-    model = build_recurrent_model(mean, std, obs_size, periods, encoder, memory, head, step_gain)
+    model = build_recurrent_model(mean, std, obs_size, periods, encoder, memory, head, step_gain,
+                                  sees)
     if init:
         model.load_state_dict(weights_of_onnx(init, model.state_dict()))
     xo, xa, mask = split_episodes(obs, act, lengths)
@@ -205,7 +224,8 @@ def train_recurrent(cfg: Dict[str, Any], obs: np.ndarray, act: np.ndarray, lengt
         rows.append({"epoch": epoch, "train_mse": train_mse, "val_mse": val})
         log(f"epoch {epoch}/{epochs}: train mse {train_mse:.5f}, val mse {val:.5f} "
             f"(normalised target units), {time.perf_counter() - t0:.1f} s")
-    hyper = {"memory": memory, "encoder": encoder, "hidden": head, "cell": "gru",
+    hyper = {"memory": memory, "memory_sees": sees, "encoder": encoder, "hidden": head,
+             "cell": "gru",
              "epochs": epochs, "chunk": chunk, "batch_episodes": batch_eps,
              "learning_rate": lr, "lr_schedule": "cosine", "grad_clip": clip_norm,
              "val_fraction": val_frac, "activation": "tanh",
