@@ -318,6 +318,14 @@ def test_imitate2_refuses_a_ray_period_that_is_not_a_length(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def memory_dataset(tmp_path) -> str:
+    """A tiny target-label data set with its episode boundaries; returns its prefix."""
+    prefix = str(tmp_path / "data" / "dart")
+    os.makedirs(os.path.dirname(prefix))
+    write_dart_dataset(prefix, target=True)
+    return prefix
+
+
 def write_memory_config(tmp_path, prefix: str, memory: str = "8", sees: str = "all") -> str:
     """A tiny recurrent ``scoutflow.imitate2`` config (``[policy] memory``, ``memory_sees``)."""
     path = tmp_path / "memory.toml"
@@ -356,9 +364,7 @@ step_gain = 0.6
 def test_imitate2_memory_makes_a_recurrent_graph_whose_state_matters(tmp_path, validator):
     from scoutflow import imitate2
 
-    prefix = str(tmp_path / "data" / "dart")
-    os.makedirs(os.path.dirname(prefix))
-    write_dart_dataset(prefix, target=True)
+    prefix = memory_dataset(tmp_path)
     out = tmp_path / "out"
     rc = imitate2.main([write_memory_config(tmp_path, prefix), "--out-dir", str(out)])
     assert rc == 0
@@ -383,9 +389,7 @@ def test_imitate2_memory_makes_a_recurrent_graph_whose_state_matters(tmp_path, v
 def test_imitate2_memory_needs_the_episode_boundaries(tmp_path, capsys):
     from scoutflow import imitate2
 
-    prefix = str(tmp_path / "data" / "dart")
-    os.makedirs(os.path.dirname(prefix))
-    write_dart_dataset(prefix, target=True)
+    prefix = memory_dataset(tmp_path)
     with open(prefix + ".json", encoding="utf-8") as f:
         header = json.load(f)
     del header["episode_rows"]
@@ -400,9 +404,7 @@ def test_imitate2_memory_needs_the_episode_boundaries(tmp_path, capsys):
 def test_imitate2_memory_refuses_a_size_that_is_not_positive(tmp_path, capsys):
     from scoutflow import imitate2
 
-    prefix = str(tmp_path / "data" / "dart")
-    os.makedirs(os.path.dirname(prefix))
-    write_dart_dataset(prefix, target=True)
+    prefix = memory_dataset(tmp_path)
     rc = imitate2.main([write_memory_config(tmp_path, prefix, "0"), "--out-dir",
                         str(tmp_path / "out")])
     assert rc == 2
@@ -413,9 +415,7 @@ def test_imitate2_memory_starts_from_an_earlier_policy_file(tmp_path, capsys):
     # A DAgger round fine-tunes the last round's policy: --init NAME.onnx.
     from scoutflow import imitate2
 
-    prefix = str(tmp_path / "data" / "dart")
-    os.makedirs(os.path.dirname(prefix))
-    write_dart_dataset(prefix, target=True)
+    prefix = memory_dataset(tmp_path)
     first, second = tmp_path / "first", tmp_path / "second"
     cfg = write_memory_config(tmp_path, prefix)
     assert imitate2.main([cfg, "--out-dir", str(first)]) == 0
@@ -440,9 +440,7 @@ def test_imitate2_memory_starts_from_an_earlier_policy_file(tmp_path, capsys):
 def test_imitate2_memory_that_sees_rays_and_sectors_ignores_the_velocities(tmp_path, capsys):
     from scoutflow import imitate2
 
-    prefix = str(tmp_path / "data" / "dart")
-    os.makedirs(os.path.dirname(prefix))
-    write_dart_dataset(prefix, target=True)
+    prefix = memory_dataset(tmp_path)
     out = tmp_path / "out"
     cfg = write_memory_config(tmp_path, prefix, sees="rays-and-sectors")
     assert imitate2.main([cfg, "--out-dir", str(out)]) == 0

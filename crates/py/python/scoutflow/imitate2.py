@@ -81,6 +81,22 @@ TARGET_SCALE = 0.5
 HAZARD_RAYS = 36
 
 
+def ray_periods(cfg: Dict[str, Any]) -> List[float]:
+    """``[policy] ray_period_m`` (one length or a list) as a list of lengths; ``[]`` when
+    absent. A value that is not a positive length is an ``ImitateError`` naming it."""
+    period = cfg.get("policy", {}).get("ray_period_m")
+    if period is None:
+        return []
+    periods = period if isinstance(period, list) else [period]
+    try:
+        out = [float(p) for p in periods]
+    except (TypeError, ValueError) as e:
+        raise ImitateError(f"[policy] ray_period_m = {periods!r}: not lengths") from e
+    if not out or not all(p > 0 and math.isfinite(p) for p in out):
+        raise ImitateError(f"[policy] ray_period_m = {periods!r}: must be positive lengths")
+    return out
+
+
 def build_model(mean, std, hidden: List[int], obs_size: int, bearing: bool,
                 target: bool = False, step_gain: float = 1.0,
                 ray_period_m: Optional[List[float]] = None):
@@ -150,15 +166,7 @@ def train(cfg: Dict[str, Any], obs, act, obs_size: int, bearing: bool, seed: int
     mean = obs.mean(axis=0)
     std = np.maximum(obs.std(axis=0), 1e-3)
     step_gain = float(t.get("step_gain", 1.0))
-    period = cfg.get("policy", {}).get("ray_period_m")
-    if period is not None:
-        periods = period if isinstance(period, list) else [period]
-        try:
-            period = [float(p) for p in periods]
-        except (TypeError, ValueError) as e:
-            raise ImitateError(f"[policy] ray_period_m = {periods!r}: not lengths") from e
-        if not period or not all(p > 0 and math.isfinite(p) for p in period):
-            raise ImitateError(f"[policy] ray_period_m = {periods!r}: must be positive lengths")
+    period = ray_periods(cfg) or None
     model = build_model(mean, std, hidden, obs_size, bearing, target, step_gain, period)
     model.ray_period_m = period
     x = torch.from_numpy(obs)

@@ -28,6 +28,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from .imitate import ImitateError
+from .imitate2 import ray_periods
 
 HAZARD_RAYS = 36
 ACTION_SIZE = 3
@@ -146,10 +147,7 @@ def train_recurrent(cfg: Dict[str, Any], obs: np.ndarray, act: np.ndarray, lengt
     if memory < 1 or encoder < 1 or not head or min(head) < 1:
         raise ImitateError(f"[policy] memory = {memory}, encoder = {encoder}, hidden = {head}: "
                            "must be positive sizes")
-    period = pol.get("ray_period_m") or []
-    periods = [float(p) for p in (period if isinstance(period, list) else [period])]
-    if not all(p > 0 and math.isfinite(p) for p in periods):
-        raise ImitateError(f"[policy] ray_period_m = {period!r}: must be positive lengths")
+    periods = ray_periods(cfg)
     sees = str(pol.get("memory_sees", "all"))
     if sees not in MEMORY_SEES:
         raise ImitateError(f"[policy] memory_sees = {sees!r}: one of {', '.join(MEMORY_SEES)}")
