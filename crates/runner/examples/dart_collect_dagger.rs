@@ -34,10 +34,10 @@ use scoutflow_map::load_map;
 use scoutflow_msg::{BodyVelocity, LocalAction};
 use scoutflow_policy::OnnxLocalPolicy;
 use scoutflow_runner::dataset::{
-    Collected, DatasetHeader, collect_parallel, draw_episodes_with, write_dataset,
+    Label, collect_parallel, draw_episodes_with, episode_config, write_dataset,
 };
-use scoutflow_runner::{MissionConfig, run_mission_with};
-use scoutflow_vehicle::{Limits, ModelKind, PoseNoise};
+use scoutflow_runner::{Goal, run_mission_with};
+use scoutflow_vehicle::Limits;
 use serde::Deserialize;
 
 const TIME_LIMIT_S: f64 = 180.0;
@@ -231,25 +231,16 @@ fn main() -> Result<(), String> {
         shipped.push(load_map(&root.join("maps").join(name)).map_err(|e| e.to_string())?);
     }
     let eps = draw_episodes_with(seed, episodes, &shipped, shipped_every, p_obstacle);
-    let Collected {
-        rows: all,
-        figure_sum: area_sum,
-        collisions,
-        wall_time_s,
-        episode_rows,
-    } = collect_parallel(eps.len(), threads, false, |i| {
+    let collected = collect_parallel(eps.len(), threads, false, |i| {
         let ep = &eps[i];
-        let mut cfg = MissionConfig::new(ep.map.clone());
-        cfg.model = ModelKind::Iris;
-        cfg.noise = if ep.noisy_pose {
-            PoseNoise::default()
-        } else {
-            PoseNoise::none()
-        };
-        cfg.seed = ep.seed;
-        cfg.time_limit_s = TIME_LIMIT_S;
-        cfg.map_manager.search_threshold = 1.0;
-        cfg.start_pose = Some(ep.start);
+        let mut cfg = episode_config(
+            &ep.map,
+            ep.start,
+            Goal::SearchAll,
+            ep.noisy_pose,
+            ep.seed,
+            TIME_LIMIT_S,
+        );
         if let Some(r) = view_radius {
             cfg.world.view_radius_m = r;
         }
@@ -284,33 +275,23 @@ fn main() -> Result<(), String> {
         let area = s.rooms.first().map_or(0.0, |r| r.area_pct);
         Ok((area, s.collisions, buf))
     })?;
-    let header = DatasetHeader {
-        format: "scoutflow-dart-target/1".into(),
-        rows: all.len(),
-        obs_len: all.obs_len,
-        action_len: 3,
-        dtype: "<f4".into(),
-        episodes: eps.len(),
+    let header = collected.header(
+        Label::Target.dataset_format(),
         seed,
-        sigma: [0.0; 3],
-        expert: match view_radius {
+        [0.0; 3],
+        match view_radius {
             Some(r) => format!("lane-search(r={r}), goal labels (dagger: learner flies)"),
             None => "scripted-search (dagger: learner flies)".into(),
         },
-        vehicle_model: "iris".into(),
-        mean_area_pct: area_sum / eps.len().max(1) as f64,
-        collisions,
-        wall_time_s,
-        command: format!(
+        format!(
             "cargo run -p scoutflow-runner --example dart_collect_dagger -- {}",
             args[1..].join(" ")
         ),
-        episode_rows,
-    };
-    write_dataset(&prefix, &all, &header).map_err(|e| e.to_string())?;
+    );
+    write_dataset(&prefix, &collected.rows, &header).map_err(|e| e.to_string())?;
     eprintln!(
         "wrote {} rows from {} episodes (learner: {:.1} % mean area, {} collisions) in {:.1} s",
-        header.rows, header.episodes, header.mean_area_pct, collisions, header.wall_time_s
+        header.rows, header.episodes, header.mean_area_pct, header.collisions, header.wall_time_s
     );
     Ok(())
 }

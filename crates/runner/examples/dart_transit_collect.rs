@@ -15,8 +15,8 @@ use std::path::PathBuf;
 use scoutflow_map::load_map;
 use scoutflow_runner::Goal;
 use scoutflow_runner::dataset::{
-    Collected, DatasetHeader, Label, START_CLEARANCE_M, collect_labelled, collect_parallel,
-    draw_transit_episodes, write_dataset,
+    Label, START_CLEARANCE_M, collect_labelled, collect_parallel, draw_transit_episodes,
+    write_dataset,
 };
 
 const TIME_LIMIT_S: f64 = 120.0;
@@ -57,13 +57,7 @@ fn main() -> Result<(), String> {
         ));
     }
     let sigmas = [sigma; 3];
-    let Collected {
-        rows: all,
-        figure_sum: area_sum,
-        collisions,
-        wall_time_s,
-        episode_rows,
-    } = collect_parallel(eps.len(), threads, true, |i| {
+    let collected = collect_parallel(eps.len(), threads, true, |i| {
         let ep = &eps[i];
         let (summary, buf) = collect_labelled(
             &ep.map,
@@ -80,34 +74,20 @@ fn main() -> Result<(), String> {
         let reached = if summary.completed { 100.0 } else { 0.0 };
         Ok((reached, summary.collisions, buf))
     })?;
-    let header = DatasetHeader {
-        format: if label == Label::Target {
-            "scoutflow-dart-target/1".into()
-        } else {
-            "scoutflow-dart/1".into()
-        },
-        rows: all.len(),
-        obs_len: all.obs_len,
-        action_len: 3,
-        dtype: "<f4".into(),
-        episodes: eps.len(),
+    let header = collected.header(
+        label.dataset_format(),
         seed,
-        sigma: sigmas,
-        expert: "scripted-transit".into(),
-        vehicle_model: "iris".into(),
-        mean_area_pct: area_sum / eps.len().max(1) as f64,
-        collisions,
-        wall_time_s,
-        command: format!(
+        sigmas,
+        "scripted-transit".into(),
+        format!(
             "cargo run -p scoutflow-runner --example dart_transit_collect -- {}",
             args[1..].join(" ")
         ),
-        episode_rows,
-    };
-    write_dataset(&prefix, &all, &header).map_err(|e| e.to_string())?;
+    );
+    write_dataset(&prefix, &collected.rows, &header).map_err(|e| e.to_string())?;
     eprintln!(
         "wrote {} rows from {} episodes ({:.1} % reached, {} collisions) in {:.1} s",
-        header.rows, header.episodes, header.mean_area_pct, collisions, wall_time_s
+        header.rows, header.episodes, header.mean_area_pct, header.collisions, header.wall_time_s
     );
     Ok(())
 }

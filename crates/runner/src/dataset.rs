@@ -165,6 +165,34 @@ pub fn draw_episodes_with(
     out
 }
 
+/// The mission a data set episode flies: `map` on the iris model from `start` toward `goal`,
+/// pose noise on or off, seeded, `time_limit_s` long; a search runs until every cell is seen
+/// (threshold 1.0), a transit keeps the default threshold.
+pub fn episode_config(
+    map: &Map,
+    start: Pose2,
+    goal: Goal,
+    noisy_pose: bool,
+    seed: u64,
+    time_limit_s: f64,
+) -> MissionConfig {
+    let mut cfg = MissionConfig::new(map.clone());
+    cfg.model = ModelKind::Iris;
+    cfg.noise = if noisy_pose {
+        PoseNoise::default()
+    } else {
+        PoseNoise::none()
+    };
+    cfg.seed = seed;
+    cfg.time_limit_s = time_limit_s;
+    if !matches!(goal, Goal::TransitTo(_)) {
+        cfg.map_manager.search_threshold = 1.0;
+    }
+    cfg.goal = goal;
+    cfg.start_pose = Some(start);
+    cfg
+}
+
 /// Flies one episode with the scripted search expert wrapped in a [`Recorder`]; returns the
 /// mission summary and the recorded pairs.
 pub fn collect_episode(
@@ -172,17 +200,14 @@ pub fn collect_episode(
     sigma: [f32; 3],
     time_limit_s: f64,
 ) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
-    let mut cfg = MissionConfig::new(ep.map.clone());
-    cfg.model = ModelKind::Iris;
-    cfg.noise = if ep.noisy_pose {
-        PoseNoise::default()
-    } else {
-        PoseNoise::none()
-    };
-    cfg.seed = ep.seed;
-    cfg.time_limit_s = time_limit_s;
-    cfg.map_manager.search_threshold = 1.0;
-    cfg.start_pose = Some(ep.start);
+    let cfg = episode_config(
+        &ep.map,
+        ep.start,
+        Goal::SearchAll,
+        ep.noisy_pose,
+        ep.seed,
+        time_limit_s,
+    );
     let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
     let noise = ActionNoise {
         sigma,
@@ -268,17 +293,14 @@ pub fn collect_transit_episode(
     sigma: [f32; 3],
     time_limit_s: f64,
 ) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
-    let mut cfg = MissionConfig::new(ep.map.clone());
-    cfg.model = ModelKind::Iris;
-    cfg.noise = if ep.noisy_pose {
-        PoseNoise::default()
-    } else {
-        PoseNoise::none()
-    };
-    cfg.seed = ep.seed;
-    cfg.time_limit_s = time_limit_s;
-    cfg.start_pose = Some(ep.start);
-    cfg.goal = Goal::TransitTo(ep.to);
+    let cfg = episode_config(
+        &ep.map,
+        ep.start,
+        Goal::TransitTo(ep.to),
+        ep.noisy_pose,
+        ep.seed,
+        time_limit_s,
+    );
     let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
     let noise = ActionNoise {
         sigma,
@@ -326,6 +348,15 @@ impl Label {
             Label::Action => "action",
             Label::Target => "target",
             Label::Goal => "goal",
+        }
+    }
+
+    /// The data set header's `format`: `scoutflow-dart/1` for action labels,
+    /// `scoutflow-dart-target/1` for target and goal labels (both setpoints).
+    pub fn dataset_format(self) -> &'static str {
+        match self {
+            Label::Action => "scoutflow-dart/1",
+            Label::Target | Label::Goal => "scoutflow-dart-target/1",
         }
     }
 }
@@ -496,24 +527,11 @@ pub fn collect_labelled_with(
     label: Label,
     expert: SearchExpert,
 ) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
-    let mut cfg = MissionConfig::new(map.clone());
+    let transit = matches!(goal, Goal::TransitTo(_));
+    let mut cfg = episode_config(map, start, goal, noisy_pose, seed, time_limit_s);
     if let SearchExpert::Lanes { view_radius_m, .. } = expert {
         cfg.world.view_radius_m = view_radius_m;
     }
-    cfg.model = ModelKind::Iris;
-    cfg.noise = if noisy_pose {
-        PoseNoise::default()
-    } else {
-        PoseNoise::none()
-    };
-    cfg.seed = seed;
-    cfg.time_limit_s = time_limit_s;
-    cfg.start_pose = Some(start);
-    let transit = matches!(goal, Goal::TransitTo(_));
-    if !transit {
-        cfg.map_manager.search_threshold = 1.0;
-    }
-    cfg.goal = goal;
     let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
     let noise = ActionNoise {
         sigma,
@@ -602,6 +620,40 @@ pub struct Collected {
     /// Rows of each episode, in episode order (they sum to the rows' length): where one
     /// episode ends and the next begins, for learners with memory.
     pub episode_rows: Vec<usize>,
+}
+
+impl Collected {
+    /// The header of the data set these rows make: `format` (see [`Label::dataset_format`]),
+    /// the episode draw's `seed`, the action noise, the expert's name and the command that
+    /// made it; counts, figures, timing and episode boundaries come from the collection
+    /// (`mean_area_pct` is the mean of the episodes' figures).
+    pub fn header(
+        &self,
+        format: &str,
+        seed: u64,
+        sigma: [f32; 3],
+        expert: String,
+        command: String,
+    ) -> DatasetHeader {
+        let episodes = self.episode_rows.len();
+        DatasetHeader {
+            format: format.to_string(),
+            rows: self.rows.len(),
+            obs_len: self.rows.obs_len,
+            action_len: 3,
+            dtype: "<f4".into(),
+            episodes,
+            seed,
+            sigma,
+            expert,
+            vehicle_model: "iris".into(),
+            mean_area_pct: self.figure_sum / episodes.max(1) as f64,
+            collisions: self.collisions,
+            wall_time_s: self.wall_time_s,
+            command,
+            episode_rows: self.episode_rows.clone(),
+        }
+    }
 }
 
 /// Flies episodes `0..count` on `threads` worker threads (`fly(i)` flies episode `i`) and
