@@ -6,6 +6,7 @@
 //! simulated, so a mission runs as fast as the machine allows, and one seed gives one result:
 //! the trace it writes is the same byte for byte on every run.
 
+pub mod cover;
 pub mod dataset;
 mod mission;
 pub mod parts;
@@ -13,8 +14,8 @@ pub mod swarm;
 mod trace;
 
 pub use mission::{
-    Goal, MissionConfig, MissionSummary, RoomSummary, RunnerError, local_input, run_mission,
-    run_mission_with,
+    Goal, MissionConfig, MissionSummary, RoomSummary, RunnerError, Watched, local_input,
+    run_mission, run_mission_watched, run_mission_with,
 };
 pub use parts::{mission_bound_s, room_distances};
 pub use swarm::{

@@ -7,11 +7,11 @@ use scoutflow_global_planner::{GlobalPlanner, GlobalPlannerError, GlobalPlannerK
 use scoutflow_local_planner::{LocalInput, LocalPlanner, LocalPlannerError};
 use scoutflow_low_level_control::{LowLevelConfig, LowLevelControl};
 use scoutflow_map::Map;
-use scoutflow_map_manager::{LocalObservation, MapManagerConfig};
+use scoutflow_map_manager::{LocalObservation, MapManager, MapManagerConfig};
 use scoutflow_msg::Pose2;
 use scoutflow_simulator::{SimConfig, Simulator};
 use scoutflow_vehicle::{Limits, ModelKind, PoseNoise};
-use scoutflow_world::WorldConfig;
+use scoutflow_world::{Exploration, WorldConfig};
 use serde::Serialize;
 
 use crate::parts::{MapSide, MapSideError, MissionSetup, Recorder};
@@ -212,9 +212,36 @@ pub fn run_mission(
 /// (named `planner_name` in the summary and trace); writes the trace to `trace` if given.
 pub fn run_mission_with(
     cfg: &MissionConfig,
+    lp: LocalPlanner,
+    planner_name: &str,
+    trace: Option<&mut dyn Write>,
+) -> Result<MissionSummary, RunnerError> {
+    run_mission_watched(cfg, lp, planner_name, trace, &mut |_| {})
+}
+
+/// What [`run_mission_watched`] shows its watcher before each local planner step.
+#[derive(Debug, Clone, Copy)]
+pub struct Watched<'a> {
+    /// The pose estimate of this tick (what the observation was made from).
+    pub estimate: &'a Pose2,
+    /// The vehicle's true pose.
+    pub truth: Pose2,
+    /// The map manager: its belief, its task in hand, its world.
+    pub map: &'a MapManager,
+    /// What the vehicle has truly seen (true coverage).
+    pub truth_explored: &'a Exploration,
+}
+
+/// [`run_mission_with`] that shows `watch` the pose (estimated and true), the map manager and
+/// the true coverage on every local planner tick, before the planner steps: how a *privileged*
+/// expert, one that reads the explored map and the pose rather than the observation vector
+/// ([`crate::cover`]), learns what it needs. Nothing the watcher does changes the mission.
+pub fn run_mission_watched(
+    cfg: &MissionConfig,
     mut lp: LocalPlanner,
     planner_name: &str,
     trace: Option<&mut dyn Write>,
+    watch: &mut dyn FnMut(&Watched<'_>),
 ) -> Result<MissionSummary, RunnerError> {
     let wall = Instant::now();
     let setup = MissionSetup::new(cfg)?;
@@ -252,6 +279,14 @@ pub fn run_mission_with(
             break;
         }
         if rec.tick().is_multiple_of(2) {
+            if let Some(v) = sim.vehicles().first() {
+                watch(&Watched {
+                    estimate: &m.pose_estimate,
+                    truth: v.state().pose,
+                    map: map.map_manager(),
+                    truth_explored: sim.truth(),
+                });
+            }
             let sp = lp.step(&local_input(&tick.local))?;
             llc.on_setpoint(t, sp);
         }

@@ -195,6 +195,11 @@ impl MapManager {
         }
     }
 
+    /// The world this map manager reads (geometry and cells of every room).
+    pub fn world(&self) -> &Arc<World> {
+        &self.world
+    }
+
     /// A stalled vehicle (lost, or collided) at `position`: transit paths laid from now on keep
     /// [`BLOCKER_CLEARANCE_M`] from it. Returns whether the task in hand is a transit, which the
     /// caller may want to lay again ([`MapManager::on_global_action`]).

@@ -1,0 +1,214 @@
+//! Imitation data from the privileged coverage expert (`scoutflow_runner::cover`), on the iris
+//! model with a small camera: DART (the expert flies, with noise on its actions) or DAgger (a
+//! learned policy flies, the expert labels every step).
+//!
+//! ```text
+//! cargo run -p scoutflow-runner --example dart_collect_cover -- \
+//!     OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]
+//! ```
+//!
+//! - Episodes as `dart_collect_lanes` draws them (random single rooms, a box with probability
+//!   `P_OBSTACLE`, default 0; every `SHIPPED_EVERY`-th, default 2, one of the case 1 rooms the
+//!   box rule allows: only `case1-empty` when `P_OBSTACLE` is 0), 180 s, threshold 1.0, pose
+//!   noise on every second one, camera at `VIEW_RADIUS` (default 0.5 m).
+//! - `SOURCE`: what the expert reads, `truth` (default: true pose, true coverage) or `belief`
+//!   (pose estimate, the map manager's belief).
+//! - Rows are (observation, the expert's goal setpoint: `Label::Goal`), format
+//!   `scoutflow-dart-target/1`, with `episode_rows`; one seed, one file, whatever the threads.
+//! - Without `LEARNER.onnx` the expert flies with N(0, `SIGMA`) on each action component
+//!   (DART). With it, the learner flies and, with probability `BETA` per step (default 0), the
+//!   expert's clean action instead (DAgger); `SIGMA` is then unused.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use scoutflow_local_planner::recording::{ActionNoise, RecordBuffer};
+use scoutflow_local_planner::scripted::ScriptedTransit;
+use scoutflow_local_planner::{LocalPlanner, LocalPolicy, MAX_ACTION};
+use scoutflow_map::load_map;
+use scoutflow_msg::{BodyVelocity, LocalAction};
+use scoutflow_policy::OnnxLocalPolicy;
+use scoutflow_runner::cover::{CoverSearch, CoverSource, CoverView, watch};
+use scoutflow_runner::dataset::{
+    Label, TargetRecorder, collect_parallel, draw_episodes_with, episode_config, write_dataset,
+};
+use scoutflow_runner::{Goal, run_mission_watched};
+
+const TIME_LIMIT_S: f64 = 180.0;
+
+fn arg<T: std::str::FromStr>(args: &[String], i: usize, default: T) -> Result<T, String> {
+    match args.get(i) {
+        None => Ok(default),
+        Some(s) => s
+            .parse()
+            .map_err(|_| format!("argument {i} ({s:?}) is not valid")),
+    }
+}
+
+/// The learner flies (or, with probability beta, the expert); the expert's goal is recorded.
+struct Dagger {
+    learner: OnnxLocalPolicy,
+    expert: CoverSearch,
+    buffer: Arc<Mutex<RecordBuffer>>,
+    beta: f64,
+    rng: ChaCha8Rng,
+}
+
+impl LocalPolicy for Dagger {
+    fn name(&self) -> String {
+        "dagger".into()
+    }
+
+    fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
+        let clean = self.expert.act(obs, setpoint);
+        let goal = self.expert.goal().unwrap_or_default();
+        let label = LocalAction {
+            dvx_mps: goal.vx_mps as f32,
+            dvy_mps: goal.vy_mps as f32,
+            dyaw_rate_radps: goal.yaw_rate_radps as f32,
+        };
+        match self.buffer.lock() {
+            Ok(mut b) => b.push(obs, &label),
+            Err(p) => p.into_inner().push(obs, &label),
+        };
+        // The learner sees every step, so that a learner with memory keeps its state.
+        let a = self.learner.act(obs, setpoint);
+        if self.beta > 0.0 && self.rng.random_bool(self.beta.min(1.0)) {
+            return clean;
+        }
+        LocalAction {
+            dvx_mps: a.dvx_mps.clamp(-MAX_ACTION, MAX_ACTION),
+            dvy_mps: a.dvy_mps.clamp(-MAX_ACTION, MAX_ACTION),
+            dyaw_rate_radps: a.dyaw_rate_radps.clamp(-MAX_ACTION, MAX_ACTION),
+        }
+    }
+
+    fn reset(&mut self) {
+        self.expert.reset();
+        self.learner.reset();
+    }
+}
+
+fn main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().collect();
+    let usage = "usage: dart_collect_cover OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]";
+    let prefix = PathBuf::from(args.get(1).ok_or(usage)?);
+    let episodes: usize = arg(&args, 2, 400)?;
+    let seed: u64 = arg(&args, 3, 0)?;
+    let sigma: f32 = arg(&args, 4, 0.06)?;
+    let threads: usize = arg(&args, 5, 2)?;
+    let p_obstacle: f64 = arg(&args, 6, 0.0)?;
+    let shipped_every: usize = arg(&args, 7, 2)?;
+    let view_radius_m: f64 = arg(&args, 8, 0.5)?;
+    if !(view_radius_m.is_finite() && view_radius_m > 0.0) {
+        return Err(format!(
+            "VIEW_RADIUS {view_radius_m}: must be a positive number of metres"
+        ));
+    }
+    if !(0.0..=1.0).contains(&p_obstacle) {
+        return Err(format!("P_OBSTACLE {p_obstacle}: must be in [0, 1]"));
+    }
+    let source = match args.get(9).map(String::as_str) {
+        None | Some("truth") => CoverSource::Truth,
+        Some("belief") => CoverSource::Belief,
+        Some(other) => return Err(format!("SOURCE must be `truth` or `belief`, got {other:?}")),
+    };
+    // Loaded once (its sidecar and shapes checked here), then cloned per episode.
+    let learner = match args.get(10).filter(|s| s.as_str() != "-") {
+        None => None,
+        Some(path) => Some(OnnxLocalPolicy::load(path).map_err(|e| e.to_string())?),
+    };
+    let beta: f64 = arg(&args, 11, 0.0)?;
+    if !(0.0..=1.0).contains(&beta) {
+        return Err(format!("BETA {beta}: must be in [0, 1]"));
+    }
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let names: &[&str] = if p_obstacle > 0.0 {
+        &["case1-empty.yaml", "case1-one-obstacle.yaml"]
+    } else {
+        &["case1-empty.yaml"]
+    };
+    let mut shipped = Vec::new();
+    for name in names {
+        shipped.push(load_map(&root.join("maps").join(name)).map_err(|e| e.to_string())?);
+    }
+    let eps = draw_episodes_with(seed, episodes, &shipped, shipped_every, p_obstacle);
+    let sigmas = [sigma; 3];
+    let collected = collect_parallel(eps.len(), threads, true, |i| {
+        let ep = &eps[i];
+        let mut cfg = episode_config(
+            &ep.map,
+            ep.start,
+            Goal::SearchAll,
+            ep.noisy_pose,
+            ep.seed,
+            TIME_LIMIT_S,
+        );
+        cfg.world.view_radius_m = view_radius_m;
+        let view = Arc::new(Mutex::new(CoverView::default()));
+        let expert = CoverSearch::new(cfg.limits, view_radius_m, view.clone());
+        let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
+        let search: Box<dyn LocalPolicy> = match &learner {
+            None => Box::new(
+                TargetRecorder::new(
+                    expert,
+                    cfg.limits,
+                    buffer.clone(),
+                    ActionNoise {
+                        sigma: sigmas,
+                        seed: ep.seed ^ 0xDA27_0000_0000_0001,
+                    },
+                )
+                .with_goal(),
+            ),
+            Some(l) => Box::new(Dagger {
+                learner: l.clone(),
+                expert,
+                buffer: buffer.clone(),
+                beta,
+                rng: ChaCha8Rng::seed_from_u64(ep.seed ^ 0xDA66_0000_0000_0003),
+            }),
+        };
+        let lp = LocalPlanner::new(
+            cfg.limits,
+            search,
+            Box::new(ScriptedTransit::new(cfg.limits)),
+        );
+        let s = run_mission_watched(&cfg, lp, "dart-cover", None, &mut |w| {
+            watch(&view, source, w)
+        })
+        .map_err(|e| e.to_string())?;
+        let buf = match buffer.lock() {
+            Ok(mut b) => std::mem::take(&mut *b),
+            Err(p) => std::mem::take(&mut *p.into_inner()),
+        };
+        let area = s.rooms.first().map_or(0.0, |r| r.area_pct);
+        Ok((area, s.collisions, buf))
+    })?;
+    let expert = format!(
+        "cover-search(r={view_radius_m}, {}), goal labels{}",
+        source.as_str(),
+        match (&learner, beta) {
+            (None, _) => String::new(),
+            (Some(_), b) => format!(" (dagger: learner flies, beta {b})"),
+        }
+    );
+    let header = collected.header(
+        Label::Goal.dataset_format(),
+        seed,
+        if learner.is_some() { [0.0; 3] } else { sigmas },
+        expert,
+        format!(
+            "cargo run -p scoutflow-runner --example dart_collect_cover -- {}",
+            args[1..].join(" ")
+        ),
+    );
+    write_dataset(&prefix, &collected.rows, &header).map_err(|e| e.to_string())?;
+    eprintln!(
+        "wrote {} rows from {} episodes ({:.1} % mean area, {} collisions) in {:.1} s",
+        header.rows, header.episodes, header.mean_area_pct, header.collisions, header.wall_time_s
+    );
+    Ok(())
+}

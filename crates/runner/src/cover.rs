@@ -1,0 +1,314 @@
+//! A *privileged* coverage expert for imitation: a boustrophedon that reads the estimated pose
+//! and the explored-cell belief of the room (what the map manager holds), not the observation
+//! vector.
+//!
+//! The lane search (`scoutflow_local_planner::lanes`) flies from the observation alone, so it
+//! must remember which lane it is on and how far it is from the wall it began at. Imitating it
+//! without that memory levels off near 70 % at a 0.5 m view radius, and DAgger does not help:
+//! asked about a vehicle that the learner took somewhere else, it still answers for its own
+//! lane (docs/imitation.md, "2026-12-21"). This expert keeps **no state at all**. Each step it
+//! decides from the pose estimate and the belief, so it answers "what would you do from here"
+//! for any state a learner reaches, which is what DAgger labels need (the teacher-student setup
+//! of privileged imitation: Chen et al., "Learning by Cheating", CoRL 2019).
+//!
+//! - **Lanes.** The lanes run along the room axis nearest the body's 135 / 315 degree
+//!   diagonal (the body is held at 45 degrees to the walls, so this is one room axis for the
+//!   whole search and a function of the body frame), spaced `2 r` apart, lane `k` at
+//!   `r + 2 r k` from the wall (and no nearer a wall than `wall_m`). Cell `c` belongs to lane
+//!   `floor(n_c / 2r)`.
+//! - **Which cell next.** Of the unexplored cells, the one of least cost: `|dt|`, plus
+//!   `lateral_weight |dn|`, plus `edge_weight` per lane between a cell's lane (if not the lane
+//!   in hand) and the nearer edge of the unexplored band, plus `reverse_cost_m` if it lies
+//!   behind the velocity along the lane. The edge term sweeps the band from one side; the
+//!   reverse term keeps the direction of travel (the measured velocity, which the observation
+//!   carries, is the only "memory").
+//! - **How.** Off the target's lane it steps across (braking into the lane); on it, it flies
+//!   toward the end of the contiguous run of unexplored cells at up to `v_diag` and brakes
+//!   into the run's end. The command then passes the hazard avoidance of the scripted search,
+//!   and the yaw is held at 45 degrees to the walls from the pose estimate.
+//!
+//! The view it reads is filled by [`watch`], given to [`crate::run_mission_watched`].
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+use std::sync::{Arc, Mutex};
+
+use scoutflow_local_planner::scripted::{AvoidanceParams, avoid};
+use scoutflow_local_planner::{LocalPolicy, toward};
+use scoutflow_map_manager::Task;
+use scoutflow_msg::{BodyVelocity, HAZARD_RAYS, LocalAction, Pose2, SEARCH_OBS_LEN};
+use scoutflow_vehicle::Limits;
+
+use crate::Watched;
+
+/// A room cell is 0.5 m.
+const CELL_M: f64 = 0.5;
+
+/// What the expert may read: the pose estimate and, while a room is searched, its rectangle
+/// and its unexplored explorable cells (world frame).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CoverView {
+    /// The pose estimate of this tick (`None` before the first).
+    pub pose: Option<Pose2>,
+    /// Lower-left and upper-right corners of the room being searched (`None`: no search).
+    pub room: Option<([f64; 2], [f64; 2])>,
+    /// Centres of that room's explorable cells the belief has not explored.
+    pub unexplored: Vec<[f64; 2]>,
+}
+
+/// Which state the expert reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CoverSource {
+    /// The pose estimate and the map manager's belief: what the vehicle knows.
+    Belief,
+    /// The true pose and the true coverage: what a teacher in simulation can know. With pose
+    /// noise (white, 0.1 m a tick) the belief marks cells explored that were never within the
+    /// view radius, and lanes steered by the estimate wander; the truth has neither.
+    Truth,
+}
+
+impl CoverSource {
+    /// `belief` or `truth`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CoverSource::Belief => "belief",
+            CoverSource::Truth => "truth",
+        }
+    }
+}
+
+/// Fills `view` from one tick of the mission (the watcher of [`crate::run_mission_watched`]),
+/// reading the state `source` names. The room is the map manager's search task in hand.
+pub fn watch(view: &Mutex<CoverView>, source: CoverSource, w: &Watched<'_>) {
+    let mut v = match view.lock() {
+        Ok(v) => v,
+        Err(p) => p.into_inner(),
+    };
+    v.pose = Some(match source {
+        CoverSource::Belief => *w.estimate,
+        CoverSource::Truth => w.truth,
+    });
+    v.unexplored.clear();
+    v.room = None;
+    let mm = w.map;
+    if let Task::Search { room } = *mm.task() {
+        let world = mm.world();
+        if let Some(r) = world.map().rooms.get(room) {
+            v.room = Some((r.min, r.max));
+            let explored = match source {
+                CoverSource::Belief => mm.belief(),
+                CoverSource::Truth => w.truth_explored,
+            };
+            v.unexplored.extend(
+                world
+                    .cells(room)
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, c)| c.explorable && !explored.is_explored(room, *i))
+                    .map(|(_, c)| c.center),
+            );
+        }
+    }
+}
+
+/// Tuning of [`CoverSearch`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoverParams {
+    /// The camera's view radius, metres: lanes `2 r` apart.
+    pub view_radius_m: f64,
+    /// The least distance from a lane to a wall, metres.
+    pub wall_m: f64,
+    /// Cost of a metre across the lanes, in metres along them.
+    pub lateral_weight: f64,
+    /// Cost per lane between a cell's lane and the nearer edge of the unexplored band, metres.
+    pub edge_weight: f64,
+    /// Cost of a cell behind the direction of travel along the lane, metres.
+    pub reverse_cost_m: f64,
+    /// Braking assumed into a lane or a run's end, m/s^2.
+    pub brake_mps2: f64,
+    /// Lateral error beyond which the vehicle steps across before flying on, metres.
+    pub step_band_m: f64,
+}
+
+impl CoverParams {
+    /// Defaults for a camera of `view_radius_m`.
+    pub fn for_view_radius(view_radius_m: f64) -> Self {
+        Self {
+            view_radius_m,
+            wall_m: 0.6,
+            lateral_weight: 1.0,
+            edge_weight: 0.5,
+            reverse_cost_m: 2.0,
+            brake_mps2: 0.5,
+            step_band_m: 0.3,
+        }
+    }
+}
+
+/// The privileged coverage expert (module docs).
+#[derive(Debug, Clone)]
+pub struct CoverSearch {
+    limits: Limits,
+    params: CoverParams,
+    avoidance: AvoidanceParams,
+    view: Arc<Mutex<CoverView>>,
+    goal: Option<BodyVelocity>,
+}
+
+/// `a` wrapped into [-pi/4, pi/4).
+fn wrap_quarter(a: f64) -> f64 {
+    (a + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4
+}
+
+impl CoverSearch {
+    /// An expert reading `view` (which [`watch`] fills), default tuning for `view_radius_m`.
+    pub fn new(limits: Limits, view_radius_m: f64, view: Arc<Mutex<CoverView>>) -> Self {
+        Self::with_params(limits, CoverParams::for_view_radius(view_radius_m), view)
+    }
+
+    /// An expert with its own tuning.
+    pub fn with_params(limits: Limits, params: CoverParams, view: Arc<Mutex<CoverView>>) -> Self {
+        Self {
+            limits,
+            params,
+            avoidance: AvoidanceParams {
+                brake_mps2: params.brake_mps2,
+                ..AvoidanceParams::default()
+            },
+            view,
+            goal: None,
+        }
+    }
+
+    /// The velocity goal (body frame, before avoidance) and yaw rate for this view and measured
+    /// body velocity; `None` when nothing is left to search or nothing is known yet.
+    fn plan(&self, view: &CoverView, vel_body: [f64; 2]) -> Option<([f64; 2], f64)> {
+        let pose = view.pose?;
+        let yaw_rate = (-1.2 * wrap_quarter(pose.yaw_rad - FRAC_PI_4)).clamp(
+            -self.limits.max_yaw_rate_radps,
+            self.limits.max_yaw_rate_radps,
+        );
+        let (min, max) = view.room?;
+        if view.unexplored.is_empty() {
+            return Some(([0.0, 0.0], yaw_rate));
+        }
+        let p = &self.params;
+        let r = p.view_radius_m;
+        // Lanes along the room axis nearest the body's 135-degree direction.
+        let a = pose.yaw_rad + 3.0 * FRAC_PI_4;
+        let along_x = a.cos().abs() >= a.sin().abs();
+        // (t, n): along and across the lanes.
+        let split = |v: [f64; 2]| if along_x { (v[0], v[1]) } else { (v[1], v[0]) };
+        let join = |t: f64, n: f64| if along_x { [t, n] } else { [n, t] };
+        let (t0, n0) = split(min);
+        let (t1, n1) = split(max);
+        let (tv, nv) = split(pose.position());
+        let (vt, _) = split(pose.rotate_to_world(vel_body));
+        let lanes = (((n1 - n0) / (2.0 * r)) - 1e-9).ceil().max(1.0) as usize;
+        let slots = (((t1 - t0) / CELL_M) - 1e-9).ceil().max(1.0) as usize;
+        let (n_lo, n_hi) = (n0 + p.wall_m, (n1 - p.wall_m).max(n0 + p.wall_m));
+        let (t_lo, t_hi) = (t0 + p.wall_m, (t1 - p.wall_m).max(t0 + p.wall_m));
+        let lane_n = |k: usize| (n0 + r + 2.0 * r * k as f64).clamp(n_lo, n_hi);
+        let slot_t = |j: usize| (t0 + (j as f64 + 0.5) * CELL_M).clamp(t_lo, t_hi);
+        let mut grid = vec![false; lanes * slots];
+        for c in &view.unexplored {
+            let (tc, nc) = split(*c);
+            let k = (((nc - n0) / (2.0 * r)).floor().max(0.0) as usize).min(lanes - 1);
+            let j = (((tc - t0) / CELL_M).floor().max(0.0) as usize).min(slots - 1);
+            grid[k * slots + j] = true;
+        }
+        let occupied = |k: usize| (0..slots).any(|j| grid[k * slots + j]);
+        let kmin = (0..lanes).find(|&k| occupied(k))?;
+        let kmax = (0..lanes).rev().find(|&k| occupied(k))?;
+        let mut best: Option<(f64, usize, usize)> = None;
+        for k in kmin..=kmax {
+            let dn = (lane_n(k) - nv).abs();
+            // The edge term only ranks lanes to move to, never the lane in hand.
+            let edge = if dn < r {
+                0.0
+            } else {
+                (k - kmin).min(kmax - k) as f64
+            };
+            for j in (0..slots).filter(|&j| grid[k * slots + j]) {
+                let dt = slot_t(j) - tv;
+                let reverse = dn < r && vt.abs() > 0.15 && dt * vt < 0.0;
+                let cost = dt.abs()
+                    + p.lateral_weight * dn
+                    + p.edge_weight * edge
+                    + if reverse { p.reverse_cost_m } else { 0.0 };
+                if best.is_none_or(|(c, _, _)| cost < c - 1e-9) {
+                    best = Some((cost, k, j));
+                }
+            }
+        }
+        let (_, k, j) = best?;
+        let vmax = self.limits.max_vel_xy_mps * std::f64::consts::SQRT_2;
+        let brake = |d: f64| (2.0 * p.brake_mps2 * d.abs()).sqrt().min(vmax) * d.signum();
+        let e_n = lane_n(k) - nv;
+        let (v_t, v_n) = if e_n.abs() > p.step_band_m {
+            // Step across to the target's lane, drifting toward its slot.
+            ((1.0 * (slot_t(j) - tv)).clamp(-0.3, 0.3), brake(e_n))
+        } else {
+            // Fly the lane to the end of the run of unexplored cells the target begins.
+            let dir: isize = if slot_t(j) >= tv { 1 } else { -1 };
+            let mut end = j as isize;
+            while (0..slots as isize).contains(&(end + dir))
+                && grid[k * slots + (end + dir) as usize]
+            {
+                end += dir;
+            }
+            (
+                brake(slot_t(end as usize) - tv),
+                (2.0 * e_n).clamp(-0.35, 0.35),
+            )
+        };
+        let mut body = pose.rotate_to_body(join(v_t, v_n));
+        let m = body[0].abs().max(body[1].abs());
+        if m > self.limits.max_vel_xy_mps {
+            let s = self.limits.max_vel_xy_mps / m;
+            body = [body[0] * s, body[1] * s];
+        }
+        Some((body, yaw_rate))
+    }
+}
+
+impl LocalPolicy for CoverSearch {
+    fn name(&self) -> String {
+        format!("cover-search(r={})", self.params.view_radius_m)
+    }
+
+    fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
+        let vel = if obs.len() == SEARCH_OBS_LEN {
+            [f64::from(obs[44]), f64::from(obs[45])]
+        } else {
+            [setpoint.vx_mps, setpoint.vy_mps]
+        };
+        let planned = {
+            let view = match self.view.lock() {
+                Ok(v) => v,
+                Err(p) => p.into_inner(),
+            };
+            self.plan(&view, vel)
+        };
+        let goal = match planned {
+            Some((v, yaw_rate)) => {
+                let v = if obs.len() >= HAZARD_RAYS {
+                    avoid(v, &obs[..HAZARD_RAYS], &self.avoidance)
+                } else {
+                    v
+                };
+                self.limits.clamp(BodyVelocity::new(v[0], v[1], yaw_rate))
+            }
+            None => BodyVelocity::default(),
+        };
+        self.goal = Some(goal);
+        toward(setpoint, &goal)
+    }
+
+    fn reset(&mut self) {
+        self.goal = None;
+    }
+
+    fn goal(&self) -> Option<BodyVelocity> {
+        self.goal
+    }
+}
