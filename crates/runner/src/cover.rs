@@ -13,9 +13,10 @@
 //!
 //! - **Lanes.** The lanes run along the room axis nearest the body's 135 / 315 degree
 //!   diagonal (the body is held at 45 degrees to the walls, so this is one room axis for the
-//!   whole search and a function of the body frame), spaced `2 r` apart, lane `k` at
-//!   `r + 2 r k` from the wall (and no nearer a wall than `wall_m`). Cell `c` belongs to lane
-//!   `floor(n_c / 2r)`.
+//!   whole search and a function of the body frame). The outer lanes keep `wall_m` from the
+//!   walls, and `ceil(width / 2 r)` lanes spread evenly between them, so no two are more than
+//!   `2 r` apart and the lanes are the same seen from either wall. A cell belongs to the
+//!   nearest lane.
 //! - **Which cell next.** Of the unexplored cells, the one of least cost: `|dt|`, plus
 //!   `lateral_weight |dn|`, plus `edge_weight` per lane between a cell's lane (if not the lane
 //!   in hand) and the nearer edge of the unexplored band, plus `reverse_cost_m` if it lies
@@ -24,8 +25,8 @@
 //!   carries, is the only "memory").
 //! - **How.** Off the target's lane it steps across (braking into the lane); on it, it flies
 //!   toward the end of the contiguous run of unexplored cells at up to `v_diag` and brakes
-//!   into the run's end. The command then passes the hazard avoidance of the scripted search,
-//!   and the yaw is held at 45 degrees to the walls from the pose estimate.
+//!   into the run's end. The command then passes the hazard avoidance of the scripted search
+//!   (on rays cast from the pose it reads), and the yaw is held at 45 degrees to the walls.
 //!
 //! The view it reads is filled by [`watch`], given to [`crate::run_mission_watched`].
 
@@ -42,6 +43,8 @@ use crate::Watched;
 
 /// A room cell is 0.5 m.
 const CELL_M: f64 = 0.5;
+/// How much nearer than the view radius a cell's target point must be, metres.
+const REACH_SLACK_M: f64 = 0.02;
 
 /// What the expert may read: the pose estimate and, while a room is searched, its rectangle
 /// and its unexplored explorable cells (world frame).
@@ -53,6 +56,9 @@ pub struct CoverView {
     pub room: Option<([f64; 2], [f64; 2])>,
     /// Centres of that room's explorable cells the belief has not explored.
     pub unexplored: Vec<[f64; 2]>,
+    /// The 36 hazard rays from that pose (SPEC.md order and clip): what the avoidance reads.
+    /// Empty: the observation's rays.
+    pub hazards: Vec<f32>,
 }
 
 /// Which state the expert reads.
@@ -83,13 +89,17 @@ pub fn watch(view: &Mutex<CoverView>, source: CoverSource, w: &Watched<'_>) {
         Ok(v) => v,
         Err(p) => p.into_inner(),
     };
-    v.pose = Some(match source {
+    let pose = match source {
         CoverSource::Belief => *w.estimate,
         CoverSource::Truth => w.truth,
-    });
+    };
+    v.pose = Some(pose);
     v.unexplored.clear();
     v.room = None;
     let mm = w.map;
+    let world = mm.world();
+    v.hazards.resize(HAZARD_RAYS, 0.0);
+    world.hazard_rays(&pose, &[], world.config().search_ray_max_m, &mut v.hazards);
     if let Task::Search { room } = *mm.task() {
         let world = mm.world();
         if let Some(r) = world.map().rooms.get(room) {
@@ -127,6 +137,12 @@ pub struct CoverParams {
     pub brake_mps2: f64,
     /// Lateral error beyond which the vehicle steps across before flying on, metres.
     pub step_band_m: f64,
+    /// How far the vehicle's velocity lags its setpoint, seconds: braking and the avoidance
+    /// count the distance flown meanwhile.
+    pub lag_s: f64,
+    /// The hazard avoidance's safe distance, metres: below `wall_m`, so that the lanes along
+    /// the walls are not pushed off by it.
+    pub d_safe_m: f64,
 }
 
 impl CoverParams {
@@ -140,6 +156,8 @@ impl CoverParams {
             reverse_cost_m: 2.0,
             brake_mps2: 0.5,
             step_band_m: 0.3,
+            d_safe_m: 0.5,
+            lag_s: 0.4,
         }
     }
 }
@@ -171,6 +189,7 @@ impl CoverSearch {
             limits,
             params,
             avoidance: AvoidanceParams {
+                d_safe_m: params.d_safe_m,
                 brake_mps2: params.brake_mps2,
                 ..AvoidanceParams::default()
             },
@@ -202,33 +221,64 @@ impl CoverSearch {
         let (t0, n0) = split(min);
         let (t1, n1) = split(max);
         let (tv, nv) = split(pose.position());
-        let (vt, _) = split(pose.rotate_to_world(vel_body));
-        let lanes = (((n1 - n0) / (2.0 * r)) - 1e-9).ceil().max(1.0) as usize;
+        let (vt, vn) = split(pose.rotate_to_world(vel_body));
         let slots = (((t1 - t0) / CELL_M) - 1e-9).ceil().max(1.0) as usize;
         let (n_lo, n_hi) = (n0 + p.wall_m, (n1 - p.wall_m).max(n0 + p.wall_m));
         let (t_lo, t_hi) = (t0 + p.wall_m, (t1 - p.wall_m).max(t0 + p.wall_m));
-        let lane_n = |k: usize| (n0 + r + 2.0 * r * k as f64).clamp(n_lo, n_hi);
+        let lanes = (((n_hi - n_lo) / (2.0 * r)) - 1e-9).ceil().max(0.0) as usize + 1;
+        // The lanes spread evenly from one wall's lane to the other's: no further apart than
+        // 2 r, and the same seen from either wall (the body frame does not say which is which).
+        let spacing = if lanes > 1 {
+            (n_hi - n_lo) / (lanes - 1) as f64
+        } else {
+            0.0
+        };
+        let lane_n = |k: usize| {
+            if lanes > 1 {
+                n_lo + spacing * k as f64
+            } else {
+                0.5 * (n0 + n1)
+            }
+        };
         let slot_t = |j: usize| (t0 + (j as f64 + 0.5) * CELL_M).clamp(t_lo, t_hi);
         let mut grid = vec![false; lanes * slots];
+        let mut aim: Vec<f64> = (0..lanes * slots).map(|i| lane_n(i / slots)).collect();
         for c in &view.unexplored {
             let (tc, nc) = split(*c);
-            let k = (((nc - n0) / (2.0 * r)).floor().max(0.0) as usize).min(lanes - 1);
+            // A cell that no point `wall_m` clear of the walls sees (a corner cell, for a
+            // small camera) is left alone: flying at it would not explore it.
+            if (tc - tc.clamp(t_lo, t_hi)).hypot(nc - nc.clamp(n_lo, n_hi)) > r - REACH_SLACK_M {
+                continue;
+            }
+            let k = if spacing > 0.0 {
+                (((nc - n_lo) / spacing).round().max(0.0) as usize).min(lanes - 1)
+            } else {
+                0
+            };
             let j = (((tc - t0) / CELL_M).floor().max(0.0) as usize).min(slots - 1);
             grid[k * slots + j] = true;
+            // Where across the lanes to be to see it: on its lane, unless the lane's point
+            // beside it is too far (a cell between lanes at a lane's end), then nearer it.
+            let lane = lane_n(k);
+            if (tc - slot_t(j)).hypot(nc - lane) > r - REACH_SLACK_M {
+                aim[k * slots + j] = nc.clamp(n_lo, n_hi);
+            }
         }
         let occupied = |k: usize| (0..slots).any(|j| grid[k * slots + j]);
-        let kmin = (0..lanes).find(|&k| occupied(k))?;
-        let kmax = (0..lanes).rev().find(|&k| occupied(k))?;
+        // Nothing left that a point clear of the walls sees: hold still (the avoidance still
+        // keeps the vehicle off the walls).
+        let hold = Some(([0.0, 0.0], yaw_rate));
+        let Some(kmin) = (0..lanes).find(|&k| occupied(k)) else {
+            return hold;
+        };
+        let kmax = (0..lanes).rev().find(|&k| occupied(k)).unwrap_or(kmin);
         let mut best: Option<(f64, usize, usize)> = None;
         for k in kmin..=kmax {
-            let dn = (lane_n(k) - nv).abs();
-            // The edge term only ranks lanes to move to, never the lane in hand.
-            let edge = if dn < r {
-                0.0
-            } else {
-                (k - kmin).min(kmax - k) as f64
-            };
+            let edge = (k - kmin).min(kmax - k) as f64;
             for j in (0..slots).filter(|&j| grid[k * slots + j]) {
+                let dn = (aim[k * slots + j] - nv).abs();
+                // The edge term only ranks lanes to move to, never the lane in hand.
+                let edge = if dn < r { 0.0 } else { edge };
                 let dt = slot_t(j) - tv;
                 let reverse = dn < r && vt.abs() > 0.15 && dt * vt < 0.0;
                 let cost = dt.abs()
@@ -240,13 +290,20 @@ impl CoverSearch {
                 }
             }
         }
-        let (_, k, j) = best?;
+        let Some((_, k, j)) = best else {
+            return hold;
+        };
         let vmax = self.limits.max_vel_xy_mps * std::f64::consts::SQRT_2;
-        let brake = |d: f64| (2.0 * p.brake_mps2 * d.abs()).sqrt().min(vmax) * d.signum();
-        let e_n = lane_n(k) - nv;
+        // The speed toward a point `d` ahead that still stops there, given that the vehicle
+        // lags the setpoint by `lag_s` at its speed `w` along the same axis.
+        let brake = |d: f64, w: f64| {
+            let left = (d.abs() - (w * d.signum()).max(0.0) * p.lag_s).max(0.0);
+            (2.0 * p.brake_mps2 * left).sqrt().min(vmax) * d.signum()
+        };
+        let e_n = aim[k * slots + j] - nv;
         let (v_t, v_n) = if e_n.abs() > p.step_band_m {
             // Step across to the target's lane, drifting toward its slot.
-            ((1.0 * (slot_t(j) - tv)).clamp(-0.3, 0.3), brake(e_n))
+            ((1.0 * (slot_t(j) - tv)).clamp(-0.3, 0.3), brake(e_n, vn))
         } else {
             // Fly the lane to the end of the run of unexplored cells the target begins.
             let dir: isize = if slot_t(j) >= tv { 1 } else { -1 };
@@ -257,7 +314,7 @@ impl CoverSearch {
                 end += dir;
             }
             (
-                brake(slot_t(end as usize) - tv),
+                brake(slot_t(end as usize) - tv, vt),
                 (2.0 * e_n).clamp(-0.35, 0.35),
             )
         };
@@ -282,19 +339,36 @@ impl LocalPolicy for CoverSearch {
         } else {
             [setpoint.vx_mps, setpoint.vy_mps]
         };
-        let planned = {
+        let (planned, hazards) = {
             let view = match self.view.lock() {
                 Ok(v) => v,
                 Err(p) => p.into_inner(),
             };
-            self.plan(&view, vel)
+            let hazards = if view.hazards.len() == HAZARD_RAYS {
+                view.hazards.clone()
+            } else {
+                obs.get(..HAZARD_RAYS)
+                    .map(<[f32]>::to_vec)
+                    .unwrap_or_default()
+            };
+            (self.plan(&view, vel), hazards)
         };
         let goal = match planned {
             Some((v, yaw_rate)) => {
-                let v = if obs.len() >= HAZARD_RAYS {
-                    avoid(v, &obs[..HAZARD_RAYS], &self.avoidance)
-                } else {
+                let v = if hazards.is_empty() {
                     v
+                } else {
+                    // The rays as they will read once the lag is flown out.
+                    let ahead: Vec<f32> = hazards
+                        .iter()
+                        .enumerate()
+                        .map(|(i, h)| {
+                            let a = i as f64 * std::f64::consts::TAU / hazards.len() as f64;
+                            let closing = (vel[0] * a.cos() + vel[1] * a.sin()).max(0.0);
+                            h - (closing * self.params.lag_s) as f32
+                        })
+                        .collect();
+                    avoid(v, &ahead, &self.avoidance)
                 };
                 self.limits.clamp(BodyVelocity::new(v[0], v[1], yaw_rate))
             }

@@ -146,8 +146,10 @@ def build_model(mean, std, hidden: List[int], obs_size: int, bearing: bool,
 
 
 def train(cfg: Dict[str, Any], obs, act, obs_size: int, bearing: bool, seed: int, log,
-          target: bool = False):
-    """Fits the MLP with per-row weights; returns (module, loss rows, steps, hyperparameters)."""
+          target: bool = False, init: Optional[str] = None):
+    """Fits the MLP with per-row weights; returns (module, loss rows, steps, hyperparameters).
+    With ``init`` (an earlier policy file of the same config) the net starts from its weights
+    and keeps its normalisation: a DAgger round's fine-tuning."""
     import numpy as np
     import torch
 
@@ -169,6 +171,10 @@ def train(cfg: Dict[str, Any], obs, act, obs_size: int, bearing: bool, seed: int
     period = ray_periods(cfg) or None
     model = build_model(mean, std, hidden, obs_size, bearing, target, step_gain, period)
     model.ray_period_m = period
+    if init:
+        from .memory import weights_of_onnx
+
+        model.load_state_dict(weights_of_onnx(init, model.state_dict()))
     x = torch.from_numpy(obs)
     scale = TARGET_SCALE if target else ACTION_SCALE
     y = torch.from_numpy(np.clip(act / scale, -1.0, 1.0).astype(np.float32))
@@ -211,7 +217,8 @@ def train(cfg: Dict[str, Any], obs, act, obs_size: int, bearing: bool, seed: int
              "bearing_sin_cos": bearing,
              **({"ray_period_m": period} if period else {}),
              "label": "target" if target else "action",
-             **({"step_gain": step_gain} if target else {})}
+             **({"step_gain": step_gain} if target else {}),
+             **({"init": init} if init else {})}
     return model.eval(), rows, steps, hyper
 
 
@@ -223,9 +230,9 @@ def parse_args(argv: Optional[List[str]]) -> argparse.Namespace:
     p.add_argument("--epochs", type=int, help="override [train] epochs")
     p.add_argument("--evaluation", help="a JSON file of Rust evaluation figures for the sidecar")
     p.add_argument("--weights", help="also write the MLP as JSON here (for dart_collect_dagger)")
-    p.add_argument("--init", help="[policy] memory: start from the weights of this recurrent "
-                   "policy file (NAME.onnx of an earlier run; a DAgger round's fine-tuning), "
-                   "not from a random net")
+    p.add_argument("--init", help="start from the weights (and, for an MLP, the "
+                   "normalisation) of this policy file of the same config (NAME.onnx of an "
+                   "earlier run; a DAgger round's fine-tuning), not from a random net")
     return p.parse_args(argv)
 
 
@@ -357,7 +364,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                 init=args.init)
         else:
             model, rows, steps, hyper = train(cfg, obs, act, obs_size, bearing, seed,
-                                              lambda m: print(m, flush=True), target)
+                                              lambda m: print(m, flush=True), target,
+                                              init=args.init)
     except ImitateError as e:
         print(f"error: {args.config}: {e}", file=sys.stderr)
         return 2

@@ -251,7 +251,8 @@ def weights_of_onnx(path: str, like: Dict[str, Any]) -> Dict[str, Any]:
     out = {}
     for name, want in like.items():
         if name not in init:
-            raise ImitateError(f"--init {path}: no `{name}`; not a recurrent imitate2 policy")
+            raise ImitateError(f"--init {path}: no `{name}`; not an imitate2 policy of "
+                               "this config's kind (recurrent or not)")
         if tuple(init[name].shape) != tuple(want.shape):
             raise ImitateError(f"--init {path}: `{name}` is {tuple(init[name].shape)}, the "
                                f"config's net has {tuple(want.shape)}")
