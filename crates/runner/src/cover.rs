@@ -13,10 +13,10 @@
 //!
 //! - **Lanes.** The lanes run along the room axis nearest the body's 135 / 315 degree
 //!   diagonal (the body is held at 45 degrees to the walls, so this is one room axis for the
-//!   whole search and a function of the body frame). The outer lanes keep `wall_m` from the
-//!   walls, and `ceil(width / 2 r)` lanes spread evenly between them, so no two are more than
-//!   `2 r` apart and the lanes are the same seen from either wall. A cell belongs to the
-//!   nearest lane.
+//!   whole search and a function of the body frame). They lie `r + 2 r k` from each wall
+//!   ([`lane_positions`]), meeting in the middle, so that each sees whole columns of cells and
+//!   they are the same seen from either wall; the outer ones keep `wall_m` from the walls. A
+//!   cell belongs to the nearest lane.
 //! - **Which cell next.** Of the unexplored cells, the one of least cost: `|dt|`, plus
 //!   `lateral_weight |dn|`, plus `edge_weight` per lane between a cell's lane (if not the lane
 //!   in hand) and the nearer edge of the unexplored band, plus `reverse_cost_m` if it lies
@@ -177,6 +177,52 @@ fn wrap_quarter(a: f64) -> f64 {
     (a + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4
 }
 
+/// Where the lanes run across a room spanning `[n0, n1]`, ascending: `r + 2 r k` from each wall
+/// (so each lane sees whole columns of cells, `2 r` wide, and the lanes are the same seen from
+/// either wall, which the body frame cannot tell apart), meeting in the middle, and never nearer
+/// a wall than `wall_m`.
+pub fn lane_positions(n0: f64, n1: f64, r: f64, wall_m: f64) -> Vec<f64> {
+    let (lo, hi) = (n0 + wall_m, (n1 - wall_m).max(n0 + wall_m));
+    let mid = 0.5 * (n0 + n1);
+    let mut out = Vec::new();
+    let mut k = 0.0;
+    while n0 + r + 2.0 * r * k <= mid + 1e-9 {
+        out.push(n0 + r + 2.0 * r * k);
+        out.push(n1 - r - 2.0 * r * k);
+        k += 1.0;
+    }
+    if out.is_empty() {
+        out.push(mid);
+    }
+    let mut out: Vec<f64> = out.into_iter().map(|n| n.clamp(lo, hi)).collect();
+    out.sort_by(f64::total_cmp);
+    out.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
+    // The middle may be left with two lanes that see the same cells, or with a gap wider than
+    // 2 r (a room whose width is not a multiple of 2 r): close the gap with a lane between.
+    let mut filled = Vec::with_capacity(out.len() + 1);
+    for w in out.windows(2) {
+        filled.push(w[0]);
+        if w[1] - w[0] > 2.0 * r + 1e-9 {
+            filled.push(0.5 * (w[0] + w[1]));
+        }
+    }
+    if let Some(last) = out.last() {
+        filled.push(*last);
+    }
+    filled
+}
+
+/// Index of the value of `xs` (not empty) nearest `x`.
+fn nearest(xs: &[f64], x: f64) -> usize {
+    let mut best = 0;
+    for (i, v) in xs.iter().enumerate() {
+        if (v - x).abs() < (xs[best] - x).abs() {
+            best = i;
+        }
+    }
+    best
+}
+
 impl CoverSearch {
     /// An expert reading `view` (which [`watch`] fills), default tuning for `view_radius_m`.
     pub fn new(limits: Limits, view_radius_m: f64, view: Arc<Mutex<CoverView>>) -> Self {
@@ -225,21 +271,9 @@ impl CoverSearch {
         let slots = (((t1 - t0) / CELL_M) - 1e-9).ceil().max(1.0) as usize;
         let (n_lo, n_hi) = (n0 + p.wall_m, (n1 - p.wall_m).max(n0 + p.wall_m));
         let (t_lo, t_hi) = (t0 + p.wall_m, (t1 - p.wall_m).max(t0 + p.wall_m));
-        let lanes = (((n_hi - n_lo) / (2.0 * r)) - 1e-9).ceil().max(0.0) as usize + 1;
-        // The lanes spread evenly from one wall's lane to the other's: no further apart than
-        // 2 r, and the same seen from either wall (the body frame does not say which is which).
-        let spacing = if lanes > 1 {
-            (n_hi - n_lo) / (lanes - 1) as f64
-        } else {
-            0.0
-        };
-        let lane_n = |k: usize| {
-            if lanes > 1 {
-                n_lo + spacing * k as f64
-            } else {
-                0.5 * (n0 + n1)
-            }
-        };
+        let lane_set = lane_positions(n0, n1, r, p.wall_m);
+        let lanes = lane_set.len();
+        let lane_n = |k: usize| lane_set[k];
         let slot_t = |j: usize| (t0 + (j as f64 + 0.5) * CELL_M).clamp(t_lo, t_hi);
         let mut grid = vec![false; lanes * slots];
         let mut aim: Vec<f64> = (0..lanes * slots).map(|i| lane_n(i / slots)).collect();
@@ -250,11 +284,7 @@ impl CoverSearch {
             if (tc - tc.clamp(t_lo, t_hi)).hypot(nc - nc.clamp(n_lo, n_hi)) > r - REACH_SLACK_M {
                 continue;
             }
-            let k = if spacing > 0.0 {
-                (((nc - n_lo) / spacing).round().max(0.0) as usize).min(lanes - 1)
-            } else {
-                0
-            };
+            let k = nearest(&lane_set, nc);
             let j = (((tc - t0) / CELL_M).floor().max(0.0) as usize).min(slots - 1);
             grid[k * slots + j] = true;
             // Where across the lanes to be to see it: on its lane, unless the lane's point
@@ -384,5 +414,44 @@ impl LocalPolicy for CoverSearch {
 
     fn goal(&self) -> Option<BodyVelocity> {
         self.goal
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::lane_positions;
+
+    fn close(a: &[f64], b: &[f64]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9)
+    }
+
+    #[test]
+    fn lanes_see_whole_columns_and_mirror() {
+        // 10 m, r = 0.5: 0.5, 1.5, ..., 9.5, the outer two held 0.6 m off the walls.
+        let l = lane_positions(0.0, 10.0, 0.5, 0.6);
+        let mut want: Vec<f64> = (0..10).map(|k| 0.5 + k as f64).collect();
+        want[0] = 0.6;
+        want[9] = 9.4;
+        assert!(close(&l, &want), "{l:?}");
+        // 7.5 m: from each wall 0.5, 1.5, 2.5, 3.5; the middle pair is 0.5 m apart.
+        let l = lane_positions(0.0, 7.5, 0.5, 0.6);
+        assert!(
+            close(&l, &[0.6, 1.5, 2.5, 3.5, 4.0, 5.0, 6.0, 6.9]),
+            "{l:?}"
+        );
+        // Mirrored room, mirrored lanes; no gap wider than 2 r, for every width on the grid.
+        for half in 4..=20 {
+            for r in [0.5, 1.0] {
+                let w = 0.5 * half as f64;
+                let l = lane_positions(2.0, 2.0 + w, r, 0.6);
+                let m: Vec<f64> = l.iter().rev().map(|n| 4.0 + w - n).collect();
+                assert!(close(&l, &m), "{w} {r}: {l:?}");
+                assert!(
+                    l.windows(2).all(|p| p[1] - p[0] <= 2.0 * r + 1e-9),
+                    "{w} {r}: {l:?}"
+                );
+                assert!(l[0] - 2.0 <= r + 0.1 + 1e-9, "{w} {r}: {l:?}");
+            }
+        }
     }
 }
