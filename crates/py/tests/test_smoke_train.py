@@ -305,6 +305,46 @@ def test_imitate2_ray_period_features_live_in_the_graph(tmp_path):
     assert sess.get_inputs()[0].shape[1] == 47
 
 
+def test_imitate2_mlp_starts_from_an_earlier_policy_file(tmp_path, capsys):
+    # A DAgger round of a memoryless policy (search-iris-cover) fine-tunes the last round's
+    # policy file: its weights and its normalisation.
+    import onnx
+    from onnx import numpy_helper
+
+    from scoutflow import imitate2
+
+    prefix = str(tmp_path / "data" / "dart")
+    os.makedirs(os.path.dirname(prefix))
+    write_dart_dataset(prefix)
+    first, second = tmp_path / "first", tmp_path / "second"
+    cfg = write_imitate2_config(tmp_path, prefix, "[1.0, 2.0]")
+    assert imitate2.main([cfg, "--out-dir", str(first)]) == 0
+    assert imitate2.main([cfg, "--out-dir", str(second), "--init",
+                          str(first / "tiny-lanes.onnx")]) == 0
+    docs = []
+    for d in (first, second):
+        with open(d / "tiny-lanes.json", encoding="utf-8") as f:
+            docs.append(json.load(f))
+    assert docs[1]["training"]["hyperparameters"]["init"] == str(first / "tiny-lanes.onnx")
+    assert docs[1]["training"]["final_train_mse"] < docs[0]["training"]["final_train_mse"]
+
+    def init(d):
+        graph = onnx.load(str(d / "tiny-lanes.onnx")).graph
+        return {i.name: numpy_helper.to_array(i) for i in graph.initializer}
+
+    a, b = init(first), init(second)
+    np.testing.assert_array_equal(a["normalizer.mean"], b["normalizer.mean"])
+    assert np.max(np.abs(a["net.0.weight"] - b["net.0.weight"])) > 0.0
+    # A net of another input width (one ray period, not two) is refused by name.
+    other = tmp_path / "other"
+    other.mkdir()
+    rc = imitate2.main([write_imitate2_config(other, prefix, "1.0"), "--out-dir",
+                        str(tmp_path / "third"), "--init", str(first / "tiny-lanes.onnx")])
+    assert rc == 2
+    assert "`net.0.weight` is (8, 191), the config's net has (8, 119)" in capsys.readouterr().err
+    assert not (tmp_path / "third").exists()
+
+
 def test_imitate2_refuses_a_ray_period_that_is_not_a_length(tmp_path, capsys):
     from scoutflow import imitate2
 
