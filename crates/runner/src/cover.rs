@@ -245,7 +245,8 @@ impl CoverSearch {
     }
 
     /// The velocity goal (body frame, before avoidance) and yaw rate for this view and measured
-    /// body velocity; `None` when nothing is left to search or nothing is known yet.
+    /// body velocity: zero speed when nothing is left that it can see; `None` before there is
+    /// a pose and a room to search.
     fn plan(&self, view: &CoverView, vel_body: [f64; 2]) -> Option<([f64; 2], f64)> {
         let pose = view.pose?;
         let yaw_rate = (-1.2 * wrap_quarter(pose.yaw_rad - FRAC_PI_4)).clamp(
