@@ -22,17 +22,15 @@
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use scoutflow_local_planner::recording::{ActionNoise, RecordBuffer};
 use scoutflow_local_planner::scripted::ScriptedTransit;
-use scoutflow_local_planner::{LocalPlanner, LocalPolicy, MAX_ACTION};
+use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
-use scoutflow_msg::{BodyVelocity, LocalAction};
 use scoutflow_policy::OnnxLocalPolicy;
 use scoutflow_runner::cover::{CoverSearch, CoverSource, CoverView, watch};
 use scoutflow_runner::dataset::{
-    Label, TargetRecorder, collect_parallel, draw_episodes_with, episode_config, write_dataset,
+    DaggerRecorder, Label, TargetRecorder, collect_parallel, draw_episodes_with, episode_config,
+    write_and_report,
 };
 use scoutflow_runner::{Goal, run_mission_watched};
 
@@ -44,50 +42,6 @@ fn arg<T: std::str::FromStr>(args: &[String], i: usize, default: T) -> Result<T,
         Some(s) => s
             .parse()
             .map_err(|_| format!("argument {i} ({s:?}) is not valid")),
-    }
-}
-
-/// The learner flies (or, with probability beta, the expert); the expert's goal is recorded.
-struct Dagger {
-    learner: OnnxLocalPolicy,
-    expert: CoverSearch,
-    buffer: Arc<Mutex<RecordBuffer>>,
-    beta: f64,
-    rng: ChaCha8Rng,
-}
-
-impl LocalPolicy for Dagger {
-    fn name(&self) -> String {
-        "dagger".into()
-    }
-
-    fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
-        let clean = self.expert.act(obs, setpoint);
-        let goal = self.expert.goal().unwrap_or_default();
-        let label = LocalAction {
-            dvx_mps: goal.vx_mps as f32,
-            dvy_mps: goal.vy_mps as f32,
-            dyaw_rate_radps: goal.yaw_rate_radps as f32,
-        };
-        match self.buffer.lock() {
-            Ok(mut b) => b.push(obs, &label),
-            Err(p) => p.into_inner().push(obs, &label),
-        };
-        // The learner sees every step, so that a learner with memory keeps its state.
-        let a = self.learner.act(obs, setpoint);
-        if self.beta > 0.0 && self.rng.random_bool(self.beta.min(1.0)) {
-            return clean;
-        }
-        LocalAction {
-            dvx_mps: a.dvx_mps.clamp(-MAX_ACTION, MAX_ACTION),
-            dvy_mps: a.dvy_mps.clamp(-MAX_ACTION, MAX_ACTION),
-            dyaw_rate_radps: a.dyaw_rate_radps.clamp(-MAX_ACTION, MAX_ACTION),
-        }
-    }
-
-    fn reset(&mut self) {
-        self.expert.reset();
-        self.learner.reset();
     }
 }
 
@@ -163,13 +117,17 @@ fn main() -> Result<(), String> {
                 )
                 .with_goal(),
             ),
-            Some(l) => Box::new(Dagger {
-                learner: l.clone(),
-                expert,
-                buffer: buffer.clone(),
-                beta,
-                rng: ChaCha8Rng::seed_from_u64(ep.seed ^ 0xDA66_0000_0000_0003),
-            }),
+            Some(l) => Box::new(
+                DaggerRecorder::new(
+                    Box::new(l.clone()),
+                    Box::new(expert),
+                    cfg.limits,
+                    buffer.clone(),
+                    beta,
+                    ep.seed ^ 0xDA66_0000_0000_0003,
+                )
+                .with_goal(),
+            ),
         };
         let lp = LocalPlanner::new(
             cfg.limits,
@@ -205,10 +163,6 @@ fn main() -> Result<(), String> {
             args[1..].join(" ")
         ),
     );
-    write_dataset(&prefix, &collected.rows, &header).map_err(|e| e.to_string())?;
-    eprintln!(
-        "wrote {} rows from {} episodes ({:.1} % mean area, {} collisions) in {:.1} s",
-        header.rows, header.episodes, header.mean_area_pct, header.collisions, header.wall_time_s
-    );
+    write_and_report(&prefix, &collected, &header, "mean area")?;
     Ok(())
 }

@@ -24,20 +24,17 @@
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use scoutflow_local_planner::lanes::LaneSearch;
 use scoutflow_local_planner::recording::RecordBuffer;
 use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit};
-use scoutflow_local_planner::{LocalPlanner, LocalPolicy, MAX_ACTION, apply_action};
+use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
 use scoutflow_msg::{BodyVelocity, LocalAction};
 use scoutflow_policy::OnnxLocalPolicy;
 use scoutflow_runner::dataset::{
-    Label, collect_parallel, draw_episodes_with, episode_config, write_dataset,
+    DaggerRecorder, Label, collect_parallel, draw_episodes_with, episode_config, write_and_report,
 };
 use scoutflow_runner::{Goal, run_mission_with};
-use scoutflow_vehicle::Limits;
 use serde::Deserialize;
 
 const TIME_LIMIT_S: f64 = 180.0;
@@ -106,15 +103,23 @@ enum Learner {
     Onnx(Box<OnnxLocalPolicy>),
 }
 
-impl Learner {
+impl LocalPolicy for Learner {
+    fn name(&self) -> String {
+        "learner".into()
+    }
+
     /// Its action for `obs`; a policy with memory steps its state on every call.
-    fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> [f32; 3] {
+    fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
         match self {
-            Learner::Mlp(m) => m.act(obs),
-            Learner::Onnx(p) => {
-                let a = p.act(obs, setpoint);
-                [a.dvx_mps, a.dvy_mps, a.dyaw_rate_radps]
+            Learner::Mlp(m) => {
+                let a = m.act(obs);
+                LocalAction {
+                    dvx_mps: a[0],
+                    dvy_mps: a[1],
+                    dyaw_rate_radps: a[2],
+                }
             }
+            Learner::Onnx(p) => p.act(obs, setpoint),
         }
     }
 
@@ -122,61 +127,6 @@ impl Learner {
         if let Learner::Onnx(p) = self {
             p.reset();
         }
-    }
-}
-
-/// Flies the learner (or, with probability beta, the expert) and records the expert's target.
-struct Dagger {
-    learner: Learner,
-    expert: Box<dyn LocalPolicy>,
-    limits: Limits,
-    buffer: Arc<Mutex<RecordBuffer>>,
-    beta: f64,
-    rng: ChaCha8Rng,
-    goal_labels: bool,
-}
-
-impl LocalPolicy for Dagger {
-    fn name(&self) -> String {
-        "dagger".into()
-    }
-
-    fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
-        let clean = self.expert.act(obs, setpoint);
-        // The expert's goal where it has one (the lane search), else where its step leads.
-        let next = self
-            .expert
-            .goal()
-            .filter(|_| self.goal_labels)
-            .unwrap_or_else(|| apply_action(&self.limits, setpoint, &clean));
-        let label = LocalAction {
-            dvx_mps: next.vx_mps as f32,
-            dvy_mps: next.vy_mps as f32,
-            dyaw_rate_radps: next.yaw_rate_radps as f32,
-        };
-        match self.buffer.lock() {
-            Ok(mut b) => {
-                b.push(obs, &label);
-            }
-            Err(p) => {
-                p.into_inner().push(obs, &label);
-            }
-        }
-        // The learner sees every step, so that a learner with memory keeps its state.
-        let a = self.learner.act(obs, setpoint);
-        if self.beta > 0.0 && self.rng.random_bool(self.beta.min(1.0)) {
-            return clean;
-        }
-        LocalAction {
-            dvx_mps: a[0].clamp(-MAX_ACTION, MAX_ACTION),
-            dvy_mps: a[1].clamp(-MAX_ACTION, MAX_ACTION),
-            dyaw_rate_radps: a[2].clamp(-MAX_ACTION, MAX_ACTION),
-        }
-    }
-
-    fn reset(&mut self) {
-        self.expert.reset();
-        self.learner.reset();
     }
 }
 
@@ -249,18 +199,24 @@ fn main() -> Result<(), String> {
             None => Box::new(ScriptedSearch::new(cfg.limits)),
         };
         let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
-        let policy = Dagger {
-            learner: match (&mlp, &onnx) {
-                (Some(m), _) => Learner::Mlp(m.clone()),
-                (None, Some(p)) => Learner::Onnx(Box::new(p.clone())),
-                (None, None) => return Err("no learner".into()),
-            },
+        let learner = match (&mlp, &onnx) {
+            (Some(m), _) => Learner::Mlp(m.clone()),
+            (None, Some(p)) => Learner::Onnx(Box::new(p.clone())),
+            (None, None) => return Err("no learner".into()),
+        };
+        let policy = DaggerRecorder::new(
+            Box::new(learner),
             expert,
-            limits: cfg.limits,
-            buffer: buffer.clone(),
+            cfg.limits,
+            buffer.clone(),
             beta,
-            rng: ChaCha8Rng::seed_from_u64(ep.seed ^ 0xDA66_0000_0000_0003),
-            goal_labels: view_radius.is_some(),
+            ep.seed ^ 0xDA66_0000_0000_0003,
+        );
+        // The lane search's rows carry its goal, not where its clipped step leads.
+        let policy = if view_radius.is_some() {
+            policy.with_goal()
+        } else {
+            policy
         };
         let lp = LocalPlanner::new(
             cfg.limits,
@@ -288,10 +244,11 @@ fn main() -> Result<(), String> {
             args[1..].join(" ")
         ),
     );
-    write_dataset(&prefix, &collected.rows, &header).map_err(|e| e.to_string())?;
-    eprintln!(
-        "wrote {} rows from {} episodes (learner: {:.1} % mean area, {} collisions) in {:.1} s",
-        header.rows, header.episodes, header.mean_area_pct, header.collisions, header.wall_time_s
-    );
+    write_and_report(
+        &prefix,
+        &collected,
+        &header,
+        "mean area with the learner flying",
+    )?;
     Ok(())
 }

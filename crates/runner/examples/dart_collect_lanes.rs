@@ -21,7 +21,8 @@ use std::path::PathBuf;
 use scoutflow_map::load_map;
 use scoutflow_runner::Goal;
 use scoutflow_runner::dataset::{
-    Label, SearchExpert, collect_labelled_with, collect_parallel, draw_episodes_with, write_dataset,
+    Label, SearchExpert, collect_labelled_with, collect_parallel, draw_episodes_with,
+    write_and_report,
 };
 
 const TIME_LIMIT_S: f64 = 180.0;
@@ -104,10 +105,6 @@ fn main() -> Result<(), String> {
             args[1..].join(" ")
         ),
     );
-    write_dataset(&prefix, &collected.rows, &header).map_err(|e| e.to_string())?;
-    eprintln!(
-        "wrote {} rows from {} episodes ({:.1} % mean area, {} collisions) in {:.1} s",
-        header.rows, header.episodes, header.mean_area_pct, header.collisions, header.wall_time_s
-    );
+    write_and_report(&prefix, &collected, &header, "mean area")?;
     Ok(())
 }

@@ -16,7 +16,7 @@ use scoutflow_map::load_map;
 use scoutflow_runner::Goal;
 use scoutflow_runner::dataset::{
     Label, START_CLEARANCE_M, collect_labelled, collect_parallel, draw_transit_episodes,
-    write_dataset,
+    write_and_report,
 };
 
 const TIME_LIMIT_S: f64 = 120.0;
@@ -84,10 +84,6 @@ fn main() -> Result<(), String> {
             args[1..].join(" ")
         ),
     );
-    write_dataset(&prefix, &collected.rows, &header).map_err(|e| e.to_string())?;
-    eprintln!(
-        "wrote {} rows from {} episodes ({:.1} % reached, {} collisions) in {:.1} s",
-        header.rows, header.episodes, header.mean_area_pct, header.collisions, header.wall_time_s
-    );
+    write_and_report(&prefix, &collected, &header, "reached")?;
     Ok(())
 }

@@ -454,6 +454,91 @@ impl<P: scoutflow_local_planner::LocalPolicy> scoutflow_local_planner::LocalPoli
     }
 }
 
+/// A DAgger round's local policy (Ross et al. 2011): the *learner* flies; the *expert* sees
+/// every observation and its label is recorded ([`Label::Target`], or with
+/// [`DaggerRecorder::with_goal`] the expert's goal where it has one, [`Label::Goal`]); with
+/// probability `beta` per step (seeded ChaCha8) the expert's clean action flies instead. The
+/// learner acts on every step, so that a learner with memory keeps its state; its action is
+/// clipped to +-0.25.
+pub struct DaggerRecorder {
+    learner: Box<dyn scoutflow_local_planner::LocalPolicy>,
+    expert: Box<dyn scoutflow_local_planner::LocalPolicy>,
+    goal: bool,
+    limits: scoutflow_vehicle::Limits,
+    buffer: Arc<Mutex<RecordBuffer>>,
+    beta: f64,
+    rng: ChaCha8Rng,
+}
+
+impl DaggerRecorder {
+    /// The learner flies, the expert labels; `seed` drives the beta draws.
+    pub fn new(
+        learner: Box<dyn scoutflow_local_planner::LocalPolicy>,
+        expert: Box<dyn scoutflow_local_planner::LocalPolicy>,
+        limits: scoutflow_vehicle::Limits,
+        buffer: Arc<Mutex<RecordBuffer>>,
+        beta: f64,
+        seed: u64,
+    ) -> Self {
+        Self {
+            learner,
+            expert,
+            goal: false,
+            limits,
+            buffer,
+            beta,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    /// Records the expert's goal where it has one ([`Label::Goal`]).
+    pub fn with_goal(mut self) -> Self {
+        self.goal = true;
+        self
+    }
+}
+
+impl scoutflow_local_planner::LocalPolicy for DaggerRecorder {
+    fn name(&self) -> String {
+        "dagger".into()
+    }
+
+    fn act(
+        &mut self,
+        obs: &[f32],
+        setpoint: &scoutflow_msg::BodyVelocity,
+    ) -> scoutflow_msg::LocalAction {
+        let clean = self.expert.act(obs, setpoint);
+        let next = self.expert.goal().filter(|_| self.goal).unwrap_or_else(|| {
+            scoutflow_local_planner::apply_action(&self.limits, setpoint, &clean)
+        });
+        let label = scoutflow_msg::LocalAction {
+            dvx_mps: next.vx_mps as f32,
+            dvy_mps: next.vy_mps as f32,
+            dyaw_rate_radps: next.yaw_rate_radps as f32,
+        };
+        match self.buffer.lock() {
+            Ok(mut b) => b.push(obs, &label),
+            Err(poisoned) => poisoned.into_inner().push(obs, &label),
+        };
+        let a = self.learner.act(obs, setpoint);
+        if self.beta > 0.0 && self.rng.random_bool(self.beta.min(1.0)) {
+            return clean;
+        }
+        let m = scoutflow_local_planner::MAX_ACTION;
+        scoutflow_msg::LocalAction {
+            dvx_mps: a.dvx_mps.clamp(-m, m),
+            dvy_mps: a.dvy_mps.clamp(-m, m),
+            dyaw_rate_radps: a.dyaw_rate_radps.clamp(-m, m),
+        }
+    }
+
+    fn reset(&mut self) {
+        self.expert.reset();
+        self.learner.reset();
+    }
+}
+
 /// Which planner flies and labels a search data set.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SearchExpert {
@@ -751,6 +836,22 @@ pub struct DatasetHeader {
     /// needs to know where each episode starts.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub episode_rows: Vec<usize>,
+}
+
+/// Writes a collector's data set ([`write_dataset`]) and reports it on stderr: rows, episodes,
+/// the episodes' mean `figure` ("mean area", "reached"), collisions and wall time.
+pub fn write_and_report(
+    prefix: &Path,
+    collected: &Collected,
+    header: &DatasetHeader,
+    figure: &str,
+) -> Result<(), String> {
+    write_dataset(prefix, &collected.rows, header).map_err(|e| e.to_string())?;
+    eprintln!(
+        "wrote {} rows from {} episodes ({:.1} % {figure}, {} collisions) in {:.1} s",
+        header.rows, header.episodes, header.mean_area_pct, header.collisions, header.wall_time_s
+    );
+    Ok(())
 }
 
 /// Writes `buf` to `PREFIX.bin` and `header` to `PREFIX.json`.
