@@ -12,14 +12,13 @@
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
-use scoutflow_eval::draw_start;
+use scoutflow_eval::{Case1Options, trial_config};
 use scoutflow_local_planner::scripted::ScriptedTransit;
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
 use scoutflow_policy::OnnxLocalPolicy;
 use scoutflow_runner::cover::{CoverSearch, CoverSource, CoverView, watch};
-use scoutflow_runner::{MissionConfig, run_mission_watched};
-use scoutflow_vehicle::{ModelKind, PoseNoise};
+use scoutflow_runner::run_mission_watched;
 
 fn arg(args: &[String], name: &str) -> Option<String> {
     args.iter()
@@ -52,6 +51,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         None => None,
     };
     let maps = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps");
+    // The trials of `scoutflow eval case1` (iris, 180 s, seeds from `--seed`).
+    let opts = Case1Options {
+        view_radius_m: r,
+        ..Case1Options::default()
+    };
     println!("| room | pose | trials | mean area % | min area % | collisions | mean time s |");
     println!("|---|---|---|---|---|---|---|");
     for room in rooms.split(',') {
@@ -59,18 +63,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for noisy in [false, true] {
             let (mut sum, mut min, mut hits, mut time) = (0.0, f64::INFINITY, 0, 0.0);
             for seed in first..first + trials {
-                let mut cfg = MissionConfig::new(map.clone());
-                cfg.model = ModelKind::Iris;
-                cfg.noise = if noisy {
-                    PoseNoise::default()
-                } else {
-                    PoseNoise::none()
-                };
-                cfg.seed = seed;
-                cfg.world.view_radius_m = r;
-                cfg.map_manager.search_threshold = 1.0;
-                cfg.time_limit_s = 180.0;
-                cfg.start_pose = Some(draw_start(&map, 0, seed, 1.0)?);
+                let cfg = trial_config(&map, seed, noisy, &opts)?;
                 let view = Arc::new(Mutex::new(CoverView::default()));
                 let search: Box<dyn LocalPolicy> = match &learner {
                     Some(p) => Box::new(p.clone()),

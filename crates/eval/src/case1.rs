@@ -113,6 +113,31 @@ const ENVIRONMENTS: [(RoomKind, &str); 2] = [
     (RoomKind::OneObstacle, "case1-one-obstacle.yaml"),
 ];
 
+/// The mission of one case 1 trial: `map` from the start pose drawn from `seed` (1 m clear,
+/// any heading), clean or noisy pose, the options' model, view radius and time limit, running
+/// until every cell is seen.
+pub fn trial_config(
+    map: &scoutflow_map::Map,
+    seed: u64,
+    noisy: bool,
+    opts: &Case1Options,
+) -> Result<MissionConfig, EvalError> {
+    let start = draw_start(map, 0, seed, 1.0)?;
+    let mut cfg = MissionConfig::new(map.clone());
+    cfg.model = opts.model;
+    cfg.noise = if noisy {
+        PoseNoise::default()
+    } else {
+        PoseNoise::none()
+    };
+    cfg.seed = seed;
+    cfg.world.view_radius_m = opts.view_radius_m;
+    cfg.map_manager.search_threshold = 1.0;
+    cfg.time_limit_s = opts.time_limit_s;
+    cfg.start_pose = Some(start);
+    Ok(cfg)
+}
+
 /// Runs case 1 for every contender in the environments it is meant for; `progress` is called
 /// after each row.
 pub fn eval_case1(
@@ -133,19 +158,8 @@ pub fn eval_case1(
                 let mut cell = Vec::with_capacity(opts.trials);
                 for i in 0..opts.trials {
                     let seed = opts.seed + i as u64;
-                    let start = draw_start(&map, 0, seed, 1.0)?;
-                    let mut cfg = MissionConfig::new(map.clone());
-                    cfg.model = opts.model;
-                    cfg.noise = if noisy {
-                        PoseNoise::default()
-                    } else {
-                        PoseNoise::none()
-                    };
-                    cfg.seed = seed;
-                    cfg.world.view_radius_m = opts.view_radius_m;
-                    cfg.map_manager.search_threshold = 1.0;
-                    cfg.time_limit_s = opts.time_limit_s;
-                    cfg.start_pose = Some(start);
+                    let cfg = trial_config(&map, seed, noisy, opts)?;
+                    let start = cfg.start_pose.unwrap_or_default();
                     let planner = (c.make)().map_err(|reason| EvalError::Planner {
                         name: c.name.clone(),
                         reason,

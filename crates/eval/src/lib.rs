@@ -15,7 +15,7 @@ mod paper;
 mod pictures;
 mod swarm;
 
-pub use case1::{Case1Options, Case1Report, Case1Row, eval_case1, lanes_contender};
+pub use case1::{Case1Options, Case1Report, Case1Row, eval_case1, lanes_contender, trial_config};
 pub use case2::{Case2Options, Case2Report, Case2Row, eval_case2};
 pub use case3::{
     CASE3_RATIO_GOAL, CASE3_WORLDS, Case3Options, Case3Report, Case3Row, case3_pictures,

@@ -30,10 +30,10 @@
 //!
 //! The view it reads is filled by [`watch`], given to [`crate::run_mission_watched`].
 
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+use std::f64::consts::FRAC_PI_4;
 use std::sync::{Arc, Mutex};
 
-use scoutflow_local_planner::scripted::{AvoidanceParams, avoid};
+use scoutflow_local_planner::scripted::{AvoidanceParams, avoid, wrap_quarter};
 use scoutflow_local_planner::{LocalPolicy, toward};
 use scoutflow_map_manager::Task;
 use scoutflow_msg::{BodyVelocity, HAZARD_RAYS, LocalAction, Pose2, SEARCH_OBS_LEN};
@@ -170,11 +170,6 @@ pub struct CoverSearch {
     avoidance: AvoidanceParams,
     view: Arc<Mutex<CoverView>>,
     goal: Option<BodyVelocity>,
-}
-
-/// `a` wrapped into [-pi/4, pi/4).
-fn wrap_quarter(a: f64) -> f64 {
-    (a + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4
 }
 
 /// Where the lanes run across a room spanning `[n0, n1]`, ascending: `r + 2 r k` from each wall

@@ -105,7 +105,7 @@ fn norm(v: [f64; 2]) -> f64 {
 const STEP_S: f64 = 0.1;
 
 /// `a` wrapped into [-pi/4, pi/4): an angle between directions that repeat every 90 degrees.
-fn wrap_quarter(a: f64) -> f64 {
+pub fn wrap_quarter(a: f64) -> f64 {
     (a + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4
 }
 
