@@ -5,9 +5,17 @@
 //! the observation.
 //!
 //! `cargo run -p scoutflow-eval --example case1_cover -- [--rooms empty,one-obstacle]
-//! [--trials N] [--seed FIRST] [--view-radius M] [--source truth|belief] [--policy X.onnx]`
-//! (`--policy`: a learned policy flies instead, for the same table; `COVER_PATHS=DIR` writes
-//! every true path as JSON, `COVER_VERBOSE=1` prints every trial).
+//! [--trials N] [--seed FIRST] [--view-radius M] [--source truth|belief|belief-map]
+//! [--wall M] [--d-safe M] [--policy X.onnx]`
+//! - `--policy`: a learned policy flies instead, for the same table.
+//! - `--wall`, `--d-safe`: the teacher's `CoverParams` (defaults 0.6 and 0.5 m).
+//! - `COVER_PATHS=DIR` writes every true path as JSON; `COVER_VERBOSE=1` prints every trial,
+//!   with the area the vehicle believed searched beside the true area.
+//! - `COVER_DIAG=SEED` (with `--policy`): in that seed's trials the teacher labels every step
+//!   the learner flies, and twice a second one line gives the teacher's pose, the measured
+//!   velocity, the learner's and the teacher's next setpoints (body x, y, yaw rate) and the
+//!   eight sector distances. This is how a learner's stall is told apart: a label it cannot
+//!   see the reason for, or one it fails to fit.
 
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -44,12 +52,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let source = match arg(&args, "--source").as_deref() {
         None | Some("truth") => CoverSource::Truth,
         Some("belief") => CoverSource::Belief,
-        Some(other) => return Err(format!("--source {other:?}: truth or belief").into()),
+        Some("belief-map") => CoverSource::BeliefMap,
+        Some(other) => {
+            return Err(format!("--source {other:?}: truth, belief or belief-map").into());
+        }
     };
     let learner = match arg(&args, "--policy") {
         Some(path) => Some(OnnxLocalPolicy::load(&path)?),
         None => None,
     };
+    let mut params = scoutflow_runner::cover::CoverParams::for_view_radius(r);
+    for (name, field) in [
+        ("--wall", &mut params.wall_m),
+        ("--d-safe", &mut params.d_safe_m),
+        ("--brake", &mut params.brake_mps2),
+    ] {
+        if let Some(w) = arg(&args, name) {
+            *field = w
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && *x > 0.0)
+                .ok_or(format!("{name} {w:?}: must be a positive number of metres"))?;
+        }
+    }
+    let diag: Option<u64> = std::env::var("COVER_DIAG")
+        .ok()
+        .map(|s| s.parse())
+        .transpose()
+        .map_err(|e| format!("COVER_DIAG: a seed, {e}"))?;
     let maps = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps");
     // The trials of `scoutflow eval case1` (iris, 180 s, seeds from `--seed`).
     let opts = Case1Options {
@@ -66,8 +96,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let cfg = trial_config(&map, seed, noisy, &opts)?;
                 let view = Arc::new(Mutex::new(CoverView::default()));
                 let search: Box<dyn LocalPolicy> = match &learner {
+                    Some(p) if diag == Some(seed) => Box::new(Diag {
+                        learner: Box::new(p.clone()),
+                        teacher: CoverSearch::with_params(cfg.limits, params, view.clone()),
+                        view: view.clone(),
+                        limits: cfg.limits,
+                        t: 0,
+                    }),
                     Some(p) => Box::new(p.clone()),
-                    None => Box::new(CoverSearch::new(cfg.limits, r, view.clone())),
+                    None => Box::new(CoverSearch::with_params(cfg.limits, params, view.clone())),
                 };
                 let lp = LocalPlanner::new(
                     cfg.limits,
@@ -86,8 +123,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 if std::env::var_os("COVER_VERBOSE").is_some() {
                     eprintln!(
-                        "{room} noisy={noisy} seed {seed}: {a:.1} % in {:.1} s, {} collisions",
-                        s.sim_time_s, s.collisions
+                        "{room} noisy={noisy} seed {seed}: {a:.1} % (belief {:.1} %) in {:.1} s, {} collisions",
+                        s.rooms[0].belief_area_pct, s.sim_time_s, s.collisions
                     );
                 }
                 sum += a;
@@ -106,4 +143,62 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     Ok(())
+}
+
+/// The learner flies; the teacher, on the same view, says what it would do (`COVER_DIAG`).
+struct Diag {
+    learner: Box<dyn LocalPolicy>,
+    teacher: CoverSearch,
+    view: Arc<Mutex<CoverView>>,
+    limits: scoutflow_vehicle::Limits,
+    t: u64,
+}
+impl LocalPolicy for Diag {
+    fn name(&self) -> String {
+        "diag".into()
+    }
+    fn act(
+        &mut self,
+        obs: &[f32],
+        setpoint: &scoutflow_msg::BodyVelocity,
+    ) -> scoutflow_msg::LocalAction {
+        let ta = self.teacher.act(obs, setpoint);
+        let tg = self
+            .teacher
+            .goal()
+            .unwrap_or_else(|| scoutflow_local_planner::apply_action(&self.limits, setpoint, &ta));
+        let a = self.learner.act(obs, setpoint);
+        let lg = scoutflow_local_planner::apply_action(&self.limits, setpoint, &a);
+        self.t += 1;
+        let pose = match self.view.lock() {
+            Ok(v) => v.pose,
+            Err(p) => p.into_inner().pose,
+        };
+        if let (0, Some(p), true) = (self.t % 5, pose, obs.len() >= 46) {
+            eprintln!(
+                "t {:5.1} pose {:5.2} {:5.2} {:5.2} vel {:5.2} {:5.2} | learner {:5.2} {:5.2} {:5.2} | teacher {:5.2} {:5.2} {:5.2} | sec {:?}",
+                self.t as f64 / 10.0,
+                p.x_m,
+                p.y_m,
+                p.yaw_rad,
+                obs[44],
+                obs[45],
+                lg.vx_mps,
+                lg.vy_mps,
+                lg.yaw_rate_radps,
+                tg.vx_mps,
+                tg.vy_mps,
+                tg.yaw_rate_radps,
+                obs[36..44]
+                    .iter()
+                    .map(|x| (x * 10.0).round() / 10.0)
+                    .collect::<Vec<_>>()
+            );
+        }
+        a
+    }
+    fn reset(&mut self) {
+        self.learner.reset();
+        self.teacher.reset();
+    }
 }

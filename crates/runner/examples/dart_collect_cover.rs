@@ -4,15 +4,17 @@
 //!
 //! ```text
 //! cargo run -p scoutflow-runner --example dart_collect_cover -- \
-//!     OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]
+//!     [--wall M] [--d-safe M] OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]
 //! ```
 //!
 //! - Episodes as `dart_collect_lanes` draws them (random single rooms, a box with probability
 //!   `P_OBSTACLE`, default 0; every `SHIPPED_EVERY`-th, default 2, one of the case 1 rooms the
 //!   box rule allows: only `case1-empty` when `P_OBSTACLE` is 0), 180 s, threshold 1.0, pose
 //!   noise on every second one, camera at `VIEW_RADIUS` (default 0.5 m).
-//! - `SOURCE`: what the expert reads, `truth` (default: true pose, true coverage) or `belief`
-//!   (pose estimate, the map manager's belief).
+//! - `SOURCE`: what the expert reads, `truth` (default: true pose, true coverage), `belief`
+//!   (pose estimate, the map manager's belief) or `belief-map` (true pose, the belief).
+//! - `--wall`, `--d-safe`: the expert's least lane distance to a wall and its avoidance's safe
+//!   distance (`CoverParams`; defaults 0.6 and 0.5 m).
 //! - Rows are (observation, the expert's goal setpoint: `Label::Goal`), format
 //!   `scoutflow-dart-target/1`, with `episode_rows`; one seed, one file, whatever the threads.
 //! - Without `LEARNER.onnx` the expert flies with N(0, `SIGMA`) on each action component
@@ -27,7 +29,7 @@ use scoutflow_local_planner::scripted::ScriptedTransit;
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
 use scoutflow_policy::OnnxLocalPolicy;
-use scoutflow_runner::cover::{CoverSearch, CoverSource, CoverView, watch};
+use scoutflow_runner::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
 use scoutflow_runner::dataset::{
     DaggerRecorder, Label, TargetRecorder, collect_parallel, draw_episodes_with, episode_config,
     write_and_report,
@@ -45,9 +47,38 @@ fn arg<T: std::str::FromStr>(args: &[String], i: usize, default: T) -> Result<T,
     }
 }
 
+/// Takes `--wall M` and `--d-safe M` (the teacher's [`CoverParams`], defaults
+/// [`CoverParams::for_view_radius`]) out of the command line.
+fn split_params(all: &[String]) -> Result<(Vec<String>, CoverParams), String> {
+    let mut params = CoverParams::for_view_radius(0.5);
+    let mut rest = Vec::new();
+    let mut it = all.iter();
+    while let Some(a) = it.next() {
+        let field = match a.as_str() {
+            "--wall" => &mut params.wall_m,
+            "--end-wall" => &mut params.end_wall_m,
+            "--brake" => &mut params.brake_mps2,
+            "--d-safe" => &mut params.d_safe_m,
+            _ => {
+                rest.push(a.clone());
+                continue;
+            }
+        };
+        let v = it.next().ok_or(format!("{a} needs a value in metres"))?;
+        *field = v
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite() && *x > 0.0)
+            .ok_or(format!("{a} {v:?}: must be a positive number of metres"))?;
+    }
+    Ok((rest, params))
+}
+
 fn main() -> Result<(), String> {
-    let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: dart_collect_cover OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]";
+    let all: Vec<String> = std::env::args().collect();
+    // The teacher's tuning, as named options anywhere on the line; the rest is positional.
+    let (args, params) = split_params(&all)?;
+    let usage = "usage: dart_collect_cover [--wall M] [--d-safe M] OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]";
     let prefix = PathBuf::from(args.get(1).ok_or(usage)?);
     let episodes: usize = arg(&args, 2, 400)?;
     let seed: u64 = arg(&args, 3, 0)?;
@@ -67,7 +98,12 @@ fn main() -> Result<(), String> {
     let source = match args.get(9).map(String::as_str) {
         None | Some("truth") => CoverSource::Truth,
         Some("belief") => CoverSource::Belief,
-        Some(other) => return Err(format!("SOURCE must be `truth` or `belief`, got {other:?}")),
+        Some("belief-map") => CoverSource::BeliefMap,
+        Some(other) => {
+            return Err(format!(
+                "SOURCE must be `truth`, `belief` or `belief-map`, got {other:?}"
+            ));
+        }
     };
     // Loaded once (its sidecar and shapes checked here), then cloned per episode.
     let learner = match args.get(10).filter(|s| s.as_str() != "-") {
@@ -102,7 +138,14 @@ fn main() -> Result<(), String> {
         );
         cfg.world.view_radius_m = view_radius_m;
         let view = Arc::new(Mutex::new(CoverView::default()));
-        let expert = CoverSearch::new(cfg.limits, view_radius_m, view.clone());
+        let expert = CoverSearch::with_params(
+            cfg.limits,
+            CoverParams {
+                view_radius_m,
+                ..params
+            },
+            view.clone(),
+        );
         let buffer = Arc::new(Mutex::new(RecordBuffer::default()));
         let search: Box<dyn LocalPolicy> = match &learner {
             None => Box::new(
@@ -146,8 +189,10 @@ fn main() -> Result<(), String> {
         Ok((area, s.collisions, buf))
     })?;
     let expert = format!(
-        "cover-search(r={view_radius_m}, {}), goal labels{}",
+        "cover-search(r={view_radius_m}, {}, wall {} m, d_safe {} m), goal labels{}",
         source.as_str(),
+        params.wall_m,
+        params.d_safe_m,
         match (&learner, beta) {
             (None, _) => String::new(),
             (Some(_), b) => format!(" (dagger: learner flies, beta {b})"),
@@ -160,7 +205,7 @@ fn main() -> Result<(), String> {
         expert,
         format!(
             "cargo run -p scoutflow-runner --example dart_collect_cover -- {}",
-            args[1..].join(" ")
+            all[1..].join(" ")
         ),
     );
     write_and_report(&prefix, &collected, &header, "mean area")?;

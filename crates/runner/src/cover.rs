@@ -1,13 +1,15 @@
-//! A *privileged* coverage expert for imitation: a boustrophedon that reads the estimated pose
-//! and the explored-cell belief of the room (what the map manager holds), not the observation
-//! vector.
+//! A *privileged* coverage expert for imitation: a boustrophedon that reads a pose and a set of
+//! unexplored cells of the room, not the observation vector. [`CoverSource`] says which: the
+//! estimate and the map manager's belief, the truth, or (the DAgger teacher of the shipped
+//! small-camera policy) the true pose and the belief, the cells the learner's sector distances
+//! show.
 //!
 //! The lane search (`scoutflow_local_planner::lanes`) flies from the observation alone, so it
 //! must remember which lane it is on and how far it is from the wall it began at. Imitating it
 //! without that memory levels off near 70 % at a 0.5 m view radius, and DAgger does not help:
 //! asked about a vehicle that the learner took somewhere else, it still answers for its own
 //! lane (docs/imitation.md, "2026-12-21"). This expert keeps **no state at all**. Each step it
-//! decides from the pose estimate and the belief, so it answers "what would you do from here"
+//! decides from the pose and the cells it reads, so it answers "what would you do from here"
 //! for any state a learner reaches, which is what DAgger labels need (the teacher-student setup
 //! of privileged imitation: Chen et al., "Learning by Cheating", CoRL 2019).
 //!
@@ -15,8 +17,8 @@
 //!   diagonal (the body is held at 45 degrees to the walls, so this is one room axis for the
 //!   whole search and a function of the body frame). They lie `r + 2 r k` from each wall
 //!   ([`lane_positions`]), meeting in the middle, so that each sees whole columns of cells and
-//!   they are the same seen from either wall; the outer ones keep `wall_m` from the walls. A
-//!   cell belongs to the nearest lane.
+//!   they are the same seen from either wall; the outer ones keep `wall_m` from the walls, and
+//!   a lane ends `end_wall_m` from the wall ahead. A cell belongs to the nearest lane.
 //! - **Which cell next.** Of the unexplored cells, the one of least cost: `|dt|`, plus
 //!   `lateral_weight |dn|`, plus `edge_weight` per lane between a cell's lane (if not the lane
 //!   in hand) and the nearer edge of the unexplored band, plus `reverse_cost_m` if it lies
@@ -70,6 +72,11 @@ pub enum CoverSource {
     /// noise (white, 0.1 m a tick) the belief marks cells explored that were never within the
     /// view radius, and lanes steered by the estimate wander; the truth has neither.
     Truth,
+    /// The true pose and the map manager's belief: the cells the vehicle believes unexplored
+    /// (what its observation's sector distances show), flown to without the pose noise. The
+    /// DAgger teacher of a learner that sees only the belief: its targets agree with the
+    /// observation, its steering does not carry the noise.
+    BeliefMap,
 }
 
 impl CoverSource {
@@ -78,6 +85,7 @@ impl CoverSource {
         match self {
             CoverSource::Belief => "belief",
             CoverSource::Truth => "truth",
+            CoverSource::BeliefMap => "belief-map",
         }
     }
 }
@@ -91,7 +99,7 @@ pub fn watch(view: &Mutex<CoverView>, source: CoverSource, w: &Watched<'_>) {
     };
     let pose = match source {
         CoverSource::Belief => *w.estimate,
-        CoverSource::Truth => w.truth,
+        CoverSource::Truth | CoverSource::BeliefMap => w.truth,
     };
     v.pose = Some(pose);
     v.unexplored.clear();
@@ -105,7 +113,7 @@ pub fn watch(view: &Mutex<CoverView>, source: CoverSource, w: &Watched<'_>) {
         if let Some(r) = world.map().rooms.get(room) {
             v.room = Some((r.min, r.max));
             let explored = match source {
-                CoverSource::Belief => mm.belief(),
+                CoverSource::Belief | CoverSource::BeliefMap => mm.belief(),
                 CoverSource::Truth => w.truth_explored,
             };
             v.unexplored.extend(
@@ -127,6 +135,10 @@ pub struct CoverParams {
     pub view_radius_m: f64,
     /// The least distance from a lane to a wall, metres.
     pub wall_m: f64,
+    /// The least distance from a lane's end to the wall ahead, metres: below `wall_m`, the
+    /// vehicle flies on into the corners (with a 0.5 m camera a corner cell is seen from
+    /// 0.5 m of the end wall and 0.6 m of the side wall, not from 0.6 m of both).
+    pub end_wall_m: f64,
     /// Cost of a metre across the lanes, in metres along them.
     pub lateral_weight: f64,
     /// Cost per lane between a cell's lane and the nearer edge of the unexplored band, metres.
@@ -151,6 +163,7 @@ impl CoverParams {
         Self {
             view_radius_m,
             wall_m: 0.6,
+            end_wall_m: 0.6,
             lateral_weight: 1.0,
             edge_weight: 0.5,
             reverse_cost_m: 2.0,
@@ -266,7 +279,10 @@ impl CoverSearch {
         let (vt, vn) = split(pose.rotate_to_world(vel_body));
         let slots = (((t1 - t0) / CELL_M) - 1e-9).ceil().max(1.0) as usize;
         let (n_lo, n_hi) = (n0 + p.wall_m, (n1 - p.wall_m).max(n0 + p.wall_m));
-        let (t_lo, t_hi) = (t0 + p.wall_m, (t1 - p.wall_m).max(t0 + p.wall_m));
+        let (t_lo, t_hi) = (
+            t0 + p.end_wall_m,
+            (t1 - p.end_wall_m).max(t0 + p.end_wall_m),
+        );
         let lane_set = lane_positions(n0, n1, r, p.wall_m);
         let lanes = lane_set.len();
         let lane_n = |k: usize| lane_set[k];
@@ -275,8 +291,9 @@ impl CoverSearch {
         let mut aim: Vec<f64> = (0..lanes * slots).map(|i| lane_n(i / slots)).collect();
         for c in &view.unexplored {
             let (tc, nc) = split(*c);
-            // A cell that no point `wall_m` clear of the walls sees (a corner cell, for a
-            // small camera) is left alone: flying at it would not explore it.
+            // A cell that no point `wall_m` clear of the side walls and `end_wall_m` of the end
+            // walls sees (a corner cell, for a
+            // small camera and equal margins) is left alone: flying at it would not explore it.
             if (tc - tc.clamp(t_lo, t_hi)).hypot(nc - nc.clamp(n_lo, n_hi)) > r - REACH_SLACK_M {
                 continue;
             }

@@ -9,7 +9,7 @@ use scoutflow_local_planner::scripted::ScriptedTransit;
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
 use scoutflow_msg::{BodyVelocity, Pose2, SEARCH_OBS_LEN};
-use scoutflow_runner::cover::{CoverSearch, CoverSource, CoverView, watch};
+use scoutflow_runner::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
 use scoutflow_runner::{MissionConfig, run_mission_watched};
 use scoutflow_vehicle::{Limits, PoseNoise};
 
@@ -120,6 +120,15 @@ fn nothing_to_search_means_hover() {
 }
 
 fn fly(source: CoverSource, noisy: bool, watched: &mut Vec<(Pose2, Pose2, usize, usize)>) -> f64 {
+    fly_with(source, noisy, CoverParams::for_view_radius(0.5), watched)
+}
+
+fn fly_with(
+    source: CoverSource,
+    noisy: bool,
+    params: CoverParams,
+    watched: &mut Vec<(Pose2, Pose2, usize, usize)>,
+) -> f64 {
     let map = case1_empty();
     let mut cfg = MissionConfig::new(map);
     cfg.seed = 7;
@@ -134,7 +143,7 @@ fn fly(source: CoverSource, noisy: bool, watched: &mut Vec<(Pose2, Pose2, usize,
     let view = Arc::new(Mutex::new(CoverView::default()));
     let lp = LocalPlanner::new(
         cfg.limits,
-        Box::new(CoverSearch::new(cfg.limits, 0.5, view.clone())),
+        Box::new(CoverSearch::with_params(cfg.limits, params, view.clone())),
         Box::new(ScriptedTransit::new(cfg.limits)),
     );
     let s = run_mission_watched(&cfg, lp, "cover", None, &mut |w| {
@@ -146,7 +155,7 @@ fn fly(source: CoverSource, noisy: bool, watched: &mut Vec<(Pose2, Pose2, usize,
         let believed_left = explorable - w.map.belief().explored_count(room);
         let left = match source {
             CoverSource::Truth => truly_left,
-            CoverSource::Belief => believed_left,
+            CoverSource::Belief | CoverSource::BeliefMap => believed_left,
         };
         if v.room.is_some() {
             assert_eq!(v.unexplored.len(), left);
@@ -154,7 +163,8 @@ fn fly(source: CoverSource, noisy: bool, watched: &mut Vec<(Pose2, Pose2, usize,
         watched.push((v.pose.unwrap(), w.truth, truly_left, believed_left));
     })
     .unwrap();
-    if source == CoverSource::Truth {
+    // Steered by the true pose, it never touches a wall.
+    if source != CoverSource::Belief {
         assert_eq!(s.collisions, 0, "{}", s.line());
     }
     s.rooms[0].area_pct
@@ -198,4 +208,35 @@ fn the_expert_covers_the_small_camera_room_and_reads_its_source() {
         believed_left < truly_left,
         "{believed_left} vs {truly_left}"
     );
+    // Reading the belief map, it reads the true pose and the believed cells (`fly` checks the
+    // count of cells it is shown against the belief's every tick).
+    let mut noisy_map = Vec::new();
+    let area = fly(CoverSource::BeliefMap, true, &mut noisy_map);
+    assert!(noisy_map.iter().all(|(read, truth, ..)| read == truth));
+    let (_, _, truly_left, believed_left) = noisy_map[noisy_map.len() / 2];
+    assert!(
+        believed_left < truly_left,
+        "{believed_left} vs {truly_left}"
+    );
+    assert!(area >= 85.0, "{area:.1} %");
+}
+
+#[test]
+fn lanes_nearer_the_walls_see_the_corner_cells() {
+    // With 0.6 m to every wall, a 0.5 m camera never sees the four corner cells (their centres
+    // are 0.49 m from the nearest point it flies to); at 0.55 m it does, with no collision.
+    let mut seen = Vec::new();
+    let far = fly(CoverSource::Truth, false, &mut seen);
+    let left_far = seen.last().map(|w| w.2).unwrap();
+    assert!(left_far >= 4, "{left_far} cells left at 0.6 m ({far:.1} %)");
+    let near = CoverParams {
+        wall_m: 0.55,
+        end_wall_m: 0.55,
+        d_safe_m: 0.45,
+        ..CoverParams::for_view_radius(0.5)
+    };
+    let mut seen = Vec::new();
+    let area = fly_with(CoverSource::BeliefMap, false, near, &mut seen);
+    assert!(area > far, "{area:.1} % against {far:.1} %");
+    assert!(area >= 99.5, "{area:.1} %");
 }
