@@ -27,7 +27,10 @@
 //!   carries, is the only "memory").
 //! - **How.** Off the target's lane it steps across (braking into the lane); on it, it flies
 //!   toward the end of the contiguous run of unexplored cells at up to `v_diag` and brakes
-//!   into the run's end. The command then passes the hazard avoidance of the scripted search
+//!   into the run's end. Where the straight line to the target crosses an obstacle (within
+//!   0.4 m of it), it flies instead toward the farthest point in sight on a grid path around
+//!   it ([`CoverView::obstacles`]; without this the avoidance held it at the obstacle's face).
+//!   The command then passes the hazard avoidance of the scripted search
 //!   (on rays cast from the pose it reads), and the yaw is held at 45 degrees to the walls.
 //!
 //! The view it reads is filled by [`watch`], given to [`crate::run_mission_watched`].
@@ -47,6 +50,14 @@ use crate::Watched;
 const CELL_M: f64 = 0.5;
 /// How much nearer than the view radius a cell's target point must be, metres.
 const REACH_SLACK_M: f64 = 0.02;
+/// A straight line to the next cell that comes nearer an obstacle than this (centre to
+/// surface, metres) is blocked: the expert goes around instead.
+const LINE_CLEAR_M: f64 = 0.4;
+/// The detour's grid: its step, and the least distance of its free points from an obstacle and
+/// from the walls, metres.
+const DETOUR_STEP_M: f64 = 0.25;
+const DETOUR_CLEAR_M: f64 = 0.6;
+const DETOUR_WALL_M: f64 = 0.45;
 
 /// What the expert may read: the pose estimate and, while a room is searched, its rectangle
 /// and its unexplored explorable cells (world frame).
@@ -61,6 +72,9 @@ pub struct CoverView {
     /// The 36 hazard rays from that pose (SPEC.md order and clip): what the avoidance reads.
     /// Empty: the observation's rays.
     pub hazards: Vec<f32>,
+    /// The obstacles of that room (convex polygons, counter-clockwise, world frame): what a
+    /// detour goes around when the straight line to the next cell crosses one.
+    pub obstacles: Vec<Vec<[f64; 2]>>,
 }
 
 /// Which state the expert reads.
@@ -104,6 +118,7 @@ pub fn watch(view: &Mutex<CoverView>, source: CoverSource, w: &Watched<'_>) {
     v.pose = Some(pose);
     v.unexplored.clear();
     v.room = None;
+    v.obstacles.clear();
     let mm = w.map;
     let world = mm.world();
     v.hazards.resize(HAZARD_RAYS, 0.0);
@@ -112,6 +127,20 @@ pub fn watch(view: &Mutex<CoverView>, source: CoverSource, w: &Watched<'_>) {
         let world = mm.world();
         if let Some(r) = world.map().rooms.get(room) {
             v.room = Some((r.min, r.max));
+            v.obstacles.clear();
+            v.obstacles.extend(
+                world
+                    .map()
+                    .obstacles
+                    .iter()
+                    .filter(|o| {
+                        o.polygon.iter().any(|q| {
+                            (r.min[0]..=r.max[0]).contains(&q[0])
+                                && (r.min[1]..=r.max[1]).contains(&q[1])
+                        })
+                    })
+                    .map(|o| o.polygon.clone()),
+            );
             let explored = match source {
                 CoverSource::Belief | CoverSource::BeliefMap => mm.belief(),
                 CoverSource::Truth => w.truth_explored,
@@ -221,6 +250,125 @@ pub fn lane_positions(n0: f64, n1: f64, r: f64, wall_m: f64) -> Vec<f64> {
 }
 
 /// Index of the value of `xs` (not empty) nearest `x`.
+/// Distance from `p` to a convex polygon with counter-clockwise vertices, metres (0 inside).
+fn polygon_distance(poly: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    let n = poly.len();
+    let mut inside = n >= 3;
+    let mut best = f64::INFINITY;
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let (px, py) = (p[0] - a[0], p[1] - a[1]);
+        if ex * py - ey * px < 0.0 {
+            inside = false;
+        }
+        let l2 = ex * ex + ey * ey;
+        let t = if l2 > 0.0 {
+            ((px * ex + py * ey) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        best = best.min((px - t * ex).hypot(py - t * ey));
+    }
+    if inside { 0.0 } else { best }
+}
+
+/// Distance from `p` to the nearest of `obstacles`, metres (infinite with none).
+fn obstacle_clearance(obstacles: &[Vec<[f64; 2]>], p: [f64; 2]) -> f64 {
+    obstacles
+        .iter()
+        .map(|o| polygon_distance(o, p))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Whether the segment from `a` to `b` keeps `clear` metres from every obstacle (sampled every
+/// 0.1 m, `a` itself left out, so that a vehicle already near one can still leave).
+fn segment_clear(obstacles: &[Vec<[f64; 2]>], a: [f64; 2], b: [f64; 2], clear: f64) -> bool {
+    if obstacles.is_empty() {
+        return true;
+    }
+    let n = ((b[0] - a[0]).hypot(b[1] - a[1]) / 0.1).ceil().max(1.0) as usize;
+    (1..=n).all(|i| {
+        let t = i as f64 / n as f64;
+        let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+        obstacle_clearance(obstacles, p) >= clear
+    })
+}
+
+/// A waypoint from `from` toward `goal` around `obstacles`, inside the room `(min, max)`: a
+/// breadth-first search over a 0.25 m grid of points clear of the obstacles and the walls, to
+/// the reachable point nearest `goal`; of that path, the farthest point in straight sight of
+/// `from`. `None` where the room has no grid or nothing is reachable.
+fn detour(
+    (min, max): ([f64; 2], [f64; 2]),
+    obstacles: &[Vec<[f64; 2]>],
+    from: [f64; 2],
+    goal: [f64; 2],
+) -> Option<[f64; 2]> {
+    let g = DETOUR_STEP_M;
+    let nx = ((max[0] - min[0]) / g).floor() as usize;
+    let ny = ((max[1] - min[1]) / g).floor() as usize;
+    if nx == 0 || ny == 0 {
+        return None;
+    }
+    let centre = |c: usize| {
+        [
+            min[0] + ((c % nx) as f64 + 0.5) * g,
+            min[1] + ((c / nx) as f64 + 0.5) * g,
+        ]
+    };
+    let free: Vec<bool> = (0..nx * ny)
+        .map(|c| {
+            let q = centre(c);
+            let wall = (q[0] - min[0])
+                .min(max[0] - q[0])
+                .min(q[1] - min[1])
+                .min(max[1] - q[1]);
+            wall >= DETOUR_WALL_M && obstacle_clearance(obstacles, q) >= DETOUR_CLEAR_M
+        })
+        .collect();
+    let cell = |p: [f64; 2]| {
+        let i = ((p[0] - min[0]) / g).floor().clamp(0.0, (nx - 1) as f64) as usize;
+        let j = ((p[1] - min[1]) / g).floor().clamp(0.0, (ny - 1) as f64) as usize;
+        j * nx + i
+    };
+    let start = cell(from);
+    let mut prev = vec![usize::MAX; nx * ny];
+    prev[start] = start;
+    let mut queue = std::collections::VecDeque::from([start]);
+    while let Some(c) = queue.pop_front() {
+        let (i, j) = (c % nx, c / nx);
+        let next = [
+            (i > 0).then(|| c - 1),
+            (i + 1 < nx).then(|| c + 1),
+            (j > 0).then(|| c - nx),
+            (j + 1 < ny).then(|| c + nx),
+        ];
+        for n in next.into_iter().flatten() {
+            if free[n] && prev[n] == usize::MAX {
+                prev[n] = c;
+                queue.push_back(n);
+            }
+        }
+    }
+    let d2 = |q: [f64; 2]| (q[0] - goal[0]).powi(2) + (q[1] - goal[1]).powi(2);
+    let end = (0..nx * ny)
+        .filter(|&c| prev[c] != usize::MAX)
+        .min_by(|&a, &b| d2(centre(a)).total_cmp(&d2(centre(b))))?;
+    let mut path = vec![end];
+    while let Some(&c) = path.last() {
+        if c == start {
+            break;
+        }
+        path.push(prev[c]);
+    }
+    // `path` runs from the end back to the start: the first point in sight is the farthest.
+    path.iter()
+        .map(|&c| centre(c))
+        .find(|&q| segment_clear(obstacles, from, q, LINE_CLEAR_M))
+        .or_else(|| path.iter().rev().nth(1).map(|&c| centre(c)))
+}
+
 fn nearest(xs: &[f64], x: f64) -> usize {
     let mut best = 0;
     for (i, v) in xs.iter().enumerate() {
@@ -337,6 +485,24 @@ impl CoverSearch {
             return hold;
         };
         let vmax = self.limits.max_vel_xy_mps * std::f64::consts::SQRT_2;
+        // Around an obstacle that the straight line to the target crosses (without this the
+        // avoidance stops the vehicle at the obstacle's face, for good).
+        let target = join(slot_t(j), aim[k * slots + j]);
+        let here = pose.position();
+        let around = (!segment_clear(&view.obstacles, here, target, LINE_CLEAR_M))
+            .then(|| detour((min, max), &view.obstacles, here, target))
+            .flatten();
+        if let Some(w) = around {
+            let d = [w[0] - here[0], w[1] - here[1]];
+            let n = d[0].hypot(d[1]);
+            if n > 1e-6 {
+                let speed = (0.3 + 0.8 * n).min(vmax);
+                return Some((
+                    self.body_command(&pose, [d[0] / n * speed, d[1] / n * speed]),
+                    yaw_rate,
+                ));
+            }
+        }
         // The speed toward a point `d` ahead that still stops there, given that the vehicle
         // lags the setpoint by `lag_s` at its speed `w` along the same axis.
         let brake = |d: f64, w: f64| {
@@ -361,13 +527,18 @@ impl CoverSearch {
                 (2.0 * e_n).clamp(-0.35, 0.35),
             )
         };
-        let mut body = pose.rotate_to_body(join(v_t, v_n));
+        Some((self.body_command(&pose, join(v_t, v_n)), yaw_rate))
+    }
+
+    /// A world-frame velocity in the body frame, scaled (direction kept) into the per-axis limit.
+    fn body_command(&self, pose: &Pose2, world: [f64; 2]) -> [f64; 2] {
+        let mut body = pose.rotate_to_body(world);
         let m = body[0].abs().max(body[1].abs());
         if m > self.limits.max_vel_xy_mps {
             let s = self.limits.max_vel_xy_mps / m;
             body = [body[0] * s, body[1] * s];
         }
-        Some((body, yaw_rate))
+        body
     }
 }
 
@@ -432,7 +603,7 @@ impl LocalPolicy for CoverSearch {
 
 #[cfg(test)]
 mod tests {
-    use super::lane_positions;
+    use super::{LINE_CLEAR_M, detour, lane_positions, obstacle_clearance, segment_clear};
 
     fn close(a: &[f64], b: &[f64]) -> bool {
         a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9)
@@ -466,5 +637,28 @@ mod tests {
                 assert!(l[0] - 2.0 <= r + 0.1 + 1e-9, "{w} {r}: {l:?}");
             }
         }
+    }
+
+    #[test]
+    fn a_detour_goes_around_the_box_in_sight() {
+        let room = ([0.0, 0.0], [10.0, 10.0]);
+        let boxed = vec![vec![[4.0, 4.0], [6.0, 4.0], [6.0, 6.0], [4.0, 6.0]]];
+        assert_eq!(obstacle_clearance(&boxed, [5.0, 5.0]), 0.0);
+        assert!((obstacle_clearance(&boxed, [5.0, 2.5]) - 1.5).abs() < 1e-12);
+        assert!((obstacle_clearance(&boxed, [7.0, 7.0]) - 2f64.sqrt()).abs() < 1e-12);
+        let (from, goal) = ([5.0, 2.5], [5.0, 7.5]);
+        assert!(!segment_clear(&boxed, from, goal, LINE_CLEAR_M));
+        assert!(segment_clear(&[], from, goal, LINE_CLEAR_M));
+        let w = detour(room, &boxed, from, goal).expect("a way round");
+        // In sight, off the straight line, toward the goal's side of the box.
+        assert!(segment_clear(&boxed, from, w, LINE_CLEAR_M), "{w:?}");
+        assert!((w[0] - 5.0).abs() > 1.0, "{w:?}");
+        assert!(w[1] > from[1], "{w:?}");
+        // With the way in sight, the waypoint is the goal's own grid point.
+        let w = detour(room, &boxed, [8.125, 2.5], [8.125, 7.625]).unwrap();
+        assert!(
+            (w[0] - 8.125).abs() < 1e-9 && (w[1] - 7.625).abs() < 1e-9,
+            "{w:?}"
+        );
     }
 }

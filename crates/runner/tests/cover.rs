@@ -34,6 +34,7 @@ fn view_of(pose: Pose2, explored_below_m: f64) -> CoverView {
         room: Some(([0.0, 0.0], [10.0, 10.0])),
         unexplored,
         hazards: Vec::new(),
+        obstacles: Vec::new(),
     }
 }
 
@@ -239,4 +240,36 @@ fn lanes_nearer_the_walls_see_the_corner_cells() {
     let area = fly_with(CoverSource::BeliefMap, false, near, &mut seen);
     assert!(area > far, "{area:.1} % against {far:.1} %");
     assert!(area >= 99.5, "{area:.1} %");
+}
+
+#[test]
+fn the_expert_goes_around_the_box() {
+    // Case 1's one-obstacle room at the default 1 m camera: the lanes run into the box, and the
+    // straight line to the cells behind it crosses it; the avoidance alone held the vehicle at
+    // the box's face for the rest of the trial (77 % of the room on some starts).
+    let map =
+        load_map(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/case1-one-obstacle.yaml"))
+            .unwrap();
+    // The start poses of case 1's seeds 1005 and 1016 (`scoutflow eval case1`), where it stalled.
+    for start in [
+        [3.853763, 2.597779, 0.951148],
+        [3.109168, 3.189482, 1.613416],
+    ] {
+        let mut cfg = MissionConfig::new(map.clone());
+        cfg.start_pose = Some(Pose2::new(start[0], start[1], start[2]));
+        cfg.map_manager.search_threshold = 1.0;
+        cfg.time_limit_s = 180.0;
+        let view = Arc::new(Mutex::new(CoverView::default()));
+        let lp = LocalPlanner::new(
+            cfg.limits,
+            Box::new(CoverSearch::new(cfg.limits, 1.0, view.clone())),
+            Box::new(ScriptedTransit::new(cfg.limits)),
+        );
+        let s = run_mission_watched(&cfg, lp, "cover", None, &mut |w| {
+            watch(&view, CoverSource::Truth, w)
+        })
+        .unwrap();
+        assert_eq!(s.collisions, 0, "{start:?}: {}", s.line());
+        assert!(s.rooms[0].area_pct >= 99.0, "{start:?}: {}", s.line());
+    }
 }
