@@ -6,9 +6,10 @@
 //!
 //! `cargo run -p scoutflow-eval --example case1_cover -- [--rooms empty,one-obstacle]
 //! [--trials N] [--seed FIRST] [--view-radius M] [--source truth|belief|belief-map]
-//! [--wall M] [--d-safe M] [--policy X.onnx]`
+//! [--wall M] [--end-wall M] [--d-safe M] [--brake MPS2] [--policy X.onnx]`
 //! - `--policy`: a learned policy flies instead, for the same table.
-//! - `--wall`, `--d-safe`: the teacher's `CoverParams` (defaults 0.6 and 0.5 m).
+//! - `--wall`, `--end-wall`, `--d-safe`, `--brake`: the teacher's `CoverParams` (defaults 0.6,
+//!   0.6, 0.5 m, 0.5 m/s^2); the same options as `dart_collect_cover`'s.
 //! - `COVER_PATHS=DIR` writes every true path as JSON; `COVER_VERBOSE=1` prints every trial,
 //!   with the area the vehicle believed searched beside the true area.
 //! - `COVER_DIAG=SEED` (with `--policy`): in that seed's trials the teacher labels every step
@@ -25,7 +26,7 @@ use scoutflow_local_planner::scripted::ScriptedTransit;
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
 use scoutflow_policy::OnnxLocalPolicy;
-use scoutflow_runner::cover::{CoverSearch, CoverSource, CoverView, watch};
+use scoutflow_runner::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
 use scoutflow_runner::run_mission_watched;
 
 fn arg(args: &[String], name: &str) -> Option<String> {
@@ -61,19 +62,32 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(path) => Some(OnnxLocalPolicy::load(&path)?),
         None => None,
     };
-    let mut params = scoutflow_runner::cover::CoverParams::for_view_radius(r);
-    for (name, field) in [
-        ("--wall", &mut params.wall_m),
-        ("--d-safe", &mut params.d_safe_m),
-        ("--brake", &mut params.brake_mps2),
-    ] {
-        if let Some(w) = arg(&args, name) {
-            *field = w
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite() && *x > 0.0)
-                .ok_or(format!("{name} {w:?}: must be a positive number of metres"))?;
+    let mut params = CoverParams::for_view_radius(r);
+    for name in CoverParams::OPTIONS {
+        if let Some(v) = arg(&args, name) {
+            params.set_option(name, &v)?;
         }
+    }
+    // Every option is known: a mistyped one is refused, not ignored.
+    const KNOWN: [&str; 6] = [
+        "--rooms",
+        "--trials",
+        "--seed",
+        "--view-radius",
+        "--source",
+        "--policy",
+    ];
+    if let Some(bad) = args
+        .iter()
+        .step_by(2)
+        .find(|a| !(KNOWN.contains(&a.as_str()) || CoverParams::OPTIONS.contains(&a.as_str())))
+    {
+        return Err(format!(
+            "{bad}: not an option (they are {} and {})",
+            KNOWN.join(", "),
+            CoverParams::OPTIONS.join(", ")
+        )
+        .into());
     }
     let diag: Option<u64> = std::env::var("COVER_DIAG")
         .ok()

@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! cargo run -p scoutflow-runner --example dart_collect_cover -- \
-//!     [--wall M] [--d-safe M] OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]
+//!     [--wall M] [--end-wall M] [--d-safe M] [--brake MPS2] OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]
 //! ```
 //!
 //! - Episodes as `dart_collect_lanes` draws them (random single rooms, a box with probability
@@ -13,8 +13,9 @@
 //!   noise on every second one, camera at `VIEW_RADIUS` (default 0.5 m).
 //! - `SOURCE`: what the expert reads, `truth` (default: true pose, true coverage), `belief`
 //!   (pose estimate, the map manager's belief) or `belief-map` (true pose, the belief).
-//! - `--wall`, `--d-safe`: the expert's least lane distance to a wall and its avoidance's safe
-//!   distance (`CoverParams`; defaults 0.6 and 0.5 m).
+//! - `--wall`, `--end-wall`, `--d-safe`, `--brake`: the expert's least distance from a lane to
+//!   a side wall and from a lane's end to the wall ahead, its avoidance's safe distance and the
+//!   braking it assumes (`CoverParams`; defaults 0.6, 0.6, 0.5 m and 0.5 m/s^2).
 //! - Rows are (observation, the expert's goal setpoint: `Label::Goal`), format
 //!   `scoutflow-dart-target/1`, with `episode_rows`; one seed, one file, whatever the threads.
 //! - Without `LEARNER.onnx` the expert flies with N(0, `SIGMA`) on each action component
@@ -47,29 +48,24 @@ fn arg<T: std::str::FromStr>(args: &[String], i: usize, default: T) -> Result<T,
     }
 }
 
-/// Takes `--wall M` and `--d-safe M` (the teacher's [`CoverParams`], defaults
+/// Takes the expert's options ([`CoverParams::OPTIONS`], defaults
 /// [`CoverParams::for_view_radius`]) out of the command line.
 fn split_params(all: &[String]) -> Result<(Vec<String>, CoverParams), String> {
     let mut params = CoverParams::for_view_radius(0.5);
     let mut rest = Vec::new();
     let mut it = all.iter();
     while let Some(a) = it.next() {
-        let field = match a.as_str() {
-            "--wall" => &mut params.wall_m,
-            "--end-wall" => &mut params.end_wall_m,
-            "--brake" => &mut params.brake_mps2,
-            "--d-safe" => &mut params.d_safe_m,
-            _ => {
-                rest.push(a.clone());
-                continue;
-            }
-        };
-        let v = it.next().ok_or(format!("{a} needs a value in metres"))?;
-        *field = v
-            .parse::<f64>()
-            .ok()
-            .filter(|x| x.is_finite() && *x > 0.0)
-            .ok_or(format!("{a} {v:?}: must be a positive number of metres"))?;
+        if CoverParams::OPTIONS.contains(&a.as_str()) {
+            let v = it.next().ok_or(format!("{a} needs a value"))?;
+            params.set_option(a, v)?;
+        } else if a.starts_with("--") {
+            return Err(format!(
+                "{a}: unknown option (the options are {})",
+                CoverParams::OPTIONS.join(", ")
+            ));
+        } else {
+            rest.push(a.clone());
+        }
     }
     Ok((rest, params))
 }
@@ -78,7 +74,7 @@ fn main() -> Result<(), String> {
     let all: Vec<String> = std::env::args().collect();
     // The teacher's tuning, as named options anywhere on the line; the rest is positional.
     let (args, params) = split_params(&all)?;
-    let usage = "usage: dart_collect_cover [--wall M] [--d-safe M] OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]";
+    let usage = "usage: dart_collect_cover [--wall M] [--end-wall M] [--d-safe M] [--brake MPS2] OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]";
     let prefix = PathBuf::from(args.get(1).ok_or(usage)?);
     let episodes: usize = arg(&args, 2, 400)?;
     let seed: u64 = arg(&args, 3, 0)?;

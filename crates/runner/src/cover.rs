@@ -187,6 +187,33 @@ pub struct CoverParams {
 }
 
 impl CoverParams {
+    /// The command-line options that tune the expert: `--wall`, `--end-wall`, `--d-safe` and
+    /// `--brake`, each taking a positive number (metres; m/s^2 for `--brake`).
+    pub const OPTIONS: [&'static str; 4] = ["--wall", "--end-wall", "--d-safe", "--brake"];
+
+    /// Sets the field that option `name` ([`Self::OPTIONS`]) names from `value`; an error names
+    /// the option and the value when the option is unknown or the value not a positive number.
+    pub fn set_option(&mut self, name: &str, value: &str) -> Result<(), String> {
+        let field = match name {
+            "--wall" => &mut self.wall_m,
+            "--end-wall" => &mut self.end_wall_m,
+            "--d-safe" => &mut self.d_safe_m,
+            "--brake" => &mut self.brake_mps2,
+            _ => {
+                return Err(format!(
+                    "{name}: not an option of the expert (those are {})",
+                    Self::OPTIONS.join(", ")
+                ));
+            }
+        };
+        *field = value
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite() && *x > 0.0)
+            .ok_or(format!("{name} {value:?}: must be a positive number"))?;
+        Ok(())
+    }
+
     /// Defaults for a camera of `view_radius_m`.
     pub fn for_view_radius(view_radius_m: f64) -> Self {
         Self {
@@ -603,7 +630,9 @@ impl LocalPolicy for CoverSearch {
 
 #[cfg(test)]
 mod tests {
-    use super::{LINE_CLEAR_M, detour, lane_positions, obstacle_clearance, segment_clear};
+    use super::{
+        CoverParams, LINE_CLEAR_M, detour, lane_positions, obstacle_clearance, segment_clear,
+    };
 
     fn close(a: &[f64], b: &[f64]) -> bool {
         a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9)
@@ -660,5 +689,27 @@ mod tests {
             (w[0] - 8.125).abs() < 1e-9 && (w[1] - 7.625).abs() < 1e-9,
             "{w:?}"
         );
+    }
+
+    #[test]
+    fn options_set_their_field_and_refuse_the_rest_by_name() {
+        let mut p = CoverParams::for_view_radius(0.5);
+        for (name, v) in CoverParams::OPTIONS
+            .iter()
+            .zip(["0.55", "0.5", "0.45", "0.7"])
+        {
+            p.set_option(name, v).unwrap();
+        }
+        assert_eq!(
+            (p.wall_m, p.end_wall_m, p.d_safe_m, p.brake_mps2),
+            (0.55, 0.5, 0.45, 0.7)
+        );
+        let e = p.set_option("--walls", "0.5").unwrap_err();
+        assert!(e.contains("--walls") && e.contains("--end-wall"), "{e}");
+        for bad in ["x", "-0.1", "0", "inf", "NaN"] {
+            let e = p.set_option("--wall", bad).unwrap_err();
+            assert!(e.contains("--wall") && e.contains(bad), "{e}");
+        }
+        assert_eq!(p.wall_m, 0.55, "a refused value changes nothing");
     }
 }
