@@ -7,7 +7,7 @@ use serde_json::Value;
 
 /// Parses the bytes of a sidecar the way `Policy::load` does and checks the result: a sidecar
 /// that parses writes out (`to_json_pretty`) to text that parses back to the same sidecar, with
-/// the same verdict of `validate`; a valid sidecar obeys every rule of
+/// the same verdict of `validate` (valid, or the same field at issue); a valid sidecar obeys every rule of
 /// `docs/policy-format.md` that needs only the sidecar; an issue names a field.
 pub fn parse_and_check(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
@@ -35,9 +35,11 @@ pub fn parse_and_check(data: &[u8]) {
         close(&a, &b),
         "sidecar changed through to_json_pretty:\n{written}\n{back:?}"
     );
+    // The same verdict: valid or not, and the same field named. The reason may quote a number,
+    // and a number can come back one ulp off (the `close` above; docs/fuzzing.md, "Findings").
     assert_eq!(
-        back.validate(),
-        verdict,
+        back.validate().map_err(|i| i.field),
+        verdict.map_err(|i| i.field),
         "validate changed its verdict after a round trip"
     );
 }
