@@ -141,11 +141,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut cfg = MissionConfig::new(map);
     cfg.start = args.start;
     cfg.model = args.model;
-    cfg.noise = if args.noisy {
-        PoseNoise::default()
-    } else {
-        PoseNoise::none()
-    };
+    cfg.noise = PoseNoise::when(args.noisy);
     cfg.seed = args.seed;
     cfg.global_planner = args.global;
     cfg.map_manager.search_threshold = args.threshold;

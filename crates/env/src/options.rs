@@ -92,11 +92,7 @@ impl LocalOptions {
 
     /// The pose noise these options ask for.
     pub fn noise(&self) -> PoseNoise {
-        if self.noisy {
-            PoseNoise::default()
-        } else {
-            PoseNoise::none()
-        }
+        PoseNoise::when(self.noisy)
     }
 
     /// The world model settings (SPEC.md defaults but the view radius).

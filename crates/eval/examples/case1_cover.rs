@@ -27,6 +27,7 @@ use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
 use scoutflow_policy::OnnxLocalPolicy;
 use scoutflow_runner::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
+use scoutflow_runner::dataset::expert_next_setpoint;
 use scoutflow_runner::run_mission_watched;
 
 fn arg(args: &[String], name: &str) -> Option<String> {
@@ -177,10 +178,7 @@ impl LocalPolicy for Diag {
         setpoint: &scoutflow_msg::BodyVelocity,
     ) -> scoutflow_msg::LocalAction {
         let ta = self.teacher.act(obs, setpoint);
-        let tg = self
-            .teacher
-            .goal()
-            .unwrap_or_else(|| scoutflow_local_planner::apply_action(&self.limits, setpoint, &ta));
+        let tg = expert_next_setpoint(&self.teacher, true, &self.limits, setpoint, &ta);
         let a = self.learner.act(obs, setpoint);
         let lg = scoutflow_local_planner::apply_action(&self.limits, setpoint, &a);
         self.t += 1;

@@ -46,11 +46,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let map = load_map(&opts.maps_dir.join(format!("{}.yaml", r.world)))?;
         let mut cfg = MissionConfig::new(map);
         cfg.seed = r.seed;
-        cfg.noise = if r.pose == "noisy" {
-            PoseNoise::default()
-        } else {
-            PoseNoise::none()
-        };
+        cfg.noise = PoseNoise::when(r.pose == "noisy");
         let mut trace = Vec::new();
         let s = run_mission(&cfg, Some(&mut trace))?;
         assert_eq!(

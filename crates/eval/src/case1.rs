@@ -125,11 +125,7 @@ pub fn trial_config(
     let start = draw_start(map, 0, seed, 1.0)?;
     let mut cfg = MissionConfig::new(map.clone());
     cfg.model = opts.model;
-    cfg.noise = if noisy {
-        PoseNoise::default()
-    } else {
-        PoseNoise::none()
-    };
+    cfg.noise = PoseNoise::when(noisy);
     cfg.seed = seed;
     cfg.world.view_radius_m = opts.view_radius_m;
     cfg.map_manager.search_threshold = 1.0;

@@ -113,11 +113,7 @@ pub fn eval_case2(
                     .map_or(f64::NAN, |p| p.len().saturating_sub(1) as f64 * CELL_SIZE_M);
                 let mut cfg = MissionConfig::new(map.clone());
                 cfg.model = opts.model;
-                cfg.noise = if noisy {
-                    PoseNoise::default()
-                } else {
-                    PoseNoise::none()
-                };
+                cfg.noise = PoseNoise::when(noisy);
                 cfg.seed = seed;
                 cfg.time_limit_s = opts.time_limit_s;
                 cfg.start_pose = Some(start);

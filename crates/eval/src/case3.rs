@@ -261,11 +261,7 @@ pub fn eval_case3(
         for (noisy, seed) in runs {
             let mut cfg = MissionConfig::new(map.clone());
             cfg.model = opts.model;
-            cfg.noise = if noisy {
-                PoseNoise::default()
-            } else {
-                PoseNoise::none()
-            };
+            cfg.noise = PoseNoise::when(noisy);
             cfg.seed = seed;
             cfg.world.view_radius_m = opts.view_radius_m;
             cfg.time_limit_s = opts.time_limit_s;

@@ -154,11 +154,7 @@ fn fly(
 ) -> Result<SwarmSummary, EvalError> {
     let mut m = MissionConfig::new(maps[job.world].clone());
     m.model = opts.model;
-    m.noise = if opts.noisy {
-        PoseNoise::default()
-    } else {
-        PoseNoise::none()
-    };
+    m.noise = PoseNoise::when(opts.noisy);
     m.seed = job.seed;
     m.world.view_radius_m = opts.view_radius_m;
     m.time_limit_s = opts.time_limit_s;

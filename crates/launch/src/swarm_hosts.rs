@@ -173,11 +173,7 @@ fn mission_of(run: &SwarmRun) -> anyhow::Result<(Map, MissionConfig)> {
     let map = scoutflow_map::load_map(&run.map)?;
     let mut m = MissionConfig::new(map.clone());
     m.seed = run.seed;
-    m.noise = if run.noisy {
-        PoseNoise::default()
-    } else {
-        PoseNoise::none()
-    };
+    m.noise = PoseNoise::when(run.noisy);
     m.time_limit_s = run.time_limit_s;
     anyhow::ensure!(
         map.starts.len() >= usize::from(run.vehicles),

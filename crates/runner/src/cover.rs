@@ -127,7 +127,6 @@ pub fn watch(view: &Mutex<CoverView>, source: CoverSource, w: &Watched<'_>) {
         let world = mm.world();
         if let Some(r) = world.map().rooms.get(room) {
             v.room = Some((r.min, r.max));
-            v.obstacles.clear();
             v.obstacles.extend(
                 world
                     .map()
@@ -276,7 +275,6 @@ pub fn lane_positions(n0: f64, n1: f64, r: f64, wall_m: f64) -> Vec<f64> {
     filled
 }
 
-/// Index of the value of `xs` (not empty) nearest `x`.
 /// Distance from `p` to a convex polygon with counter-clockwise vertices, metres (0 inside).
 fn polygon_distance(poly: &[[f64; 2]], p: [f64; 2]) -> f64 {
     let n = poly.len();
@@ -396,6 +394,7 @@ fn detour(
         .or_else(|| path.iter().rev().nth(1).map(|&c| centre(c)))
 }
 
+/// Index of the value of `xs` (not empty) nearest `x`.
 fn nearest(xs: &[f64], x: f64) -> usize {
     let mut best = 0;
     for (i, v) in xs.iter().enumerate() {
@@ -467,8 +466,8 @@ impl CoverSearch {
         for c in &view.unexplored {
             let (tc, nc) = split(*c);
             // A cell that no point `wall_m` clear of the side walls and `end_wall_m` of the end
-            // walls sees (a corner cell, for a
-            // small camera and equal margins) is left alone: flying at it would not explore it.
+            // walls sees (a corner cell, for a small camera and 0.6 m margins) is left alone:
+            // flying at it would not explore it.
             if (tc - tc.clamp(t_lo, t_hi)).hypot(nc - nc.clamp(n_lo, n_hi)) > r - REACH_SLACK_M {
                 continue;
             }

@@ -178,11 +178,7 @@ pub fn episode_config(
 ) -> MissionConfig {
     let mut cfg = MissionConfig::new(map.clone());
     cfg.model = ModelKind::Iris;
-    cfg.noise = if noisy_pose {
-        PoseNoise::default()
-    } else {
-        PoseNoise::none()
-    };
+    cfg.noise = PoseNoise::when(noisy_pose);
     cfg.seed = seed;
     cfg.time_limit_s = time_limit_s;
     if !matches!(goal, Goal::TransitTo(_)) {
@@ -361,6 +357,21 @@ impl Label {
     }
 }
 
+/// The setpoint an expert's step leads to: its own goal where it has one and `goal` asks for
+/// it ([`Label::Goal`]), else `setpoint` moved by its action `action` ([`Label::Target`]).
+pub fn expert_next_setpoint(
+    expert: &dyn scoutflow_local_planner::LocalPolicy,
+    goal: bool,
+    limits: &scoutflow_vehicle::Limits,
+    setpoint: &scoutflow_msg::BodyVelocity,
+    action: &scoutflow_msg::LocalAction,
+) -> scoutflow_msg::BodyVelocity {
+    expert
+        .goal()
+        .filter(|_| goal)
+        .unwrap_or_else(|| scoutflow_local_planner::apply_action(limits, setpoint, action))
+}
+
 /// Like [`Recorder`], but records (observation, [`Label::Target`]): the setpoint that the
 /// expert's clean action leads to. Flies the clean action plus N(0, sigma) per component
 /// (seeded ChaCha8, Box-Muller), clipped to +-0.25.
@@ -418,10 +429,7 @@ impl<P: scoutflow_local_planner::LocalPolicy> scoutflow_local_planner::LocalPoli
         setpoint: &scoutflow_msg::BodyVelocity,
     ) -> scoutflow_msg::LocalAction {
         let clean = self.inner.act(obs, setpoint);
-        let next = match self.inner.goal().filter(|_| self.goal) {
-            Some(goal) => goal,
-            None => scoutflow_local_planner::apply_action(&self.limits, setpoint, &clean),
-        };
+        let next = expert_next_setpoint(&self.inner, self.goal, &self.limits, setpoint, &clean);
         let label = scoutflow_msg::LocalAction {
             dvx_mps: next.vx_mps as f32,
             dvy_mps: next.vy_mps as f32,
@@ -509,9 +517,7 @@ impl scoutflow_local_planner::LocalPolicy for DaggerRecorder {
         setpoint: &scoutflow_msg::BodyVelocity,
     ) -> scoutflow_msg::LocalAction {
         let clean = self.expert.act(obs, setpoint);
-        let next = self.expert.goal().filter(|_| self.goal).unwrap_or_else(|| {
-            scoutflow_local_planner::apply_action(&self.limits, setpoint, &clean)
-        });
+        let next = expert_next_setpoint(&*self.expert, self.goal, &self.limits, setpoint, &clean);
         let label = scoutflow_msg::LocalAction {
             dvx_mps: next.vx_mps as f32,
             dvy_mps: next.vy_mps as f32,

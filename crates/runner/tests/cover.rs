@@ -133,11 +133,7 @@ fn fly_with(
     let map = case1_empty();
     let mut cfg = MissionConfig::new(map);
     cfg.seed = 7;
-    cfg.noise = if noisy {
-        PoseNoise::default()
-    } else {
-        PoseNoise::none()
-    };
+    cfg.noise = PoseNoise::when(noisy);
     cfg.world.view_radius_m = 0.5;
     cfg.map_manager.search_threshold = 1.0;
     cfg.time_limit_s = 180.0;

@@ -32,6 +32,12 @@ impl PoseNoise {
         }
     }
 
+    /// The SPEC.md noise of a noisy-pose run ([`PoseNoise::default`]) when `noisy`, else
+    /// [`PoseNoise::none`].
+    pub fn when(noisy: bool) -> Self {
+        if noisy { Self::default() } else { Self::none() }
+    }
+
     /// A noisy reading of `true_pose`: x, y and yaw each plus a fresh Gaussian draw (in that
     /// order), yaw wrapped into [-pi, pi]. An axis whose sigma is zero (or not a positive finite
     /// number) is returned exactly and draws nothing from `rng`.
