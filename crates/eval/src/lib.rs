@@ -13,6 +13,7 @@ mod common;
 mod global;
 mod paper;
 mod pictures;
+pub mod stats;
 mod swarm;
 
 pub use case1::{Case1Options, Case1Report, Case1Row, eval_case1, lanes_contender, trial_config};

@@ -37,10 +37,13 @@ fn lanes_spaced_for_a_half_metre_camera_cover_what_the_sector_search_leaves() {
             row.mean_area_pct > scripted.mean_area_pct + 3.0,
             "lanes {row:?} against scripted {scripted:?}"
         );
-        let floor = if row.environment == "empty" {
-            88.0
-        } else {
-            80.0
+        // Noisy: the map manager's belief is conservative (it marks within the view radius
+        // less a margin for the estimate's error, ~0.07 m), so the mop-up flies back to strips
+        // the truth has seen (87 % on these seeds; 88 % with the old, optimistic belief).
+        let floor = match (row.environment.as_str(), row.pose.as_str()) {
+            ("empty", "clean") => 88.0,
+            ("empty", _) => 85.0,
+            _ => 80.0,
         };
         assert!(row.mean_area_pct >= floor, "{row:?}");
     }

@@ -528,7 +528,7 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
     let vehicle = io.vehicle().unwrap_or(0);
     let mut side = MapSide::new(
         setup.world.clone(),
-        cfg.map_manager,
+        cfg.map_manager_config(),
         setup.start_room,
         Goal::SearchAll,
     );

@@ -10,14 +10,15 @@ pub mod cover;
 pub mod dataset;
 mod mission;
 pub mod parts;
+pub mod seeds;
 pub mod swarm;
 mod trace;
 
 pub use mission::{
-    Goal, MissionConfig, MissionSummary, RoomSummary, RunnerError, Watched, local_input,
+    Goal, MissionConfig, MissionSummary, Outcome, RoomSummary, RunnerError, Watched, local_input,
     run_mission, run_mission_watched, run_mission_with,
 };
-pub use parts::{mission_bound_s, room_distances};
+pub use parts::{mission_bound, room_distances};
 pub use swarm::{
     Kill, ReceiveError, Sensed, SwarmConfig, SwarmError, SwarmMessage, SwarmSummary, SwarmVehicle,
     VehicleStep, VehicleSummary, run_swarm, run_swarm_observed,

@@ -51,6 +51,20 @@ pub struct MissionConfig {
     pub global_planner_name: Option<String>,
 }
 
+impl MissionConfig {
+    /// The map manager's configuration for this mission: `map_manager` with the belief rule of
+    /// this mission's pose noise ([`scoutflow_map_manager::BeliefConfig`]), unless
+    /// `map_manager.belief` already names a pose sigma.
+    pub fn map_manager_config(&self) -> MapManagerConfig {
+        if self.map_manager.belief.pose_sigma_m > 0.0 {
+            self.map_manager
+        } else {
+            self.map_manager
+                .for_pose_noise(self.noise.sigma_xy_m, self.noise.sigma_yaw_rad)
+        }
+    }
+}
+
 /// What a mission is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -97,10 +111,49 @@ pub struct RoomSummary {
     pub area_pct: f64,
     /// Area the vehicle believed searched, percent.
     pub belief_area_pct: f64,
-    /// When the room reached the threshold, simulated seconds.
+    /// When the vehicle declared the room searched (its belief reached the threshold),
+    /// simulated seconds.
     pub searched_at_s: Option<f64>,
+    /// The room's true area at that declaration, percent.
+    pub true_area_at_declared_pct: Option<f64>,
+    /// Whether the room counts as searched: declared, with its true area at the declaration at
+    /// or above the threshold (SPEC.md: true coverage decides).
+    pub searched: bool,
     /// When the true area first reached 90 %, simulated seconds.
     pub time_to_90_s: Option<f64>,
+}
+
+/// How a mission ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    /// The goal was met by the truth.
+    Completed,
+    /// The vehicle declared every room searched, but at least one room's true area was below
+    /// the threshold when it was declared: the belief ran ahead of the truth.
+    DeclaredShort,
+    /// A collision ended it.
+    Collided,
+    /// The time limit ended it.
+    TimeLimit,
+    /// The global planner had nothing left to do while rooms were unsearched.
+    Stuck,
+    /// It is still running (a summary taken before the end).
+    Running,
+}
+
+impl Outcome {
+    /// The outcome's name as the summary prints it.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Outcome::Completed => "completed",
+            Outcome::DeclaredShort => "declared-short",
+            Outcome::Collided => "collided",
+            Outcome::TimeLimit => "time-limit",
+            Outcome::Stuck => "stuck",
+            Outcome::Running => "running",
+        }
+    }
 }
 
 /// The result of one mission.
@@ -118,8 +171,11 @@ pub struct MissionSummary {
     pub planner: String,
     /// Global planner.
     pub global_planner: String,
-    /// Whether every room reached the threshold.
+    /// Whether the mission met its goal by the truth: every room declared searched with its
+    /// true area at or above the threshold at the declaration (a transit: the target reached).
     pub completed: bool,
+    /// How the mission ended, and why.
+    pub outcome: Outcome,
     /// Simulated time at the end, seconds.
     pub sim_time_s: f64,
     /// Wall-clock time the run took, seconds.
@@ -150,15 +206,30 @@ impl MissionSummary {
             .iter()
             .map(|r| format!("{} {:.1}%", r.id, r.area_pct))
             .collect();
+        let short: Vec<String> = s
+            .rooms
+            .iter()
+            .filter(|r| r.searched_at_s.is_some() && !r.searched)
+            .map(|r| {
+                format!(
+                    "{} declared at {:.1}% true",
+                    r.id,
+                    r.true_area_at_declared_pct.unwrap_or(0.0)
+                )
+            })
+            .collect();
+        let verdict = match s.outcome {
+            Outcome::Completed => "completed".to_string(),
+            Outcome::DeclaredShort => {
+                format!("NOT completed (declared short: {})", short.join(", "))
+            }
+            other => format!("NOT completed ({})", other.as_str()),
+        };
         format!(
             "{} {}: {} in {:.1} s sim ({:.3} s wall, {:.0}x real time; bound {:.1} s), true area {}, {} collision{}",
             s.map,
             if s.noisy { "noisy" } else { "clean" },
-            if s.completed {
-                "completed"
-            } else {
-                "NOT completed"
-            },
+            verdict,
             s.sim_time_s,
             s.wall_time_s,
             s.realtime_factor,
@@ -253,7 +324,7 @@ pub fn run_mission_watched(
     let mut sim = Simulator::new(setup.world.clone(), sim_cfg, &[setup.start_pose], cfg.seed);
     let mut map = MapSide::new(
         setup.world.clone(),
-        cfg.map_manager,
+        cfg.map_manager_config(),
         setup.start_room,
         cfg.goal,
     );
@@ -318,7 +389,7 @@ pub fn local_input(local: &LocalObservation) -> LocalInput<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::parts::{mission_bound_s, room_distances};
+    use crate::parts::{mission_bound, room_distances};
     use scoutflow_world::World;
 
     fn load(name: &str) -> Map {
@@ -329,13 +400,16 @@ mod tests {
     #[test]
     fn bound_of_one_empty_room_is_the_sweep_bound() {
         let world = World::new(load("case1-empty"), WorldConfig::default());
-        let d = room_distances(&world);
-        let b = mission_bound_s(&world, &d, 0, 0.5, &Limits::default());
-        // Half of 100 m2 at r = 1 m and v_diag = 0.7071 m/s: 50 / 1.4142 = 35.36 s.
+        let b = mission_bound(&world, 0.5, ModelKind::Basic, &Limits::default(), 1);
+        // Half of the 400 cells (100 m2) at r = 1 m: swath 2 rho, rho = 1 + 0.25 sqrt 2,
+        // less one end cap, at v_diag = 0.7071 m/s (the basic model does not overshoot).
+        let rho = 1.0 + 0.25 * std::f64::consts::SQRT_2;
+        let len = 50.0 / (2.0 * rho) - std::f64::consts::PI * rho / 2.0;
         assert!(
-            (b - 50.0 / (2.0 * 0.5 * std::f64::consts::SQRT_2)).abs() < 1e-9,
-            "{b}"
+            (b.bound_s - len / (0.5 * std::f64::consts::SQRT_2)).abs() < 1e-9,
+            "{b:?}"
         );
+        assert_eq!(b.transit_s, 0.0);
     }
 
     #[test]

@@ -16,15 +16,14 @@
 use std::io::Write;
 use std::sync::Arc;
 
-use scoutflow_global_planner::best_order;
 use scoutflow_map::{CELL_SIZE_M, Vec2};
 use scoutflow_map_manager::{Completed, LocalObservation, MapManager, MapManagerConfig, Task};
 use scoutflow_msg::{BodyVelocity, GlobalObservation, Pose2};
 use scoutflow_simulator::Simulator;
-use scoutflow_vehicle::Limits;
+use scoutflow_vehicle::{Limits, ModelKind, top_ground_speed_mps};
 use scoutflow_world::{World, bounds};
 
-use crate::mission::{Goal, MissionConfig, MissionSummary, RoomSummary, RunnerError};
+use crate::mission::{Goal, MissionConfig, MissionSummary, Outcome, RoomSummary, RunnerError};
 use crate::trace::{TraceHeader, TraceRecord, TraceSample};
 
 /// Transit attempts that may fail in a row before a mission gives up.
@@ -51,21 +50,13 @@ impl MissionSetup {
         let (start_pose, start_room) = start_of(cfg)?;
         let world = Arc::new(World::new(cfg.map.clone(), cfg.world));
         let dist_m = room_distances(&world);
+        let v_max = top_ground_speed_mps(cfg.model, &cfg.limits);
         let bound_s = match cfg.goal {
-            Goal::SearchAll => mission_bound_s(
-                &world,
-                &dist_m,
-                start_room,
-                cfg.map_manager.search_threshold,
-                &cfg.limits,
-            ),
+            Goal::SearchAll => {
+                bounds::mission_bound(&world, cfg.map_manager.search_threshold, v_max, 1).bound_s
+            }
             Goal::TransitTo(room) => {
-                let len = world
-                    .transit_path(start_pose.position(), room)
-                    .map_or(f64::INFINITY, |p| {
-                        p.len().saturating_sub(1) as f64 * CELL_SIZE_M
-                    });
-                len / bounds::v_diag_mps(cfg.limits.max_vel_xy_mps)
+                bounds::transit_bound_s(&world, start_pose.position(), room, v_max)
             }
         };
         Ok(Self {
@@ -139,30 +130,21 @@ pub fn room_distances(world: &World) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// The kinematic lower bound of SPEC.md: sweeping `threshold` of each room's explorable area,
-/// plus the transit paths of the best room order from `start_room`, at v_diag.
-pub fn mission_bound_s(
+/// The kinematic lower bound of SPEC.md for `vehicles` vehicles of `model` searching every room
+/// of `world` to `threshold` ([`bounds::mission_bound`] at the model's top ground speed).
+pub fn mission_bound(
     world: &World,
-    dist_m: &[Vec<f64>],
-    start_room: usize,
     threshold: f64,
+    model: ModelKind,
     limits: &Limits,
-) -> f64 {
-    let r = world.config().view_radius_m;
-    let v = limits.max_vel_xy_mps;
-    let cell_area = CELL_SIZE_M * CELL_SIZE_M;
-    let sweep: f64 = (0..world.map().rooms.len())
-        .map(|room| {
-            bounds::sweep_bound_s(
-                threshold * world.explorable_count(room) as f64 * cell_area,
-                r,
-                v,
-            )
-        })
-        .sum();
-    let others: Vec<usize> = (0..dist_m.len()).filter(|&x| x != start_room).collect();
-    let transit = best_order(dist_m, start_room, &others).map_or(f64::INFINITY, |(len, _)| len);
-    sweep + transit / bounds::v_diag_mps(v)
+    vehicles: usize,
+) -> bounds::MissionBound {
+    bounds::mission_bound(
+        world,
+        threshold,
+        top_ground_speed_mps(model, limits),
+        vehicles,
+    )
 }
 
 /// What the map side did about the global plan this tick.
@@ -333,6 +315,11 @@ pub struct Recorder<'a> {
     ticks_per_s: u64,
     max_ticks: u64,
     tick: u64,
+    /// Search threshold (true area fraction a declared room must have).
+    threshold: f64,
+    /// True area fraction per room at the start of this tick.
+    truth_now: Vec<f64>,
+    goal: Goal,
 }
 
 impl std::fmt::Debug for Recorder<'_> {
@@ -372,6 +359,7 @@ impl<'a> Recorder<'a> {
             planner: planner_name.to_string(),
             global_planner: global_name.clone(),
             completed: false,
+            outcome: Outcome::Running,
             sim_time_s: 0.0,
             wall_time_s: 0.0,
             realtime_factor: 0.0,
@@ -385,6 +373,8 @@ impl<'a> Recorder<'a> {
                     area_pct: 0.0,
                     belief_area_pct: 0.0,
                     searched_at_s: None,
+                    true_area_at_declared_pct: None,
+                    searched: false,
                     time_to_90_s: None,
                 })
                 .collect(),
@@ -399,6 +389,9 @@ impl<'a> Recorder<'a> {
             ticks_per_s: (1.0 / cfg.dt_s).round().max(1.0) as u64,
             max_ticks: (cfg.time_limit_s / cfg.dt_s).round() as u64,
             tick: 0,
+            threshold: cfg.map_manager.search_threshold,
+            truth_now: vec![0.0; n_rooms],
+            goal: cfg.goal,
         };
         rec.write(&TraceRecord::Header(TraceHeader {
             version: 1,
@@ -444,8 +437,12 @@ impl<'a> Recorder<'a> {
         let t = sim.time_s();
         let truth = sim.truth();
         for (r, room) in self.summary.rooms.iter_mut().enumerate() {
-            if room.time_to_90_s.is_none() && truth.area_fraction(r) >= 0.9 {
+            let f = truth.area_fraction(r);
+            if room.time_to_90_s.is_none() && f >= 0.9 {
                 room.time_to_90_s = Some(t);
+            }
+            if let Some(now) = self.truth_now.get_mut(r) {
+                *now = f;
             }
         }
         if self.tick.is_multiple_of(self.ticks_per_s) {
@@ -472,8 +469,11 @@ impl<'a> Recorder<'a> {
     ) -> std::io::Result<bool> {
         match completed {
             Some(Completed::Searched(r)) => {
+                let truth = self.truth_now.get(r).copied().unwrap_or(0.0);
                 if let Some(room) = self.summary.rooms.get_mut(r) {
                     room.searched_at_s = Some(t);
+                    room.true_area_at_declared_pct = Some(100.0 * truth);
+                    room.searched = truth >= self.threshold;
                 }
                 self.event(t, "searched", Some(r))?;
             }
@@ -484,7 +484,18 @@ impl<'a> Recorder<'a> {
             let (what, room) = a.event();
             self.event(t, what, room)?;
             if a.ends() {
-                self.summary.completed = a == MapAction::Done;
+                self.summary.outcome = match (a, self.goal) {
+                    (MapAction::Done, Goal::TransitTo(_)) => Outcome::Completed,
+                    (MapAction::Done, Goal::SearchAll) => {
+                        if self.summary.rooms.iter().all(|r| r.searched) {
+                            Outcome::Completed
+                        } else {
+                            Outcome::DeclaredShort
+                        }
+                    }
+                    _ => Outcome::Stuck,
+                };
+                self.summary.completed = self.summary.outcome == Outcome::Completed;
                 return Ok(true);
             }
         }
@@ -524,6 +535,8 @@ impl<'a> Recorder<'a> {
             return Ok(false);
         }
         self.summary.collisions += collided.len() as u32;
+        self.summary.outcome = Outcome::Collided;
+        self.summary.completed = false;
         let Some(v) = sim.vehicles().first() else {
             return Ok(true);
         };
@@ -542,6 +555,9 @@ impl<'a> Recorder<'a> {
         belief_explored: &[usize],
     ) -> Result<MissionSummary, RunnerError> {
         self.summary.sim_time_s = sim.time_s();
+        if self.summary.outcome == Outcome::Running && self.tick >= self.max_ticks {
+            self.summary.outcome = Outcome::TimeLimit;
+        }
         for (r, room) in self.summary.rooms.iter_mut().enumerate() {
             room.area_pct = 100.0 * sim.truth().area_fraction(r);
             let explorable = self.explorable.get(r).copied().unwrap_or(0);

@@ -199,10 +199,11 @@ fn the_expert_covers_the_small_camera_room_and_reads_its_source() {
         "{off} of {}",
         noisy_belief.len()
     );
-    // With noise the belief runs ahead of the truth: cells marked from noisy poses.
+    // With noise the belief stays behind the truth (the map manager's conservative marking:
+    // a smoothed position and a margin for its error), so what it believes seen was seen.
     let (_, _, truly_left, believed_left) = noisy_belief[noisy_belief.len() / 2];
     assert!(
-        believed_left < truly_left,
+        believed_left >= truly_left,
         "{believed_left} vs {truly_left}"
     );
     // Reading the belief map, it reads the true pose and the believed cells (`fly` checks the
@@ -212,7 +213,7 @@ fn the_expert_covers_the_small_camera_room_and_reads_its_source() {
     assert!(noisy_map.iter().all(|(read, truth, ..)| read == truth));
     let (_, _, truly_left, believed_left) = noisy_map[noisy_map.len() / 2];
     assert!(
-        believed_left < truly_left,
+        believed_left >= truly_left,
         "{believed_left} vs {truly_left}"
     );
     assert!(area >= 85.0, "{area:.1} %");

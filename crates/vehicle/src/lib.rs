@@ -20,6 +20,7 @@ mod iris;
 mod kinematics;
 mod model;
 mod noise;
+pub mod speed;
 mod table;
 
 pub use approximate::{ApproximateModel, TABLE_STEP_S};
@@ -28,6 +29,7 @@ pub use iris::{IrisModel, IrisParams};
 pub use kinematics::integrate_pose;
 pub use model::VehicleModel;
 pub use noise::PoseNoise;
+pub use speed::top_ground_speed_mps;
 pub use table::{ResponseTable, TableRow};
 
 use scoutflow_msg::{BodyVelocity, Pose2};

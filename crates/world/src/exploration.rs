@@ -71,12 +71,15 @@ pub(crate) fn mark_seen_room(
     world: &World,
     room: usize,
     position: Vec2,
+    r: f64,
     on_new: &mut dyn FnMut(usize),
 ) -> usize {
-    let r = world.config().view_radius_m;
     let Some(rc) = world.room_cells(room) else {
         return 0;
     };
+    if r.is_nan() || r < 0.0 {
+        return 0;
+    }
     let r2 = r * r;
     if r2.is_nan() || rc.centres.distance_2(position) > r2 || state.unexplored.size() == 0 {
         return 0;

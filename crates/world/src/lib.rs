@@ -321,14 +321,27 @@ impl Exploration {
         position: Vec2,
         on_new: &mut dyn FnMut(usize, usize),
     ) -> usize {
-        if !(position[0].is_finite() && position[1].is_finite()) {
+        self.mark_seen_within(world, position, world.config().view_radius_m, on_new)
+    }
+
+    /// [`Exploration::mark_seen_with`] with a radius of its own instead of the view radius: the
+    /// map manager's conservative belief marks only what lies within the view radius less a
+    /// margin for the pose estimate's error. A negative or non-finite radius marks nothing.
+    pub fn mark_seen_within(
+        &mut self,
+        world: &World,
+        position: Vec2,
+        radius_m: f64,
+        on_new: &mut dyn FnMut(usize, usize),
+    ) -> usize {
+        if !(position[0].is_finite() && position[1].is_finite() && radius_m.is_finite()) {
             return 0;
         }
         self.rooms
             .iter_mut()
             .enumerate()
             .map(|(room, state)| {
-                exploration::mark_seen_room(state, world, room, position, &mut |cell| {
+                exploration::mark_seen_room(state, world, room, position, radius_m, &mut |cell| {
                     on_new(room, cell)
                 })
             })

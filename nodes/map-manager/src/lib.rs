@@ -37,6 +37,9 @@ pub struct MapManagerConfig {
     pub search_threshold: f64,
     /// How far inside the target room the vehicle must be for a move to be complete, metres.
     pub arrive_margin_m: f64,
+    /// How the belief marks what the vehicle has seen when the pose estimate is noisy.
+    #[serde(default)]
+    pub belief: BeliefConfig,
 }
 
 impl Default for MapManagerConfig {
@@ -44,7 +47,148 @@ impl Default for MapManagerConfig {
         Self {
             search_threshold: 0.5,
             arrive_margin_m: 0.6,
+            belief: BeliefConfig::default(),
         }
+    }
+}
+
+impl MapManagerConfig {
+    /// This configuration for a pose estimate whose position error has standard deviation
+    /// `sigma_xy_m` per axis and whose heading error has `sigma_yaw_rad` (SPEC.md pose noise).
+    pub fn for_pose_noise(mut self, sigma_xy_m: f64, sigma_yaw_rad: f64) -> Self {
+        self.belief.pose_sigma_m = sigma_xy_m.max(0.0);
+        self.belief.yaw_sigma_rad = sigma_yaw_rad.max(0.0);
+        self
+    }
+}
+
+/// How the belief stays conservative under pose noise (SPEC.md: "what it believes explored it
+/// has truly seen").
+///
+/// With an exact estimate (`pose_sigma_m == 0`) a cell is marked when its centre lies within the
+/// view radius of the estimate, as the truth is. With a noisy one the map manager marks from a
+/// smoothed position and a shrunken radius:
+///
+/// - **Smoothed position**: the mean of the last `window` position fixes, each carried forward
+///   to now by dead reckoning with the measured body velocity (turned by the heading estimate).
+///   Fresh, independent fix errors of standard deviation sigma average down to sigma / sqrt(n)
+///   over n fixes; the dead reckoning adds the heading error turning each carried step
+///   (independent per tick: a fix carried over steps d_j is off by `yaw_sigma_rad` times
+///   sqrt(sum d_j^2), and the mean of the fixes by at most the mean of those).
+/// - **Shrunken radius**: the view radius less `z` standard deviations of that error (n and the
+///   carried distance as they are on this tick: fewer fixes, a wider margin).
+///
+/// The smoothed position's radial error exceeds `z` standard deviations with probability
+/// exp(-z^2 / 2) (a 2-D Gaussian's Rayleigh tail): 0.2 % at the default z = 3.5. Measured
+/// effect: docs/eval/case3.md (true area at each declaration) and docs/measurements.md.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BeliefConfig {
+    /// Standard deviation of the pose estimate's position error, per axis, metres (0: the
+    /// estimate is exact and the belief marks exactly what the truth marks).
+    pub pose_sigma_m: f64,
+    /// Standard deviation of the heading estimate's error, radians.
+    pub yaw_sigma_rad: f64,
+    /// Position fixes averaged (at 20 Hz, 32 fixes are 1.6 s).
+    pub window: u32,
+    /// Standard deviations of the smoothed position's error kept as margin.
+    pub z: f64,
+    /// Clock tick of the map manager, seconds (the dead reckoning's step).
+    pub dt_s: f64,
+}
+
+impl Default for BeliefConfig {
+    fn default() -> Self {
+        Self {
+            pose_sigma_m: 0.0,
+            yaw_sigma_rad: 0.0,
+            window: 32,
+            z: 3.5,
+            dt_s: 0.05,
+        }
+    }
+}
+
+/// The smoothed position the belief marks from, and the margin it keeps ([`BeliefConfig`]).
+#[derive(Debug, Clone, Default)]
+struct BeliefPose {
+    /// Each kept fix less the dead-reckoned displacement up to its tick (world frame).
+    fixes: std::collections::VecDeque<[f64; 2]>,
+    /// Dead-reckoned displacement since the first tick, world frame, metres.
+    carried: [f64; 2],
+    /// Length of each dead-reckoned step between consecutive kept fixes, metres (one fewer
+    /// than the fixes).
+    steps: std::collections::VecDeque<f64>,
+    /// Last tick's measured velocity, world frame (by its heading estimate).
+    last_vel_world: Option<[f64; 2]>,
+}
+
+impl BeliefPose {
+    /// Takes this tick's fix and measured velocity; returns where to mark from and the radius.
+    fn update(
+        &mut self,
+        cfg: &BeliefConfig,
+        view_radius_m: f64,
+        pose: &Pose2,
+        vel: &BodyVelocity,
+    ) -> (Vec2, f64) {
+        let p = pose.position();
+        if cfg.pose_sigma_m <= 0.0 {
+            return (p, view_radius_m);
+        }
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            // A broken fix: mark nothing this tick and keep the window as it is.
+            return (p, -1.0);
+        }
+        let v_w = pose.rotate_to_world([vel.vx_mps, vel.vy_mps]);
+        let v_w = if v_w[0].is_finite() && v_w[1].is_finite() {
+            v_w
+        } else {
+            [0.0, 0.0]
+        };
+        let mut step_m = 0.0;
+        if let Some(prev) = self.last_vel_world {
+            let d = [
+                0.5 * (prev[0] + v_w[0]) * cfg.dt_s,
+                0.5 * (prev[1] + v_w[1]) * cfg.dt_s,
+            ];
+            self.carried[0] += d[0];
+            self.carried[1] += d[1];
+            step_m = d[0].hypot(d[1]);
+        }
+        self.last_vel_world = Some(v_w);
+        self.fixes
+            .push_back([p[0] - self.carried[0], p[1] - self.carried[1]]);
+        // The step that carried the previous fixes to this one (none for the first fix).
+        if self.fixes.len() > 1 {
+            self.steps.push_back(step_m);
+        }
+        let window = cfg.window.max(1) as usize;
+        while self.fixes.len() > window {
+            self.fixes.pop_front();
+            self.steps.pop_front();
+        }
+        let n = self.fixes.len() as f64;
+        let (mut sx, mut sy) = (0.0, 0.0);
+        for f in &self.fixes {
+            sx += f[0];
+            sy += f[1];
+        }
+        // The heading error of each tick turns that tick's dead-reckoned step; the errors are
+        // independent, so fix i carries sigma_yaw sqrt(sum of its steps squared), and the mean
+        // of the fixes at most the mean of those (Minkowski).
+        let mut tail2 = 0.0_f64;
+        let mut carry_sum = 0.0;
+        for step in self.steps.iter().rev() {
+            carry_sum += tail2.sqrt();
+            tail2 += step * step;
+        }
+        // The oldest fix, carried over every step.
+        carry_sum += tail2.sqrt();
+        let at = [self.carried[0] + sx / n, self.carried[1] + sy / n];
+        let sigma_fix = cfg.pose_sigma_m / n.sqrt();
+        let sigma_carry = cfg.yaw_sigma_rad * carry_sum / n;
+        let margin = cfg.z * sigma_fix.hypot(sigma_carry);
+        (at, view_radius_m - margin)
     }
 }
 
@@ -175,6 +319,8 @@ pub struct MapManager {
     blockers: Vec<Vec2>,
     /// Ticks of the transit in hand without a cell consumed.
     stalled_ticks: u32,
+    /// Where the belief marks from under pose noise.
+    belief_pose: BeliefPose,
 }
 
 impl MapManager {
@@ -192,6 +338,7 @@ impl MapManager {
             fresh: None,
             blockers: Vec::new(),
             stalled_ticks: 0,
+            belief_pose: BeliefPose::default(),
         }
     }
 
@@ -348,15 +495,27 @@ impl MapManager {
         others: &[Vec2],
     ) -> MapManagerOutput {
         let p = pose.position();
+        let (mark_at, mark_radius_m) = self.belief_pose.update(
+            &self.config.belief,
+            self.world.config().view_radius_m,
+            pose,
+            vel,
+        );
         let newly_explored = match self.fresh.as_mut() {
-            None => self.belief.mark_seen(&self.world, p),
-            Some(fresh) => self
-                .belief
-                .mark_seen_with(&self.world, p, &mut |room, cell| {
+            None => {
+                self.belief
+                    .mark_seen_within(&self.world, mark_at, mark_radius_m, &mut |_, _| {})
+            }
+            Some(fresh) => self.belief.mark_seen_within(
+                &self.world,
+                mark_at,
+                mark_radius_m,
+                &mut |room, cell| {
                     if let (Ok(room), Ok(cell)) = (u16::try_from(room), u16::try_from(cell)) {
                         fresh.push(CellId { room, cell });
                     }
-                }),
+                },
+            ),
         };
         let mut completed = None;
         match &mut self.task {

@@ -25,7 +25,7 @@ use scoutflow_world::{Exploration, World};
 use serde::Serialize;
 
 use crate::mission::{MissionConfig, RunnerError};
-use crate::parts::{mission_bound_s, room_distances};
+use crate::parts::{mission_bound, room_distances};
 
 mod vehicle;
 
@@ -139,8 +139,12 @@ pub struct SwarmSummary {
     pub seed: u64,
     /// The vehicle lost mid-mission, if any.
     pub kill: Option<Kill>,
-    /// Whether every room reached the threshold (in every round asked for).
+    /// Whether the mission met its goal by the truth: every room declared searched (by any
+    /// vehicle's belief, in every round asked for) with its true area at or above the
+    /// threshold at that declaration.
     pub completed: bool,
+    /// Whether the vehicles declared every room searched (their belief), true or not.
+    pub declared_complete: bool,
     /// Rounds in which every room was searched (a patrol's; 1 for a completed search). The
     /// per-round figures (times, duplicates, paths) are of the last round.
     pub rounds_completed: u32,
@@ -161,10 +165,14 @@ pub struct SwarmSummary {
     pub seen_twice_pct: f64,
     /// True area of the whole map, percent of explorable cells.
     pub area_pct: f64,
-    /// When each room was first searched (by any vehicle), simulated seconds.
+    /// When each room was first declared searched (by any vehicle), simulated seconds.
     pub room_searched_at_s: Vec<Option<f64>>,
+    /// Each room's true area (all vehicles' true trajectories) at that declaration, percent.
+    pub room_true_at_declared_pct: Vec<Option<f64>>,
     /// Kinematic lower bound of one vehicle on this map (SPEC.md), seconds.
     pub single_bound_s: f64,
+    /// Kinematic lower bound of this many vehicles on this map (SPEC.md), seconds.
+    pub bound_s: f64,
     /// Map-delta bytes per live vehicle per simulated second (postcard frames).
     pub delta_bytes_per_vehicle_s: f64,
     /// Of the cells the killed vehicle shared before it died, how many it shared and how many of
@@ -194,7 +202,7 @@ impl SwarmSummary {
             })
             .collect();
         format!(
-            "{} x{} {}: {} in {:.1} s sim ({:.3} s wall, {:.0}x real time; one vehicle's bound {:.1} s), explored twice {:.1} %, {} collisions ({} vehicle-vehicle), map deltas {:.0} B/s per vehicle; rooms searched {}",
+            "{} x{} {}: {} in {:.1} s sim ({:.3} s wall, {:.0}x real time; bound {:.1} s, one vehicle's {:.1} s), explored twice {:.1} %, {} collisions ({} vehicle-vehicle), map deltas {:.0} B/s per vehicle; rooms searched {}",
             self.map,
             self.vehicles,
             if self.noisy { "noisy" } else { "clean" },
@@ -206,6 +214,7 @@ impl SwarmSummary {
             self.sim_time_s,
             self.wall_time_s,
             self.realtime_factor,
+            self.bound_s,
             self.single_bound_s,
             self.duplicate_pct,
             self.collisions_static + self.collisions_vehicle,
@@ -278,14 +287,22 @@ pub fn run_swarm_observed(
         )?);
     }
     let mut alive = vec![true; n];
-    let start_room = m.map.room_at(starts[0].position()).unwrap_or(0);
-    let single_bound_s = mission_bound_s(
+    let single_bound_s = mission_bound(
         &world,
-        &dist_m,
-        start_room,
         m.map_manager.search_threshold,
+        m.model,
         &m.limits,
-    );
+        1,
+    )
+    .bound_s;
+    let bound_s = mission_bound(
+        &world,
+        m.map_manager.search_threshold,
+        m.model,
+        &m.limits,
+        n,
+    )
+    .bound_s;
     let sim_cfg = SimConfig {
         model: m.model,
         dt_s: m.dt_s,
@@ -311,6 +328,9 @@ pub fn run_swarm_observed(
     let mut own_all: Vec<Exploration> = (0..n).map(|_| Exploration::new(&world)).collect();
     let mut own_search = own_all.clone();
     let mut room_searched_at_s: Vec<Option<f64>> = vec![None; rooms];
+    let mut room_true_at_declared_pct: Vec<Option<f64>> = vec![None; rooms];
+    let threshold = m.map_manager.search_threshold;
+    let mut truth_short = false;
     let mut in_flight: Vec<(u16, SwarmMessage)> = Vec::new();
     let mut lost_at_s: Vec<Option<f64>> = vec![None; n];
     let (mut collisions_static, mut collisions_vehicle) = (0u32, 0u32);
@@ -326,6 +346,9 @@ pub fn run_swarm_observed(
             every_second(t);
         }
         if room_searched_at_s.iter().all(Option::is_some) {
+            truth_short |= room_true_at_declared_pct
+                .iter()
+                .any(|p| p.is_none_or(|p| p < 100.0 * threshold));
             rounds_completed += 1;
             if rounds_completed >= cfg.rounds.max(1) {
                 completed = true;
@@ -339,6 +362,7 @@ pub fn run_swarm_observed(
                 }
             }
             room_searched_at_s.fill(None);
+            room_true_at_declared_pct.fill(None);
             for v in per_vehicle.iter_mut() {
                 v.path.clear();
                 v.searched.clear();
@@ -437,6 +461,7 @@ pub fn run_swarm_observed(
             for (r, at) in room_searched_at_s.iter_mut().enumerate() {
                 if searched[r] && at.is_none() {
                     *at = Some(t);
+                    room_true_at_declared_pct[r] = Some(100.0 * sim.truth().area_fraction(r));
                 }
             }
             commands[i] = Some(step.command);
@@ -529,7 +554,8 @@ pub fn run_swarm_observed(
         noisy: m.noise.sigma_xy_m > 0.0 || m.noise.sigma_yaw_rad > 0.0,
         seed: m.seed,
         kill: cfg.kill,
-        completed,
+        completed: completed && !truth_short,
+        declared_complete: completed,
         rounds_completed,
         sim_time_s,
         wall_time_s,
@@ -540,7 +566,9 @@ pub fn run_swarm_observed(
         seen_twice_pct: pct(&seen_mask),
         area_pct: 100.0 * truth_explored as f64 / explorable.max(1) as f64,
         room_searched_at_s,
+        room_true_at_declared_pct,
         single_bound_s,
+        bound_s,
         delta_bytes_per_vehicle_s: bytes as f64 / live_vehicle_s.max(1e-9),
         killed_cells_kept,
         per_vehicle,

@@ -123,7 +123,7 @@ impl SwarmVehicle {
         share_every_ticks: u64,
     ) -> Result<Self, RunnerError> {
         let rooms = world.map().rooms.len();
-        let mut mm = MapManager::new(world.clone(), mission.map_manager, start_room);
+        let mut mm = MapManager::new(world.clone(), mission.map_manager_config(), start_room);
         mm.share_explored();
         Ok(Self {
             id,
