@@ -5,7 +5,8 @@
 //! ```
 //!
 //! For each file: [`Policy::load`] (sidecar beside it, sha256, graph shapes), then one action on
-//! an all-zero observation. Prints name, kind, input and output sizes and that action; for a
+//! an all-zero observation. Prints name, kind, the engine (`exact`, or `tract` for a graph the
+//! deterministic path cannot run), input and output sizes and that action; for a
 //! local policy it also checks the action lies in the sidecar's bounds. Exits 1 when any file
 //! is refused (the reason is printed), 2 on a usage error.
 
@@ -33,10 +34,11 @@ fn check(path: &Path) -> Result<String, String> {
     }
     let values: Vec<String> = out.iter().map(|v| format!("{v:.6}")).collect();
     Ok(format!(
-        "ok {}: name {}, kind {}, input {} [{}], output {} [{}]; {} on a zero observation: [{}]",
+        "ok {}: name {}, kind {}, inference {}, input {} [{}], output {} [{}]; {} on a zero observation: [{}]",
         path.display(),
         policy.name(),
         policy.kind().as_str(),
+        policy.inference(),
         policy.sidecar().input.name,
         policy.input_size(),
         output.name,

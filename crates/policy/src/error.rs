@@ -104,12 +104,23 @@ pub enum PolicyError {
         /// The value.
         value: f32,
     },
-    /// tract failed while running the plan.
+    /// The graph holds an operator (or a form of one) that the exact inference path does not
+    /// support, and that path was required (`Policy::load_with(path, Inference::Exact)`).
+    #[error("policy file {}: the deterministic inference path cannot run op {op}: {reason}", .path.display())]
+    NotExact {
+        /// The ONNX file.
+        path: PathBuf,
+        /// The operator type (`(graph)` for a property of the whole graph).
+        op: String,
+        /// Which node, and what about it is not supported.
+        reason: String,
+    },
+    /// tract (or the exact path) failed while running the plan.
     #[error("policy {}: inference failed: {reason}", .path.display())]
     Inference {
         /// The ONNX file of the policy.
         path: PathBuf,
-        /// What tract said.
+        /// What tract (or the exact path) said.
         reason: String,
     },
 }

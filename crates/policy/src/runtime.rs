@@ -1,4 +1,5 @@
-//! [`Policy`]: an ONNX file and its sidecar, checked and optimised into a tract plan.
+//! [`Policy`]: an ONNX file and its sidecar, checked and translated for the exact path (or, for a
+//! graph that path does not support, optimised into a tract plan).
 
 use std::collections::{BTreeMap, HashMap};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -11,6 +12,7 @@ use tract_onnx::pb;
 use tract_onnx::prelude::*;
 
 use crate::error::PolicyError;
+use crate::exact::{ExactPlan, Inference, Names, translate};
 use crate::graph_check::{BatchDim, CheckError, Expected, Interface, check_interface};
 use crate::sidecar::{PolicyKind, Sidecar};
 
@@ -29,6 +31,10 @@ pub fn sidecar_path(onnx_path: &Path) -> PathBuf {
 
 /// A loaded, checked policy ready to run (the deterministic action).
 ///
+/// It runs on the exact path ([`Inference::Exact`], the same bits on every CPU) when its
+/// graph uses only the operators that path supports, else on tract ([`Inference::Tract`],
+/// with a warning at load); [`inference`](Self::inference) says which.
+///
 /// A policy keeps nothing between calls. A recurrent one (sidecar field `state`) takes its
 /// memory as a second input and returns the next memory: the caller carries it
 /// ([`act_with_state`](Self::act_with_state); [`crate::OnnxLocalPolicy`] does it for the
@@ -38,14 +44,45 @@ pub struct Policy {
     onnx_path: PathBuf,
     sidecar: Sidecar,
     io: Interface,
-    plans: Plans,
+    engine: Engine,
+}
+
+/// What evaluates the graph.
+#[derive(Debug, Clone)]
+enum Engine {
+    /// Our own evaluator (`crate::exact`).
+    Exact(Arc<ExactPlan>),
+    /// tract's plans; `fallback` says why the exact path was not taken (`None` when tract was
+    /// asked for).
+    Tract {
+        plans: Plans,
+        fallback: Option<String>,
+    },
 }
 
 impl Policy {
     /// Loads `onnx_path` and the sidecar beside it, refusing the pair on any disagreement
     /// (`docs/policy-format.md`, "Refusal"). Never panics on bad files.
+    ///
+    /// The graph runs on the exact path when it can; a graph with an operator that path does
+    /// not support runs on tract instead, and the load logs a warning naming the operator
+    /// ([`inference`](Self::inference), [`fallback_reason`](Self::fallback_reason)).
     pub fn load(onnx_path: impl AsRef<Path>) -> Result<Self, PolicyError> {
-        let onnx_path = onnx_path.as_ref().to_path_buf();
+        Self::load_inner(onnx_path.as_ref(), None)
+    }
+
+    /// [`load`](Self::load) with the engine chosen: [`Inference::Exact`] refuses a graph the
+    /// exact path cannot run (`NotExact`) instead of falling back; [`Inference::Tract`] runs
+    /// tract even where the exact path could (to compare the two, or to measure them).
+    pub fn load_with(
+        onnx_path: impl AsRef<Path>,
+        inference: Inference,
+    ) -> Result<Self, PolicyError> {
+        Self::load_inner(onnx_path.as_ref(), Some(inference))
+    }
+
+    fn load_inner(onnx_path: &Path, wanted: Option<Inference>) -> Result<Self, PolicyError> {
+        let onnx_path = onnx_path.to_path_buf();
         let bytes = std::fs::read(&onnx_path).map_err(|source| PolicyError::MissingOnnx {
             path: onnx_path.clone(),
             source,
@@ -91,16 +128,51 @@ impl Policy {
             },
         })?;
         let state_size = sidecar.state.as_ref().map_or(0, |s| s.size);
-        let plans = catch_unwind(AssertUnwindSafe(|| {
-            build_plans(&proto, sidecar.input.size, state_size, &io)
-        }))
-        .map_err(|_| bad("tract panicked while building the plan".to_string()))?
-        .map_err(|e| bad(format!("tract could not build a plan: {e:#}")))?;
+        let exact = if wanted == Some(Inference::Tract) {
+            None
+        } else {
+            let names = Names {
+                obs: (&sidecar.input.name, sidecar.input.size),
+                out: (&sidecar.output.name, sidecar.output.size),
+                state: sidecar
+                    .state
+                    .as_ref()
+                    .map(|s| (s.input.as_str(), s.output.as_str(), s.size)),
+            };
+            Some(translate(&proto, &names))
+        };
+        let engine = match exact {
+            Some(Ok(plan)) => Engine::Exact(Arc::new(plan)),
+            Some(Err(why)) if wanted == Some(Inference::Exact) => {
+                return Err(PolicyError::NotExact {
+                    path: onnx_path,
+                    reason: format!("node {}: {}", why.node, why.reason),
+                    op: why.op,
+                });
+            }
+            other => {
+                let fallback = other.and_then(Result::err).map(|why| {
+                    tracing::warn!(
+                        policy = %onnx_path.display(),
+                        op = %why.op,
+                        "the deterministic inference path cannot run this policy ({why}); \
+                         it runs on tract, whose last bits depend on the CPU"
+                    );
+                    why.to_string()
+                });
+                let plans = catch_unwind(AssertUnwindSafe(|| {
+                    build_plans(&proto, sidecar.input.size, state_size, &io)
+                }))
+                .map_err(|_| bad("tract panicked while building the plan".to_string()))?
+                .map_err(|e| bad(format!("tract could not build a plan: {e:#}")))?;
+                Engine::Tract { plans, fallback }
+            }
+        };
         let policy = Policy {
             onnx_path,
             sidecar,
             io,
-            plans,
+            engine,
         };
         policy.probe()?;
         Ok(policy)
@@ -111,11 +183,10 @@ impl Policy {
     fn probe(&self) -> Result<(), PolicyError> {
         let n = self.sidecar.input.size;
         let m = self.state_size();
-        // Batch 1 runs the concrete plan, batch 2 the symbolic one (when there is one).
-        let batches: &[usize] = if self.plans.any.is_some() {
-            &[1, 2]
-        } else {
-            &[1]
+        // Batch 1 runs tract's concrete plan, batch 2 the symbolic one (when there is one).
+        let batches: &[usize] = match &self.engine {
+            Engine::Tract { plans, .. } if plans.any.is_none() => &[1],
+            _ => &[1, 2],
         };
         for &batch in batches {
             let state = vec![0.0; m * batch];
@@ -147,6 +218,25 @@ impl Policy {
             }
         }
         Ok(())
+    }
+
+    /// Which engine runs the graph: [`Inference::Exact`] (the same bits on every CPU) or
+    /// [`Inference::Tract`] (a fallback, or asked for with [`load_with`](Self::load_with)).
+    pub fn inference(&self) -> Inference {
+        match self.engine {
+            Engine::Exact(_) => Inference::Exact,
+            Engine::Tract { .. } => Inference::Tract,
+        }
+    }
+
+    /// Why the graph runs on tract although the exact path was wanted: the first operator
+    /// (or property) that path does not support. `None` on the exact path, and when tract
+    /// was asked for.
+    pub fn fallback_reason(&self) -> Option<&str> {
+        match &self.engine {
+            Engine::Tract { fallback, .. } => fallback.as_deref(),
+            Engine::Exact(_) => None,
+        }
     }
 
     /// The sidecar, as loaded and validated.
@@ -246,9 +336,10 @@ impl Policy {
                 got: state.len(),
             });
         }
+        let row_by_row = matches!(&self.engine, Engine::Tract { plans, .. } if plans.any.is_none());
         let (out, state_out) = if batch == 0 {
             (Vec::new(), Vec::new())
-        } else if self.plans.any.is_none() && batch > 1 {
+        } else if row_by_row && batch > 1 {
             let mut all = Vec::with_capacity(batch * k);
             let mut all_state = Vec::with_capacity(batch * m);
             for (i, row) in obs.chunks_exact(n).enumerate() {
@@ -290,10 +381,30 @@ impl Policy {
         Ok((out, state_out))
     }
 
-    /// Runs the plan for `batch` rows; `state` is ignored (and the returned state empty) for a
-    /// stateless policy.
+    /// Runs the engine for `batch` rows; `state` is ignored (and the returned state empty) for
+    /// a stateless policy.
     fn run_raw(
         &self,
+        obs: &[f32],
+        state: &[f32],
+        batch: usize,
+    ) -> Result<(Vec<f32>, Vec<f32>), PolicyError> {
+        match &self.engine {
+            Engine::Exact(plan) => {
+                plan.run(obs, state, batch)
+                    .map_err(|e| PolicyError::Inference {
+                        path: self.onnx_path.clone(),
+                        reason: format!("exact path: {}", e.0),
+                    })
+            }
+            Engine::Tract { plans, .. } => self.run_tract(plans, obs, state, batch),
+        }
+    }
+
+    /// Runs tract's plan for `batch` rows.
+    fn run_tract(
+        &self,
+        plans: &Plans,
         obs: &[f32],
         state: &[f32],
         batch: usize,
@@ -315,7 +426,7 @@ impl Policy {
                 }
             }
         };
-        let plan = self.plans.plan_for(batch);
+        let plan = plans.plan_for(batch);
         let outputs = plan.run(inputs).map_err(fail)?;
         let take = |index: usize| -> Result<Vec<f32>, PolicyError> {
             let value = outputs.get(index).ok_or_else(|| PolicyError::Inference {
