@@ -14,9 +14,14 @@ use scoutflow_vehicle::{ModelKind, PoseNoise};
 ///
 /// The vehicle searches each room until its believed area reaches the threshold, then the
 /// global planner sends it to the next room along a transit path, until every room is searched.
-/// Time is simulated: the mission runs as fast as the machine allows, and one seed gives one
-/// result. Ends with a summary line (sim time, wall time, true area per room, collisions), or
-/// with `--json` one JSON object. Exit status 2 when the mission did not complete.
+/// Under pose noise the belief is conservative (it marks a cell only within the view radius
+/// less a margin for the estimate's error), and the mission counts as completed only when every
+/// room's true area was at the threshold when the vehicle declared it searched. Time is
+/// simulated: the mission runs as fast as the machine allows, and one seed gives one result.
+/// Ends with a summary line (outcome, sim time, wall time, the kinematic lower bound, true area
+/// per room, collisions), or with `--json` one JSON object (per room: when it was declared and
+/// its true area then; the whole stack as flown). Exit status 2 when the mission did not
+/// complete.
 ///
 /// With `--vehicles N` a swarm flies: vehicle i starts at start pose i of the map, the vehicles
 /// share what they explore and claim rooms (ARCHITECTURE.md "The swarm"); `--kill 1@30` loses
@@ -74,6 +79,11 @@ pub struct RunArgs {
     /// (scoutflow_local_planner::lanes; docs/eval/README.md, "View radius 0.5 m").
     #[arg(long)]
     pub lanes: bool,
+    /// Mark the belief as the truth is marked, from the raw pose estimate and the full view
+    /// radius, even under pose noise: the old, optimistic rule, under which a room can be
+    /// declared searched before its true area reaches the threshold (for comparison only).
+    #[arg(long)]
+    pub optimistic_belief: bool,
     /// Write the run's trace (JSON Lines) here, for `scoutflow render --trace`.
     #[arg(long)]
     pub trace: Option<PathBuf>,
@@ -145,6 +155,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     cfg.seed = args.seed;
     cfg.global_planner = args.global;
     cfg.map_manager.search_threshold = args.threshold;
+    cfg.map_manager.belief.optimistic = args.optimistic_belief;
     cfg.world.view_radius_m = args.view_radius;
     cfg.time_limit_s = args.time_limit;
     let (mut planner, name) = crate::policies::planner(

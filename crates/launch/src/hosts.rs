@@ -288,8 +288,19 @@ fn simulator(
         noise: cfg.noise,
     };
     let mut sim = Simulator::new(setup.world.clone(), sim_cfg, &[setup.start_pose], cfg.seed);
-    let (search, transit, _) = local_planner_config(graph);
-    let (_, planner_name) = crate::policies::planner(&search, transit.as_deref(), cfg.limits)?;
+    let (search, transit, guard) = local_planner_config(graph);
+    // The local planner runs in its own node; this copy only names the stack as flown.
+    let (mut named, planner_name) =
+        crate::policies::planner(&search, transit.as_deref(), cfg.limits)?;
+    if guard {
+        named.set_guard(Some(scoutflow_local_planner::guard::GuardConfig::default()));
+    }
+    let planner_name = if guard {
+        format!("{planner_name}+guard")
+    } else {
+        planner_name
+    };
+    let mut inference_errors = 0u32;
     let pose_out: Output<PoseSample> = io.output("pose")?;
     let mut cmd_in: Input<VelocitySetpoint> = io.input("command")?;
     let mut status_in: Input<MapStatusSample> = io.input("status")?;
@@ -371,6 +382,7 @@ fn simulator(
             };
             loop_us.push(sent.elapsed().as_secs_f64() * 1e6);
             command = c;
+            inference_errors = inference_errors.max(c.inference_errors);
         } else {
             // Real time: the tick lasts dt of wall time; take what arrives meanwhile.
             let deadline = start + dt.mul_f64((k + 1) as f64);
@@ -386,6 +398,7 @@ fn simulator(
                 }
                 while let Some(c) = cmd_in.recv_timeout(Duration::ZERO)? {
                     command = c;
+                    inference_errors = inference_errors.max(c.inference_errors);
                 }
             }
         }
@@ -401,6 +414,7 @@ fn simulator(
             break;
         }
     }
+    rec.set_stack(&named.stack_name(), u64::from(inference_errors));
     let mut summary = rec.finish(&sim, &status.belief())?;
     drop(writer);
     summary.wall_time_s = wall.elapsed().as_secs_f64();
@@ -827,6 +841,7 @@ fn local_planner(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyho
             VelocitySetpoint::new(obs.time_s, vehicle, obs.pose_seq, lp.setpoint())
         };
         sp.fresh = u32::from(obs.pose_seq.is_multiple_of(2));
+        sp.inference_errors = u32::try_from(lp.inference_errors()).unwrap_or(u32::MAX);
         sp_out.send(&sp)?;
     }
     Ok(())
@@ -863,6 +878,7 @@ fn low_level_control(
     let lockstep = io.graph().clock.mode == ClockMode::Lockstep;
     let dt = Duration::from_secs_f64(cfg.dt_s);
     let (mut last_t, mut last_seq, mut last_wall) = (0.0, 0u64, Instant::now());
+    let mut errors = 0u32;
     while !shutdown.requested() {
         let got = sp_in.recv_timeout(if lockstep { POLL } else { dt })?;
         match got {
@@ -871,19 +887,19 @@ fn low_level_control(
                     llc.on_setpoint(sp.time_s, sp.velocity());
                 }
                 (last_t, last_seq, last_wall) = (sp.time_s, sp.pose_seq, Instant::now());
+                errors = errors.max(sp.inference_errors);
                 let cmd = llc.command(sp.time_s);
-                cmd_out.send(&VelocitySetpoint::new(
-                    sp.time_s,
-                    vehicle,
-                    sp.pose_seq,
-                    cmd.setpoint,
-                ))?;
+                let mut out = VelocitySetpoint::new(sp.time_s, vehicle, sp.pose_seq, cmd.setpoint);
+                out.inference_errors = errors;
+                cmd_out.send(&out)?;
             }
             None if !lockstep && wall_clock_commands => {
                 // No setpoint for a tick: command on the wall clock; the failsafe decides.
                 let t = last_t + last_wall.elapsed().as_secs_f64();
                 let cmd = llc.command(t);
-                cmd_out.send(&VelocitySetpoint::new(t, vehicle, last_seq, cmd.setpoint))?;
+                let mut out = VelocitySetpoint::new(t, vehicle, last_seq, cmd.setpoint);
+                out.inference_errors = errors;
+                cmd_out.send(&out)?;
             }
             None => {}
         }

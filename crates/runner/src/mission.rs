@@ -56,7 +56,7 @@ impl MissionConfig {
     /// this mission's pose noise ([`scoutflow_map_manager::BeliefConfig`]), unless
     /// `map_manager.belief` already names a pose sigma.
     pub fn map_manager_config(&self) -> MapManagerConfig {
-        if self.map_manager.belief.pose_sigma_m > 0.0 {
+        if self.map_manager.belief.pose_sigma_m > 0.0 || self.map_manager.belief.optimistic {
             self.map_manager
         } else {
             self.map_manager
@@ -138,6 +138,9 @@ pub enum Outcome {
     TimeLimit,
     /// The global planner had nothing left to do while rooms were unsearched.
     Stuck,
+    /// A policy's inference failed on some steps (the planner held its setpoint there): the
+    /// mission counts as failed whatever else happened.
+    InferenceErrors,
     /// It is still running (a summary taken before the end).
     Running,
 }
@@ -151,6 +154,7 @@ impl Outcome {
             Outcome::Collided => "collided",
             Outcome::TimeLimit => "time-limit",
             Outcome::Stuck => "stuck",
+            Outcome::InferenceErrors => "inference-errors",
             Outcome::Running => "running",
         }
     }
@@ -171,6 +175,12 @@ pub struct MissionSummary {
     pub planner: String,
     /// Global planner.
     pub global_planner: String,
+    /// The whole stack as flown: every local policy by room kind, the transit policy, the
+    /// guard, and the global planner (`LocalPlanner::stack_name` plus `global=...`).
+    pub stack: String,
+    /// Local-planner steps on which a policy could not act (inference errors); a mission with
+    /// any counts as failed.
+    pub inference_errors: u64,
     /// Whether the mission met its goal by the truth: every room declared searched with its
     /// true area at or above the threshold at the declaration (a transit: the target reached).
     pub completed: bool,
@@ -371,6 +381,7 @@ pub fn run_mission_watched(
     let belief: Vec<usize> = (0..cfg.map.rooms.len())
         .map(|r| map.map_manager().belief().explored_count(r))
         .collect();
+    rec.set_stack(&lp.stack_name(), lp.inference_errors());
     let mut summary = rec.finish(&sim, &belief)?;
     summary.wall_time_s = wall.elapsed().as_secs_f64();
     summary.realtime_factor = summary.sim_time_s / summary.wall_time_s.max(1e-9);

@@ -358,6 +358,8 @@ impl<'a> Recorder<'a> {
             seed: cfg.seed,
             planner: planner_name.to_string(),
             global_planner: global_name.clone(),
+            stack: format!("{planner_name} global={global_name}"),
+            inference_errors: 0,
             completed: false,
             outcome: Outcome::Running,
             sim_time_s: 0.0,
@@ -547,6 +549,14 @@ impl<'a> Recorder<'a> {
         Ok(true)
     }
 
+    /// Names the whole stack as flown (`LocalPlanner::stack_name`; the global planner is added
+    /// here) and the local planner's inference errors, for the summary. A mission with any
+    /// inference error counts as failed.
+    pub fn set_stack(&mut self, local_stack: &str, inference_errors: u64) {
+        self.summary.stack = format!("{local_stack} global={}", self.summary.global_planner);
+        self.summary.inference_errors = inference_errors;
+    }
+
     /// Ends the record: per-room true and believed area (`belief_explored[r]`: cells the map
     /// manager believes explored in room r), the summary record of the trace, and the summary.
     pub fn finish(
@@ -557,6 +567,10 @@ impl<'a> Recorder<'a> {
         self.summary.sim_time_s = sim.time_s();
         if self.summary.outcome == Outcome::Running && self.tick >= self.max_ticks {
             self.summary.outcome = Outcome::TimeLimit;
+        }
+        if self.summary.inference_errors > 0 {
+            self.summary.outcome = Outcome::InferenceErrors;
+            self.summary.completed = false;
         }
         for (r, room) in self.summary.rooms.iter_mut().enumerate() {
             room.area_pct = 100.0 * sim.truth().area_fraction(r);

@@ -328,6 +328,11 @@ pub struct VelocitySetpoint {
     /// 1 when the local planner computed this setpoint on this tick (it acts every second
     /// tick), 0 when it repeats the previous one.
     pub fresh: u32,
+    /// Steps so far on which the local planner's policy could not act (inference errors),
+    /// carried on by low-level control so that the simulator's summary counts them.
+    pub inference_errors: u32,
+    /// Explicit padding; always 0.
+    pub reserved: u32,
 }
 
 impl VelocitySetpoint {
@@ -341,6 +346,8 @@ impl VelocitySetpoint {
             pose_seq,
             vehicle_id,
             fresh: 1,
+            inference_errors: 0,
+            reserved: 0,
         }
     }
 

@@ -34,6 +34,11 @@ pub trait LocalPolicy: Send {
     fn goal(&self) -> Option<BodyVelocity> {
         None
     }
+    /// Steps on which this policy could not act (a learned policy's inference failed) and
+    /// held the setpoint instead. A mission with any counts as failed.
+    fn errors(&self) -> u64 {
+        0
+    }
 }
 
 /// What the local planner is asked to do this step.
@@ -162,6 +167,32 @@ impl LocalPlanner {
     /// The velocity setpoint now in force.
     pub fn setpoint(&self) -> BodyVelocity {
         self.setpoint
+    }
+
+    /// Steps on which a policy of this planner could not act (inference errors), all policies
+    /// together.
+    pub fn inference_errors(&self) -> u64 {
+        self.search.values().map(|p| p.errors()).sum::<u64>()
+            + self.fallback_search.errors()
+            + self.transit.errors()
+    }
+
+    /// The whole local stack as it flies: the search policy of each room kind that has one of
+    /// its own, the search policy of every other kind, the transit policy, and the guard, e.g.
+    /// `one-obstacle=search-iris-dart-obstacle search=scripted-search transit=transit-dart
+    /// guard`.
+    pub fn stack_name(&self) -> String {
+        let mut parts: Vec<String> = self
+            .search
+            .iter()
+            .map(|(kind, p)| format!("{}={}", kind.as_str(), p.name()))
+            .collect();
+        parts.push(format!("search={}", self.fallback_search.name()));
+        parts.push(format!("transit={}", self.transit.name()));
+        if self.guard.is_some() {
+            parts.push("guard".to_string());
+        }
+        parts.join(" ")
     }
 
     /// Name of the policy that would act on `input`.

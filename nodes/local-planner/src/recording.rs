@@ -134,6 +134,10 @@ impl<P: LocalPolicy> LocalPolicy for Recorder<P> {
         format!("dart({})", self.inner.name())
     }
 
+    fn errors(&self) -> u64 {
+        self.inner.errors()
+    }
+
     fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
         let clean = self.inner.act(obs, setpoint);
         // A poisoned lock means another recorder panicked; its rows are still usable.

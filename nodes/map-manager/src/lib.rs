@@ -94,6 +94,11 @@ pub struct BeliefConfig {
     pub z: f64,
     /// Clock tick of the map manager, seconds (the dead reckoning's step).
     pub dt_s: f64,
+    /// Marks as the truth does, from the raw estimate and the full view radius, whatever the
+    /// noise: the old, optimistic rule, under which the belief runs ahead of the truth (kept
+    /// to measure what the conservative rule costs; `scoutflow run --optimistic-belief`).
+    #[serde(default)]
+    pub optimistic: bool,
 }
 
 impl Default for BeliefConfig {
@@ -104,6 +109,7 @@ impl Default for BeliefConfig {
             window: 32,
             z: 3.5,
             dt_s: 0.05,
+            optimistic: false,
         }
     }
 }
@@ -132,7 +138,7 @@ impl BeliefPose {
         vel: &BodyVelocity,
     ) -> (Vec2, f64) {
         let p = pose.position();
-        if cfg.pose_sigma_m <= 0.0 {
+        if cfg.pose_sigma_m <= 0.0 || cfg.optimistic {
             return (p, view_radius_m);
         }
         if !(p[0].is_finite() && p[1].is_finite()) {
