@@ -21,10 +21,12 @@ use scoutflow_vehicle::{Limits, ModelKind};
 /// iris model. The scripted planner runs in every table as the classical baseline. case3: the
 /// three Case 3 worlds, clean and noisy, searched to 50 % of every room, in process, and one
 /// world (`--launched-world`) also through the launched graph (`dataflow.yaml`: every node a
-/// process, iceoryx2 and Zenoh), each beside its kinematic lower bound. global: every global
-/// policy in `--policies` against the exact solution of the global env, state by state (the
-/// six four-room graphs and the maps of `--maps` whose room count it fits), with the mission's
-/// exact and greedy planners beside it (docs/eval/global.md). swarm: 1, 2, 4 and 8 vehicles
+/// process, iceoryx2 and Zenoh), each beside its kinematic lower bound. global: the mission's
+/// exact and greedy planners and every global policy in `--policies` against the exact plan
+/// (dynamic programming over location and searched set, moves charged the shortest transit
+/// through any rooms), in every state of the six four-room graphs and the maps (office-8,
+/// floor-12, the Case 3 worlds): optimality gap in transit seconds and optimal actions, by the
+/// distance-aware cost or `--paper-cost` (docs/eval/global.md). swarm: 1, 2, 4 and 8 vehicles
 /// (`--vehicles`) on the Case 3 worlds and the larger maps (`--worlds`), `--trials` noisy runs
 /// each, and each run again with vehicle 1 killed at 40 % of its time (docs/eval/swarm.md).
 ///
@@ -96,6 +98,10 @@ pub struct EvalArgs {
     /// With --guard: only the guarded rows.
     #[arg(long, requires = "guard")]
     pub guard_only: bool,
+    /// global: judge actions optimal by the paper's cost (+1 / -1 / -0.1 a move of any
+    /// length) instead of the distance-aware one; the gaps stay transit seconds.
+    #[arg(long)]
+    pub paper_cost: bool,
 }
 
 /// The evaluation cases.
@@ -343,21 +349,35 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                 "no global policy in {}",
                 args.policies.display()
             );
+            let defaults = GlobalOptions::default();
             let opts = GlobalOptions {
                 maps_dir: args.maps.clone(),
-                states: StateOptions {
-                    seed: args.seed.unwrap_or(0),
-                    ..StateOptions::default()
+                // The env's cost enum by its name (this crate does not name scoutflow-env).
+                cost: if args.paper_cost {
+                    "paper".parse()?
+                } else {
+                    defaults.cost
                 },
-                ..GlobalOptions::default()
+                states: StateOptions::default(),
+                ..defaults
             };
             let report = eval_global(&policies, &opts, &mut |r| {
                 if !quiet {
                     let what = r.score.as_ref().map_or_else(
                         || r.note.clone().unwrap_or_default(),
-                        |s| format!("{} of {} states optimal", s.optimal, s.states),
+                        |s| {
+                            format!(
+                                "{} of {} states optimal, gap mean {} s, worst {} s, {} incomplete",
+                                s.optimal,
+                                s.states,
+                                s.mean_gap_s.map_or("-".to_string(), |g| format!("{g:.2}")),
+                                s.max_gap_s.map_or("-".to_string(), |g| format!("{g:.1}")),
+                                s.incomplete
+                            )
+                        },
                     );
-                    eprintln!("  {:<14} {:<28} {what}", r.policy, r.world);
+                    let mode = if r.masked { "masked" } else { "" };
+                    eprintln!("  {:<14} {:<6} {:<28} {what}", r.policy, mode, r.world);
                 }
             })?;
             (report.markdown(), serde_json::to_string(&report)?, None)

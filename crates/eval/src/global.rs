@@ -1,39 +1,53 @@
-//! The learned global policies scored against the exact solver (`scoutflow eval global`).
+//! The global planners and the learned global policies against the exact plan
+//! (`scoutflow eval global`).
 //!
-//! For every state of a world (location x searched set, the terminal "all searched" sets left
-//! out) the decider's room is compared with the optimal actions of [`GlobalEnv`]'s exact
-//! solution ([`GlobalEnv::solve`]): every action whose Q-value is within [`OPTIMAL_TOLERANCE`]
-//! of the best counts as optimal (ties are optimal). The regret of a state is `Q* - Q(action)`.
-//! The policy sees exactly what it was trained on: the env's own observation after
-//! [`GlobalEnv::set_state`], and the env's action mask where the mission applies one. The mission
-//! view rolls the decider out from every start room (nothing searched) in the env itself and
-//! compares its cost (rooms searched minus return) and its flown distance with the optimum.
+//! **Yardstick.** [`ExactPlan`] (nodes/global-planner): dynamic programming over (location,
+//! searched set), a move between two rooms charged the shortest transit through any rooms (the
+//! metric closure of the room distances), so the plan may pass through a searched room, or an
+//! unsearched one without searching it. Its value in a state is the least transit still to fly
+//! to search every room.
 //!
-//! Worlds: the six connected four-room graphs (with every labelling, as the policy was trained
-//! with relabelling), and the maps whose room count a policy fits. The env is built with the
-//! policy's training cost (sidecar `training.environment`). The mission's exact and greedy
-//! planners ([`GlobalPlanner`]) are scored beside it.
+//! **Gap.** For every state (location x searched set; the all-searched sets left out) the
+//! decider plays from that state until every room is searched: each move it makes is charged
+//! the shortest transit to the room it names (the map manager lays one transit path to it over
+//! the whole map), a search nothing. Its gap is the transit of that rollout minus the exact
+//! plan's value, in seconds at [`GlobalOptions::speed_mps`]. A rollout that never finishes (no
+//! decision, a searched room searched again, moves in a cycle) is counted as incomplete, not
+//! given a number.
+//!
+//! **Optimal actions.** The decider's action in each state is also judged on its own: under the
+//! distance-aware cost (SPEC.md "Rewards", the default) it is optimal when the action followed by
+//! the exact plan flies no more transit than the exact plan ([`q_from_values`]); under the
+//! paper's cost (+1 a new search, -1 a repeated one, -0.1 a move, whatever its length) when it
+//! searches an unsearched current room, or else moves to an unsearched room it can reach (every
+//! such move ties: the paper's cost cannot tell room orders apart).
+//!
+//! **Worlds.** The six connected four-room graphs of the paper's Figure 4 (a hop charged
+//! [`HOP_M`]), optionally every labelling of each, and maps (room distances as the runner gives
+//! the mission's planner: `scoutflow_runner::room_distances`). A learned policy is scored on a
+//! world only when its observation can represent it (its room count, its input length: see
+//! [`PolicyDecider::applies_to`]); elsewhere its row says why not.
 
-use std::collections::BTreeSet;
 use std::path::PathBuf;
+use std::sync::Arc;
 
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use scoutflow_env::{
     Env, EnvError, FOUR_ROOM_GRAPHS, GlobalConfig, GlobalEnv, MAX_GLOBAL_ROOMS, MoveCost,
-    four_room_adjacency,
+    four_room_adjacency, upper_triangle_len,
 };
 use scoutflow_global_planner::{
-    GlobalObservation, GlobalPlanner, GlobalPlannerError, GlobalPlannerKind, best_order,
+    ExactPlan, GlobalObservation, GlobalPlanner, GlobalPlannerError, GlobalPlannerKind,
+    MAX_EXACT_ROOMS, Remaining,
 };
 use scoutflow_map::{Map, MapError, load_map};
 use scoutflow_policy::{OnnxGlobalPolicy, Policy, PolicyError};
+use scoutflow_vehicle::Limits;
 use scoutflow_world::{World, WorldConfig};
 use serde::Serialize;
 
 use crate::common::fmt_opt;
 
-/// Two Q-values this close are a tie: both actions are optimal.
+/// Two transits this close (metres) are a tie: both actions are optimal.
 pub const OPTIMAL_TOLERANCE: f64 = 1e-6;
 
 /// Names of [`FOUR_ROOM_GRAPHS`], in order.
@@ -47,6 +61,10 @@ pub const GLOBAL_MAPS: [&str; 5] = [
     "case3-hall",
     "case3-four-rooms-obstacles",
 ];
+
+/// Metres charged for one hop of a four-room graph: the side of a full room (SPEC.md "Maps":
+/// rooms at most 10 m x 10 m), so that neighbouring rooms' centres are 10 m apart.
+pub const HOP_M: f64 = 10.0;
 
 /// Why the global evaluation could not run.
 #[derive(Debug, thiserror::Error)]
@@ -67,19 +85,15 @@ pub enum GlobalEvalError {
         /// What is wrong.
         reason: String,
     },
-    /// A policy's observation length is not the env's.
-    #[error(
-        "policy {name} takes {want} observation values, the global env of {world} gives {have}"
-    )]
-    ObservationSize {
+    /// A policy was asked to decide on a world its observation cannot represent.
+    #[error("policy {name} does not apply to {world}: {reason}")]
+    NotApplicable {
         /// Policy name.
         name: String,
         /// World name.
         world: String,
-        /// The policy's input size.
-        want: usize,
-        /// The env's observation length.
-        have: usize,
+        /// Why not.
+        reason: String,
     },
     /// A map could not be loaded.
     #[error("{0}")]
@@ -92,7 +106,7 @@ pub enum GlobalEvalError {
         /// The env's error.
         source: EnvError,
     },
-    /// The mission's planner refused a world.
+    /// The planner refused a world.
     #[error("world {world}: {source}")]
     Planner {
         /// World name.
@@ -105,99 +119,48 @@ pub enum GlobalEvalError {
     BadOptions(String),
 }
 
-/// Picks a room for the state the env is in (`None`: no decision).
-pub trait GlobalDecider {
-    /// The room chosen in `env`'s current state.
-    fn decide(&mut self, env: &GlobalEnv) -> Option<usize>;
-}
-
-impl<F: FnMut(&GlobalEnv) -> Option<usize>> GlobalDecider for F {
-    fn decide(&mut self, env: &GlobalEnv) -> Option<usize> {
-        self(env)
-    }
-}
-
-/// A learned global policy deciding from the env's own observation, with or without the env's
-/// action mask (missions apply the mask).
-#[derive(Debug, Clone)]
-pub struct PolicyDecider {
-    policy: OnnxGlobalPolicy,
-    masked: bool,
-}
-
-impl PolicyDecider {
-    /// Wraps `policy`; `masked`: choose among [`Env::action_mask_into`]'s rooms only.
-    pub fn new(policy: Policy, masked: bool) -> Result<Self, GlobalEvalError> {
-        let name = policy.name().to_string();
-        let policy = OnnxGlobalPolicy::new(policy)
-            .map_err(|source| GlobalEvalError::Policy { name, source })?;
-        Ok(Self { policy, masked })
-    }
-
-    /// Rooms the policy chooses among.
-    pub fn rooms(&self) -> usize {
-        self.policy.n_rooms()
-    }
-
-    /// Inference errors so far (each one a state without a decision).
-    pub fn error_count(&self) -> u64 {
-        self.policy.error_count()
-    }
-}
-
-impl GlobalDecider for PolicyDecider {
-    fn decide(&mut self, env: &GlobalEnv) -> Option<usize> {
-        if self.masked {
-            let mut mask = vec![false; env.rooms()];
-            env.action_mask_into(&mut mask);
-            self.policy.decide_masked(env.observation(), &mask)
-        } else {
-            self.policy.decide(env.observation())
-        }
-    }
-}
-
-/// The mission's planner ([`GlobalPlanner`]) asked with the env's state.
-#[derive(Debug, Clone)]
-pub struct SolverDecider(GlobalPlanner);
-
-impl SolverDecider {
-    /// The planner `kind` over the distances `dist` (the world's [`GlobalWorld::dist`]).
-    pub fn new(kind: GlobalPlannerKind, dist: Vec<Vec<f64>>) -> Result<Self, GlobalPlannerError> {
-        GlobalPlanner::new(kind, dist).map(Self)
-    }
-}
-
-impl GlobalDecider for SolverDecider {
-    fn decide(&mut self, env: &GlobalEnv) -> Option<usize> {
-        let (location, searched) = env.state();
-        let obs = GlobalObservation {
-            location,
-            searched: searched.to_vec(),
-        };
-        self.0.decide(&obs).ok().flatten()
-    }
-}
-
-/// One world to score on: its global env and the distances the mission's planner uses.
+/// One world to score on: its room graph, its room distances and its exact plan.
 #[derive(Debug, Clone)]
 pub struct GlobalWorld {
     /// Name in the tables.
     pub name: String,
-    /// The env (its state is set per scored state).
-    pub env: GlobalEnv,
-    /// Distances between rooms: hops on a four-room graph, transit metres on a map.
+    /// Which rooms adjoin (what a learned policy's observation shows).
+    pub adjacency: Vec<Vec<bool>>,
+    /// Distances between rooms as given to the planners, metres: hops x [`HOP_M`] on a
+    /// four-room graph, the runner's transit distances on a map.
     pub dist: Vec<Vec<f64>>,
+    plan: Arc<ExactPlan>,
 }
 
 impl GlobalWorld {
-    /// Graph `k` of [`FOUR_ROOM_GRAPHS`] with room `i` relabelled `perm[i]` (identity: the graph
-    /// as listed), as [`GlobalEnv::four_room`] builds it at a reset (weight 0.1, 20 steps).
-    pub fn four_room(
-        k: usize,
-        perm: [usize; 4],
-        cfg: GlobalConfig,
+    /// A world of `adjacency` and `dist` (n x n; the exact plan is built here: `n 2^n`
+    /// entries).
+    pub fn new(
+        name: &str,
+        adjacency: Vec<Vec<bool>>,
+        dist: Vec<Vec<f64>>,
     ) -> Result<Self, GlobalEvalError> {
+        let n = dist.len();
+        if adjacency.len() != n || adjacency.iter().any(|r| r.len() != n) {
+            return Err(GlobalEvalError::BadOptions(format!(
+                "world {name}: adjacency and distances must both be {n} x {n}"
+            )));
+        }
+        let plan = ExactPlan::new(&dist).map_err(|source| GlobalEvalError::Planner {
+            world: name.to_string(),
+            source,
+        })?;
+        Ok(Self {
+            name: name.to_string(),
+            adjacency,
+            dist,
+            plan: Arc::new(plan),
+        })
+    }
+
+    /// Graph `k` of [`FOUR_ROOM_GRAPHS`] with room `i` relabelled `perm[i]` (identity: the graph
+    /// as listed), the graph the global env draws at a reset; a hop is [`HOP_M`].
+    pub fn four_room(k: usize, perm: [usize; 4]) -> Result<Self, GlobalEvalError> {
         let name = FOUR_ROOM_GRAPH_NAMES.get(k).copied().unwrap_or("?");
         let name = if perm == [0, 1, 2, 3] {
             name.to_string()
@@ -221,70 +184,237 @@ impl GlobalWorld {
                 adj[perm[i]][perm[j]] = base[i][j];
             }
         }
-        let dist = hops(&adj);
-        let env = GlobalEnv::from_graph(adj, dist.clone(), cfg, 0.1, 20).map_err(|source| {
-            GlobalEvalError::Env {
-                world: name.clone(),
-                source,
-            }
-        })?;
-        Ok(Self { name, env, dist })
+        let dist = hops(&adj)
+            .into_iter()
+            .map(|row| row.into_iter().map(|h| h * HOP_M).collect())
+            .collect();
+        Self::new(&name, adj, dist)
     }
 
     /// Every distinct labelling of graph `k` (38 labelled graphs over the six).
-    pub fn four_room_labellings(k: usize, cfg: GlobalConfig) -> Result<Vec<Self>, GlobalEvalError> {
+    pub fn four_room_labellings(k: usize) -> Result<Vec<Self>, GlobalEvalError> {
         let mut out: Vec<Self> = Vec::new();
         for perm in permutations4() {
-            let w = Self::four_room(k, perm, cfg)?;
-            if !out.iter().any(|o| o.env.adjacency() == w.env.adjacency()) {
+            let w = Self::four_room(k, perm)?;
+            if !out.iter().any(|o| o.adjacency == w.adjacency) {
                 out.push(w);
             }
         }
         Ok(out)
     }
 
-    /// The N-room form of a map ([`GlobalEnv::from_map`]), distances the transit metres.
-    pub fn from_map(map: Map, cfg: GlobalConfig) -> Result<Self, GlobalEvalError> {
-        let name = map.name.clone();
+    /// A map: its room graph (as [`GlobalEnv::from_map`] reads it) and the transit distances
+    /// the runner gives the mission's planner (`scoutflow_runner::room_distances` of the world
+    /// with the default configuration, as `MissionSetup` builds it).
+    pub fn from_map(map: &Map) -> Result<Self, GlobalEvalError> {
+        let n = map.rooms.len();
+        let mut adj = vec![vec![false; n]; n];
+        for (i, row) in map.adjacency.iter().enumerate() {
+            for &j in row {
+                if i < n && j < n {
+                    adj[i][j] = true;
+                    adj[j][i] = true;
+                }
+            }
+        }
         let dist =
             scoutflow_runner::room_distances(&World::new(map.clone(), WorldConfig::default()));
-        let env = GlobalEnv::from_map(map, cfg).map_err(|source| GlobalEvalError::Env {
-            world: name.clone(),
-            source,
-        })?;
-        Ok(Self { name, env, dist })
+        Self::new(&map.name, adj, dist)
     }
 
-    fn env_err(&self, source: EnvError) -> GlobalEvalError {
-        GlobalEvalError::Env {
-            world: self.name.clone(),
+    /// Number of rooms.
+    pub fn rooms(&self) -> usize {
+        self.dist.len()
+    }
+
+    /// The exact plan of this world.
+    pub fn plan(&self) -> &ExactPlan {
+        &self.plan
+    }
+
+    /// The shortest transits through any rooms ([`ExactPlan::closure`]), metres.
+    pub fn closure(&self) -> &[Vec<f64>] {
+        self.plan.closure()
+    }
+}
+
+/// Picks a room in a state of a world (`None`: no decision).
+pub trait GlobalDecider {
+    /// Called once before the states of `world` are asked (builds what the decider needs).
+    fn prepare(&mut self, world: &GlobalWorld) -> Result<(), GlobalEvalError> {
+        let _ = world;
+        Ok(())
+    }
+
+    /// The room chosen at `location` with `searched` in `world`.
+    fn decide(&mut self, world: &GlobalWorld, location: usize, searched: &[bool]) -> Option<usize>;
+}
+
+impl<F: FnMut(&GlobalWorld, usize, &[bool]) -> Option<usize>> GlobalDecider for F {
+    fn decide(&mut self, world: &GlobalWorld, location: usize, searched: &[bool]) -> Option<usize> {
+        self(world, location, searched)
+    }
+}
+
+/// A learned global policy deciding from the global env's observation of the state (as the
+/// launched graph's global planner node does), with or without the env's action mask.
+#[derive(Debug, Clone)]
+pub struct PolicyDecider {
+    policy: OnnxGlobalPolicy,
+    name: String,
+    cfg: GlobalConfig,
+    masked: bool,
+    env: Option<GlobalEnv>,
+    mask: Vec<bool>,
+}
+
+impl PolicyDecider {
+    /// Wraps `policy`; `masked`: choose among [`Env::action_mask_into`]'s rooms only (the
+    /// unsearched reachable rooms), as missions do.
+    pub fn new(policy: Policy, masked: bool) -> Result<Self, GlobalEvalError> {
+        let cfg = training_config(&policy)?;
+        let name = policy.name().to_string();
+        let policy = OnnxGlobalPolicy::new(policy).map_err(|source| GlobalEvalError::Policy {
+            name: name.clone(),
             source,
+        })?;
+        Ok(Self {
+            policy,
+            name,
+            cfg,
+            masked,
+            env: None,
+            mask: Vec::new(),
+        })
+    }
+
+    /// Rooms the policy chooses among (its logits).
+    pub fn rooms(&self) -> usize {
+        self.policy.n_rooms()
+    }
+
+    /// Inference errors so far (each one a state without a decision).
+    pub fn error_count(&self) -> u64 {
+        self.policy.error_count()
+    }
+
+    /// Whether the policy's observation can represent `world`; the reason when it cannot.
+    pub fn applies_to(&self, world: &GlobalWorld) -> Result<(), String> {
+        let (k, n) = (self.rooms(), world.rooms());
+        if k != n {
+            return Err(format!(
+                "not applicable: its observation and logits are for {k} rooms, the world has {n}"
+            ));
+        }
+        if !(2..=MAX_GLOBAL_ROOMS).contains(&n) {
+            return Err(format!(
+                "not applicable: the global observation is defined for 2 to {MAX_GLOBAL_ROOMS} rooms, the world has {n}"
+            ));
+        }
+        let have = upper_triangle_len(n) + self.cfg.location.len(n) + n;
+        let want = self.policy.policy().input_size();
+        if have != want {
+            return Err(format!(
+                "not applicable: it takes {want} observation values, the global observation of {n} rooms ({} location) has {have}",
+                self.cfg.location.name()
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl GlobalDecider for PolicyDecider {
+    fn prepare(&mut self, world: &GlobalWorld) -> Result<(), GlobalEvalError> {
+        self.applies_to(world)
+            .map_err(|reason| GlobalEvalError::NotApplicable {
+                name: self.name.clone(),
+                world: world.name.clone(),
+                reason,
+            })?;
+        let env = GlobalEnv::from_graph(
+            world.adjacency.clone(),
+            world.dist.clone(),
+            self.cfg,
+            0.1,
+            20,
+        )
+        .map_err(|source| GlobalEvalError::Env {
+            world: world.name.clone(),
+            source,
+        })?;
+        self.mask = vec![false; world.rooms()];
+        self.env = Some(env);
+        Ok(())
+    }
+
+    fn decide(&mut self, _: &GlobalWorld, location: usize, searched: &[bool]) -> Option<usize> {
+        let env = self.env.as_mut()?;
+        env.set_state(location, searched).ok()?;
+        if self.masked {
+            env.action_mask_into(&mut self.mask);
+            self.policy.decide_masked(env.observation(), &self.mask)
+        } else {
+            self.policy.decide(env.observation())
         }
     }
 }
 
-/// Which states are scored.
+/// The mission's planner ([`GlobalPlanner`], built with [`GlobalPlanner::tabulated`] so that
+/// every state is a look-up; it decides as the mission's does) over the world's distances.
+#[derive(Debug, Clone)]
+pub struct SolverDecider {
+    kind: GlobalPlannerKind,
+    planner: Option<GlobalPlanner>,
+}
+
+impl SolverDecider {
+    /// The planner `kind` (built for each world in [`GlobalDecider::prepare`]).
+    pub fn new(kind: GlobalPlannerKind) -> Self {
+        Self {
+            kind,
+            planner: None,
+        }
+    }
+}
+
+impl GlobalDecider for SolverDecider {
+    fn prepare(&mut self, world: &GlobalWorld) -> Result<(), GlobalEvalError> {
+        let p = GlobalPlanner::tabulated(self.kind, world.dist.clone()).map_err(|source| {
+            GlobalEvalError::Planner {
+                world: world.name.clone(),
+                source,
+            }
+        })?;
+        self.planner = Some(p);
+        Ok(())
+    }
+
+    fn decide(&mut self, _: &GlobalWorld, location: usize, searched: &[bool]) -> Option<usize> {
+        let obs = GlobalObservation {
+            location,
+            searched: searched.to_vec(),
+        };
+        self.planner.as_ref()?.decide(&obs).ok().flatten()
+    }
+}
+
+/// Which worlds are scored whole.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StateOptions {
-    /// Score every state when a world has at most this many (n (2^n - 1)).
-    pub max_exhaustive: usize,
-    /// Otherwise this many distinct states, drawn with `seed`.
-    pub samples: usize,
-    /// Seed of the sample.
-    pub seed: u64,
+    /// Score a world only if it has at most this many states (`n (2^n - 1)`); a larger one
+    /// gets a row saying so. The default takes floor-12 (18 rooms: 4,718,574 states).
+    pub max_states: usize,
 }
 
 impl Default for StateOptions {
     fn default() -> Self {
         Self {
-            max_exhaustive: 100_000,
-            samples: 20_000,
-            seed: 0,
+            max_states: 5_000_000,
         }
     }
 }
 
-/// The state where a decider lost the most.
+/// The state of a decider's largest gap (an incomplete rollout counts as the largest).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct WorstState {
     /// World (a labelling of a four-room graph names its permutation).
@@ -293,114 +423,107 @@ pub struct WorstState {
     pub location: usize,
     /// Rooms searched.
     pub searched: Vec<usize>,
-    /// The decider's room (`None`: no decision).
+    /// The decider's room in this state (`None`: no decision).
     pub action: Option<usize>,
-    /// The optimal rooms.
-    pub optimal: Vec<usize>,
-    /// `Q* - Q(action)`; infinite (null in JSON) for no decision or an unreachable room.
-    pub regret: f64,
+    /// The decider's rollout from here ([`describe_route`]).
+    pub route: String,
+    /// The exact plan's.
+    pub exact_route: String,
+    /// The gap, seconds; `None` where the rollout from here never finishes.
+    pub gap_s: Option<f64>,
 }
 
 /// What one decider scored over one or more worlds.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct GlobalScore {
-    /// States scored.
+    /// States scored (location x searched set, the finished ones left out).
     pub states: usize,
-    /// Whether the states are a seeded sample (else all of them).
-    pub sampled: bool,
-    /// States where the decider took an optimal action.
+    /// States where the decider's action is optimal under the row's cost.
     pub optimal: usize,
     /// `optimal / states`, percent.
     pub optimal_pct: f64,
-    /// States where the action is optimal in [`GlobalEnv::solve`]'s own Bellman form (each
-    /// action visits and searches an unsearched room: the exact planner's tours). Equal to
-    /// `optimal` where the distances are a metric (the four-room graphs); on a map whose transit
-    /// distances are not (see `docs/eval/global.md`) the env's Q-values can prefer a detour
-    /// through a searched room that no tour takes.
-    pub tour_optimal: usize,
-    /// `tour_optimal / states`, percent.
-    pub tour_optimal_pct: f64,
-    /// States without a usable decision (none, a room out of range, an unreachable room).
-    pub no_action: usize,
-    /// Mean regret over the states with a usable decision.
-    pub mean_regret: f64,
-    /// Largest regret over the states with a usable decision.
-    pub max_regret: f64,
-    /// The state of the largest regret (no decision counts as the largest); `None` if optimal
-    /// everywhere.
-    pub worst: Option<WorstState>,
-    /// Rollouts: one per start room of each world, nothing searched.
-    pub rollouts: usize,
-    /// Rollouts that did not search every room (truncated, or no decision).
+    /// States whose rollout never finishes (no decision, a searched room searched again,
+    /// moves in a cycle, or fewer rooms searched than the exact plan reaches).
     pub incomplete: usize,
-    /// Decisions taken along the rollouts.
-    pub rollout_steps: usize,
-    /// Of those, the optimal ones (the env's Q-values, as for the states).
-    pub rollout_steps_optimal: usize,
-    /// Mean of cost / optimal cost over the complete rollouts (cost: rooms minus return).
-    pub mean_cost_ratio: Option<f64>,
-    /// Largest cost ratio.
-    pub max_cost_ratio: Option<f64>,
-    /// Mean of distance flown / shortest tour (hops or metres, the mission's planner's
-    /// [`best_order`]) over the complete rollouts.
-    pub mean_distance_ratio: Option<f64>,
-    /// Largest distance ratio.
-    pub max_distance_ratio: Option<f64>,
+    /// States whose rollout flies more transit than the exact plan (beyond the tolerance).
+    pub with_gap: usize,
+    /// Mean gap over the states whose rollout finishes, seconds.
+    pub mean_gap_s: Option<f64>,
+    /// Largest such gap, seconds.
+    pub max_gap_s: Option<f64>,
+    /// Start states scored: every room with nothing searched (a mission from scratch).
+    pub start_states: usize,
+    /// Mean gap over the start states whose rollout finishes, seconds.
+    pub start_mean_gap_s: Option<f64>,
+    /// Largest gap over the start states, seconds.
+    pub start_max_gap_s: Option<f64>,
+    /// Mean of the exact plan's transit over the states, seconds (the scale of the gaps).
+    pub mean_least_s: Option<f64>,
+    /// The state of the largest gap; `None` where the gap is nowhere above the tolerance.
+    pub worst: Option<WorstState>,
 }
 
-/// Every (searched mask, location) scored on an n-room world, and whether it is a sample.
-pub fn scored_states(n: usize, opts: &StateOptions) -> (Vec<(usize, usize)>, bool) {
+/// Every non-terminal state of an n-room world, as `(searched mask, location)`, mask by mask.
+pub fn scored_states(n: usize) -> impl Iterator<Item = (usize, usize)> {
     let full = (1usize << n) - 1;
-    let total = n.saturating_mul(full);
-    if total <= opts.max_exhaustive {
-        let all = (0..full)
-            .flat_map(|m| (0..n).map(move |l| (m, l)))
-            .collect();
-        return (all, false);
-    }
-    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
-    let mut set = BTreeSet::new();
-    while set.len() < opts.samples.min(total) {
-        set.insert((rng.random_range(0..full), rng.random_range(0..n)));
-    }
-    (set.into_iter().collect(), true)
+    (0..full).flat_map(move |m| (0..n).map(move |l| (m, l)))
 }
 
-/// The Q-value of each action in (`location`, `searched`) from the values `v` of
-/// [`GlobalEnv::solve`]: the same sums as [`GlobalEnv::q_values`] (which solves anew per call).
-pub fn q_from_values(env: &GlobalEnv, v: &[f64], location: usize, searched: &[bool]) -> Vec<f64> {
-    let n = env.rooms();
-    let mask: usize = (0..n).filter(|&r| searched[r]).map(|r| 1 << r).sum();
-    (0..n)
+/// What is left to fly, in metres, after each action in (`location`, `searched`) followed by
+/// the exact plan: searching the current room (if unsearched), or moving to room `a` (charged
+/// the shortest transit, whatever room it is). `INFINITY` where the action makes no progress (a
+/// searched room searched again, a room out of reach) or gives up a room the plan reaches. The
+/// least of them is the exact plan's value.
+pub fn q_from_values(world: &GlobalWorld, location: usize, searched: &[bool]) -> Vec<f64> {
+    let plan = world.plan();
+    let c = world.closure();
+    let Ok(best) = plan.remaining(location, searched) else {
+        return vec![f64::INFINITY; world.rooms()];
+    };
+    (0..world.rooms())
         .map(|a| {
             if a == location {
-                if searched[a] {
-                    -1.0 + v[mask * n + a]
+                return if searched[a] {
+                    f64::INFINITY
                 } else {
-                    1.0 + v[(mask | 1 << a) * n + a]
-                }
-            } else {
-                env.move_cost(location, a)
-                    .map_or(f64::NEG_INFINITY, |c| -c + v[mask * n + a])
+                    best.transit_m
+                };
+            }
+            if !c[location][a].is_finite() {
+                return f64::INFINITY;
+            }
+            match plan.remaining(a, searched) {
+                Ok(r) if r.unreached == best.unreached => c[location][a] + r.transit_m,
+                _ => f64::INFINITY,
             }
         })
         .collect()
 }
 
-#[derive(Default)]
-struct Tally {
-    score: GlobalScore,
-    regret_sum: f64,
-    cost_ratios: Vec<f64>,
-    distance_ratios: Vec<f64>,
+/// The least transit, metres, of a route from (`location`, `searched`) that searches room `j`
+/// next, for each room (`INFINITY` for searched rooms and rooms out of reach). Their least is
+/// the exact plan's value, and the current room, if unsearched, is always among the best.
+pub fn tour_values(world: &GlobalWorld, location: usize, searched: &[bool]) -> Vec<f64> {
+    let plan = world.plan();
+    let c = world.closure();
+    (0..world.rooms())
+        .map(|j| {
+            if searched.get(j).is_none_or(|&s| s) || !c[location][j].is_finite() {
+                return f64::INFINITY;
+            }
+            let mut after = searched.to_vec();
+            after[j] = true;
+            plan.remaining(j, &after)
+                .map_or(f64::INFINITY, |r| c[location][j] + r.transit_m)
+        })
+        .collect()
 }
 
-/// Scores `decider` on one world: every state (or a sample, [`StateOptions`]), then a rollout
-/// from every start room.
+/// Scores `decider` on one world (every state).
 pub fn score_decider(
     world: &GlobalWorld,
     decider: &mut dyn GlobalDecider,
-    opts: &StateOptions,
+    opts: &GlobalOptions,
 ) -> Result<GlobalScore, GlobalEvalError> {
     score_worlds(std::slice::from_ref(world), decider, opts)
 }
@@ -410,238 +533,358 @@ pub fn score_decider(
 pub fn score_worlds(
     worlds: &[GlobalWorld],
     decider: &mut dyn GlobalDecider,
-    opts: &StateOptions,
+    opts: &GlobalOptions,
 ) -> Result<GlobalScore, GlobalEvalError> {
+    if !(opts.speed_mps.is_finite() && opts.speed_mps > 0.0) {
+        return Err(GlobalEvalError::BadOptions(format!(
+            "speed_mps must be positive, got {}",
+            opts.speed_mps
+        )));
+    }
     let mut t = Tally::default();
     for w in worlds {
-        t.add(w, decider, opts)?;
+        decider.prepare(w)?;
+        t.add(w, decider, opts);
     }
     Ok(t.finish())
 }
 
-/// Scores the mission's planner `kind` on `worlds` (one planner per world, over its
-/// distances), their counts added up as in [`score_worlds`].
+/// Scores the mission's planner `kind` on `worlds`.
 pub fn score_solver(
     worlds: &[GlobalWorld],
     kind: GlobalPlannerKind,
-    opts: &StateOptions,
+    opts: &GlobalOptions,
 ) -> Result<GlobalScore, GlobalEvalError> {
-    let mut t = Tally::default();
-    for w in worlds {
-        let mut d = SolverDecider::new(kind, w.dist.clone()).map_err(|source| {
-            GlobalEvalError::Planner {
-                world: w.name.clone(),
-                source,
+    score_worlds(worlds, &mut SolverDecider::new(kind), opts)
+}
+
+#[derive(Default)]
+struct Tally {
+    score: GlobalScore,
+    gap_sum_s: f64,
+    complete: usize,
+    start_gap_sum_s: f64,
+    start_complete: usize,
+    least_sum_s: f64,
+}
+
+/// A decision that none was taken, in the action table.
+const NO_ACTION: u8 = u8::MAX;
+
+/// One scored state: the searched set as a bit mask and as flags, and the room.
+struct State<'a> {
+    mask: usize,
+    loc: usize,
+    searched: &'a [bool],
+}
+
+/// A rollout from (`loc`, `mask`) under `next(mask, loc)`, for a person: the rooms in the
+/// order they are searched, a room the vehicle stops in without searching it in parentheses,
+/// and how it ends when it does not finish (`-> 3 searched again`, `-> no decision`, `-> moves
+/// in a cycle`).
+pub fn describe_route(
+    w: &GlobalWorld,
+    mut loc: usize,
+    mut mask: usize,
+    next: &mut dyn FnMut(usize, usize) -> Option<usize>,
+) -> String {
+    let n = w.rooms();
+    let c = w.closure();
+    let mut parts: Vec<String> = Vec::new();
+    let mut stopped: Option<usize> = None;
+    let mut moves = 0;
+    let end = loop {
+        let open = (0..n).any(|r| mask & (1 << r) == 0 && (r == loc || c[loc][r].is_finite()));
+        if !open {
+            break None;
+        }
+        match next(mask, loc) {
+            None => break Some("no decision".to_string()),
+            Some(a) if a >= n => break Some(format!("room {a}, not on the map")),
+            Some(a) if a == loc && mask & (1 << a) != 0 => {
+                break Some(format!("{a} searched again"));
             }
-        })?;
-        t.add(w, &mut d, opts)?;
+            Some(a) if a == loc => {
+                stopped = None;
+                mask |= 1 << a;
+                parts.push(a.to_string());
+            }
+            Some(a) => {
+                if !c[loc][a].is_finite() {
+                    break Some(format!("{a} out of reach"));
+                }
+                if let Some(p) = stopped.replace(a) {
+                    parts.push(format!("({p})"));
+                }
+                loc = a;
+                moves += 1;
+                if moves > 2 * n * n {
+                    break Some("moves in a cycle".to_string());
+                }
+            }
+        }
+    };
+    if let Some(p) = stopped {
+        parts.push(format!("({p})"));
     }
-    Ok(t.finish())
+    let mut out = parts.join(" ");
+    if let Some(e) = end {
+        if !out.is_empty() {
+            out.push(' ');
+        }
+        out.push_str("-> ");
+        out.push_str(&e);
+    }
+    out
+}
+
+/// Rollout outcome of a state, in the resolution table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Outcome {
+    Unknown,
+    /// Being followed (a move chain of this searched set).
+    Open,
+    /// Finishes: transit flown, metres, and rooms left unsearched at the end.
+    Done(f64, usize),
+    /// Never finishes.
+    Stuck,
 }
 
 impl Tally {
-    fn add(
+    fn add(&mut self, w: &GlobalWorld, decider: &mut dyn GlobalDecider, opts: &GlobalOptions) {
+        let n = w.rooms();
+        let full = (1usize << n) - 1;
+        let c = w.closure();
+        let searched_of =
+            |mask: usize| -> Vec<bool> { (0..n).map(|r| mask & (1 << r) != 0).collect() };
+        // Nothing left the vehicle can reach from its (searched) room: the mission is over.
+        let finished = |mask: usize, loc: usize| {
+            mask & (1 << loc) != 0 && (0..n).all(|r| mask & (1 << r) != 0 || !c[loc][r].is_finite())
+        };
+        let mut actions = vec![NO_ACTION; (full + 1) * n];
+        for mask in 0..full {
+            let searched = searched_of(mask);
+            for loc in 0..n {
+                if !finished(mask, loc) {
+                    actions[mask * n + loc] = decider
+                        .decide(w, loc, &searched)
+                        .and_then(|a| u8::try_from(a).ok())
+                        .unwrap_or(NO_ACTION);
+                }
+            }
+        }
+        let outcome = rollouts(n, c, &actions, finished);
+        for mask in 0..full {
+            let searched = searched_of(mask);
+            for loc in (0..n).filter(|&l| !finished(mask, l)) {
+                let state = State {
+                    mask,
+                    loc,
+                    searched: &searched,
+                };
+                self.judge(w, opts, &state, &actions, outcome[mask * n + loc]);
+            }
+        }
+    }
+
+    fn judge(
         &mut self,
         w: &GlobalWorld,
-        decider: &mut dyn GlobalDecider,
-        opts: &StateOptions,
-    ) -> Result<(), GlobalEvalError> {
-        score_states(w, decider, opts, self)?;
-        rollouts(w, decider, self)
-    }
-
-    fn finish(self) -> GlobalScore {
-        let mut s = self.score;
-        let decided = s.states - s.no_action;
-        s.optimal_pct = pct(s.optimal, s.states);
-        s.tour_optimal_pct = pct(s.tour_optimal, s.states);
-        s.mean_regret = if decided == 0 {
-            f64::NAN
-        } else {
-            self.regret_sum / decided as f64
+        opts: &GlobalOptions,
+        state: &State<'_>,
+        actions: &[u8],
+        outcome: Outcome,
+    ) {
+        let n = w.rooms();
+        let (mask, loc, searched) = (state.mask, state.loc, state.searched);
+        let action = match actions[mask * n + loc] {
+            NO_ACTION => None,
+            a => Some(usize::from(a)),
         };
-        let stats = |xs: &[f64]| {
-            (!xs.is_empty()).then(|| {
-                (
-                    xs.iter().sum::<f64>() / xs.len() as f64,
-                    xs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-                )
-            })
+        let Ok(best) = w.plan().remaining(loc, searched) else {
+            return;
         };
-        (s.mean_cost_ratio, s.max_cost_ratio) = stats(&self.cost_ratios).unzip();
-        (s.mean_distance_ratio, s.max_distance_ratio) = stats(&self.distance_ratios).unzip();
-        s
-    }
-}
-
-fn pct(part: usize, whole: usize) -> f64 {
-    if whole == 0 {
-        f64::NAN
-    } else {
-        100.0 * part as f64 / whole as f64
-    }
-}
-
-/// How one decision compares with the exact solution.
-struct Judgement {
-    optimal: Vec<usize>,
-    is_optimal: bool,
-    tour_optimal: bool,
-    regret: f64,
-}
-
-fn judge(env: &GlobalEnv, v: &[f64], action: Option<usize>) -> Judgement {
-    let n = env.rooms();
-    let (loc, searched) = env.state();
-    let q = q_from_values(env, v, loc, searched);
-    let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let optimal: Vec<usize> = (0..n)
-        .filter(|&a| q[a] >= best - OPTIMAL_TOLERANCE)
-        .collect();
-    let tour = tour_values(env, v, loc, searched);
-    let tour_best = tour.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    Judgement {
-        is_optimal: action.is_some_and(|a| optimal.contains(&a)),
-        tour_optimal: action
-            .and_then(|a| tour.get(a))
-            .is_some_and(|&t| t >= tour_best - OPTIMAL_TOLERANCE),
-        regret: action
-            .and_then(|a| q.get(a))
-            .map_or(f64::INFINITY, |qa| (best - qa).max(0.0)),
-        optimal,
-    }
-}
-
-/// The terms of [`GlobalEnv::solve`]'s Bellman step in (`location`, `searched`): for each
-/// unsearched room, go there, search it, then play optimally (`-inf` for searched or
-/// unreachable rooms). Their maximum is the state's value `v[mask * n + location]`.
-pub fn tour_values(env: &GlobalEnv, v: &[f64], location: usize, searched: &[bool]) -> Vec<f64> {
-    let n = env.rooms();
-    let mask: usize = (0..n).filter(|&r| searched[r]).map(|r| 1 << r).sum();
-    (0..n)
-        .map(|j| {
-            let cost = if searched[j] {
-                None
-            } else if j == location {
-                Some(0.0)
-            } else {
-                env.move_cost(location, j)
-            };
-            cost.map_or(f64::NEG_INFINITY, |c| 1.0 - c + v[(mask | 1 << j) * n + j])
-        })
-        .collect()
-}
-
-fn score_states(
-    w: &GlobalWorld,
-    decider: &mut dyn GlobalDecider,
-    opts: &StateOptions,
-    t: &mut Tally,
-) -> Result<(), GlobalEvalError> {
-    let mut env = w.env.clone();
-    let n = env.rooms();
-    let v = env.solve();
-    let (states, sampled) = scored_states(n, opts);
-    t.score.sampled |= sampled;
-    for (mask, loc) in states {
-        let searched: Vec<bool> = (0..n).map(|r| mask & (1 << r) != 0).collect();
-        env.set_state(loc, &searched).map_err(|e| w.env_err(e))?;
-        let action = decider.decide(&env);
-        let j = judge(&env, &v, action);
-        t.score.states += 1;
-        t.score.tour_optimal += usize::from(j.tour_optimal);
-        if j.regret.is_finite() {
-            t.regret_sum += j.regret;
-            t.score.max_regret = t.score.max_regret.max(j.regret);
-        } else {
-            t.score.no_action += 1;
+        let s = &mut self.score;
+        s.states += 1;
+        self.least_sum_s += best.transit_m / opts.speed_mps;
+        let start = mask == 0;
+        s.start_states += usize::from(start);
+        if is_optimal(w, opts.cost, loc, searched, action, best) {
+            s.optimal += 1;
         }
-        if j.is_optimal {
-            t.score.optimal += 1;
-        } else if t.score.worst.as_ref().is_none_or(|s| j.regret > s.regret) {
-            t.score.worst = Some(WorstState {
+        let gap_s = match outcome {
+            Outcome::Done(flown, left) if left == best.unreached => {
+                Some(((flown - best.transit_m) / opts.speed_mps).max(0.0))
+            }
+            _ => None,
+        };
+        match gap_s {
+            Some(g) => {
+                self.complete += 1;
+                self.gap_sum_s += g;
+                s.max_gap_s = Some(s.max_gap_s.map_or(g, |m| m.max(g)));
+                if start {
+                    self.start_complete += 1;
+                    self.start_gap_sum_s += g;
+                    s.start_max_gap_s = Some(s.start_max_gap_s.map_or(g, |m| m.max(g)));
+                }
+                s.with_gap += usize::from(g * opts.speed_mps > OPTIMAL_TOLERANCE);
+            }
+            None => s.incomplete += 1,
+        }
+        let worse = match (&s.worst, gap_s) {
+            (_, Some(g)) if g * opts.speed_mps <= OPTIMAL_TOLERANCE => false,
+            (None, _) => true,
+            (Some(old), Some(g)) => old.gap_s.is_some_and(|o| g > o),
+            (Some(old), None) => old.gap_s.is_some(),
+        };
+        if worse {
+            let plan = w.plan();
+            s.worst = Some(WorstState {
                 world: w.name.clone(),
                 location: loc,
                 searched: (0..n).filter(|&r| searched[r]).collect(),
                 action,
-                optimal: j.optimal,
-                regret: j.regret,
+                route: describe_route(w, loc, mask, &mut |m, l| match actions[m * n + l] {
+                    NO_ACTION => None,
+                    a => Some(usize::from(a)),
+                }),
+                exact_route: describe_route(w, loc, mask, &mut |m, l| {
+                    let searched: Vec<bool> = (0..n).map(|r| m & (1 << r) != 0).collect();
+                    plan.decide(&GlobalObservation {
+                        location: l,
+                        searched,
+                    })
+                    .ok()
+                    .flatten()
+                }),
+                gap_s,
             });
         }
     }
-    Ok(())
+
+    fn finish(self) -> GlobalScore {
+        let mut s = self.score;
+        let mean = |sum: f64, k: usize| (k > 0).then(|| sum / k as f64);
+        s.optimal_pct = if s.states == 0 {
+            f64::NAN
+        } else {
+            100.0 * s.optimal as f64 / s.states as f64
+        };
+        s.mean_gap_s = mean(self.gap_sum_s, self.complete);
+        s.start_mean_gap_s = mean(self.start_gap_sum_s, self.start_complete);
+        s.mean_least_s = mean(self.least_sum_s, s.states);
+        s
+    }
 }
 
-fn rollouts(
+/// Whether `action` is optimal in (`loc`, `searched`) under `cost` (see the module docs).
+fn is_optimal(
     w: &GlobalWorld,
-    decider: &mut dyn GlobalDecider,
-    t: &mut Tally,
-) -> Result<(), GlobalEvalError> {
-    let mut env = w.env.clone();
-    let n = env.rooms();
-    let v = env.solve();
-    let all: Vec<usize> = (0..n).collect();
-    for start in 0..n {
-        t.score.rollouts += 1;
-        env.set_state(start, &vec![false; n])
-            .map_err(|e| w.env_err(e))?;
-        let (mut ret, mut flown) = (0.0f64, 0.0f64);
-        let complete = loop {
-            let loc = env.state().0;
-            let action = decider.decide(&env);
-            t.score.rollout_steps += 1;
-            t.score.rollout_steps_optimal += usize::from(judge(&env, &v, action).is_optimal);
-            let Some(a) = action.filter(|&a| a < n) else {
-                break false;
-            };
-            if a != loc {
-                flown += w.dist[loc][a];
-            }
-            let out = env.step(&[a as f32]).map_err(|e| w.env_err(e))?;
-            ret += f64::from(out.reward);
-            if out.terminated {
-                break true;
-            }
-            if out.truncated {
-                break false;
-            }
-        };
-        if !complete {
-            t.score.incomplete += 1;
-            continue;
+    cost: MoveCost,
+    loc: usize,
+    searched: &[bool],
+    action: Option<usize>,
+    best: Remaining,
+) -> bool {
+    let Some(a) = action.filter(|&a| a < w.rooms()) else {
+        return false;
+    };
+    match cost {
+        MoveCost::Distance => {
+            q_from_values(w, loc, searched)[a] <= best.transit_m + OPTIMAL_TOLERANCE
         }
-        let ratio = |got: f64, best: f64| {
-            if best > 1e-12 {
-                got / best
-            } else if got <= 1e-9 {
-                1.0
-            } else {
-                f64::INFINITY
+        MoveCost::Paper => {
+            if !searched[loc] {
+                return a == loc;
             }
-        };
-        t.cost_ratios
-            .push(ratio(n as f64 - ret, n as f64 - v[start]));
-        let shortest = best_order(&w.dist, start, &all).map_or(f64::NAN, |(d, _)| d);
-        t.distance_ratios.push(ratio(flown, shortest));
+            let mut after = searched.to_vec();
+            after[a] = true;
+            !searched[a]
+                && w.closure()[loc][a].is_finite()
+                && w.plan()
+                    .remaining(a, &after)
+                    .is_ok_and(|r| r.unreached == best.unreached)
+        }
     }
-    Ok(())
+}
+
+/// The rollout of every state under the decisions `actions` (`mask * n + loc`), resolved from
+/// the fullest searched sets down: a search leads to a larger set, a move to the same set, so
+/// each set's moves form chains that end in a search, a finished state, or a cycle.
+fn rollouts(
+    n: usize,
+    c: &[Vec<f64>],
+    actions: &[u8],
+    finished: impl Fn(usize, usize) -> bool,
+) -> Vec<Outcome> {
+    let full = (1usize << n) - 1;
+    let mut out = vec![Outcome::Unknown; (full + 1) * n];
+    let mut chain = Vec::with_capacity(n);
+    for mask in (0..=full).rev() {
+        for start in 0..n {
+            chain.clear();
+            let mut cur = start;
+            let end = loop {
+                let i = mask * n + cur;
+                match out[i] {
+                    Outcome::Unknown => {}
+                    Outcome::Open => break Outcome::Stuck,
+                    done => break done,
+                }
+                if finished(mask, cur) {
+                    let left = (0..n).filter(|&r| mask & (1 << r) == 0).count();
+                    out[i] = Outcome::Done(0.0, left);
+                    break out[i];
+                }
+                let a = usize::from(actions[i]);
+                if a >= n || (a == cur && mask & (1 << cur) != 0) {
+                    out[i] = Outcome::Stuck;
+                    break Outcome::Stuck;
+                }
+                if a == cur {
+                    out[i] = out[(mask | 1 << cur) * n + cur];
+                    break out[i];
+                }
+                if !c[cur][a].is_finite() {
+                    out[i] = Outcome::Stuck;
+                    break Outcome::Stuck;
+                }
+                out[i] = Outcome::Open;
+                chain.push(cur);
+                cur = a;
+            };
+            let mut next = end;
+            for &p in chain.iter().rev() {
+                let a = usize::from(actions[mask * n + p]);
+                next = match next {
+                    Outcome::Done(flown, left) => Outcome::Done(c[p][a] + flown, left),
+                    _ => Outcome::Stuck,
+                };
+                out[mask * n + p] = next;
+            }
+        }
+    }
+    out
 }
 
 /// One row of the global table: a decider on a world (or a group of labellings).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GlobalRow {
-    /// Decider: a policy name, `exact` or `greedy` (the mission's planners).
+    /// Decider: `exact` or `greedy` (the mission's planners) or a policy name.
     pub policy: String,
     /// World: a four-room graph (`path`, ..., `K4`; `+ labellings` for every labelling) or a
     /// map name.
     pub world: String,
     /// Rooms of the world.
     pub rooms: usize,
-    /// Move cost of the env the states are scored in (the policy's training cost).
+    /// The cost that judged the actions optimal.
     pub cost: MoveCost,
-    /// Whether the decider chose among the env's action mask (`false`: raw argmax).
+    /// Whether a policy chose among the env's action mask (`false`: raw argmax, and the
+    /// planners).
     pub masked: bool,
-    /// Why the row has no figures (no policy fits the map), else `None`.
+    /// Why the row has no figures (the policy cannot represent the world, too many states),
+    /// else `None`.
     pub note: Option<String>,
     /// The figures (absent when `note` says why).
     #[serde(flatten)]
@@ -655,13 +898,19 @@ pub struct GlobalOptions {
     pub maps_dir: PathBuf,
     /// Maps to score on, by name.
     pub maps: Vec<String>,
-    /// Score four-room policies on the six graphs.
+    /// Score on the six four-room graphs.
     pub four_room: bool,
-    /// Also on every labelling of the six graphs (the policy was trained with relabelling).
+    /// Also on every labelling of each of them (grouped per graph).
     pub labellings: bool,
     /// Score the mission's exact and greedy planners beside the policies.
     pub baselines: bool,
-    /// Which states.
+    /// The cost that judges an action optimal (the gaps are transit seconds either way):
+    /// `Distance` (default) or `Paper`.
+    pub cost: MoveCost,
+    /// Transit speed the gaps are timed at, m/s: the per-axis velocity limit
+    /// (`Limits::default().max_vel_xy_mps`, 0.5 m/s), the speed of case 2's path time.
+    pub speed_mps: f64,
+    /// Which worlds are scored whole.
     pub states: StateOptions,
 }
 
@@ -673,22 +922,32 @@ impl Default for GlobalOptions {
             four_room: true,
             labellings: true,
             baselines: true,
+            cost: MoveCost::Distance,
+            speed_mps: Limits::default().max_vel_xy_mps,
             states: StateOptions::default(),
         }
     }
 }
 
-/// The global evaluation's rows; serialises as `{"case": "global", "rows": [...]}`.
+/// The global evaluation's rows; serialises as `{"case": "global", "cost": ..., "rows": [...]}`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GlobalReport {
     /// Always `global`.
     pub case: &'static str,
-    /// The rows, in the order they were scored.
+    /// The cost that judged the actions optimal.
+    pub cost: MoveCost,
+    /// Transit speed of the gaps, m/s.
+    pub speed_mps: f64,
+    /// Metres of a hop on the four-room graphs.
+    pub hop_m: f64,
+    /// The rows: per world, the planners, then each policy.
     pub rows: Vec<GlobalRow>,
 }
 
 /// The env configuration a policy was trained with (sidecar `training.environment`: `cost`,
-/// `distance_weight`, `max_steps`, `location`; absent fields take the env's defaults).
+/// `distance_weight`, `max_steps`, `location`; absent fields take the env's defaults). The
+/// evaluation needs its `location` encoding (the observation); the cost it was trained with is
+/// reported in the docs, not used.
 pub fn training_config(policy: &Policy) -> Result<GlobalConfig, GlobalEvalError> {
     let bad = |reason: String| GlobalEvalError::TrainingEnv {
         name: policy.name().to_string(),
@@ -747,161 +1006,186 @@ fn trained_masked(policy: &Policy) -> bool {
     policy.sidecar().training["algorithm"].as_str() == Some("maskable_ppo")
 }
 
-/// Scores every global policy of `policies` against the exact solution: each policy on the six
-/// four-room graphs (four-room policies) and on every map of `opts.maps` whose room count it
-/// fits, masked as missions decide and also raw where it was trained without masks; the
-/// mission's exact and greedy planners beside it. `progress` sees each row as it is done.
+/// A world of the table, or why it has none.
+enum Entry {
+    Worlds(String, Vec<GlobalWorld>),
+    Skipped(String, usize, String),
+}
+
+/// Scores the exact and greedy planners and every global policy of `policies` on the six
+/// four-room graphs (and their labellings) and every map of `opts.maps`: per world, the
+/// planners, then each policy (masked as missions decide, and also raw where it was trained
+/// without masks), or a row saying why the policy cannot represent the world. `progress` sees
+/// each row as it is done.
 pub fn eval_global(
     policies: &[Policy],
     opts: &GlobalOptions,
     progress: &mut dyn FnMut(&GlobalRow),
 ) -> Result<GlobalReport, GlobalEvalError> {
-    let mut rows = Vec::new();
-    let mut push = |row: GlobalRow, rows: &mut Vec<GlobalRow>| {
-        progress(&row);
-        rows.push(row);
-    };
-    let mut maps = Vec::new();
-    for name in &opts.maps {
-        maps.push(load_map(&opts.maps_dir.join(format!("{name}.yaml")))?);
-    }
-    let mut fitted = vec![false; maps.len()];
-    let mut baselined: Vec<(String, GlobalConfig)> = Vec::new();
-    for policy in policies {
-        let cfg = training_config(policy)?;
-        let n = PolicyDecider::new(policy.clone(), true)?.rooms();
-        let mut groups: Vec<(String, Vec<GlobalWorld>)> = Vec::new();
-        if n == 4 && opts.four_room {
-            for k in 0..FOUR_ROOM_GRAPHS.len() {
-                let w = GlobalWorld::four_room(k, [0, 1, 2, 3], cfg)?;
-                groups.push((w.name.clone(), vec![w]));
-            }
-            if opts.labellings {
-                for (k, graph) in FOUR_ROOM_GRAPH_NAMES.iter().enumerate() {
-                    let ws = GlobalWorld::four_room_labellings(k, cfg)?;
-                    let name = format!("{graph} + labellings ({})", ws.len());
-                    groups.push((name, ws));
-                }
-            }
+    let mut entries = Vec::new();
+    if opts.four_room {
+        for k in 0..FOUR_ROOM_GRAPHS.len() {
+            let w = GlobalWorld::four_room(k, [0, 1, 2, 3])?;
+            entries.push(Entry::Worlds(w.name.clone(), vec![w]));
         }
-        for (i, map) in maps.iter().enumerate() {
-            if map.rooms.len() == n {
-                fitted[i] = true;
-                groups.push((
-                    map.name.clone(),
-                    vec![GlobalWorld::from_map(map.clone(), cfg)?],
+        if opts.labellings {
+            for (k, graph) in FOUR_ROOM_GRAPH_NAMES.iter().enumerate() {
+                let ws = GlobalWorld::four_room_labellings(k)?;
+                entries.push(Entry::Worlds(
+                    format!("{graph} + labellings ({})", ws.len()),
+                    ws,
                 ));
             }
         }
-        for (world, ws) in &groups {
-            for w in ws {
-                let have = w.env.obs_len();
-                if have != policy.input_size() {
-                    return Err(GlobalEvalError::ObservationSize {
-                        name: policy.name().to_string(),
-                        world: w.name.clone(),
-                        want: policy.input_size(),
-                        have,
-                    });
-                }
+    }
+    for name in &opts.maps {
+        let map = load_map(&opts.maps_dir.join(format!("{name}.yaml")))?;
+        let n = map.rooms.len();
+        let states = n.checked_shl(n as u32).map(|p| p - n);
+        if n > MAX_EXACT_ROOMS || states.is_none_or(|s| s > opts.states.max_states) {
+            entries.push(Entry::Skipped(
+                map.name.clone(),
+                n,
+                format!(
+                    "{n} rooms: more states than the exact plan takes here (at most {MAX_EXACT_ROOMS} rooms and {} states)",
+                    opts.states.max_states
+                ),
+            ));
+            continue;
+        }
+        entries.push(Entry::Worlds(
+            map.name.clone(),
+            vec![GlobalWorld::from_map(&map)?],
+        ));
+    }
+    let mut deciders = Vec::new();
+    for policy in policies {
+        let modes: &[bool] = if trained_masked(policy) {
+            &[true]
+        } else {
+            &[false, true]
+        };
+        for &masked in modes {
+            deciders.push((
+                policy.name().to_string(),
+                masked,
+                PolicyDecider::new(policy.clone(), masked)?,
+            ));
+        }
+    }
+    let mut rows = Vec::new();
+    for entry in &entries {
+        let (world, ws) = match entry {
+            Entry::Worlds(world, ws) => (world, ws),
+            Entry::Skipped(world, n, why) => {
+                let row = GlobalRow {
+                    policy: "-".to_string(),
+                    world: world.clone(),
+                    rooms: *n,
+                    cost: opts.cost,
+                    masked: false,
+                    note: Some(why.clone()),
+                    score: None,
+                };
+                progress(&row);
+                rows.push(row);
+                continue;
             }
-            let modes: &[bool] = if trained_masked(policy) {
-                &[true]
-            } else {
-                &[false, true]
+        };
+        let rooms = ws.first().map_or(0, GlobalWorld::rooms);
+        let mut push =
+            |policy: &str, masked: bool, note: Option<String>, score: Option<GlobalScore>| {
+                let row = GlobalRow {
+                    policy: policy.to_string(),
+                    world: world.clone(),
+                    rooms,
+                    cost: opts.cost,
+                    masked,
+                    note,
+                    score,
+                };
+                progress(&row);
+                rows.push(row);
             };
-            for &masked in modes {
-                let mut d = PolicyDecider::new(policy.clone(), masked)?;
-                let score = score_worlds(ws, &mut d, &opts.states)?;
-                push(row(policy.name(), world, ws, cfg, masked, score), &mut rows);
+        if opts.baselines {
+            for (name, kind) in [
+                ("exact", GlobalPlannerKind::Exact),
+                ("greedy", GlobalPlannerKind::Greedy),
+            ] {
+                push(name, false, None, Some(score_solver(ws, kind, opts)?));
             }
-            if opts.baselines && !baselined.iter().any(|(w, c)| w == world && *c == cfg) {
-                baselined.push((world.clone(), cfg));
-                for (name, kind) in [
-                    ("exact", GlobalPlannerKind::Exact),
-                    ("greedy", GlobalPlannerKind::Greedy),
-                ] {
-                    let score = score_solver(ws, kind, &opts.states)?;
-                    push(row(name, world, ws, cfg, false, score), &mut rows);
+        }
+        let mut said_why = Vec::new();
+        for (name, masked, d) in &mut deciders {
+            let why = ws.iter().find_map(|w| d.applies_to(w).err());
+            match why {
+                None => push(name, *masked, None, Some(score_worlds(ws, d, opts)?)),
+                Some(why) if !said_why.contains(name) => {
+                    said_why.push(name.clone());
+                    push(name, false, Some(why), None);
                 }
+                Some(_) => {}
             }
         }
     }
-    for (map, _) in maps.iter().zip(&fitted).filter(|(_, f)| !**f) {
-        let n = map.rooms.len();
-        push(
-            GlobalRow {
-                policy: "-".to_string(),
-                world: map.name.clone(),
-                rooms: n,
-                cost: MoveCost::default(),
-                masked: false,
-                note: Some(if n > MAX_GLOBAL_ROOMS {
-                    format!(
-                        "no global policy here chooses among {n} rooms (the global env takes at most {MAX_GLOBAL_ROOMS})"
-                    )
-                } else {
-                    format!("no global policy here chooses among {n} rooms")
-                }),
-                score: None,
-            },
-            &mut rows,
-        );
-    }
     Ok(GlobalReport {
         case: "global",
+        cost: opts.cost,
+        speed_mps: opts.speed_mps,
+        hop_m: HOP_M,
         rows,
     })
 }
 
-fn row(
-    policy: &str,
-    world: &str,
-    ws: &[GlobalWorld],
-    cost: GlobalConfig,
-    masked: bool,
-    score: GlobalScore,
-) -> GlobalRow {
-    GlobalRow {
-        policy: policy.to_string(),
-        world: world.to_string(),
-        rooms: ws.first().map_or(0, |w| w.env.rooms()),
-        cost: cost.cost,
-        masked,
-        note: None,
-        score: Some(score),
-    }
-}
-
 impl GlobalReport {
-    /// Whether every policy row (not the baselines) took an optimal action in every state.
-    pub fn policies_optimal(&self) -> bool {
-        self.rows
-            .iter()
-            .filter(|r| r.policy != "exact" && r.policy != "greedy")
-            .filter_map(|r| r.score.as_ref())
-            .all(|s| s.optimal == s.states)
-    }
-
-    /// The markdown table: one line per row.
+    /// The report: a heading, how to read it, the table, and the rows without figures.
     pub fn markdown(&self) -> String {
-        let mut s = String::from(
-            "| decider | world | rooms | cost | actions | states | optimal | tour-optimal | mean regret | max regret | worst state | rollouts: optimal steps, incomplete | cost / optimal: mean, max | distance / shortest: mean, max |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        let cost = cost_name(self.cost);
+        let mut s = format!(
+            "# Global planners and policies against the exact plan\n\n\
+             Made by `scoutflow eval global{}` (`--json` for the rows, `--out DIR` for DIR/global.md and DIR/global.json). \
+             Every state (location x searched set, the all-searched sets left out) of each world. \
+             **Exact plan**: dynamic programming over (location, searched set), a move charged the shortest transit \
+             through any rooms (the metric closure of the room distances; `scoutflow_global_planner::ExactPlan`). \
+             **Gap**: the transit of the decider's own rollout from the state until every room is searched (each move \
+             charged the shortest transit to the room it names), minus the exact plan's, in seconds at {} m/s (the \
+             per-axis velocity limit, case 2's path time); a hop of a four-room graph is {} m, a map's distances are \
+             the runner's (`room_distances`). **Incomplete**: rollouts that never finish (no decision, a searched room \
+             searched again, moves in a cycle); they have no gap. **Optimal action**: judged by the {cost} cost{}. \
+             `exact` and `greedy` are the mission's planners; `masked` policies choose among the unsearched reachable \
+             rooms, as missions do, `raw` ones take the argmax of all logits.\n\n",
+            if self.cost == MoveCost::Paper {
+                " --paper-cost"
+            } else {
+                ""
+            },
+            self.speed_mps,
+            self.hop_m,
+            match self.cost {
+                MoveCost::Distance => {
+                    " (the action, followed by the exact plan, flies no more transit than the exact plan)"
+                }
+                MoveCost::Paper => {
+                    " (+1 a new search, -1 a repeated one, -0.1 a move of any length: every move to an unsearched room ties)"
+                }
+            },
         );
+        s.push_str(
+            "| decider | world | rooms | actions | states | optimal action | gap mean s | gap worst s | states with a gap | incomplete | fresh start: gap mean, worst s | least transit mean s | worst state |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        );
+        let mut skipped = Vec::new();
         for r in &self.rows {
-            let cost = match r.cost {
-                MoveCost::Paper => "paper",
-                MoveCost::Distance => "distance",
-            };
             let Some(x) = &r.score else {
-                s.push_str(&format!(
-                    "| {} | {} | {} | - | - | - | - | - | - | - | {} | - | - | - |\n",
-                    r.policy,
-                    r.world,
-                    r.rooms,
-                    r.note.as_deref().unwrap_or("-")
-                ));
+                skipped.push(r);
                 continue;
+            };
+            let actions = if r.policy == "exact" || r.policy == "greedy" {
+                "planner"
+            } else if r.masked {
+                "masked"
+            } else {
+                "raw"
             };
             let worst = x.worst.as_ref().map_or("-".to_string(), |w| {
                 let world = if w.world == r.world {
@@ -910,43 +1194,64 @@ impl GlobalReport {
                     format!("{}: ", w.world)
                 };
                 format!(
-                    "{world}at {}, searched {:?}: took {}, optimal {:?}",
+                    "{world}at {}, searched {:?}: {} (exact: {}), {}",
                     w.location,
                     w.searched,
-                    w.action.map_or("none".to_string(), |a| a.to_string()),
-                    w.optimal,
+                    w.route,
+                    w.exact_route,
+                    w.gap_s
+                        .map_or("never finishes".to_string(), |g| format!("{g:.1} s more")),
                 )
             });
-            let pair =
-                |a: Option<f64>, b: Option<f64>| format!("{}, {}", fmt_opt(a, 3), fmt_opt(b, 3));
             s.push_str(&format!(
-                "| {} | {} | {} | {cost} | {} | {}{} | {} ({} %) | {} ({} %) | {} | {} | {worst} | {} of {}, {} of {} | {} | {} |\n",
+                "| {} | {} | {} | {actions} | {} | {} ({} %) | {} | {} | {} | {} | {}, {} | {} | {worst} |\n",
                 r.policy,
                 r.world,
                 r.rooms,
-                if r.masked { "masked" } else { "raw" },
                 x.states,
-                if x.sampled { " (sample)" } else { "" },
                 x.optimal,
                 fmt_opt(Some(x.optimal_pct), 1),
-                x.tour_optimal,
-                fmt_opt(Some(x.tour_optimal_pct), 1),
-                fmt_opt(Some(x.mean_regret), 4),
-                fmt_opt(Some(x.max_regret), 3),
-                x.rollout_steps_optimal,
-                x.rollout_steps,
+                fmt_opt(x.mean_gap_s, 2),
+                fmt_opt(x.max_gap_s, 1),
+                x.with_gap,
                 x.incomplete,
-                x.rollouts,
-                pair(x.mean_cost_ratio, x.max_cost_ratio),
-                pair(x.mean_distance_ratio, x.max_distance_ratio),
+                fmt_opt(x.start_mean_gap_s, 2),
+                fmt_opt(x.start_max_gap_s, 1),
+                fmt_opt(x.mean_least_s, 1),
             ));
+        }
+        if !skipped.is_empty() {
+            // One line per decider and reason, its worlds together.
+            let mut lines: Vec<(&str, &str, Vec<String>)> = Vec::new();
+            for r in skipped {
+                let why = r.note.as_deref().unwrap_or("-");
+                let world = format!("{} ({})", r.world, r.rooms);
+                match lines
+                    .iter_mut()
+                    .find(|(d, w, _)| *d == r.policy.as_str() && *w == why)
+                {
+                    Some((_, _, worlds)) => worlds.push(world),
+                    None => lines.push((r.policy.as_str(), why, vec![world])),
+                }
+            }
+            s.push_str("\nWithout figures:\n\n| decider | worlds (rooms) | why |\n|---|---|---|\n");
+            for (decider, why, worlds) in lines {
+                s.push_str(&format!("| {decider} | {} | {why} |\n", worlds.join(", ")));
+            }
         }
         s
     }
 }
 
-/// Hop counts between rooms (breadth-first; `INFINITY` where unreachable): the distances of
-/// the four-room graphs, as [`GlobalEnv::four_room`] computes them.
+fn cost_name(cost: MoveCost) -> &'static str {
+    match cost {
+        MoveCost::Paper => "paper",
+        MoveCost::Distance => "distance",
+    }
+}
+
+/// Hop counts between rooms (breadth-first; `INFINITY` where unreachable), as the global env
+/// computes them for the four-room graphs.
 fn hops(adj: &[Vec<bool>]) -> Vec<Vec<f64>> {
     let n = adj.len();
     (0..n)

@@ -1,16 +1,17 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-//! The global evaluation: the harness against the env's own solution, the mission's exact
-//! planner, a deliberately bad decider, and the shipped global policies.
+//! The global evaluation: the exact plan as yardstick, gaps against a rollout simulated step by
+//! step, the planners, deliberately bad deciders, the shipped global policies, policies that
+//! cannot represent a world, and the report.
 
 use std::path::{Path, PathBuf};
 
-use scoutflow_env::{Env, GlobalConfig, GlobalEnv, LocationEncoding, MoveCost};
+use scoutflow_env::{Env, GlobalConfig, GlobalEnv, MoveCost};
 use scoutflow_eval::{
-    FOUR_ROOM_GRAPH_NAMES, GlobalDecider, GlobalOptions, GlobalWorld, PolicyDecider, SolverDecider,
-    StateOptions, eval_global, q_from_values, score_decider, score_solver, score_worlds,
-    scored_states, tour_values, training_config,
+    FOUR_ROOM_GRAPH_NAMES, GlobalDecider, GlobalEvalError, GlobalOptions, GlobalWorld,
+    PolicyDecider, SolverDecider, eval_global, q_from_values, score_decider, score_solver,
+    score_worlds, scored_states, tour_values,
 };
-use scoutflow_global_planner::GlobalPlannerKind;
+use scoutflow_global_planner::{GlobalObservation, GlobalPlanner, GlobalPlannerKind};
 use scoutflow_map::load_map;
 use scoutflow_policy::Policy;
 
@@ -22,306 +23,493 @@ fn policy(name: &str) -> Policy {
     Policy::load(repo().join(format!("policies/{name}.onnx"))).unwrap()
 }
 
-fn six_graphs(cfg: GlobalConfig) -> Vec<GlobalWorld> {
+fn six_graphs() -> Vec<GlobalWorld> {
     (0..6)
-        .map(|k| GlobalWorld::four_room(k, [0, 1, 2, 3], cfg).unwrap())
+        .map(|k| GlobalWorld::four_room(k, [0, 1, 2, 3]).unwrap())
         .collect()
 }
 
-fn office8(cfg: GlobalConfig) -> GlobalWorld {
-    GlobalWorld::from_map(load_map(&repo().join("maps/office-8.yaml")).unwrap(), cfg).unwrap()
+fn map_world(name: &str) -> GlobalWorld {
+    GlobalWorld::from_map(&load_map(&repo().join(format!("maps/{name}.yaml"))).unwrap()).unwrap()
 }
 
-fn distance() -> GlobalConfig {
-    GlobalConfig {
-        cost: MoveCost::Distance,
-        ..GlobalConfig::default()
+fn opts(cost: MoveCost) -> GlobalOptions {
+    GlobalOptions {
+        maps_dir: repo().join("maps"),
+        cost,
+        ..GlobalOptions::default()
     }
+}
+
+fn searched_of(n: usize, mask: usize) -> Vec<bool> {
+    (0..n).map(|r| mask & (1 << r) != 0).collect()
 }
 
 /// The lowest-index unsearched room, wherever the vehicle is: leaves an unsearched current room.
-fn lowest_unsearched(env: &GlobalEnv) -> Option<usize> {
-    env.state().1.iter().position(|&s| !s)
+fn lowest_unsearched(_: &GlobalWorld, _: usize, searched: &[bool]) -> Option<usize> {
+    searched.iter().position(|&s| !s)
 }
 
-#[test]
-fn q_values_from_one_solution_are_the_envs_q_values() {
-    for cfg in [GlobalConfig::default(), distance()] {
-        for w in six_graphs(cfg) {
-            let mut env = w.env.clone();
-            let v = env.solve();
-            let (states, sampled) = scored_states(4, &StateOptions::default());
-            assert!(!sampled);
-            for (mask, loc) in states {
-                let searched: Vec<bool> = (0..4).map(|r| mask & (1 << r) != 0).collect();
-                env.set_state(loc, &searched).unwrap();
-                assert_eq!(q_from_values(&env, &v, loc, &searched), env.q_values());
-            }
+/// Transit flown, metres, by `planner` from (`loc`, `searched`) until every room is searched,
+/// stepped one macro action at a time (a move charged the shortest transit); `None` if it
+/// stops or takes more than 100 actions.
+fn simulate(
+    w: &GlobalWorld,
+    planner: &GlobalPlanner,
+    loc: usize,
+    searched: &[bool],
+) -> Option<f64> {
+    let (mut loc, mut searched, mut flown) = (loc, searched.to_vec(), 0.0);
+    for _ in 0..100 {
+        if searched.iter().all(|&s| s) {
+            return Some(flown);
+        }
+        let obs = GlobalObservation {
+            location: loc,
+            searched: searched.clone(),
+        };
+        let a = planner.decide(&obs).unwrap()?;
+        if a == loc {
+            assert!(!searched[a], "the planners never search a room twice");
+            searched[a] = true;
+        } else {
+            flown += w.closure()[loc][a];
+            loc = a;
         }
     }
-    let mut env = office8(distance()).env;
-    let v = env.solve();
-    let opts = StateOptions {
-        max_exhaustive: 0,
-        samples: 50,
-        seed: 7,
-    };
-    for (mask, loc) in scored_states(10, &opts).0 {
-        let searched: Vec<bool> = (0..10).map(|r| mask & (1 << r) != 0).collect();
-        env.set_state(loc, &searched).unwrap();
-        assert_eq!(q_from_values(&env, &v, loc, &searched), env.q_values());
-    }
+    None
 }
 
 #[test]
 fn the_four_room_worlds_are_the_graphs_the_env_trains_on() {
     // GlobalEnv::four_room draws graph k at a reset; find a seed for each k (no relabelling).
-    let cfg = GlobalConfig::default();
     let mut found = [false; 6];
     for seed in 0..200 {
-        let mut env = GlobalEnv::four_room(cfg).unwrap();
+        let mut env = GlobalEnv::four_room(GlobalConfig::default()).unwrap();
         env.reset(Some(seed)).unwrap();
         let k = env.graph_index().unwrap();
-        if found[k] {
+        if std::mem::replace(&mut found[k], true) {
             continue;
         }
-        found[k] = true;
-        let mut ours = GlobalWorld::four_room(k, [0, 1, 2, 3], cfg).unwrap().env;
-        assert_eq!(ours.adjacency(), env.adjacency());
-        for (mask, loc) in scored_states(4, &StateOptions::default()).0 {
-            let searched: Vec<bool> = (0..4).map(|r| mask & (1 << r) != 0).collect();
-            env.set_state(loc, &searched).unwrap();
-            ours.set_state(loc, &searched).unwrap();
-            assert_eq!(ours.observation(), env.observation());
-            assert_eq!(ours.q_values(), env.q_values());
+        let ours = GlobalWorld::four_room(k, [0, 1, 2, 3]).unwrap();
+        assert_eq!(ours.adjacency, env.adjacency());
+        assert_eq!(ours.name, FOUR_ROOM_GRAPH_NAMES[k]);
+        // A hop is 10 m; the env's distance-aware cost charges 0.1 per hop.
+        for a in 0..4 {
+            for b in (0..4).filter(|&b| b != a) {
+                let hops = ours.dist[a][b] / 10.0;
+                assert!((1.0..=3.0).contains(&hops));
+                let cost = GlobalConfig {
+                    cost: MoveCost::Distance,
+                    ..GlobalConfig::default()
+                };
+                let mut d = GlobalEnv::four_room(cost).unwrap();
+                d.reset(Some(seed)).unwrap();
+                assert!((d.move_cost(a, b).unwrap() - 0.1 * hops).abs() < 1e-12);
+            }
         }
     }
     assert_eq!(found, [true; 6]);
     // 38 labelled connected graphs on four rooms: 12 + 4 + 3 + 12 + 6 + 1.
     let counts: Vec<usize> = (0..6)
-        .map(|k| GlobalWorld::four_room_labellings(k, cfg).unwrap().len())
+        .map(|k| GlobalWorld::four_room_labellings(k).unwrap().len())
         .collect();
     assert_eq!(counts, vec![12, 4, 3, 12, 6, 1]);
+    assert_eq!(scored_states(4).count(), 60);
+    assert!(scored_states(4).all(|(m, l)| m < 15 && l < 4));
 }
 
 #[test]
-fn states_are_every_non_terminal_state_or_a_seeded_sample() {
-    let (all, sampled) = scored_states(4, &StateOptions::default());
-    assert!(!sampled);
-    assert_eq!(all.len(), 4 * 15);
-    assert!(all.iter().all(|&(m, l)| m < 15 && l < 4));
-    let opts = StateOptions {
-        max_exhaustive: 1000,
-        samples: 500,
-        seed: 3,
-    };
-    let (a, sampled) = scored_states(12, &opts);
-    assert!(sampled);
-    assert_eq!(a.len(), 500);
-    assert!(a.windows(2).all(|w| w[0] < w[1]), "distinct and sorted");
-    assert!(a.iter().all(|&(m, l)| m < 4095 && l < 12));
-    assert_eq!(scored_states(12, &opts).0, a, "same seed, same sample");
-    let other = StateOptions { seed: 4, ..opts };
-    assert_ne!(scored_states(12, &other).0, a);
-}
-
-#[test]
-fn the_exact_solver_scores_100_percent_and_a_bad_decider_does_not() {
-    let opts = StateOptions::default();
-    let mut bad_below_100 = 0;
-    for cfg in [GlobalConfig::default(), distance()] {
-        for w in six_graphs(cfg) {
-            let exact =
-                score_solver(std::slice::from_ref(&w), GlobalPlannerKind::Exact, &opts).unwrap();
-            assert_eq!((exact.states, exact.optimal), (60, 60), "{}", w.name);
-            assert_eq!(exact.tour_optimal, 60);
-            assert_eq!(exact.rollout_steps_optimal, exact.rollout_steps);
-            assert_eq!(exact.no_action, 0);
-            assert!(exact.max_regret <= 1e-9 && exact.worst.is_none());
-            assert_eq!((exact.rollouts, exact.incomplete), (4, 0));
-            assert!((exact.max_cost_ratio.unwrap() - 1.0).abs() < 1e-5);
-            assert!((exact.max_distance_ratio.unwrap() - 1.0).abs() < 1e-9);
-
-            let mut bad = lowest_unsearched;
-            let s = score_decider(&w, &mut bad, &opts).unwrap();
-            assert_eq!(s.states, 60);
-            if s.optimal < s.states {
-                bad_below_100 += 1;
-                let worst = s.worst.as_ref().unwrap();
-                assert!(worst.regret > 1e-6);
-                assert!(!worst.optimal.contains(&worst.action.unwrap()));
-                assert!(s.mean_regret > 0.0);
-            }
-        }
-    }
-    // Leaving an unsearched current room is never optimal, on every graph and cost.
-    assert_eq!(bad_below_100, 12);
-
-    // A decider that never decides: every state counted without a decision, no rollout done.
-    let w = GlobalWorld::four_room(0, [0, 1, 2, 3], GlobalConfig::default()).unwrap();
-    let mut none = |_: &GlobalEnv| None;
-    let s = score_decider(&w, &mut none, &opts).unwrap();
-    assert_eq!((s.optimal, s.no_action, s.incomplete), (0, 60, 4));
-    assert!(s.mean_cost_ratio.is_none());
-    assert!(s.worst.unwrap().regret.is_infinite());
-}
-
-#[test]
-fn on_office_8_the_exact_planner_loses_only_where_the_distances_are_not_a_metric() {
-    let w = office8(distance());
+fn office_8_distances_break_the_triangle_inequality_and_the_plan_goes_through_rooms() {
+    let w = map_world("office-8");
     // Transit distances run from a room's anchor to the first cell inside the target room, so
-    // a detour through a room skips the leg from its door to its anchor: 5 -> 0 -> 6 is
-    // 13 + 3.5 m, 5 -> 6 is 21.5 m.
+    // a detour through a room skips the leg from its door to its anchor.
     assert_eq!(
         (w.dist[5][0], w.dist[0][6], w.dist[5][6]),
         (13.0, 3.5, 21.5)
     );
-    let opts = StateOptions::default();
-    let s = score_solver(std::slice::from_ref(&w), GlobalPlannerKind::Exact, &opts).unwrap();
-    assert_eq!(s.states, 10 * 1023);
-    assert!(!s.sampled);
-    assert_eq!((s.no_action, s.incomplete), (0, 0));
-    // Measured (docs/eval/global.md): the env's Q-values prefer such detours in 2133 states;
-    // solve()'s own tours do in 793, every one a state whose current room is unsearched (the
-    // planner searches it at once; the tour keeps it for a detour later).
-    assert_eq!((s.optimal, s.tour_optimal), (8097, 9437));
-    let mut env = w.env.clone();
-    let v = env.solve();
-    let mut exact = SolverDecider::new(GlobalPlannerKind::Exact, w.dist.clone()).unwrap();
-    let mut losses = 0;
-    for (mask, loc) in scored_states(10, &opts).0 {
-        let searched: Vec<bool> = (0..10).map(|r| mask & (1 << r) != 0).collect();
-        env.set_state(loc, &searched).unwrap();
-        let t = tour_values(&env, &v, loc, &searched);
-        let best = t.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        assert_eq!(best, v[mask * 10 + loc], "the tour terms are solve()'s");
-        let a = GlobalDecider::decide(&mut exact, &env).unwrap();
-        if t[a] < best - 1e-6 {
-            losses += 1;
-            assert!(!searched[loc] && a == loc);
+    // Through room 0 it is 16.5 m; the closure finds a shorter chain still.
+    assert_eq!(w.closure()[5][6], 14.5);
+    // The straight-to-unsearched optimum (Held-Karp over the distances as given, the solver
+    // before the closure) is longer than the exact plan's in many states: that solver was not
+    // optimal for the distances it was given.
+    let (mut longer, mut states) = (0, 0);
+    for (mask, loc) in scored_states(10) {
+        let mut searched = searched_of(10, mask);
+        searched[loc] = true;
+        let todo: Vec<usize> = (0..10).filter(|&r| !searched[r]).collect();
+        let best = w.plan().remaining(loc, &searched).unwrap();
+        assert_eq!(best.unreached, 0);
+        let direct = direct_held_karp(&w.dist, loc, &todo);
+        assert!(best.transit_m <= direct + 1e-9);
+        longer += usize::from(best.transit_m < direct - 1e-9);
+        states += 1;
+    }
+    assert_eq!(states, 10 * 1023);
+    assert_eq!(longer, 7310, "measured");
+}
+
+fn direct_held_karp(d: &[Vec<f64>], start: usize, todo: &[usize]) -> f64 {
+    let k = todo.len();
+    if k == 0 {
+        return 0.0;
+    }
+    let full = (1usize << k) - 1;
+    let mut c = vec![f64::INFINITY; (full + 1) * k];
+    for j in 0..k {
+        c[(1 << j) * k + j] = d[start][todo[j]];
+    }
+    for m in 1..=full {
+        for j in (0..k).filter(|&j| m & (1 << j) != 0) {
+            let v = c[m * k + j];
+            for nj in (0..k).filter(|&nj| m & (1 << nj) == 0) {
+                let at = (m | 1 << nj) * k + nj;
+                c[at] = c[at].min(v + d[todo[j]][todo[nj]]);
+            }
         }
     }
-    assert_eq!(losses, 793);
-    // Its rollouts fly the shortest tours that search the start room first: within 4 % of
-    // solve()'s optimum, which may come back through the start room.
-    assert!((s.mean_cost_ratio.unwrap() - 1.007).abs() < 5e-4);
-    assert!(s.max_cost_ratio.unwrap() < 1.04);
-    // Greedy (nearest unsearched room) is worse.
-    let g = score_solver(std::slice::from_ref(&w), GlobalPlannerKind::Greedy, &opts).unwrap();
-    assert!(g.optimal < s.optimal && g.tour_optimal < s.tour_optimal);
-    assert!(g.mean_cost_ratio.unwrap() > s.mean_cost_ratio.unwrap() + 0.1);
+    (0..k)
+        .map(|j| c[full * k + j])
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn q_and_tour_values_agree_with_the_plan() {
+    let mut worlds = six_graphs();
+    worlds.push(map_world("office-8"));
+    for w in &worlds {
+        let n = w.rooms();
+        for (mask, loc) in scored_states(n) {
+            let searched = searched_of(n, mask);
+            let v = w.plan().remaining(loc, &searched).unwrap().transit_m;
+            let q = q_from_values(w, loc, &searched);
+            let t = tour_values(w, loc, &searched);
+            let min = |x: &[f64]| x.iter().copied().fold(f64::INFINITY, f64::min);
+            assert!((min(&q) - v).abs() < 1e-9, "{} {mask} {loc}", w.name);
+            assert!((min(&t) - v).abs() < 1e-9);
+            if searched[loc] {
+                assert!(
+                    q[loc].is_infinite(),
+                    "searching a searched room is no progress"
+                );
+            } else {
+                assert_eq!(q[loc], v);
+                assert_eq!(t[loc], v, "searching the current room first is always best");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_exact_planner_has_no_gap_and_an_optimal_action_everywhere() {
+    let mut worlds = six_graphs();
+    for k in 0..6 {
+        worlds.extend(GlobalWorld::four_room_labellings(k).unwrap());
+    }
+    worlds.push(map_world("office-8"));
+    worlds.push(map_world("case3-hall"));
+    for cost in [MoveCost::Distance, MoveCost::Paper] {
+        for w in &worlds {
+            let s = score_solver(
+                std::slice::from_ref(w),
+                GlobalPlannerKind::Exact,
+                &opts(cost),
+            )
+            .unwrap();
+            let n = w.rooms();
+            assert_eq!(s.states, n * ((1 << n) - 1), "{}", w.name);
+            assert_eq!(s.optimal, s.states, "{} {cost:?}", w.name);
+            assert_eq!((s.incomplete, s.with_gap), (0, 0));
+            assert_eq!((s.max_gap_s, s.start_max_gap_s), (Some(0.0), Some(0.0)));
+            assert!(s.worst.is_none());
+            assert_eq!(s.start_states, n);
+        }
+    }
+    // The tabulated planner the evaluation asks decides as the mission's planner does.
+    let w = map_world("office-8");
+    let mission = GlobalPlanner::new(GlobalPlannerKind::Exact, w.dist.clone()).unwrap();
+    let mut table = SolverDecider::new(GlobalPlannerKind::Exact);
+    table.prepare(&w).unwrap();
+    for (mask, loc) in scored_states(10) {
+        let searched = searched_of(10, mask);
+        let obs = GlobalObservation {
+            location: loc,
+            searched: searched.clone(),
+        };
+        assert_eq!(
+            table.decide(&w, loc, &searched),
+            mission.decide(&obs).unwrap()
+        );
+    }
+}
+
+#[test]
+fn gaps_are_those_of_a_rollout_stepped_one_action_at_a_time() {
+    let mut worlds = six_graphs();
+    worlds.push(map_world("office-8"));
+    worlds.push(map_world("case3-four-rooms-obstacles"));
+    let o = opts(MoveCost::Distance);
+    for w in &worlds {
+        let n = w.rooms();
+        let greedy = GlobalPlanner::new(GlobalPlannerKind::Greedy, w.dist.clone()).unwrap();
+        let (mut sum, mut max, mut with_gap, mut states) = (0.0f64, 0.0f64, 0, 0);
+        for (mask, loc) in scored_states(n) {
+            let searched = searched_of(n, mask);
+            let flown = simulate(w, &greedy, loc, &searched).unwrap();
+            let gap_s = (flown - w.plan().remaining(loc, &searched).unwrap().transit_m) / 0.5;
+            assert!(gap_s > -1e-9);
+            sum += gap_s;
+            max = max.max(gap_s);
+            with_gap += usize::from(gap_s > 1e-6);
+            states += 1;
+        }
+        let s = score_solver(std::slice::from_ref(w), GlobalPlannerKind::Greedy, &o).unwrap();
+        assert_eq!((s.states, s.incomplete, s.with_gap), (states, 0, with_gap));
+        assert!(
+            (s.mean_gap_s.unwrap() - sum / states as f64).abs() < 1e-9,
+            "{}",
+            w.name
+        );
+        assert!((s.max_gap_s.unwrap() - max).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn greedy_has_a_gap_under_the_distance_cost_that_the_paper_cost_cannot_see() {
+    let path = GlobalWorld::four_room(0, [0, 1, 2, 3]).unwrap();
+    let d = score_solver(
+        std::slice::from_ref(&path),
+        GlobalPlannerKind::Greedy,
+        &opts(MoveCost::Distance),
+    )
+    .unwrap();
+    // From room 2 of the path 0 - 1 - 2 - 3, nearest first (ties to the lower room) flies
+    // 2 1 0 3: 10 + 10 + 30 m; the exact plan 2 3 1 0: 10 + 20 + 10 m. 10 m at 0.5 m/s.
+    assert_eq!((d.optimal, d.with_gap, d.incomplete), (59, 2, 0));
+    assert_eq!(d.max_gap_s, Some(20.0));
+    let worst = d.worst.unwrap();
+    assert_eq!((worst.location, worst.searched.len()), (2, 0));
+    assert_eq!(worst.route, "2 1 0 3");
+    assert_eq!(worst.exact_route, "2 3 1 0");
+    assert_eq!(worst.gap_s, Some(20.0));
+    // Under the paper's cost every move to an unsearched room ties: greedy is "optimal" in
+    // every state, gaps and all.
+    let p = score_solver(
+        std::slice::from_ref(&path),
+        GlobalPlannerKind::Greedy,
+        &opts(MoveCost::Paper),
+    )
+    .unwrap();
+    assert_eq!(p.optimal, 60);
+    assert_eq!(p.max_gap_s, Some(20.0));
+    // Measured (docs/eval/global.md): the larger maps.
+    for (name, optimal, mean, max) in [
+        ("office-8", 8957, 2.79, 16.0),
+        ("floor-12", 4_009_605, 9.17, 64.0),
+    ] {
+        let w = map_world(name);
+        let s = score_solver(
+            std::slice::from_ref(&w),
+            GlobalPlannerKind::Greedy,
+            &opts(MoveCost::Distance),
+        )
+        .unwrap();
+        let n = w.rooms();
+        assert_eq!(s.states, n * ((1 << n) - 1));
+        assert_eq!((s.optimal, s.incomplete), (optimal, 0), "{name}");
+        assert!((s.mean_gap_s.unwrap() - mean).abs() < 0.005, "{name} {s:?}");
+        assert_eq!(s.max_gap_s, Some(max), "{name}");
+    }
+}
+
+#[test]
+fn the_harness_can_fail() {
+    let o = opts(MoveCost::Distance);
+    let paper = opts(MoveCost::Paper);
+    for w in six_graphs() {
+        for cost in [&o, &paper] {
+            // Leaving an unsearched current room is never optimal and costs transit.
+            let s = score_decider(&w, &mut lowest_unsearched, cost).unwrap();
+            assert!(s.optimal < s.states, "{}", w.name);
+            assert!(s.with_gap > 0 && s.max_gap_s.unwrap() > 0.0);
+            assert_eq!(s.incomplete, 0);
+        }
+    }
+    let w = GlobalWorld::four_room(0, [0, 1, 2, 3]).unwrap();
+    // Never decides: every state incomplete, no gap figure.
+    let mut none = |_: &GlobalWorld, _: usize, _: &[bool]| -> Option<usize> { None };
+    let s = score_decider(&w, &mut none, &o).unwrap();
+    assert_eq!((s.optimal, s.incomplete, s.with_gap), (0, 60, 0));
+    assert_eq!((s.mean_gap_s, s.max_gap_s), (None, None));
+    let worst = s.worst.unwrap();
+    assert_eq!(worst.gap_s, None);
+    assert_eq!(worst.route, "-> no decision");
+    // Always "search here": stuck once the current room is searched.
+    let mut here = |_: &GlobalWorld, loc: usize, _: &[bool]| Some(loc);
+    let s = score_decider(&w, &mut here, &o).unwrap();
+    // Only where the current room is the last one left does it finish.
+    assert_eq!((s.incomplete, s.with_gap), (56, 0));
+    assert_eq!(s.worst.unwrap().route, "0 -> 0 searched again");
+    // Bounces between rooms 0 and 1 once they are searched: a cycle.
+    let mut bounce = |_: &GlobalWorld, loc: usize, searched: &[bool]| {
+        Some(if !searched[loc] { loc } else { 1 - loc.min(1) })
+    };
+    let s = score_decider(&w, &mut bounce, &o).unwrap();
+    assert!(s.incomplete > 0);
+    assert!(s.worst.unwrap().route.ends_with("-> moves in a cycle"));
+    // A bad speed is refused.
+    let bad = GlobalOptions {
+        speed_mps: 0.0,
+        ..o.clone()
+    };
+    assert!(score_decider(&w, &mut none, &bad).is_err());
 }
 
 #[test]
 fn shipped_global_4room_on_the_six_graphs() {
     let p = policy("global-4room");
-    let cfg = training_config(&p).unwrap();
-    assert_eq!(cfg.cost, MoveCost::Paper);
-    assert_eq!(
-        p.sidecar().training["environment"]["exploring_starts"],
-        true
-    );
-    assert_eq!(cfg.location, LocationEncoding::OneHot);
-    let opts = StateOptions::default();
-    // Measured (docs/eval/global.md): optimal in every one of the 60 states of each graph, raw
-    // argmax (as trained) and masked (as missions decide). The index-location policy it
-    // replaced missed 4 to 6 a graph, all at room 2.
+    // Measured (docs/eval/global.md), identical raw and masked: trained on the paper's cost,
+    // under which every room order ties, it flies orders up to 40 s longer than needed.
+    let want = [
+        ("path", 50, 10.0, 40.0),
+        ("star", 56, 4.6667, 20.0),
+        ("cycle", 53, 6.0, 40.0),
+        ("paw", 55, 4.0, 20.0),
+        ("diamond", 56, 2.6667, 20.0),
+        ("K4", 60, 0.0, 0.0),
+    ];
     for masked in [false, true] {
-        for (k, w) in six_graphs(cfg).iter().enumerate() {
+        for (w, (name, optimal, mean, max)) in six_graphs().iter().zip(want) {
             let mut d = PolicyDecider::new(p.clone(), masked).unwrap();
-            let s = score_decider(w, &mut d, &opts).unwrap();
-            let name = FOUR_ROOM_GRAPH_NAMES[k];
+            let s = score_decider(w, &mut d, &opts(MoveCost::Distance)).unwrap();
             assert_eq!(d.error_count(), 0);
-            assert_eq!((s.states, s.optimal), (60, 60), "{name} masked {masked}");
-            assert_eq!(s.tour_optimal, s.optimal, "hop distances are a metric");
-            assert!(s.worst.is_none(), "{name}");
-            assert!(s.max_regret.abs() < 1e-9);
-            // From every start room (nothing searched) it plays optimally all the way.
-            assert_eq!((s.rollouts, s.incomplete), (4, 0));
+            assert_eq!(w.name, name);
             assert_eq!(
-                s.rollout_steps_optimal, s.rollout_steps,
-                "{name} masked {masked}"
+                (s.states, s.optimal, s.incomplete),
+                (60, optimal, 0),
+                "{name}"
             );
-            assert!((s.max_cost_ratio.unwrap() - 1.0).abs() < 1e-6);
+            assert!((s.mean_gap_s.unwrap() - mean).abs() < 1e-3, "{name} {s:?}");
+            assert_eq!(s.max_gap_s, Some(max));
+            // Under the paper's cost it is optimal in every state (the old figure).
+            let s = score_decider(w, &mut d, &opts(MoveCost::Paper)).unwrap();
+            assert_eq!(s.optimal, 60, "{name}");
         }
     }
-}
-
-#[test]
-fn shipped_global_4room_on_every_labelling() {
-    let p = policy("global-4room");
-    let cfg = training_config(&p).unwrap();
-    for (masked, measured) in [(false, 38 * 60), (true, 38 * 60)] {
-        let (mut states, mut optimal) = (0, 0);
-        for k in 0..6 {
-            let ws = GlobalWorld::four_room_labellings(k, cfg).unwrap();
-            let mut d = PolicyDecider::new(p.clone(), masked).unwrap();
-            let s = score_worlds(&ws, &mut d, &StateOptions::default()).unwrap();
-            states += s.states;
-            optimal += s.optimal;
-            assert_eq!(s.rollout_steps_optimal, s.rollout_steps);
-            assert_eq!(s.incomplete, 0);
-        }
-        assert_eq!((states, optimal), (38 * 60, measured), "masked {masked}");
+    // Over the 38 labellings.
+    let mut d = PolicyDecider::new(p, true).unwrap();
+    let (mut states, mut optimal) = (0, 0);
+    for k in 0..6 {
+        let ws = GlobalWorld::four_room_labellings(k).unwrap();
+        let s = score_worlds(&ws, &mut d, &opts(MoveCost::Distance)).unwrap();
+        states += s.states;
+        optimal += s.optimal;
+        assert_eq!(s.incomplete, 0);
     }
+    assert_eq!((states, optimal), (38 * 60, 2053), "measured");
 }
 
 #[test]
 fn shipped_global_nroom_on_office_8() {
     let p = policy("global-nroom");
-    let cfg = training_config(&p).unwrap();
-    assert_eq!(cfg.cost, MoveCost::Distance);
-    let w = office8(cfg);
+    let w = map_world("office-8");
     let mut d = PolicyDecider::new(p, true).unwrap();
-    let s = score_decider(&w, &mut d, &StateOptions::default()).unwrap();
+    let s = score_decider(&w, &mut d, &opts(MoveCost::Distance)).unwrap();
     assert_eq!(d.error_count(), 0);
-    assert_eq!((s.states, s.no_action, s.incomplete), (10 * 1023, 0, 0));
-    // Measured (docs/eval/global.md): near the exact planner (8097 and 9437 of the states;
-    // rollouts 1.007x) and better than the greedy one (7435, 7897; 1.131x). Trained with
-    // exploring starts and a one-hot location; without them it was 2981, 3453 and 1.501x.
-    assert_eq!((s.optimal, s.tour_optimal), (8036, 9104));
-    assert!((s.mean_cost_ratio.unwrap() - 1.0117).abs() < 5e-4);
-    assert!((s.max_cost_ratio.unwrap() - 1.0385).abs() < 5e-4);
-    let g = score_solver(
-        std::slice::from_ref(&w),
-        GlobalPlannerKind::Greedy,
-        &StateOptions::default(),
-    )
-    .unwrap();
-    assert!(g.mean_cost_ratio.unwrap() > s.mean_cost_ratio.unwrap() + 0.1);
+    // Measured (docs/eval/global.md): near the exact plan and well ahead of greedy (2.79 s
+    // mean, 16 s worst).
+    assert_eq!((s.states, s.optimal, s.incomplete), (10 * 1023, 9935, 0));
+    assert!((s.mean_gap_s.unwrap() - 0.35).abs() < 0.005, "{s:?}");
+    assert_eq!(s.max_gap_s, Some(21.0));
+    assert!(s.start_max_gap_s.unwrap() <= 2.0);
 }
 
 #[test]
-fn the_report_has_rows_skips_maps_no_policy_fits_and_serialises() {
-    let opts = GlobalOptions {
-        maps_dir: repo().join("maps"),
-        maps: vec!["case3-four-rooms".to_string(), "floor-12".to_string()],
+fn a_policy_that_cannot_represent_a_world_is_not_applicable() {
+    let four = PolicyDecider::new(policy("global-4room"), true).unwrap();
+    let nroom = PolicyDecider::new(policy("global-nroom"), true).unwrap();
+    let office = map_world("office-8");
+    let path = GlobalWorld::four_room(0, [0, 1, 2, 3]).unwrap();
+    assert!(four.applies_to(&path).is_ok());
+    assert!(nroom.applies_to(&office).is_ok());
+    let why = four.applies_to(&office).unwrap_err();
+    assert!(why.contains("4 rooms") && why.contains("10"), "{why}");
+    let why = nroom.applies_to(&path).unwrap_err();
+    assert!(why.contains("10 rooms") && why.contains("has 4"), "{why}");
+    let mut four = four;
+    match score_decider(&office, &mut four, &opts(MoveCost::Distance)) {
+        Err(GlobalEvalError::NotApplicable { name, world, .. }) => {
+            assert_eq!(
+                (name.as_str(), world.as_str()),
+                ("global-4room", "office-8")
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn the_report_has_rows_notes_and_serialises() {
+    let o = GlobalOptions {
+        maps: vec!["office-8".to_string(), "case3-hall".to_string()],
         labellings: false,
-        ..GlobalOptions::default()
+        ..opts(MoveCost::Distance)
     };
     let mut seen = 0;
-    let report = eval_global(&[policy("global-4room")], &opts, &mut |_| seen += 1).unwrap();
-    // Six graphs and case3-four-rooms: raw and masked policy rows, exact and greedy; floor-12.
-    assert_eq!(report.rows.len(), 7 * 4 + 1);
+    let report = eval_global(
+        &[policy("global-4room"), policy("global-nroom")],
+        &o,
+        &mut |_| seen += 1,
+    )
+    .unwrap();
+    // Per four-room graph: exact, greedy, global-4room raw and masked, global-nroom n/a; on
+    // office-8: exact, greedy, global-4room n/a, global-nroom masked; on case3-hall: exact,
+    // greedy and both n/a.
+    assert_eq!(report.rows.len(), 6 * 5 + 4 + 4);
     assert_eq!(seen, report.rows.len());
-    let skipped = report.rows.last().unwrap();
-    assert_eq!(skipped.world, "floor-12");
-    assert!(skipped.score.is_none() && skipped.note.is_some());
+    let na: Vec<_> = report.rows.iter().filter(|r| r.score.is_none()).collect();
+    assert_eq!(na.len(), 6 + 1 + 2);
+    assert!(
+        na.iter()
+            .all(|r| r.note.as_deref().unwrap().starts_with("not applicable"))
+    );
+    let nroom = report
+        .rows
+        .iter()
+        .find(|r| r.policy == "global-nroom" && r.world == "office-8")
+        .unwrap();
+    assert!(nroom.masked && nroom.score.is_some());
     let json: serde_json::Value = serde_json::to_value(&report).unwrap();
     assert_eq!(json["case"], "global");
+    assert_eq!(json["cost"], "distance");
+    assert_eq!(json["speed_mps"], 0.5);
+    assert_eq!(json["hop_m"], 10.0);
     let rows = json["rows"].as_array().unwrap();
-    assert_eq!(rows[0]["policy"], "global-4room");
+    assert_eq!(rows[0]["policy"], "exact");
     assert_eq!(rows[0]["world"], "path");
-    assert_eq!(rows[0]["cost"], "paper");
     assert_eq!(rows[0]["states"], 60);
-    assert!(rows.last().unwrap().get("states").is_none());
+    assert_eq!(rows[1]["max_gap_s"], 20.0);
+    assert!(rows[4].get("states").is_none() && rows[4]["note"].is_string());
     let md = report.markdown();
-    assert_eq!(md.lines().count(), 2 + report.rows.len());
-    assert!(md.contains("| exact | path | 4 | paper | raw | 60 | 60 (100.0 %) | 60 (100.0 %) |"));
-    assert!(md.contains("| global-4room | path | 4 | paper | masked | 60 | 60 (100.0 %) |"));
+    assert!(md.starts_with("# Global planners and policies against the exact plan\n"));
+    assert!(md.contains(
+        "| exact | path | 4 | planner | 60 | 60 (100.0 %) | 0.00 | 0.0 | 0 | 0 | 0.00, 0.0 |"
+    ));
     assert!(
-        report.policies_optimal(),
-        "global-4room is optimal in every state of every world it fits"
+        md.contains("| greedy | path | 4 | planner | 60 | 59 (98.3 %) | 0.67 | 20.0 | 2 | 0 |")
+    );
+    assert!(md.contains(
+        "| global-nroom | path (4), star (4), cycle (4), paw (4), diamond (4), K4 (4) | not applicable: its observation and logits are for 10 rooms, the world has 4 |"
+    ));
+    assert_eq!(
+        report,
+        eval_global(
+            &[policy("global-4room"), policy("global-nroom")],
+            &o,
+            &mut |_| {},
+        )
+        .unwrap(),
+        "deterministic"
     );
 }
 
@@ -330,17 +518,24 @@ fn bad_input_is_refused_with_a_reason() {
     let local = policy("transit");
     let e = PolicyDecider::new(local, true).unwrap_err().to_string();
     assert!(e.contains("transit") && e.contains("global"), "{e}");
-    let cfg = GlobalConfig::default();
-    assert!(GlobalWorld::four_room(6, [0, 1, 2, 3], cfg).is_err());
-    let e = GlobalWorld::four_room(0, [0, 0, 2, 3], cfg).unwrap_err();
+    assert!(GlobalWorld::four_room(6, [0, 1, 2, 3]).is_err());
+    let e = GlobalWorld::four_room(0, [0, 0, 2, 3]).unwrap_err();
     assert!(e.to_string().contains("permutation"), "{e}");
-    let opts = GlobalOptions {
-        maps_dir: repo().join("maps"),
+    let o = GlobalOptions {
         maps: vec!["no-such-map".to_string()],
-        ..GlobalOptions::default()
+        ..opts(MoveCost::Distance)
     };
-    let e = eval_global(&[], &opts, &mut |_| {})
-        .unwrap_err()
-        .to_string();
+    let e = eval_global(&[], &o, &mut |_| {}).unwrap_err().to_string();
     assert!(e.contains("no-such-map"), "{e}");
+    // A map with more states than allowed gets a row saying so, not a number.
+    let o = GlobalOptions {
+        maps: vec!["office-8".to_string()],
+        four_room: false,
+        states: scoutflow_eval::StateOptions { max_states: 1000 },
+        ..opts(MoveCost::Distance)
+    };
+    let r = eval_global(&[], &o, &mut |_| {}).unwrap();
+    assert_eq!(r.rows.len(), 1);
+    assert!(r.rows[0].score.is_none());
+    assert!(r.rows[0].note.as_deref().unwrap().contains("10 rooms"));
 }
