@@ -475,29 +475,31 @@ pub fn scored_states(n: usize) -> impl Iterator<Item = (usize, usize)> {
 /// searched room searched again, a room out of reach) or gives up a room the plan reaches. The
 /// least of them is the exact plan's value.
 pub fn q_from_values(world: &GlobalWorld, location: usize, searched: &[bool]) -> Vec<f64> {
-    let plan = world.plan();
-    let c = world.closure();
-    let Ok(best) = plan.remaining(location, searched) else {
+    let Ok(best) = world.plan().remaining(location, searched) else {
         return vec![f64::INFINITY; world.rooms()];
     };
     (0..world.rooms())
-        .map(|a| {
-            if a == location {
-                return if searched[a] {
-                    f64::INFINITY
-                } else {
-                    best.transit_m
-                };
-            }
-            if !c[location][a].is_finite() {
-                return f64::INFINITY;
-            }
-            match plan.remaining(a, searched) {
-                Ok(r) if r.unreached == best.unreached => c[location][a] + r.transit_m,
-                _ => f64::INFINITY,
-            }
-        })
+        .map(|a| q_of(world, location, searched, best, a))
         .collect()
+}
+
+/// One entry of [`q_from_values`]: `best` is the state's value.
+fn q_of(world: &GlobalWorld, location: usize, searched: &[bool], best: Remaining, a: usize) -> f64 {
+    let c = world.closure();
+    if a == location {
+        return if searched[a] {
+            f64::INFINITY
+        } else {
+            best.transit_m
+        };
+    }
+    if !c[location][a].is_finite() {
+        return f64::INFINITY;
+    }
+    match world.plan().remaining(a, searched) {
+        Ok(r) if r.unreached == best.unreached => c[location][a] + r.transit_m,
+        _ => f64::INFINITY,
+    }
 }
 
 /// The least transit, metres, of a route from (`location`, `searched`) that searches room `j`
@@ -791,9 +793,7 @@ fn is_optimal(
         return false;
     };
     match cost {
-        MoveCost::Distance => {
-            q_from_values(w, loc, searched)[a] <= best.transit_m + OPTIMAL_TOLERANCE
-        }
+        MoveCost::Distance => q_of(w, loc, searched, best, a) <= best.transit_m + OPTIMAL_TOLERANCE,
         MoveCost::Paper => {
             if !searched[loc] {
                 return a == loc;

@@ -539,3 +539,20 @@ fn bad_input_is_refused_with_a_reason() {
     assert!(r.rows[0].score.is_none());
     assert!(r.rows[0].note.as_deref().unwrap().contains("10 rooms"));
 }
+
+#[test]
+fn docs_eval_global_md_is_what_the_command_writes() {
+    // `scoutflow eval global --out docs/eval` runs eval_global with the defaults on every global
+    // policy in policies/ (sorted by file name).
+    let report = eval_global(
+        &[policy("global-4room"), policy("global-nroom")],
+        &opts(MoveCost::Distance),
+        &mut |_| {},
+    )
+    .unwrap();
+    let committed = std::fs::read_to_string(repo().join("docs/eval/global.md")).unwrap();
+    assert!(
+        committed == report.markdown(),
+        "docs/eval/global.md is stale: run `scoutflow eval global --out docs/eval`"
+    );
+}
