@@ -387,15 +387,10 @@ impl Op {
                 let (before, out) = split(scratch, *y)?;
                 let x = span(before, *x)?;
                 for (o, v) in out.iter_mut().zip(x) {
-                    // ONNX: min(max(x, lo), hi); a NaN stays NaN (and is reported as a
-                    // non-finite output).
-                    *o = if *v < *lo {
-                        *lo
-                    } else if *v > *hi {
-                        *hi
-                    } else {
-                        *v
-                    };
+                    // ONNX: min(max(x, lo), hi) (so hi wins when lo > hi); a NaN stays NaN
+                    // (and is reported as a non-finite output).
+                    let m = if *v < *lo { *lo } else { *v };
+                    *o = if m > *hi { *hi } else { m };
                 }
                 Ok(())
             }

@@ -461,6 +461,14 @@ fn each_supported_operator_matches_tract() {
                 g.op("Clip", &["obs", &lo, ""], "logits", vec![])
             }),
         ),
+        (
+            "clip-min-above-max",
+            6,
+            Box::new(|g: &mut Graph| {
+                let (lo, hi) = (g.scalar("lo", 0.5), g.scalar("hi", -0.5));
+                g.op("Clip", &["obs", &lo, &hi], "logits", vec![])
+            }),
+        ),
     ];
     let dir = temp_dir("ops");
     for (name, k, build) in cases {
