@@ -38,10 +38,12 @@ use scoutflow_vehicle::{Limits, ModelKind};
 pub struct EvalArgs {
     /// Which case: case1, case2, case3, global or swarm.
     pub case: Case,
-    /// Trials per cell (case1), in all (case2), or runs per row (swarm).
-    #[arg(long, default_value_t = 20)]
-    pub trials: usize,
-    /// Seed of the first trial (trial i uses seed + i).
+    /// Trials per cell (case1, default 50), in all (case2, default 50: half clean, half
+    /// noisy), or runs per row (swarm, default 20).
+    #[arg(long)]
+    pub trials: Option<usize>,
+    /// Seed of the first trial (trial i uses seed + i). Default: each case's own seeds in the
+    /// evaluation block (SPEC.md: 1,000,000 to 1,999,999, held out from every tuning step).
     #[arg(long)]
     pub seed: Option<u64>,
     /// View radius of the camera, metres (case1).
@@ -75,8 +77,8 @@ pub struct EvalArgs {
     /// case3: the graph file of the launched rows.
     #[arg(long, default_value = "dataflow.yaml")]
     pub graph: PathBuf,
-    /// case3: noisy trials per world (seeds 3001, 3002, ...).
-    #[arg(long, default_value_t = 5)]
+    /// case3: noisy trials per world and stack (the seeds after the clean mission's).
+    #[arg(long, default_value_t = 40)]
     pub noisy_trials: u64,
     /// swarm: the swarm sizes, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
@@ -102,6 +104,62 @@ pub struct EvalArgs {
     /// length) instead of the distance-aware one; the gaps stay transit seconds.
     #[arg(long)]
     pub paper_cost: bool,
+    /// case3: the learned stack's search policies (files in --policies; each searches the
+    /// room kinds its sidecar names), comma-separated. Chosen on the tuning block.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "search-iris-dart.onnx,search-iris-cover-obstacle.onnx"
+    )]
+    pub learned_search: Vec<String>,
+    /// case3: the learned stack's transit policy (a file in --policies).
+    #[arg(long, default_value = "transit-dart.onnx")]
+    pub learned_transit: String,
+    /// case3: mark the belief the old, optimistic way (from the raw estimate, full view
+    /// radius), to measure what the conservative belief costs.
+    #[arg(long)]
+    pub optimistic_belief: bool,
+}
+
+/// The learned stack of case 3: search policy files and the transit policy file.
+#[derive(Debug, Clone)]
+struct LearnedStack {
+    search: Vec<PathBuf>,
+    transit: PathBuf,
+}
+
+fn learned_stack(args: &EvalArgs) -> anyhow::Result<LearnedStack> {
+    let search: Vec<PathBuf> = args
+        .learned_search
+        .iter()
+        .map(|f| args.policies.join(f))
+        .collect();
+    let transit = args.policies.join(&args.learned_transit);
+    for f in search.iter().chain(std::iter::once(&transit)) {
+        anyhow::ensure!(
+            f.exists(),
+            "case3: learned-stack policy {} does not exist (see --learned-search, --learned-transit)",
+            f.display()
+        );
+    }
+    Ok(LearnedStack { search, transit })
+}
+
+/// A case 3 contender flying the learned stack, guarded or not.
+fn learned_contender(stack: LearnedStack, name: &str, guard: bool) -> Contender {
+    Contender {
+        name: name.to_string(),
+        room_kinds: vec![RoomKind::Empty, RoomKind::OneObstacle, RoomKind::General],
+        make: Box::new(move || {
+            let (mut lp, _) =
+                crate::policies::planner(&stack.search, Some(&stack.transit), Limits::default())
+                    .map_err(|e| format!("{e:#}"))?;
+            if guard {
+                lp.set_guard(Some(scoutflow_local_planner::guard::GuardConfig::default()));
+            }
+            Ok(lp)
+        }),
+    }
 }
 
 /// The evaluation cases.
@@ -159,7 +217,16 @@ fn contenders_for(args: &EvalArgs, policies: &[scoutflow_policy::Policy]) -> Vec
 
 /// Runs the subcommand.
 pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
-    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    anyhow::ensure!(args.trials != Some(0), "--trials must be at least 1");
+    if let Some(seed) = args.seed
+        && !scoutflow_runner::seeds::is_evaluation_seed(seed)
+        && !args.json
+    {
+        eprintln!(
+            "note: --seed {seed} is outside the evaluation block (1,000,000 to 1,999,999): these \
+             trials may share seeds with training and selection"
+        );
+    }
     anyhow::ensure!(
         args.view_radius.is_finite() && args.view_radius > 0.0,
         "--view-radius must be positive"
@@ -194,7 +261,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
     let (markdown, json, pictures) = match args.case {
         Case::Case1 => {
             let opts = Case1Options {
-                trials: args.trials,
+                trials: args.trials.unwrap_or(Case1Options::default().trials),
                 seed: args.seed.unwrap_or(Case1Options::default().seed),
                 view_radius_m: args.view_radius,
                 model: args.model,
@@ -221,7 +288,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         }
         Case::Case2 => {
             let opts = Case2Options {
-                trials: args.trials,
+                trials: args.trials.unwrap_or(Case2Options::default().trials),
                 seed: args.seed.unwrap_or(Case2Options::default().seed),
                 model: args.model,
                 maps_dir: args.maps.clone(),
@@ -256,10 +323,21 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                 maps_dir: args.maps.clone(),
                 ..defaults
             };
-            let mut report = eval_case3(&opts, &contenders[0], &mut |r| {
+            let mut stacks = vec![contenders.remove(0)];
+            if !args.scripted_only {
+                let learned = learned_stack(args)?;
+                stacks.push(learned_contender(learned.clone(), "learned", false));
+                stacks.push(learned_contender(learned, "learned+guard", true));
+            }
+            let opts = Case3Options {
+                optimistic_belief: args.optimistic_belief,
+                ..opts
+            };
+            let mut report = eval_case3(&opts, &stacks, &mut |r| {
                 if !quiet {
                     eprintln!(
-                        "  {:<28} {:<5} seed {:>5} {:<11} {} (bound {:.1} s)",
+                        "  {:<14} {:<28} {:<5} seed {:>7} {:<11} {} (bound {:.1} s)",
+                        r.planner,
                         r.world,
                         r.pose,
                         r.seed,
@@ -317,7 +395,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                     args.worlds.clone()
                 },
                 sizes: args.vehicles.clone(),
-                runs: args.trials,
+                runs: args.trials.unwrap_or(defaults.runs),
                 first_seed: args.seed.unwrap_or(defaults.first_seed),
                 with_kills: !args.no_kill,
                 noisy: !args.clean,

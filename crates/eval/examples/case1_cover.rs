@@ -47,6 +47,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|s| s.parse())
         .transpose()?
         .unwrap_or(1000);
+    // A selection tool: tuning seeds only (SPEC.md "Seeds and held-out sets").
+    scoutflow_runner::seeds::tuning_seeds("case1_cover", first, trials)?;
     let r: f64 = arg(&args, "--view-radius")
         .map(|s| s.parse())
         .transpose()?

@@ -52,12 +52,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|s| s.parse())
             .transpose()?
             .unwrap_or(defaults.trials),
+        // A selection tool: tuning seeds only (SPEC.md "Seeds and held-out sets").
         seed: arg(&args, "--seed")
             .map(|s| s.parse())
             .transpose()?
-            .unwrap_or(defaults.seed),
+            .unwrap_or(1000),
         ..defaults
     };
+    scoutflow_runner::seeds::tuning_seeds("case1_policy", opts.seed, opts.trials as u64)?;
     let limits = Limits::default();
     let name = policy.name().to_string();
     let contender = Contender {

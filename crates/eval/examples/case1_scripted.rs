@@ -30,12 +30,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|s| s.parse())
             .transpose()?
             .unwrap_or(defaults.trials),
+        // A selection tool: tuning seeds only (SPEC.md "Seeds and held-out sets").
         seed: arg(&args, "--seed")
             .map(|s| s.parse())
             .transpose()?
-            .unwrap_or(defaults.seed),
+            .unwrap_or(1000),
         ..defaults
     };
+    scoutflow_runner::seeds::tuning_seeds("case1_scripted", opts.seed, opts.trials as u64)?;
     let report = eval_case1(&[scripted_contender(Limits::default())], &opts, &mut |r| {
         eprintln!(
             "  {} {}: area {:.1} % (min {:.1}), {} collisions, {:.1} s",

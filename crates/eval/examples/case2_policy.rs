@@ -37,12 +37,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|s| s.parse())
             .transpose()?
             .unwrap_or(defaults.trials),
+        // A selection tool: tuning seeds only (SPEC.md "Seeds and held-out sets"); noisy
+        // trials fly seeds 10,000 above the clean ones.
         seed: arg(&args, "--seed")
             .map(|s| s.parse())
             .transpose()?
-            .unwrap_or(defaults.seed),
+            .unwrap_or(2000),
         ..defaults
     };
+    scoutflow_runner::seeds::tuning_seeds("case2_policy", opts.seed, 10_000 + opts.trials as u64)?;
     let limits = Limits::default();
     let contender = Contender {
         name: policy.name().to_string(),

@@ -23,6 +23,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|s| s.parse())
             .transpose()?
             .unwrap_or(defaults.trials),
+        // A diagnostic of the tuning block (SPEC.md "Seeds and held-out sets").
+        seed: 2000,
         ..defaults
     };
     let report = eval_case2(&[scripted_contender(Limits::default())], &opts, &mut |_| {})?;

@@ -29,7 +29,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..Case3Options::default()
     };
     let paper = PaperReference::load(&repo.join("data/paper/walker2019.json"))?;
-    let mut report = eval_case3(&opts, &scripted_contender(Limits::default()), &mut |r| {
+    let mut report = eval_case3(&opts, &[scripted_contender(Limits::default())], &mut |r| {
         eprintln!(
             "  {} {} seed {}: {:?} s, bound {:.1} s",
             r.world, r.pose, r.seed, r.time_s, r.bound_s
@@ -132,7 +132,8 @@ fn breakdown(
             }),
         }
     }
-    let (r_m, v) = (cfg.world.view_radius_m, cfg.limits.max_vel_xy_mps);
+    let r_m = cfg.world.view_radius_m;
+    let v = scoutflow_vehicle::top_ground_speed_mps(cfg.model, &cfg.limits);
     let sweep_bound = |room: usize| {
         let area = cfg.map_manager.search_threshold
             * world.explorable_count(room) as f64
@@ -166,7 +167,7 @@ fn breakdown(
         let bound = match s.mode {
             1 => sweep_bound(s.room),
             2 => world.transit_path(s.from, s.room).map_or(f64::NAN, |p| {
-                p.len().saturating_sub(1) as f64 * CELL_SIZE_M / bounds::v_diag_mps(v)
+                p.len().saturating_sub(1) as f64 * CELL_SIZE_M / v
             }),
             _ => 0.0,
         };

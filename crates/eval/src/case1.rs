@@ -3,13 +3,13 @@
 
 use std::path::Path;
 
-use scoutflow_map::{CELL_SIZE_M, RoomKind, load_map};
-use scoutflow_runner::{MissionConfig, run_mission_with};
-use scoutflow_vehicle::{ModelKind, PoseNoise};
-use scoutflow_world::bounds;
+use scoutflow_map::{RoomKind, load_map};
+use scoutflow_runner::{MissionConfig, mission_bound, run_mission_with};
+use scoutflow_vehicle::{Limits, ModelKind, PoseNoise};
 use serde::Serialize;
 
 use crate::common::{Contender, EvalError, Trial, draw_start, fmt_opt, mean};
+use crate::stats::{MeanCi, RateCi};
 
 /// The lane search (`scoutflow_local_planner::lanes`), its lanes spaced for `view_radius_m`, as a
 /// contender in both case 1 rooms (named `lanes`): case 1's second classical baseline.
@@ -36,9 +36,10 @@ use crate::paper::PaperReference;
 /// How to run case 1.
 #[derive(Debug, Clone)]
 pub struct Case1Options {
-    /// Trials per cell (SPEC.md: at least 20).
+    /// Trials per cell (SPEC.md: at least 20; the reports use 50).
     pub trials: usize,
-    /// Seed of the first trial; trial i uses `seed + i`.
+    /// Seed of the first trial; trial i uses `seed + i` (default: the first seed of the
+    /// evaluation block, SPEC.md "Seeds and held-out sets").
     pub seed: u64,
     /// View radius, metres.
     pub view_radius_m: f64,
@@ -53,8 +54,8 @@ pub struct Case1Options {
 impl Default for Case1Options {
     fn default() -> Self {
         Self {
-            trials: 20,
-            seed: 1000,
+            trials: 50,
+            seed: scoutflow_runner::seeds::EVAL_SEED,
             view_radius_m: 1.0,
             model: ModelKind::Iris,
             time_limit_s: 180.0,
@@ -88,10 +89,27 @@ pub struct Case1Row {
     pub time_to_90_s: Option<f64>,
     /// Trials that reached 90 %.
     pub reached_90: usize,
-    /// Kinematic lower bound for the whole room (SPEC.md), seconds.
+    /// Kinematic lower bound of reaching 90 % of the room's true area (SPEC.md), seconds: what
+    /// `time_to_90_s` is measured against.
+    pub bound_90_s: f64,
+    /// Mean time to 90 % over its bound (trials that reached it).
+    pub ratio_90: Option<f64>,
+    /// Kinematic lower bound of the whole room, seconds.
     pub bound_s: f64,
     /// View radius, metres.
     pub view_radius_m: f64,
+    /// Mean true area with its 95 % interval (a failed trial counts 0 %).
+    pub area_ci: MeanCi,
+    /// Mean trial time with its 95 % interval.
+    pub time_ci: MeanCi,
+    /// Time to 90 % with its 95 % interval (trials that reached it).
+    pub time_to_90_ci: MeanCi,
+    /// Collided trials with the 95 % interval of the rate.
+    pub collision_rate: RateCi,
+    /// Trials that failed for an inference error (counted as 0 % area).
+    pub failed: usize,
+    /// The whole stack as flown.
+    pub stack: String,
 }
 
 /// The case 1 result: rows and every trial.
@@ -145,13 +163,21 @@ pub fn eval_case1(
     let mut trials = Vec::new();
     for (kind, file) in ENVIRONMENTS {
         let map = load_map(&opts.maps_dir.join(file))?;
-        let explorable: usize =
-            scoutflow_world::World::new(map.clone(), Default::default()).explorable_count(0);
-        let area = explorable as f64 * CELL_SIZE_M * CELL_SIZE_M;
-        let bound_s = bounds::sweep_bound_s(area, opts.view_radius_m, 0.5);
+        let world = scoutflow_world::World::new(
+            map.clone(),
+            scoutflow_world::WorldConfig {
+                view_radius_m: opts.view_radius_m,
+                ..Default::default()
+            },
+        );
+        let limits = Limits::default();
+        let bound_s = mission_bound(&world, 1.0, opts.model, &limits, 1).bound_s;
+        let bound_90_s = mission_bound(&world, 0.9, opts.model, &limits, 1).bound_s;
         for c in contenders.iter().filter(|c| c.room_kinds.contains(&kind)) {
             for noisy in [false, true] {
                 let mut cell = Vec::with_capacity(opts.trials);
+                let mut failed = 0usize;
+                let mut stack = String::new();
                 for i in 0..opts.trials {
                     let seed = opts.seed + i as u64;
                     let cfg = trial_config(&map, seed, noisy, opts)?;
@@ -168,6 +194,11 @@ pub fn eval_case1(
                         }
                     })?;
                     let room = &s.rooms[0];
+                    let inference_failed = s.inference_errors > 0;
+                    failed += usize::from(inference_failed);
+                    if stack.is_empty() {
+                        stack = s.stack.clone();
+                    }
                     cell.push(Trial {
                         policy: c.name.clone(),
                         environment: kind.as_str().to_string(),
@@ -176,7 +207,7 @@ pub fn eval_case1(
                         start: [start.x_m, start.y_m, start.yaw_rad],
                         view_radius_m: opts.view_radius_m,
                         time_s: s.sim_time_s,
-                        area_pct: room.area_pct,
+                        area_pct: if inference_failed { 0.0 } else { room.area_pct },
                         collided: s.collisions > 0,
                         completed: s.completed,
                         time_to_90_s: room.time_to_90_s,
@@ -204,8 +235,20 @@ pub fn eval_case1(
                         Some(mean(reached.iter().copied()))
                     },
                     reached_90: reached.len(),
+                    bound_90_s,
+                    ratio_90: (!reached.is_empty() && bound_90_s > 0.0)
+                        .then(|| mean(reached.iter().copied()) / bound_90_s),
                     bound_s,
                     view_radius_m: opts.view_radius_m,
+                    area_ci: MeanCi::of(cell.iter().map(|t| t.area_pct)),
+                    time_ci: MeanCi::of(cell.iter().map(|t| t.time_s)),
+                    time_to_90_ci: MeanCi::of(reached.iter().copied()),
+                    collision_rate: RateCi::of(
+                        cell.iter().filter(|t| t.collided).count(),
+                        cell.len(),
+                    ),
+                    failed,
+                    stack,
                 };
                 progress(&row);
                 rows.push(row);
@@ -229,7 +272,7 @@ impl Case1Report {
     /// The markdown table, with the paper's figures for the same policy, environment and pose.
     pub fn markdown(&self, paper: Option<&PaperReference>) -> String {
         let mut s = String::from(
-            "| policy | environment | pose | trials | mean time (s) | mean true area (%) | min area (%) | collisions | time to 90 % (s) | reached 90 % | bound (s) | paper: time / area / collisions |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+            "| policy | environment | pose | trials | true area (%), mean ± 95 % | min area (%) | collided (95 % interval) | time to 90 % (s) | reached 90 % | bound to 90 % (s) | time to 90 % / bound | failed | paper: time / area / collisions |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         );
         for r in &self.rows {
             let p = paper.and_then(|p| p.case1_row(&r.policy, &r.environment, &r.pose));
@@ -240,19 +283,20 @@ impl Case1Report {
                 )
             });
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {} | {} | {}/{} | {:.1} | {} |\n",
+                "| {} | {} | {} | {} | {} | {:.1} | {} | {} | {}/{} | {:.1} | {} | {} | {} |\n",
                 r.policy,
                 r.environment,
                 r.pose,
                 r.trials,
-                r.mean_time_s,
-                r.mean_area_pct,
+                r.area_ci.show(1),
                 r.min_area_pct,
-                r.collisions,
-                fmt_opt(r.time_to_90_s, 1),
+                r.collision_rate.show(),
+                r.time_to_90_ci.show(1),
                 r.reached_90,
                 r.trials,
-                r.bound_s,
+                r.bound_90_s,
+                fmt_opt(r.ratio_90, 2),
+                r.failed,
                 paper_cell
             ));
         }

@@ -12,6 +12,7 @@ use serde::Serialize;
 use crate::case1::pose_name;
 use crate::common::{Contender, EvalError, Trial, draw_start, mean};
 use crate::paper::PaperReference;
+use crate::stats::{MeanCi, RateCi};
 
 /// How to run case 2.
 #[derive(Debug, Clone)]
@@ -31,8 +32,8 @@ pub struct Case2Options {
 impl Default for Case2Options {
     fn default() -> Self {
         Self {
-            trials: 20,
-            seed: 2000,
+            trials: 50,
+            seed: scoutflow_runner::seeds::EVAL_SEED + 20_000,
             model: ModelKind::Iris,
             time_limit_s: 180.0,
             maps_dir: "maps".into(),
@@ -59,9 +60,19 @@ pub struct Case2Row {
     pub max_time_s: Option<f64>,
     /// Mean length of the transit path laid at the start, metres.
     pub mean_path_m: f64,
-    /// Mean of (time / (path length / velocity limit)) over the trials that reached the target
-    /// (the goal: at most 1.3).
+    /// Mean of each trial's kinematic lower bound (SPEC.md: the shortest way through the doors
+    /// into the target room, less the view radius, at the model's top speed), seconds.
+    pub mean_bound_s: f64,
+    /// Mean of (time / the trial's bound) over the trials that reached the target.
     pub mean_ratio: Option<f64>,
+    /// Time of the trials that reached the target, with its 95 % interval.
+    pub time_ci: MeanCi,
+    /// Trials that reached the target, with the 95 % interval of the rate.
+    pub reached_rate: RateCi,
+    /// Trials that failed for an inference error.
+    pub failed: usize,
+    /// The whole stack as flown.
+    pub stack: String,
 }
 
 /// The case 2 result.
@@ -93,7 +104,6 @@ pub fn eval_case2(
     };
     let (from, to) = (room("sub-map-1")?, room("sub-map-2")?);
     let world = World::new(map.clone(), WorldConfig::default());
-    let v_max = 0.5;
     let mut rows = Vec::new();
     let mut trials = Vec::new();
     for c in contenders {
@@ -105,6 +115,9 @@ pub fn eval_case2(
             };
             let mut cell = Vec::new();
             let mut paths = Vec::new();
+            let mut bounds = Vec::new();
+            let mut failed = 0usize;
+            let mut stack = String::new();
             for i in 0..n {
                 let seed = opts.seed + i as u64 + if noisy { 10_000 } else { 0 };
                 let start = draw_start(&map, from, seed, 1.0)?;
@@ -130,6 +143,11 @@ pub fn eval_case2(
                     }
                 })?;
                 paths.push(path_m);
+                bounds.push(s.bound_s);
+                failed += usize::from(s.inference_errors > 0);
+                if stack.is_empty() {
+                    stack = s.stack.clone();
+                }
                 cell.push(Trial {
                     policy: c.name.clone(),
                     environment: "case2-transit".to_string(),
@@ -148,9 +166,9 @@ pub fn eval_case2(
             }
             let ok: Vec<(f64, f64)> = cell
                 .iter()
-                .zip(&paths)
+                .zip(&bounds)
                 .filter(|(t, _)| t.completed)
-                .map(|(t, p)| (t.time_s, *p))
+                .map(|(t, b)| (t.time_s, *b))
                 .collect();
             let row = Case2Row {
                 policy: c.name.clone(),
@@ -161,7 +179,12 @@ pub fn eval_case2(
                 mean_time_s: (!ok.is_empty()).then(|| mean(ok.iter().map(|(t, _)| *t))),
                 max_time_s: ok.iter().map(|(t, _)| *t).reduce(f64::max),
                 mean_path_m: mean(paths.iter().copied()),
-                mean_ratio: (!ok.is_empty()).then(|| mean(ok.iter().map(|(t, p)| t / (p / v_max)))),
+                mean_bound_s: mean(bounds.iter().copied()),
+                mean_ratio: (!ok.is_empty()).then(|| mean(ok.iter().map(|(t, b)| t / b))),
+                time_ci: MeanCi::of(ok.iter().map(|(t, _)| *t)),
+                reached_rate: RateCi::of(ok.len(), cell.len()),
+                failed,
+                stack,
             };
             progress(&row);
             rows.push(row);
@@ -180,7 +203,7 @@ impl Case2Report {
     /// The markdown table, with the paper's figures for the same pose.
     pub fn markdown(&self, paper: Option<&PaperReference>) -> String {
         let mut s = String::from(
-            "| policy | pose | trials | reached | collisions | mean time (s) | max time (s) | mean path (m) | time / (path / 0.5 m/s) | paper: reached / mean time (s) |\n|---|---|---|---|---|---|---|---|---|---|\n",
+            "| policy | pose | trials | reached (95 % interval) | collisions | time (s), mean ± 95 % | max time (s) | mean path (m) | bound (s) | time / bound | failed | paper: reached / mean time (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         );
         for r in &self.rows {
             let p = paper.and_then(|p| p.case2_row(&r.pose));
@@ -188,16 +211,18 @@ impl Case2Report {
                 format!("{} of {} / {:.1}", p.reached, p.trials, p.mean_time_s())
             });
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {:.1} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} |\n",
                 r.policy,
                 r.pose,
                 r.trials,
-                r.reached,
+                r.reached_rate.show(),
                 r.collisions,
-                crate::common::fmt_opt(r.mean_time_s, 1),
+                r.time_ci.show(1),
                 crate::common::fmt_opt(r.max_time_s, 1),
                 r.mean_path_m,
+                r.mean_bound_s,
                 crate::common::fmt_opt(r.mean_ratio, 2),
+                r.failed,
                 paper_cell
             ));
         }

@@ -18,6 +18,7 @@ use serde::Serialize;
 use crate::case1::pose_name;
 use crate::common::{Contender, EvalError, Trial, fmt_opt};
 use crate::paper::PaperReference;
+use crate::stats::{MeanCi, RateCi};
 
 /// The three worlds of case 3, by map name (`<maps_dir>/<name>.yaml`).
 pub const CASE3_WORLDS: [&str; 3] = [
@@ -38,6 +39,10 @@ pub fn scripted_contender(limits: Limits) -> Contender {
     }
 }
 
+/// The first seed of case 3 (evaluation block, SPEC.md): the clean mission's; the noisy ones
+/// follow it.
+pub const CASE3_SEED: u64 = scoutflow_runner::seeds::EVAL_SEED + 30_000;
+
 /// How to run case 3.
 #[derive(Debug, Clone)]
 pub struct Case3Options {
@@ -57,21 +62,37 @@ pub struct Case3Options {
     pub view_radius_m: f64,
     /// Worlds to run, by map name.
     pub worlds: Vec<String>,
+    /// Mark the belief the old, optimistic way (to measure what the conservative belief costs).
+    pub optimistic_belief: bool,
 }
 
 impl Default for Case3Options {
     fn default() -> Self {
         Self {
             maps_dir: "maps".into(),
-            noisy_seeds: (3001..=3005).collect(),
-            clean_seed: 3000,
+            noisy_seeds: (CASE3_SEED + 1..=CASE3_SEED + 40).collect(),
+            clean_seed: CASE3_SEED,
             model: ModelKind::Iris,
             time_limit_s: 1800.0,
             global_planner: "exact".to_string(),
             view_radius_m: 1.0,
             worlds: CASE3_WORLDS.iter().map(|w| w.to_string()).collect(),
+            optimistic_belief: false,
         }
     }
+}
+
+/// One room of a case 3 mission: when the vehicle declared it searched, and its true area then.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RoomAtDeclaration {
+    /// Room id.
+    pub id: String,
+    /// When it was declared searched, seconds (null: never).
+    pub declared_at_s: Option<f64>,
+    /// Its true area at that declaration, percent.
+    pub true_at_declared_pct: Option<f64>,
+    /// Its true area at the end of the mission, percent.
+    pub true_at_end_pct: f64,
 }
 
 /// One mission of the case 3 table.
@@ -89,8 +110,15 @@ pub struct Case3Row {
     pub planner: String,
     /// Global planner.
     pub global_planner: String,
-    /// Whether every room reached 50 % searched.
+    /// The whole stack as flown (every local policy, the guard, the global planner).
+    pub stack: String,
+    /// Whether the mission completed by the truth: every room declared searched with its
+    /// true area at 50 % or more at the declaration.
     pub completed: bool,
+    /// How it ended (`completed`, `declared-short`, `collided`, `time-limit`, `stuck`, ...).
+    pub outcome: String,
+    /// Per room: the declaration and the true area then.
+    pub rooms: Vec<RoomAtDeclaration>,
     /// Time until every room was searched, seconds; null when the mission did not complete.
     pub time_s: Option<f64>,
     /// Kinematic lower bound of the mission (SPEC.md), seconds.
@@ -118,6 +146,18 @@ impl Case3Row {
                 seed: summary.seed,
                 planner: summary.planner.clone(),
                 global_planner: summary.global_planner.clone(),
+                stack: summary.stack.clone(),
+                outcome: summary.outcome.as_str().to_string(),
+                rooms: summary
+                    .rooms
+                    .iter()
+                    .map(|r| RoomAtDeclaration {
+                        id: r.id.clone(),
+                        declared_at_s: r.searched_at_s,
+                        true_at_declared_pct: r.true_area_at_declared_pct,
+                        true_at_end_pct: r.area_pct,
+                    })
+                    .collect(),
             },
         )
     }
@@ -164,6 +204,25 @@ impl Case3Row {
         };
         let collisions = u32::try_from(u64_of("collisions")?)
             .map_err(|_| bad("collisions", "a count below 2^32"))?;
+        let rooms = summary
+            .get("rooms")
+            .and_then(|v| v.as_array())
+            .ok_or_else(|| bad("rooms", "a list"))?
+            .iter()
+            .map(|r| RoomAtDeclaration {
+                id: r
+                    .get("id")
+                    .and_then(|v| v.as_str())
+                    .unwrap_or_default()
+                    .to_string(),
+                declared_at_s: r.get("searched_at_s").and_then(|v| v.as_f64()),
+                true_at_declared_pct: r.get("true_area_at_declared_pct").and_then(|v| v.as_f64()),
+                true_at_end_pct: r
+                    .get("area_pct")
+                    .and_then(|v| v.as_f64())
+                    .unwrap_or(f64::NAN),
+            })
+            .collect();
         Ok(Self::from_parts(
             runner,
             world,
@@ -176,6 +235,9 @@ impl Case3Row {
                 seed: u64_of("seed")?,
                 planner: str_of("planner")?,
                 global_planner: str_of("global_planner")?,
+                stack: str_of("stack")?,
+                outcome: str_of("outcome")?,
+                rooms,
             },
         ))
     }
@@ -192,7 +254,10 @@ impl Case3Row {
             seed: p.seed,
             planner: p.planner,
             global_planner: p.global_planner,
+            stack: p.stack,
             completed: p.completed,
+            outcome: p.outcome,
+            rooms: p.rooms,
             time_s,
             bound_s: p.bound_s,
             ratio,
@@ -207,6 +272,26 @@ impl Case3Row {
             .and_then(|p| p.case3_row(&self.world, &self.pose))
             .map(|p| p.time_s);
         self
+    }
+
+    /// Whether every room the vehicle declared searched had a true area of `threshold_pct` or
+    /// more at its declaration (rooms never declared, as after a collision, do not count; a
+    /// mission that declared none is false).
+    pub fn true_at_declaration(&self, threshold_pct: f64) -> bool {
+        let declared: Vec<f64> = self
+            .rooms
+            .iter()
+            .filter_map(|r| r.true_at_declared_pct)
+            .collect();
+        !declared.is_empty() && declared.iter().all(|&p| p >= threshold_pct)
+    }
+
+    /// The room with the least true area at its declaration: (id, percent).
+    pub fn worst_room(&self) -> Option<(&str, f64)> {
+        self.rooms
+            .iter()
+            .filter_map(|r| r.true_at_declared_pct.map(|p| (r.id.as_str(), p)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
     }
 
     /// Whether the row meets the goal: completed, within [`CASE3_RATIO_GOAL`] of its
@@ -226,6 +311,9 @@ struct Parts {
     seed: u64,
     planner: String,
     global_planner: String,
+    stack: String,
+    outcome: String,
+    rooms: Vec<RoomAtDeclaration>,
 }
 
 /// The case 3 result: one row per mission, and the summaries of the in-process missions.
@@ -243,48 +331,55 @@ pub struct Case3Report {
     /// View radius the in-process missions flew with, metres (for the pictures).
     #[serde(skip)]
     pub view_radius_m: f64,
+    /// The search threshold, percent (a room's true area must reach it at its declaration).
+    pub threshold_pct: f64,
 }
 
-/// Runs case 3 in process with `contender`'s local planner: per world, the clean mission
-/// (`clean_seed`), then one noisy mission per noisy seed; `progress` is called after each row.
+/// Runs case 3 in process with each contender's local planner: per contender and world, the
+/// clean mission (`clean_seed`), then one noisy mission per noisy seed; `progress` is called
+/// after each row.
 pub fn eval_case3(
     opts: &Case3Options,
-    contender: &Contender,
+    contenders: &[Contender],
     progress: &mut dyn FnMut(&Case3Row),
 ) -> Result<Case3Report, EvalError> {
     let mut rows = Vec::new();
     let mut summaries = Vec::new();
-    for world in &opts.worlds {
-        let map = load_map(&opts.maps_dir.join(format!("{world}.yaml")))?;
-        let runs = std::iter::once((false, opts.clean_seed))
-            .chain(opts.noisy_seeds.iter().map(|&s| (true, s)));
-        for (noisy, seed) in runs {
-            let mut cfg = MissionConfig::new(map.clone());
-            cfg.model = opts.model;
-            cfg.noise = PoseNoise::when(noisy);
-            cfg.seed = seed;
-            cfg.world.view_radius_m = opts.view_radius_m;
-            cfg.time_limit_s = opts.time_limit_s;
-            cfg.global_planner =
-                parse_name(&opts.global_planner).map_err(|reason| EvalError::Planner {
-                    name: opts.global_planner.clone(),
+    for contender in contenders {
+        for world in &opts.worlds {
+            let map = load_map(&opts.maps_dir.join(format!("{world}.yaml")))?;
+            let runs = std::iter::once((false, opts.clean_seed))
+                .chain(opts.noisy_seeds.iter().map(|&s| (true, s)));
+            for (noisy, seed) in runs {
+                let mut cfg = MissionConfig::new(map.clone());
+                cfg.model = opts.model;
+                cfg.noise = PoseNoise::when(noisy);
+                cfg.seed = seed;
+                cfg.world.view_radius_m = opts.view_radius_m;
+                cfg.time_limit_s = opts.time_limit_s;
+                cfg.map_manager.belief.optimistic = opts.optimistic_belief;
+                cfg.global_planner =
+                    parse_name(&opts.global_planner).map_err(|reason| EvalError::Planner {
+                        name: opts.global_planner.clone(),
+                        reason,
+                    })?;
+                let planner = (contender.make)().map_err(|reason| EvalError::Planner {
+                    name: contender.name.clone(),
                     reason,
                 })?;
-            let planner = (contender.make)().map_err(|reason| EvalError::Planner {
-                name: contender.name.clone(),
-                reason,
-            })?;
-            let s = run_mission_with(&cfg, planner, &contender.name, None).map_err(|error| {
-                EvalError::Trial {
-                    name: format!("{} in {world}", contender.name),
-                    seed,
-                    error,
-                }
-            })?;
-            let row = Case3Row::from_summary("in-process", &s, world);
-            progress(&row);
-            rows.push(row);
-            summaries.push((world.clone(), s));
+                let s =
+                    run_mission_with(&cfg, planner, &contender.name, None).map_err(|error| {
+                        EvalError::Trial {
+                            name: format!("{} in {world}", contender.name),
+                            seed,
+                            error,
+                        }
+                    })?;
+                let row = Case3Row::from_summary("in-process", &s, world);
+                progress(&row);
+                rows.push(row);
+                summaries.push((world.clone(), s));
+            }
         }
     }
     Ok(Case3Report {
@@ -293,6 +388,7 @@ pub fn eval_case3(
         rows,
         summaries,
         view_radius_m: opts.view_radius_m,
+        threshold_pct: 50.0,
     })
 }
 
@@ -322,90 +418,125 @@ impl Case3Report {
         !self.rows.is_empty() && self.rows.iter().all(Case3Row::meets_goal)
     }
 
-    /// The markdown table beside the paper's times, the worst ratio per world and pose, and
-    /// whether the goal is met.
+    /// The markdown report: per stack, world and pose, the missions completed by the truth,
+    /// how many had every room at the threshold (true area) when it was declared and the worst
+    /// such room, time and time over the bound with 95 % intervals, collisions; the paper's
+    /// times beside; then every launched mission; then the goal line.
     pub fn markdown(&self, paper: Option<&PaperReference>) -> String {
-        let mut s = String::from(
-            "| world | pose | runner | seed | time (s) | bound (s) | time / bound | collisions | paper (s) |\n|---|---|---|---|---|---|---|---|---|\n",
+        let thr = self.threshold_pct;
+        let mut s = format!(
+            "| stack | world | pose | runner | missions | completed (truth) | every declared room >= {thr:.0} % true then | worst room when declared (%) | time (s), mean ± 95 % | bound (s) | time / bound, mean ± 95 % | worst time / bound | collided | paper (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
         );
-        for r in &self.rows {
-            let paper_s = r.paper_time_s.or_else(|| {
-                paper
-                    .and_then(|p| p.case3_row(&r.world, &r.pose))
-                    .map(|p| p.time_s)
-            });
-            let time = if r.completed {
-                fmt_opt(r.time_s, 1)
-            } else {
-                "not completed".to_string()
-            };
-            s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {:.1} | {} | {} | {} |\n",
-                r.world,
-                r.pose,
-                r.runner,
-                r.seed,
-                time,
-                r.bound_s,
-                fmt_opt(r.ratio, 2),
-                r.collisions,
-                fmt_opt(paper_s, 1)
-            ));
-        }
-        s.push_str(
-            "\n| world | pose | missions | completed | collisions | worst time / bound |\n|---|---|---|---|---|---|\n",
-        );
-        for (world, pose) in self.groups() {
+        for (planner, world, pose, runner) in self.groups() {
             let g: Vec<&Case3Row> = self
                 .rows
                 .iter()
-                .filter(|r| r.world == world && r.pose == pose)
+                .filter(|r| {
+                    r.planner == planner && r.world == world && r.pose == pose && r.runner == runner
+                })
                 .collect();
             let done = g.iter().filter(|r| r.completed).count();
-            let worst = if done == g.len() {
-                g.iter()
-                    .filter_map(|r| r.ratio)
-                    .reduce(f64::max)
-                    .map_or("-".to_string(), |x| format!("{x:.2}"))
-            } else {
-                "not completed".to_string()
-            };
+            let honest = g.iter().filter(|r| r.true_at_declaration(thr)).count();
+            let worst = g
+                .iter()
+                .filter_map(|r| r.worst_room())
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map_or("-".to_string(), |(id, p)| format!("{p:.1} ({id})"));
+            let time = MeanCi::of(g.iter().filter_map(|r| r.time_s));
+            let ratio = MeanCi::of(g.iter().filter_map(|r| r.ratio));
+            let worst_ratio = g.iter().filter_map(|r| r.ratio).reduce(f64::max);
+            let collided = RateCi::of(g.iter().filter(|r| r.collisions > 0).count(), g.len());
+            let paper_s = paper
+                .and_then(|p| p.case3_row(&world, &pose))
+                .map(|p| p.time_s);
+            let bound = g.first().map_or(f64::NAN, |r| r.bound_s);
             s.push_str(&format!(
-                "| {world} | {pose} | {} | {done} | {} | {worst} |\n",
+                "| {planner} | {world} | {pose} | {runner} | {} | {done} | {honest} of {} | {worst} | {} | {bound:.1} | {} | {} | {} | {} |\n",
                 g.len(),
-                g.iter().map(|r| r.collisions).sum::<u32>()
+                g.len(),
+                time.show(1),
+                ratio.show(2),
+                fmt_opt(worst_ratio, 2),
+                collided.show(),
+                fmt_opt(paper_s, 1)
             ));
         }
-        let missed: Vec<String> = self
-            .rows
-            .iter()
-            .filter(|r| !r.meets_goal())
-            .map(|r| format!("{} {} {} seed {}", r.world, r.pose, r.runner, r.seed))
-            .collect();
+        s.push_str(&format!(
+            "\n| stack | noisy missions | every declared room >= {thr:.0} % true then | worst room when declared |\n|---|---|---|---|\n"
+        ));
+        let mut planners: Vec<&str> = Vec::new();
+        for r in &self.rows {
+            if !planners.contains(&r.planner.as_str()) {
+                planners.push(&r.planner);
+            }
+        }
+        for planner in planners {
+            let g: Vec<&Case3Row> = self
+                .rows
+                .iter()
+                .filter(|r| r.planner == planner && r.pose == "noisy")
+                .collect();
+            let honest = g.iter().filter(|r| r.true_at_declaration(thr)).count();
+            let worst = g
+                .iter()
+                .filter_map(|r| r.worst_room().map(|(id, p)| (r, id, p)))
+                .min_by(|a, b| a.2.total_cmp(&b.2))
+                .map_or("-".to_string(), |(r, id, p)| {
+                    format!("{p:.1} % ({}, seed {}, room {id})", r.world, r.seed)
+                });
+            let frac = if g.is_empty() {
+                "-".to_string()
+            } else {
+                format!(
+                    "{honest} of {} ({:.1} %)",
+                    g.len(),
+                    100.0 * honest as f64 / g.len() as f64
+                )
+            };
+            s.push_str(&format!("| {planner} | {} | {frac} | {worst} |\n", g.len()));
+        }
+        let stacks: Vec<String> = {
+            let mut v: Vec<String> = Vec::new();
+            for r in &self.rows {
+                let line = format!("- `{}`: {}", r.planner, r.stack);
+                if !v.contains(&line) {
+                    v.push(line);
+                }
+            }
+            v
+        };
+        s.push_str("\nStacks as flown:\n\n");
+        s.push_str(&stacks.join("\n"));
+        s.push('\n');
+        let missed = self.rows.iter().filter(|r| !r.meets_goal()).count();
         s.push('\n');
         if self.meets_goal() {
             s.push_str(&format!(
-                "Goal met: every mission completed, within {CASE3_RATIO_GOAL}x its bound, with 0 collisions.\n"
+                "Every mission completed (truth), within {CASE3_RATIO_GOAL}x its bound, with 0 collisions.\n"
             ));
         } else if self.rows.is_empty() {
-            s.push_str("Goal not met: no missions.\n");
+            s.push_str("No missions.\n");
         } else {
             s.push_str(&format!(
-                "Goal not met: {} of {} missions are not completed, over {CASE3_RATIO_GOAL}x their bound, or collided: {}.\n",
-                missed.len(),
-                self.rows.len(),
-                missed.join("; ")
+                "{missed} of {} missions are not completed (truth), over {CASE3_RATIO_GOAL}x their bound, or collided (the {CASE3_RATIO_GOAL}x goal was set against an earlier bound that was not a bound; against the true bound no stack meets it).\n",
+                self.rows.len()
             ));
         }
         s
     }
 
-    /// (world, pose) in the order they first appear.
-    fn groups(&self) -> Vec<(String, String)> {
-        let mut out: Vec<(String, String)> = Vec::new();
+    /// (planner, world, pose, runner) in the order they first appear.
+    fn groups(&self) -> Vec<(String, String, String, String)> {
+        let mut out: Vec<(String, String, String, String)> = Vec::new();
         for r in &self.rows {
-            if !out.iter().any(|(w, p)| *w == r.world && *p == r.pose) {
-                out.push((r.world.clone(), r.pose.clone()));
+            let key = (
+                r.planner.clone(),
+                r.world.clone(),
+                r.pose.clone(),
+                r.runner.clone(),
+            );
+            if !out.contains(&key) {
+                out.push(key);
             }
         }
         out
@@ -426,6 +557,12 @@ pub fn case3_pictures(
     out_dir: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    // The pictures show the first stack's missions (the scripted planner's in the reports).
+    let first = report
+        .summaries
+        .first()
+        .map(|(_, s)| s.planner.clone())
+        .unwrap_or_default();
     let mut worlds: Vec<&str> = Vec::new();
     for (w, _) in &report.summaries {
         if !worlds.contains(&w.as_str()) {
@@ -437,7 +574,7 @@ pub fn case3_pictures(
         let missions: Vec<&MissionSummary> = report
             .summaries
             .iter()
-            .filter(|(w, _)| w == world)
+            .filter(|(w, s)| w == world && s.planner == first)
             .map(|(_, s)| s)
             .collect();
         let write = |name: String, png: Vec<u8>| {

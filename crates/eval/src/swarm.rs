@@ -17,6 +17,7 @@ use scoutflow_world::{Exploration, World, WorldConfig};
 use serde::Serialize;
 
 use crate::common::EvalError;
+use crate::stats::MeanCi;
 
 /// The worlds of the swarm evaluation: the three Case 3 worlds and the two larger maps.
 pub const SWARM_WORLDS: [&str; 5] = [
@@ -66,7 +67,7 @@ impl Default for SwarmOptions {
             worlds: SWARM_WORLDS.iter().map(|s| s.to_string()).collect(),
             sizes: vec![1, 2, 4, 8],
             runs: 20,
-            first_seed: 7000,
+            first_seed: scoutflow_runner::seeds::EVAL_SEED + 70_000,
             with_kills: true,
             noisy: true,
             model: ModelKind::Iris,
@@ -117,6 +118,17 @@ pub struct SwarmRow {
     pub realtime_factor: f64,
     /// Seeds flown, first and last.
     pub seeds: [u64; 2],
+    /// The N-vehicle kinematic lower bound (SPEC.md), seconds.
+    pub bound_s: f64,
+    /// Time over the N-vehicle bound, mean with its 95 % interval (completed runs).
+    pub ratio_ci: MeanCi,
+    /// Time to completion with its 95 % interval (completed runs).
+    pub time_ci: MeanCi,
+    /// Runs in which every declared room had its true area at the threshold at its
+    /// declaration.
+    pub true_at_declaration: usize,
+    /// The least true area of a room at its declaration over the runs, percent.
+    pub worst_room_pct: Option<f64>,
 }
 
 /// The swarm result.
@@ -289,7 +301,7 @@ pub fn eval_swarm(
                 if runs.is_empty() {
                     continue;
                 }
-                let mut row = row_of(&map.name, size, kill, &runs, &seeds);
+                let mut row = row_of(&map.name, size, kill, &runs, &seeds, 0.5);
                 if !kill && size == 1 {
                     single = row.mean_time_s;
                 }
@@ -323,6 +335,7 @@ fn row_of(
     killed: bool,
     runs: &[&SwarmSummary],
     seeds: &[u64],
+    threshold: f64,
 ) -> SwarmRow {
     let done: Vec<f64> = runs
         .iter()
@@ -333,7 +346,33 @@ fn row_of(
         s.killed_cells_kept
             .map(|(shared, kept)| 100.0 * kept as f64 / shared.max(1) as f64)
     }));
+    let thr = 100.0 * threshold;
+    let declared = |s: &SwarmSummary| -> Vec<f64> {
+        s.room_true_at_declared_pct
+            .iter()
+            .flatten()
+            .copied()
+            .collect()
+    };
+    let honest = runs
+        .iter()
+        .filter(|s| {
+            let d = declared(s);
+            !d.is_empty() && d.iter().all(|&p| p >= thr)
+        })
+        .count();
+    let worst_room_pct = runs.iter().flat_map(|s| declared(s)).reduce(f64::min);
+    let bound_s = runs.first().map_or(f64::NAN, |s| s.bound_s);
     SwarmRow {
+        bound_s,
+        ratio_ci: MeanCi::of(
+            runs.iter()
+                .filter(|s| s.completed && s.bound_s > 0.0)
+                .map(|s| s.sim_time_s / s.bound_s),
+        ),
+        time_ci: MeanCi::of(done.iter().copied()),
+        true_at_declaration: honest,
+        worst_room_pct,
         world: world.to_string(),
         vehicles: size,
         killed,
@@ -427,18 +466,23 @@ impl SwarmReport {
             self.rows.first().map_or(0, |r| r.seeds[0]),
             self.rows.first().map_or(0, |r| r.seeds[1]),
         );
-        s.push_str("| world | vehicles | killed | runs | completed | mean time s | max time s | speed-up | explored twice % (mean / worst) | seen twice % | collisions (vehicle) | lost cells kept % | delta B/s per vehicle | x real time |\n");
-        s.push_str("| --- | ---: | :---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+        s.push_str("| world | vehicles | killed | runs | completed (truth) | declared rooms >= 50 % true then | worst room when declared % | time s, mean ± 95 % | max time s | N-vehicle bound s | time / bound, mean ± 95 % | speed-up | explored twice % (mean / worst) | seen twice % | collisions (vehicle) | lost cells kept % | delta B/s per vehicle | x real time |\n");
+        s.push_str("| --- | ---: | :---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
         for r in &self.rows {
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {:.1} / {:.1} | {:.1} | {} ({}) | {} | {:.0} | {:.0} |\n",
+                "| {} | {} | {} | {} | {} | {} of {} | {} | {} | {} | {:.1} | {} | {} | {:.1} / {:.1} | {:.1} | {} ({}) | {} | {:.0} | {:.0} |\n",
                 r.world,
                 r.vehicles,
                 if r.killed { "yes" } else { "no" },
                 r.runs,
                 r.completed,
-                opt(r.mean_time_s, 1),
+                r.true_at_declaration,
+                r.runs,
+                opt(r.worst_room_pct, 1),
+                r.time_ci.show(1),
                 opt(r.max_time_s, 1),
+                r.bound_s,
+                r.ratio_ci.show(2),
                 r.speedup.map_or("-".to_string(), |v| format!("{v:.2}x")),
                 r.duplicate_pct,
                 r.max_duplicate_pct,

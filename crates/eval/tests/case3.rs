@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use scoutflow_eval::{
-    CASE3_WORLDS, Case3Options, Case3Report, Case3Row, EvalError, PaperReference, case3_pictures,
-    eval_case3, scripted_contender,
+    CASE3_SEED, CASE3_WORLDS, Case3Options, Case3Report, Case3Row, EvalError, PaperReference,
+    case3_pictures, eval_case3, scripted_contender,
 };
 use scoutflow_map::load_map;
 use scoutflow_runner::{MissionConfig, run_mission};
@@ -32,7 +32,7 @@ fn one_world(noisy_seeds: Vec<u64>, time_limit_s: f64) -> Case3Options {
 
 fn run(opts: &Case3Options) -> Case3Report {
     let mut seen = Vec::new();
-    let report = eval_case3(opts, &scripted_contender(Limits::default()), &mut |r| {
+    let report = eval_case3(opts, &[scripted_contender(Limits::default())], &mut |r| {
         seen.push(r.clone())
     })
     .unwrap();
@@ -42,7 +42,7 @@ fn run(opts: &Case3Options) -> Case3Report {
 
 #[test]
 fn four_rooms_rows_are_right_deterministic_and_serialize() {
-    let opts = one_world(vec![3001], 1800.0);
+    let opts = one_world(vec![CASE3_SEED + 1], 1800.0);
     let report = run(&opts);
     assert_eq!(report.case, "case3");
     assert_eq!(report.model, "iris");
@@ -53,13 +53,25 @@ fn four_rooms_rows_are_right_deterministic_and_serialize() {
         .iter()
         .map(|r| (r.pose.as_str(), r.seed))
         .collect();
-    assert_eq!(poses, [("clean", 3000), ("noisy", 3001)]);
+    assert_eq!(poses, [("clean", CASE3_SEED), ("noisy", CASE3_SEED + 1)]);
+    assert!(
+        scoutflow_runner::seeds::is_evaluation_seed(CASE3_SEED),
+        "case 3 flies held-out seeds"
+    );
     for (r, (world, s)) in report.rows.iter().zip(&report.summaries) {
         assert_eq!(r.world, "case3-four-rooms");
         assert_eq!(world, "case3-four-rooms");
         assert_eq!(r.runner, "in-process");
         assert_eq!(r.planner, "scripted");
         assert_eq!(r.global_planner, "exact");
+        assert_eq!(
+            r.stack,
+            "search=scripted-search transit=scripted-transit global=exact"
+        );
+        assert_eq!(r.outcome, "completed");
+        // The truth decides: every room was at 50 % true area when it was declared searched.
+        assert!(r.true_at_declaration(50.0), "{r:?}");
+        assert_eq!(r.rooms.len(), 4);
         assert!(r.bound_s > 0.0 && r.bound_s.is_finite(), "{r:?}");
         assert_eq!(r.collisions, 0, "{r:?}");
         assert!(r.completed, "{r:?}");
@@ -145,6 +157,9 @@ fn row(world: &str, pose: &str, seed: u64, time_s: Option<f64>, collisions: u32)
         "seed": seed,
         "planner": "scripted",
         "global_planner": "exact",
+        "stack": "search=scripted-search transit=scripted-transit global=exact",
+        "outcome": if time_s.is_some() { "completed" } else { "time-limit" },
+        "rooms": [{"id": "a", "searched_at_s": time_s, "true_area_at_declared_pct": time_s.map(|_| 50.5), "area_pct": 51.0}],
     });
     Case3Row::from_summary_json("launched", &v, world).unwrap()
 }
@@ -158,6 +173,7 @@ fn markdown_names_every_world_beside_the_papers_figure_and_states_the_goal() {
         rows: Vec::new(),
         summaries: Vec::new(),
         view_radius_m: 1.0,
+        threshold_pct: 50.0,
     };
     for (i, world) in CASE3_WORLDS.iter().enumerate() {
         report.push(row(world, "clean", 3000, Some(250.0 + 2.0 * i as f64), 0));
@@ -176,29 +192,27 @@ fn markdown_names_every_world_beside_the_papers_figure_and_states_the_goal() {
         }
     }
     assert!(
-        md.contains("| case3-hall | clean | launched | 3000 | 252.0 | 200.0 | 1.26 | 0 | 298.8 |"),
+        md.contains("| scripted | case3-hall | clean | launched | 1 | 1 | 1 of 1 | 50.5 (a) | 252.0 ± 0.0 | 200.0 | 1.26 ± 0.00 | 1.26 | 0/1 (0.0-79.3 %) | 298.8 |"),
         "{md}"
     );
-    assert!(md.contains("Goal met"), "{md}");
+    assert!(md.contains("| scripted | 3 | 3 of 3 (100.0 %) |"), "{md}");
+    assert!(
+        md.contains("- `scripted`: search=scripted-search transit=scripted-transit global=exact"),
+        "{md}"
+    );
     // The paper's time lands in the JSON rows once attached.
     report.attach_paper(Some(&paper));
     assert_eq!(report.rows[0].paper_time_s, Some(355.0));
 
-    // One slow, one collided, one unfinished mission: the goal is missed and each is named.
+    // One slow, one collided, one unfinished mission: the goal is missed and counted.
     report.push(row("case3-hall", "noisy", 3002, Some(300.0), 0));
     report.push(row("case3-hall", "noisy", 3003, Some(210.0), 1));
     report.push(row("case3-hall", "noisy", 3004, None, 0));
     assert!(!report.meets_goal());
     let md = report.markdown(None);
-    assert!(md.contains("Goal not met: 3 of 9 missions"), "{md}");
-    assert!(md.contains("case3-hall noisy launched seed 3002"), "{md}");
-    assert!(md.contains("not completed"), "{md}");
+    assert!(md.contains("3 of 9 missions are not completed"), "{md}");
     assert!(
-        md.contains("| case3-hall | noisy | 4 | 3 | 1 | not completed |"),
-        "{md}"
-    );
-    assert!(
-        md.contains("| case3-four-rooms | noisy | 1 | 1 | 0 | 1.35 |"),
+        md.contains("| scripted | case3-hall | noisy | launched | 4 | 3 | 3 of 4 |"),
         "{md}"
     );
 }
@@ -207,19 +221,19 @@ fn markdown_names_every_world_beside_the_papers_figure_and_states_the_goal() {
 fn bad_options_are_refused_with_the_reason() {
     let mut opts = one_world(vec![], 5.0);
     opts.global_planner = "clever".to_string();
-    let err = eval_case3(&opts, &scripted_contender(Limits::default()), &mut |_| {}).unwrap_err();
+    let err = eval_case3(&opts, &[scripted_contender(Limits::default())], &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("choose exact or greedy"), "{err}");
 
     let mut opts = one_world(vec![], 5.0);
     opts.worlds = vec!["no-such-world".to_string()];
-    let err = eval_case3(&opts, &scripted_contender(Limits::default()), &mut |_| {}).unwrap_err();
+    let err = eval_case3(&opts, &[scripted_contender(Limits::default())], &mut |_| {}).unwrap_err();
     assert!(matches!(err, EvalError::Map(_)), "{err}");
     assert!(err.to_string().contains("no-such-world.yaml"), "{err}");
 }
 
 #[test]
 fn pictures_are_one_trajectory_and_one_coverage_chart_per_world() {
-    let opts = one_world(vec![3001, 3002], 20.0);
+    let opts = one_world(vec![CASE3_SEED + 1, CASE3_SEED + 2], 20.0);
     let report = run(&opts);
     assert_eq!(report.rows.len(), 3);
     assert!(

@@ -36,6 +36,7 @@ fn main() -> Result<(), String> {
     );
     let episodes: usize = arg(&args, 2, 400)?;
     let seed: u64 = arg(&args, 3, 0)?;
+    scoutflow_runner::seeds::tuning_seeds("dart_collect", seed, 1).map_err(|e| e.to_string())?;
     let sigma: f32 = arg(&args, 4, 0.08)?;
     let threads: usize = arg(&args, 5, 2)?;
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");

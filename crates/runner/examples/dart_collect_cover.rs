@@ -78,6 +78,8 @@ fn main() -> Result<(), String> {
     let prefix = PathBuf::from(args.get(1).ok_or(usage)?);
     let episodes: usize = arg(&args, 2, 400)?;
     let seed: u64 = arg(&args, 3, 0)?;
+    scoutflow_runner::seeds::tuning_seeds("dart_collect_cover", seed, 1)
+        .map_err(|e| e.to_string())?;
     let sigma: f32 = arg(&args, 4, 0.06)?;
     let threads: usize = arg(&args, 5, 2)?;
     let p_obstacle: f64 = arg(&args, 6, 0.0)?;

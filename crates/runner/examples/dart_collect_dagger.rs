@@ -146,6 +146,8 @@ fn main() -> Result<(), String> {
     let prefix = PathBuf::from(args.get(2).ok_or(usage)?);
     let episodes: usize = arg(&args, 3, 400)?;
     let seed: u64 = arg(&args, 4, 100)?;
+    scoutflow_runner::seeds::tuning_seeds("dart_collect_dagger", seed, 1)
+        .map_err(|e| e.to_string())?;
     let threads: usize = arg(&args, 5, 2)?;
     let p_obstacle: f64 = arg(&args, 6, 0.85)?;
     let shipped_every: usize = arg(&args, 7, 3)?;

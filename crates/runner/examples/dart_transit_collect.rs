@@ -37,6 +37,8 @@ fn main() -> Result<(), String> {
     )?);
     let episodes: usize = arg(&args, 2, 400)?;
     let seed: u64 = arg(&args, 3, 0)?;
+    scoutflow_runner::seeds::tuning_seeds("dart_transit_collect", seed, 1)
+        .map_err(|e| e.to_string())?;
     let sigma: f32 = arg(&args, 4, 0.08)?;
     let threads: usize = arg(&args, 5, 2)?;
     let label = match args.get(7).map(String::as_str) {
