@@ -585,7 +585,8 @@ const FLOAT: i32 = 1;
 const INT32: i32 = 6;
 const INT64: i32 = 7;
 
-/// Decodes a constant tensor; `None` for types and layouts this path does not read.
+/// Decodes a constant tensor, or says why this path cannot read it (another element type, data
+/// outside the file, a length that disagrees with the dimensions).
 fn decode_tensor(t: &pb::TensorProto) -> Result<Const, String> {
     let mut dims = Vec::with_capacity(t.dims.len());
     let mut numel: usize = 1;
