@@ -211,6 +211,8 @@ pub fn eval_case1(
                         collided: s.collisions > 0,
                         completed: s.completed,
                         time_to_90_s: room.time_to_90_s,
+                        bound_s,
+                        bound_90_s: Some(bound_90_s),
                         timeline: s.area_timeline,
                         path: s.path,
                     });

@@ -160,6 +160,8 @@ pub fn eval_case2(
                     collided: s.collisions > 0,
                     completed: s.completed,
                     time_to_90_s: None,
+                    bound_s: s.bound_s,
+                    bound_90_s: None,
                     timeline: s.area_timeline,
                     path: s.path,
                 });

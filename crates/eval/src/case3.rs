@@ -651,6 +651,8 @@ fn as_trial(world: &str, s: &MissionSummary, view_radius_m: f64) -> Trial {
         collided: s.collisions > 0,
         completed: s.completed,
         time_to_90_s: None,
+        bound_s: s.bound_s,
+        bound_90_s: None,
         timeline: s.area_timeline.clone(),
         path: s.path.clone(),
     }

@@ -73,6 +73,11 @@ pub struct Trial {
     pub completed: bool,
     /// When the true area first reached 90 %, seconds (case 1).
     pub time_to_90_s: Option<f64>,
+    /// The trial's kinematic lower bound of its goal, seconds (case 1: every cell; case 2:
+    /// the target room).
+    pub bound_s: f64,
+    /// The lower bound of reaching 90 % true area, seconds (case 1).
+    pub bound_90_s: Option<f64>,
     /// True area over time, `[t_s, pct]`, once a second.
     #[serde(skip)]
     pub timeline: Vec<[f64; 2]>,

@@ -882,6 +882,17 @@ pub fn write_dataset(
     std::fs::write(prefix.with_extension("json"), json + "\n")
 }
 
+/// An episode seed drawn at random, kept out of the evaluation block (SPEC.md "Seeds and
+/// held-out sets"): a draw that lands in it (about one in 2^44) is moved out by its top bit,
+/// so data sets drawn before the blocks existed come out the same.
+fn tuning_episode_seed(drawn: u64) -> u64 {
+    if crate::seeds::is_evaluation_seed(drawn) {
+        drawn ^ (1 << 63)
+    } else {
+        drawn
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1119,16 +1130,5 @@ mod tests {
         let first = f32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]);
         assert_eq!(first, buf.obs[0]);
         std::fs::remove_dir_all(&dir).unwrap();
-    }
-}
-
-/// An episode seed drawn at random, kept out of the evaluation block (SPEC.md "Seeds and
-/// held-out sets"): a draw that lands in it (about one in 2^44) is moved out by its top bit,
-/// so data sets drawn before the blocks existed come out the same.
-fn tuning_episode_seed(drawn: u64) -> u64 {
-    if crate::seeds::is_evaluation_seed(drawn) {
-        drawn ^ (1 << 63)
-    } else {
-        drawn
     }
 }

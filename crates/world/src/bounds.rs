@@ -265,13 +265,10 @@ fn best_transit_m(d: &[Vec<f64>], todo: &[usize], allowance: f64) -> f64 {
                 continue;
             }
             let cost = here + leg(last, set);
-            for next in 0..k {
-                if set & (1 << next) != 0 {
-                    continue;
-                }
-                let to = set | (1 << next);
-                if cost < f[to][next] {
-                    f[to][next] = cost;
+            for next in (0..k).filter(|&j| set & (1 << j) == 0) {
+                let slot = &mut f[set | (1 << next)][next];
+                if cost < *slot {
+                    *slot = cost;
                 }
             }
         }
