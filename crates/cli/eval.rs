@@ -34,7 +34,7 @@ use scoutflow_vehicle::{Limits, ModelKind};
 ///   scoutflow eval case1 --trials 20 --out docs/eval
 ///   scoutflow eval swarm --worlds case3-four-rooms --vehicles 1,4 --trials 5
 ///   scoutflow eval swarm --json > swarm.json
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
     /// Which case: case1, case2, case3, global or swarm.
     pub case: Case,
@@ -119,6 +119,10 @@ pub struct EvalArgs {
     /// radius), to measure what the conservative belief costs.
     #[arg(long)]
     pub optimistic_belief: bool,
+    /// case1, case2: write each policy's figures (with the command, seeds, CPU and engine)
+    /// into the `evaluation` of its sidecar in --policies.
+    #[arg(long)]
+    pub write_sidecars: bool,
 }
 
 /// The learned stack of case 3: search policy files and the transit policy file.
@@ -175,6 +179,108 @@ pub enum Case {
     Global,
     /// Several vehicles sharing one map (SPEC.md "Swarm").
     Swarm,
+    /// Every report of docs/eval, from nothing (`--out` required): case1 with the guard rows at
+    /// the 1 m and the 0.5 m camera, the generalisation rooms, case2, case3, global, swarm;
+    /// writes every policy's figures into its sidecar.
+    All,
+}
+
+/// `eval all`: every report of `--out`, one case after the other, with the figures of
+/// record's settings (each case's defaults, the guard rows, the sidecars written).
+fn run_all(args: &EvalArgs) -> anyhow::Result<ExitCode> {
+    let out = args.out.clone().context(
+        "eval all writes the reports: give --out DIR (docs/eval for the reports of record)",
+    )?;
+    let base = EvalArgs {
+        json: false,
+        ..args.clone()
+    };
+    let mut steps: Vec<(String, EvalArgs)> = Vec::new();
+    steps.push((
+        "case1 (1 m camera, +guard rows)".to_string(),
+        EvalArgs {
+            case: Case::Case1,
+            guard: true,
+            write_sidecars: true,
+            ..base.clone()
+        },
+    ));
+    steps.push((
+        "case1 (0.5 m camera, +guard rows)".to_string(),
+        EvalArgs {
+            case: Case::Case1,
+            guard: true,
+            view_radius: 0.5,
+            write_sidecars: true,
+            out: Some(out.join("view-radius-0.5")),
+            ..base.clone()
+        },
+    ));
+    let gen_dir = args.maps.join("generalise");
+    let mut sets: Vec<PathBuf> = std::fs::read_dir(&gen_dir)
+        .with_context(|| format!("reading {}", gen_dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    sets.sort();
+    for set in sets {
+        let name = set
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        steps.push((
+            format!("case1 in the unseen rooms {name} (+guard rows)"),
+            EvalArgs {
+                case: Case::Case1,
+                guard: true,
+                maps: set.clone(),
+                paper: args.paper.clone(),
+                out: Some(out.join("generalise").join(&name)),
+                ..base.clone()
+            },
+        ));
+    }
+    steps.push((
+        "case2 (+guard rows)".to_string(),
+        EvalArgs {
+            case: Case::Case2,
+            guard: true,
+            write_sidecars: true,
+            ..base.clone()
+        },
+    ));
+    for (label, case) in [
+        ("case3", Case::Case3),
+        ("global", Case::Global),
+        ("swarm", Case::Swarm),
+    ] {
+        steps.push((
+            label.to_string(),
+            EvalArgs {
+                case,
+                ..base.clone()
+            },
+        ));
+    }
+    let total = steps.len();
+    let started = std::time::Instant::now();
+    for (i, (label, step)) in steps.iter().enumerate() {
+        eprintln!(
+            "== eval all, step {}/{total}: {label} ({:.0} s so far)",
+            i + 1,
+            started.elapsed().as_secs_f64()
+        );
+        let code = run(step)?;
+        if code != ExitCode::SUCCESS {
+            return Ok(code);
+        }
+    }
+    eprintln!(
+        "== eval all: {total} reports under {} in {:.0} s",
+        out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 fn scripted() -> Contender {
@@ -191,7 +297,7 @@ fn case_policies(args: &EvalArgs) -> Vec<scoutflow_policy::Policy> {
     let kind = match args.case {
         Case::Case1 => scoutflow_policy::PolicyKind::Search,
         Case::Case2 => scoutflow_policy::PolicyKind::Transit,
-        Case::Case3 | Case::Global | Case::Swarm => return Vec::new(),
+        Case::Case3 | Case::Global | Case::Swarm | Case::All => return Vec::new(),
     };
     if args.scripted_only {
         return Vec::new();
@@ -217,6 +323,9 @@ fn contenders_for(args: &EvalArgs, policies: &[scoutflow_policy::Policy]) -> Vec
 
 /// Runs the subcommand.
 pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
+    if args.case == Case::All {
+        return run_all(args);
+    }
     anyhow::ensure!(args.trials != Some(0), "--trials must be at least 1");
     if let Some(seed) = args.seed
         && !scoutflow_runner::seeds::is_evaluation_seed(seed)
@@ -276,6 +385,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                     );
                 }
             })?;
+            if args.write_sidecars {
+                let n = crate::sidecars::write_case1(&report, &policies)?;
+                if !quiet {
+                    eprintln!("wrote {n} evaluation entries into the sidecars");
+                }
+            }
             let pics = args
                 .out
                 .as_ref()
@@ -302,6 +417,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                     );
                 }
             })?;
+            if args.write_sidecars {
+                let n = crate::sidecars::write_case2(&report, &policies, opts.seed)?;
+                if !quiet {
+                    eprintln!("wrote {n} evaluation entries into the sidecars");
+                }
+            }
             let pics = args
                 .out
                 .as_ref()
@@ -419,6 +540,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                 .map(|d| report.write_pictures(&d.join("swarm"), &args.maps));
             (report.markdown(), serde_json::to_string(&report)?, pics)
         }
+        Case::All => anyhow::bail!("eval all runs each case in turn (run_all)"),
         Case::Global => {
             use scoutflow_policy::PolicyKind;
             let policies = crate::policies::discover(&args.policies, PolicyKind::Global);
@@ -469,6 +591,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
             Case::Case3 => "case3",
             Case::Global => "global",
             Case::Swarm => "swarm",
+            Case::All => "all",
         };
         std::fs::write(dir.join(format!("{name}.md")), &markdown)?;
         std::fs::write(dir.join(format!("{name}.json")), &json)?;

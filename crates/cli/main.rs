@@ -9,6 +9,7 @@ mod launch;
 mod policies;
 mod render;
 mod run;
+mod sidecars;
 mod swarm;
 mod train;
 

@@ -49,6 +49,8 @@ pub struct Case1Options {
     pub time_limit_s: f64,
     /// Folder holding `case1-empty.yaml` and `case1-one-obstacle.yaml`.
     pub maps_dir: std::path::PathBuf,
+    /// Worker threads for the trials of a cell (the result does not depend on it).
+    pub threads: usize,
 }
 
 impl Default for Case1Options {
@@ -60,6 +62,7 @@ impl Default for Case1Options {
             model: ModelKind::Iris,
             time_limit_s: 180.0,
             maps_dir: "maps".into(),
+            threads: crate::common::default_threads(),
         }
     }
 }
@@ -175,10 +178,7 @@ pub fn eval_case1(
         let bound_90_s = mission_bound(&world, 0.9, opts.model, &limits, 1).bound_s;
         for c in contenders.iter().filter(|c| c.room_kinds.contains(&kind)) {
             for noisy in [false, true] {
-                let mut cell = Vec::with_capacity(opts.trials);
-                let mut failed = 0usize;
-                let mut stack = String::new();
-                for i in 0..opts.trials {
+                let one = |i: usize| -> Result<(Trial, String), EvalError> {
                     let seed = opts.seed + i as u64;
                     let cfg = trial_config(&map, seed, noisy, opts)?;
                     let start = cfg.start_pose.unwrap_or_default();
@@ -195,28 +195,39 @@ pub fn eval_case1(
                     })?;
                     let room = &s.rooms[0];
                     let inference_failed = s.inference_errors > 0;
-                    failed += usize::from(inference_failed);
+                    Ok((
+                        Trial {
+                            policy: c.name.clone(),
+                            environment: kind.as_str().to_string(),
+                            pose: pose_name(noisy).to_string(),
+                            seed,
+                            start: [start.x_m, start.y_m, start.yaw_rad],
+                            view_radius_m: opts.view_radius_m,
+                            time_s: s.sim_time_s,
+                            // A trial with an inference error failed: it counts 0 %.
+                            area_pct: if inference_failed { 0.0 } else { room.area_pct },
+                            collided: s.collisions > 0,
+                            completed: s.completed,
+                            time_to_90_s: room.time_to_90_s,
+                            bound_s,
+                            bound_90_s: Some(bound_90_s),
+                            timeline: s.area_timeline,
+                            path: s.path,
+                            failed: inference_failed,
+                        },
+                        s.stack,
+                    ))
+                };
+                let mut cell = Vec::with_capacity(opts.trials);
+                let mut stack = String::new();
+                for r in crate::common::par_map(opts.trials, opts.threads, &one) {
+                    let (t, st) = r?;
                     if stack.is_empty() {
-                        stack = s.stack.clone();
+                        stack = st;
                     }
-                    cell.push(Trial {
-                        policy: c.name.clone(),
-                        environment: kind.as_str().to_string(),
-                        pose: pose_name(noisy).to_string(),
-                        seed,
-                        start: [start.x_m, start.y_m, start.yaw_rad],
-                        view_radius_m: opts.view_radius_m,
-                        time_s: s.sim_time_s,
-                        area_pct: if inference_failed { 0.0 } else { room.area_pct },
-                        collided: s.collisions > 0,
-                        completed: s.completed,
-                        time_to_90_s: room.time_to_90_s,
-                        bound_s,
-                        bound_90_s: Some(bound_90_s),
-                        timeline: s.area_timeline,
-                        path: s.path,
-                    });
+                    cell.push(t);
                 }
+                let failed = cell.iter().filter(|t| t.failed).count();
                 let reached: Vec<f64> = cell.iter().filter_map(|t| t.time_to_90_s).collect();
                 let row = Case1Row {
                     policy: c.name.clone(),

@@ -162,6 +162,7 @@ pub fn eval_case2(
                     time_to_90_s: None,
                     bound_s: s.bound_s,
                     bound_90_s: None,
+                    failed: s.inference_errors > 0,
                     timeline: s.area_timeline,
                     path: s.path,
                 });

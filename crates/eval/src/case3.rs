@@ -653,6 +653,7 @@ fn as_trial(world: &str, s: &MissionSummary, view_radius_m: f64) -> Trial {
         time_to_90_s: None,
         bound_s: s.bound_s,
         bound_90_s: None,
+        failed: s.inference_errors > 0,
         timeline: s.area_timeline.clone(),
         path: s.path.clone(),
     }

@@ -78,6 +78,8 @@ pub struct Trial {
     pub bound_s: f64,
     /// The lower bound of reaching 90 % true area, seconds (case 1).
     pub bound_90_s: Option<f64>,
+    /// Whether a policy's inference failed in the trial (it then counts as failed).
+    pub failed: bool,
     /// True area over time, `[t_s, pct]`, once a second.
     #[serde(skip)]
     pub timeline: Vec<[f64; 2]>,
@@ -162,6 +164,46 @@ pub fn draw_start(map: &Map, room: usize, seed: u64, clearance_m: f64) -> Result
         room: r.id.clone(),
         clearance_m,
     })
+}
+
+/// `f(0), f(1), ..., f(n - 1)` on up to `threads` worker threads, in index order (the result
+/// does not depend on the thread count).
+pub(crate) fn par_map<T: Send>(
+    n: usize,
+    threads: usize,
+    f: &(dyn Fn(usize) -> T + Sync),
+) -> Vec<T> {
+    let threads = threads.clamp(1, 64).min(n.max(1));
+    if threads == 1 {
+        return (0..n).map(f).collect();
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut out: Vec<Option<T>> = (0..n).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::channel();
+        for _ in 0..threads {
+            let tx = tx.clone();
+            let next = &next;
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if i >= n || tx.send((i, f(i))).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        for (i, v) in rx {
+            out[i] = Some(v);
+        }
+    });
+    out.into_iter().flatten().collect()
+}
+
+/// Worker threads by default: the machine's cores.
+pub(crate) fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 /// Mean of a list (NaN for none).
