@@ -221,11 +221,22 @@ fn eval_cases_print_their_json_rows() {
             "collisions",
             "time_to_90_s",
             "bound_s",
+            "bound_90_s",
+            "area_ci",
+            "collision_rate",
+            "stack",
         ] {
             assert!(r.get(key).is_some(), "row lacks {key}: {r}");
         }
         assert_eq!(r["trials"], 2);
-        assert!(r["bound_s"].as_f64().unwrap() > 60.0);
+        // The whole 10 m x 10 m room at r = 1 m: a 2.71 m swath at the iris model's top speed.
+        let (full, b90) = (
+            r["bound_s"].as_f64().unwrap(),
+            r["bound_90_s"].as_f64().unwrap(),
+        );
+        assert!(full > 30.0 && b90 > 25.0 && b90 < full, "{r}");
+        // The default seeds are the evaluation block's.
+        assert!(r["seeds"][0].as_u64().unwrap() >= 1_000_000, "{r}");
     }
     let out = scoutflow(&[
         "eval",

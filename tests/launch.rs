@@ -469,7 +469,8 @@ fn a_mission_that_runs_out_of_time_exits_2_and_says_so() {
     let r = report(&out);
     assert_eq!(r["summary"]["completed"], false);
     assert_eq!(r["summary"]["sim_time_s"].as_f64().unwrap(), 20.0, "{r}");
-    assert!(all.contains("NOT completed in 20.0 s"), "{all}");
+    assert_eq!(r["summary"]["outcome"], "time-limit", "{r}");
+    assert!(all.contains("NOT completed (time-limit) in 20.0 s"), "{all}");
     assert_nothing_left(&m);
 }
 
@@ -500,6 +501,15 @@ fn learned_policies_fly_the_launched_graph() {
     assert_eq!(r["summary"]["completed"], true);
     assert_eq!(r["summary"]["collisions"], 0);
     assert_eq!(r["summary"]["global_planner"], "policy:global-4room");
-    assert_eq!(r["summary"]["planner"], "search-iris-dart");
+    // The whole stack as flown: the guard is named, as is every policy.
+    assert_eq!(r["summary"]["planner"], "search-iris-dart+guard");
+    let stack = r["summary"]["stack"].as_str().unwrap();
+    assert!(
+        stack.contains("empty=search-iris-dart")
+            && stack.contains("guard")
+            && stack.contains("global=policy:global-4room"),
+        "{stack}"
+    );
+    assert_eq!(r["summary"]["inference_errors"], 0);
     assert_nothing_left(&m);
 }
