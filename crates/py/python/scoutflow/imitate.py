@@ -261,7 +261,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = parse_args(argv)
     try:
         return run(args, argv)
-    except ImitateError as e:
+    except (ImitateError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except subprocess.CalledProcessError as e:
@@ -279,6 +279,9 @@ def run(args: argparse.Namespace, argv: Optional[List[str]]) -> int:
     cfg = load_config(args.config)
     name = cfg.get("name", os.path.splitext(os.path.basename(args.config))[0])
     seed = int(cfg.get("seed", 0))
+    # The closed-loop check resets episode ep with seed + 1000 ep + 1 (tuning seeds only).
+    from .seeds import check_tuning_seeds
+    check_tuning_seeds(f"imitate {name}", seed, 1000 * max(int(getattr(args, "eval_episodes", 0) or 0), 1) + 2)
     if args.epochs:
         cfg.setdefault("train", {})["epochs"] = args.epochs
     if args.out_dir is None:

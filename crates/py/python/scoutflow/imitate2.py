@@ -328,12 +328,14 @@ def main(argv: Optional[List[str]] = None) -> int:
         obs_size = OBS_SIZES[kind]
         name = cfg.get("name", os.path.splitext(os.path.basename(args.config))[0])
         seed = int(cfg.get("seed", 0))
+        from .seeds import check_tuning_seeds
+        check_tuning_seeds("imitate2", seed, 1000 * 64 + 2)
         if args.epochs:
             cfg.setdefault("train", {})["epochs"] = args.epochs
         torch.set_num_threads(int(cfg.get("train", {}).get("torch_threads", 1)))
         prefixes = [cfg["dataset"]["prefix"]] + list(cfg["dataset"].get("extra", []))
         parts = [load_rows(p, obs_size) for p in prefixes]
-    except ImitateError as e:
+    except (ImitateError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     obs = np.concatenate([p[0] for p in parts])

@@ -297,11 +297,15 @@ def train_and_export(cfg: Dict[str, Any], args: argparse.Namespace, out_dir: str
     from stable_baselines3.common.utils import set_random_seed
 
     from . import export, sidecar
+    from .seeds import check_tuning_seeds
 
     train = dict(cfg["train"])
     kind = cfg["kind"]
     name = cfg["name"]
     seed = int(cfg["seed"] if args.seed is None else args.seed)
+    num_envs_seeded = int(train.get("num_envs", 1))
+    # Training takes tuning seeds only: the vectorised env seeds its envs seed, seed + 1, ...
+    check_tuning_seeds(f"scoutflow train {name}", seed, max(num_envs_seeded, 1))
     env_kwargs = dict(cfg["env"])
     total = int(args.steps or train["total_steps"])
     if args.smoke:
