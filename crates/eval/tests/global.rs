@@ -126,10 +126,10 @@ fn office_8_distances_break_the_triangle_inequality_and_the_plan_goes_through_ro
     // a detour through a room skips the leg from its door to its anchor.
     assert_eq!(
         (w.dist[5][0], w.dist[0][6], w.dist[5][6]),
-        (13.0, 3.5, 21.5)
+        (17.0, 4.5, 22.5)
     );
-    // Through room 0 it is 16.5 m; the closure finds a shorter chain still.
-    assert_eq!(w.closure()[5][6], 14.5);
+    // Through room 0 it is 21.5 m; the closure finds a shorter chain still.
+    assert_eq!(w.closure()[5][6], 21.0);
     // The straight-to-unsearched optimum (Held-Karp over the distances as given, the solver
     // before the closure) is longer than the exact plan's in many states: that solver was not
     // optimal for the distances it was given.
@@ -146,7 +146,7 @@ fn office_8_distances_break_the_triangle_inequality_and_the_plan_goes_through_ro
         states += 1;
     }
     assert_eq!(states, 10 * 1023);
-    assert_eq!(longer, 7310, "measured");
+    assert_eq!(longer, 4468, "measured");
 }
 
 fn direct_held_karp(d: &[Vec<f64>], start: usize, todo: &[usize]) -> f64 {
@@ -304,8 +304,8 @@ fn greedy_has_a_gap_under_the_distance_cost_that_the_paper_cost_cannot_see() {
     assert_eq!(p.max_gap_s, Some(20.0));
     // Measured (docs/eval/global.md): the larger maps.
     for (name, optimal, mean, max) in [
-        ("office-8", 8957, 2.79, 16.0),
-        ("floor-12", 4_009_605, 9.17, 64.0),
+        ("office-8", 8593, 5.56, 29.0),
+        ("floor-12", 3_974_741, 12.61, 87.0),
     ] {
         let w = map_world(name);
         let s = score_solver(
@@ -416,11 +416,11 @@ fn shipped_global_nroom_on_office_8() {
     let mut d = PolicyDecider::new(p, true).unwrap();
     let s = score_decider(&w, &mut d, &opts(MoveCost::Distance)).unwrap();
     assert_eq!(d.error_count(), 0);
-    // Measured (docs/eval/global.md): near the exact plan and well ahead of greedy (2.79 s
-    // mean, 16 s worst).
-    assert_eq!((s.states, s.optimal, s.incomplete), (10 * 1023, 9935, 0));
-    assert!((s.mean_gap_s.unwrap() - 0.35).abs() < 0.005, "{s:?}");
-    assert_eq!(s.max_gap_s, Some(21.0));
+    // Measured (docs/eval/global.md): near the exact plan and well ahead of greedy (5.56 s
+    // mean, 29 s worst).
+    assert_eq!((s.states, s.optimal, s.incomplete), (10 * 1023, 9891, 0));
+    assert!((s.mean_gap_s.unwrap() - 0.29).abs() < 0.005, "{s:?}");
+    assert_eq!(s.max_gap_s, Some(32.0));
     assert!(s.start_max_gap_s.unwrap() <= 2.0);
 }
 

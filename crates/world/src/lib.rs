@@ -119,6 +119,7 @@ impl World {
             &map,
             &solids,
             config.body_radius_m + config.transit_margin_m,
+            config.view_radius_m,
         );
         let mut dirs_36 = [[0.0; 2]; HAZARD_RAYS];
         for (k, d) in dirs_36.iter_mut().enumerate() {

@@ -22,10 +22,18 @@ pub(crate) struct Grid {
     /// Whether each cell's centre lies in a room with at least the clearance.
     free: Vec<bool>,
     clearance_m: f64,
+    /// How far from every door of the target room a path's last cell lies where it can
+    /// ([`END_CLEAR_OF_DOOR_M`] beyond the view radius).
+    end_from_door_m: f64,
 }
 
+/// How far past a door a vehicle is, at least, when it sees the last cell of its transit path
+/// (which ends the transit): the map manager's arrival margin, so that the search of the new
+/// room never starts with the body in the doorway, between the jambs.
+pub(crate) const END_CLEAR_OF_DOOR_M: f64 = 0.6;
+
 impl Grid {
-    pub fn new(map: &Map, solids: &Solids, clearance_m: f64) -> Self {
+    pub fn new(map: &Map, solids: &Solids, clearance_m: f64, view_radius_m: f64) -> Self {
         if map.rooms.is_empty() {
             return Self::default();
         }
@@ -51,6 +59,7 @@ impl Grid {
             room,
             free,
             clearance_m,
+            end_from_door_m: view_radius_m.max(0.0) + END_CLEAR_OF_DOOR_M,
         }
     }
 
@@ -146,9 +155,29 @@ impl Grid {
                 && p[1] - target.min[1] >= c
                 && target.max[1] - p[1] >= c
         };
-        let mut goal: Vec<bool> = (0..self.free.len())
-            .map(|i| in_target(i) && deep(i))
+        // Where it can, the path ends where seeing its last cell means the body is clear of the
+        // doors (the view radius plus the arrival margin from each of them); else deep in the
+        // room; else anywhere in it.
+        let doors: Vec<(Vec2, Vec2)> = map
+            .doors
+            .iter()
+            .filter(|d| d.rooms.contains(&to_room))
+            .map(|d| (d.from, d.to))
             .collect();
+        let clear_of_doors = |idx: usize| {
+            let p = self.center(idx);
+            doors
+                .iter()
+                .all(|(a, b)| point_segment_m(p, *a, *b) >= self.end_from_door_m)
+        };
+        let mut goal: Vec<bool> = (0..self.free.len())
+            .map(|i| in_target(i) && deep(i) && clear_of_doors(i))
+            .collect();
+        if !goal.iter().any(|g| *g) {
+            goal = (0..self.free.len())
+                .map(|i| in_target(i) && deep(i))
+                .collect();
+        }
         if !goal.iter().any(|g| *g) {
             goal = (0..self.free.len()).map(in_target).collect();
         }
@@ -205,4 +234,16 @@ impl Grid {
         }
         None
     }
+}
+
+/// Distance from `p` to the segment `a`-`b`, metres.
+fn point_segment_m(p: Vec2, a: Vec2, b: Vec2) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - (a[0] + t * dx)).hypot(p[1] - (a[1] + t * dy))
 }

@@ -165,3 +165,28 @@ fn transit_observation_layout_and_bearing() {
     assert_eq!(obs[44], 0.0);
     assert!(obs[36..44].iter().all(|v| close(*v, empty, 1e-5)));
 }
+
+/// Regression (the learned search collided with a door jamb, case3-four-rooms): a transit ended
+/// when the camera saw its last cell, with the body still between the jambs, and the new
+/// room's search began there. Now the last cell lies the view radius plus 0.6 m from every
+/// door of the target room, so seeing it means the body is clear of the doorway.
+#[test]
+fn a_transit_ends_where_seeing_its_last_cell_means_the_body_is_past_the_door() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/case3-four-rooms.yaml");
+    let w = World::new(
+        scoutflow_map::load_map(&path).unwrap(),
+        WorldConfig::default(),
+    );
+    // From r1 (upper right) to r3 (lower right) through the door at (15, 10), 1.5 m wide.
+    let path = w.transit_path([15.0, 15.0], 3).unwrap();
+    let last = *path.last().unwrap();
+    let door_far = (last[0] - 15.0).abs().max(0.75) - 0.75;
+    let to_door = door_far.hypot(10.0 - last[1]);
+    assert!(
+        to_door >= 1.0 + 0.6 - 1e-9,
+        "last cell {last:?} is {to_door:.2} m from the door"
+    );
+    // Still a short way: the cell nearest the door that is far enough.
+    assert!(to_door < 1.6 + 0.75, "{last:?}");
+}
