@@ -470,7 +470,10 @@ fn a_mission_that_runs_out_of_time_exits_2_and_says_so() {
     assert_eq!(r["summary"]["completed"], false);
     assert_eq!(r["summary"]["sim_time_s"].as_f64().unwrap(), 20.0, "{r}");
     assert_eq!(r["summary"]["outcome"], "time-limit", "{r}");
-    assert!(all.contains("NOT completed (time-limit) in 20.0 s"), "{all}");
+    assert!(
+        all.contains("NOT completed (time-limit) in 20.0 s"),
+        "{all}"
+    );
     assert_nothing_left(&m);
 }
 
