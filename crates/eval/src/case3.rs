@@ -425,7 +425,7 @@ impl Case3Report {
     pub fn markdown(&self, paper: Option<&PaperReference>) -> String {
         let thr = self.threshold_pct;
         let mut s = format!(
-            "| stack | world | pose | runner | missions | completed (truth) | every declared room >= {thr:.0} % true then | worst room when declared (%) | time (s), mean ± 95 % | bound (s) | time / bound, mean ± 95 % | worst time / bound | collided | paper (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+            "| stack | world | pose | runner | missions | completed (truth) | of the missions that declared a room, every declared room >= {thr:.0} % true then | worst room when declared (%) | time (s), mean ± 95 % | bound (s) | time / bound, mean ± 95 % | worst time / bound | collided | paper (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
         );
         for (planner, world, pose, runner) in self.groups() {
             let g: Vec<&Case3Row> = self
@@ -436,6 +436,7 @@ impl Case3Report {
                 })
                 .collect();
             let done = g.iter().filter(|r| r.completed).count();
+            let declaring = g.iter().filter(|r| r.worst_room().is_some()).count();
             let honest = g.iter().filter(|r| r.true_at_declaration(thr)).count();
             let worst = g
                 .iter()
@@ -451,8 +452,7 @@ impl Case3Report {
                 .map(|p| p.time_s);
             let bound = g.first().map_or(f64::NAN, |r| r.bound_s);
             s.push_str(&format!(
-                "| {planner} | {world} | {pose} | {runner} | {} | {done} | {honest} of {} | {worst} | {} | {bound:.1} | {} | {} | {} | {} |\n",
-                g.len(),
+                "| {planner} | {world} | {pose} | {runner} | {} | {done} | {honest} of {declaring} | {worst} | {} | {bound:.1} | {} | {} | {} | {} |\n",
                 g.len(),
                 time.show(1),
                 ratio.show(2),
@@ -462,7 +462,7 @@ impl Case3Report {
             ));
         }
         s.push_str(&format!(
-            "\n| stack | noisy missions | every declared room >= {thr:.0} % true then | worst room when declared |\n|---|---|---|---|\n"
+            "\n| stack | noisy missions | missions that declared a room | of them, every declared room >= {thr:.0} % true then | worst room when declared |\n|---|---|---|---|---|\n"
         ));
         let mut planners: Vec<&str> = Vec::new();
         for r in &self.rows {
@@ -477,6 +477,7 @@ impl Case3Report {
                 .filter(|r| r.planner == planner && r.pose == "noisy")
                 .collect();
             let honest = g.iter().filter(|r| r.true_at_declaration(thr)).count();
+            let declaring = g.iter().filter(|r| r.worst_room().is_some()).count();
             let worst = g
                 .iter()
                 .filter_map(|r| r.worst_room().map(|(id, p)| (r, id, p)))
@@ -484,16 +485,18 @@ impl Case3Report {
                 .map_or("-".to_string(), |(r, id, p)| {
                     format!("{p:.1} % ({}, seed {}, room {id})", r.world, r.seed)
                 });
-            let frac = if g.is_empty() {
+            let frac = if declaring == 0 {
                 "-".to_string()
             } else {
                 format!(
-                    "{honest} of {} ({:.1} %)",
-                    g.len(),
-                    100.0 * honest as f64 / g.len() as f64
+                    "{honest} of {declaring} ({:.1} %)",
+                    100.0 * honest as f64 / declaring as f64
                 )
             };
-            s.push_str(&format!("| {planner} | {} | {frac} | {worst} |\n", g.len()));
+            s.push_str(&format!(
+                "| {planner} | {} | {declaring} | {frac} | {worst} |\n",
+                g.len()
+            ));
         }
         let stacks: Vec<String> = {
             let mut v: Vec<String> = Vec::new();

@@ -195,7 +195,10 @@ fn markdown_names_every_world_beside_the_papers_figure_and_states_the_goal() {
         md.contains("| scripted | case3-hall | clean | launched | 1 | 1 | 1 of 1 | 50.5 (a) | 252.0 ± 0.0 | 200.0 | 1.26 ± 0.00 | 1.26 | 0/1 (0.0-79.3 %) | 298.8 |"),
         "{md}"
     );
-    assert!(md.contains("| scripted | 3 | 3 of 3 (100.0 %) |"), "{md}");
+    assert!(
+        md.contains("| scripted | 3 | 3 | 3 of 3 (100.0 %) |"),
+        "{md}"
+    );
     assert!(
         md.contains("- `scripted`: search=scripted-search transit=scripted-transit global=exact"),
         "{md}"
@@ -212,7 +215,7 @@ fn markdown_names_every_world_beside_the_papers_figure_and_states_the_goal() {
     let md = report.markdown(None);
     assert!(md.contains("3 of 9 missions are not completed"), "{md}");
     assert!(
-        md.contains("| scripted | case3-hall | noisy | launched | 4 | 3 | 3 of 4 |"),
+        md.contains("| scripted | case3-hall | noisy | launched | 4 | 3 | 3 of 3 |"),
         "{md}"
     );
 }
