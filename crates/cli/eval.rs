@@ -38,7 +38,7 @@ use scoutflow_vehicle::{Limits, ModelKind};
 pub struct EvalArgs {
     /// Which case: case1, case2, case3, global or swarm.
     pub case: Case,
-    /// Trials per cell (case1, default 50), in all (case2, default 50: half clean, half
+    /// Trials per cell (case1, default 50), in all (case2, default 100: half clean, half
     /// noisy), or runs per row (swarm, default 20).
     #[arg(long)]
     pub trials: Option<usize>,

@@ -17,7 +17,8 @@ use crate::stats::{MeanCi, RateCi};
 /// How to run case 2.
 #[derive(Debug, Clone)]
 pub struct Case2Options {
-    /// Trials in all (half clean, half noisy; SPEC.md: at least 20).
+    /// Trials in all (half clean, half noisy; SPEC.md: at least 20; the reports fly 100, 50 a
+    /// cell).
     pub trials: usize,
     /// Seed of the first trial.
     pub seed: u64,
@@ -32,7 +33,7 @@ pub struct Case2Options {
 impl Default for Case2Options {
     fn default() -> Self {
         Self {
-            trials: 50,
+            trials: 100,
             seed: scoutflow_runner::seeds::EVAL_SEED + 20_000,
             model: ModelKind::Iris,
             time_limit_s: 180.0,
