@@ -57,6 +57,17 @@ fn ray_dir(i: usize) -> [f64; 2] {
 /// two surfaces), so the cuts are repeated until none is needed or the passes run out.
 const AVOID_PASSES: usize = 4;
 
+/// The fastest approach, m/s, allowed toward a surface `h_m` away along one ray: the speed from
+/// which the vehicle can still brake before it comes within `d_safe_m`; inside `d_safe_m` a
+/// negative speed (repulsion).
+fn allowed_closing(h_m: f64, p: &AvoidanceParams) -> f64 {
+    if h_m > p.d_safe_m {
+        (2.0 * p.brake_mps2 * (h_m - p.d_safe_m)).sqrt()
+    } else {
+        -p.repulsion_gain * (p.d_safe_m - h_m)
+    }
+}
+
 /// Limits `v` (body frame, m/s) so that no hazard ray is approached faster than it can brake.
 pub fn avoid(v: [f64; 2], hazards: &[f32], p: &AvoidanceParams) -> [f64; 2] {
     let mut v = v;
@@ -72,14 +83,57 @@ pub fn avoid(v: [f64; 2], hazards: &[f32], p: &AvoidanceParams) -> [f64; 2] {
             }
             let u = ray_dir(i);
             let along = v[0] * u[0] + v[1] * u[1];
-            let allowed = if h > p.d_safe_m {
-                (2.0 * p.brake_mps2 * (h - p.d_safe_m)).sqrt()
-            } else {
-                -p.repulsion_gain * (p.d_safe_m - h)
-            };
+            let allowed = allowed_closing(h, p);
             if along > allowed + 1e-9 {
                 let cut = along - allowed;
                 v = [v[0] - cut * u[0], v[1] - cut * u[1]];
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    v
+}
+
+/// Brakes on the vehicle's measured motion: where the measured velocity `moving` (body frame,
+/// m/s) closes on the surface of a hazard ray faster than [`avoid`] allows there, the velocity
+/// `v` (already passed through [`avoid`]) is cut along that ray to the allowed speed less
+/// `gain` times the excess, so that the velocity loop brakes harder than the braking curve
+/// (the vehicle lags its setpoint: after a turn-around, or where the curve falls faster than
+/// the vehicle slows, it closes faster than `v` says). Rays the vehicle does not close on, or
+/// closes on within the allowed speed, are left alone.
+pub fn brake_on_motion(
+    v: [f64; 2],
+    moving: [f64; 2],
+    hazards: &[f32],
+    p: &AvoidanceParams,
+    gain: f64,
+) -> [f64; 2] {
+    let mut v = v;
+    if !(moving[0].is_finite() && moving[1].is_finite() && gain > 0.0) {
+        return v;
+    }
+    let mut order: Vec<usize> = (0..hazards.len()).collect();
+    order.sort_by(|&a, &b| hazards[a].total_cmp(&hazards[b]).then(a.cmp(&b)));
+    for _ in 0..AVOID_PASSES {
+        let mut changed = false;
+        for &i in &order {
+            let h = f64::from(hazards[i]);
+            if !h.is_finite() {
+                continue;
+            }
+            let u = ray_dir(i);
+            let allowed = allowed_closing(h, p);
+            let excess = moving[0] * u[0] + moving[1] * u[1] - allowed;
+            if excess <= 0.0 {
+                continue;
+            }
+            let cap = allowed - gain * excess;
+            let along = v[0] * u[0] + v[1] * u[1];
+            if along > cap + 1e-9 {
+                crate::cap_along(&mut v, u, cap);
                 changed = true;
             }
         }
@@ -227,6 +281,14 @@ impl AxisYawHold {
     /// Forgets the estimate.
     pub fn reset(&mut self) {
         self.axes_rad = None;
+    }
+}
+
+/// The measured body velocity (vx, vy, m/s) at `at` in an observation, 0 where absent.
+fn measured_velocity(obs: &[f32], at: usize) -> [f64; 2] {
+    match obs.get(at..at + 2) {
+        Some(v) => [f64::from(v[0]), f64::from(v[1])],
+        None => [0.0, 0.0],
     }
 }
 
@@ -465,17 +527,24 @@ impl LocalPolicy for ScriptedSearch {
 pub struct ScriptedTransit {
     limits: Limits,
     avoidance: AvoidanceParams,
+    /// Gain of [`brake_on_motion`] (0: off, the expert of the shipped transit policy).
+    brake_gain: f64,
     yaw: AxisYawHold,
 }
 
 impl ScriptedTransit {
     /// The planner with default tuning.
     pub fn new(limits: Limits) -> Self {
-        Self::with_d_safe(limits, TRANSIT_D_SAFE_M)
+        Self {
+            brake_gain: TRANSIT_BRAKE_GAIN,
+            ..Self::with_d_safe(limits, TRANSIT_D_SAFE_M)
+        }
     }
 
-    /// The planner keeping `d_safe_m` from hazards (the expert of a policy trained before the
-    /// default changed keeps its own value, so the policy can be made again).
+    /// The planner as it was when `policies/transit-dart` was collected, keeping `d_safe_m`
+    /// from hazards and judging braking on its wish alone, not on the measured motion (the
+    /// expert of a policy trained before the defaults changed keeps its own behaviour, so the
+    /// policy can be made again).
     pub fn with_d_safe(limits: Limits, d_safe_m: f64) -> Self {
         let avoidance = AvoidanceParams {
             d_safe_m,
@@ -484,10 +553,16 @@ impl ScriptedTransit {
         Self {
             limits,
             avoidance,
+            brake_gain: 0.0,
             yaw: AxisYawHold::new(),
         }
     }
 }
+
+/// Gain of the transit's braking on its measured motion ([`brake_on_motion`]): where the
+/// vehicle closes on a surface faster than the braking curve allows, the setpoint along that ray
+/// is set below the curve by this many times the excess.
+pub const TRANSIT_BRAKE_GAIN: f64 = 1.0;
 
 /// Distance from the vehicle centre to a surface that transit keeps, metres: transit paths keep
 /// only body radius plus margin from hazards, so closer than search's 0.6, but 0.55 rather than
@@ -543,6 +618,13 @@ impl LocalPolicy for ScriptedTransit {
             1.0
         };
         let v = avoid([raw[0] * slow, raw[1] * slow], hazards, &self.avoidance);
+        let v = brake_on_motion(
+            v,
+            measured_velocity(obs, BEARING + 1),
+            hazards,
+            &self.avoidance,
+            self.brake_gain,
+        );
         toward(
             setpoint,
             &self.limits.clamp(BodyVelocity::new(v[0], v[1], yaw_rate)),
