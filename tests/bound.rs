@@ -90,8 +90,28 @@ fn with_guards(make: &dyn Fn() -> Vec<Contender>) -> Vec<Contender> {
     all
 }
 
+/// Trials checked, and the one that came closest to its bound (time over bound, which trial).
+#[derive(Default)]
+struct Tally {
+    checked: usize,
+    tightest: Option<(f64, String)>,
+}
+
+impl Tally {
+    /// Counts one trial that took `time_s` against `bound_s` (`None`: it did not reach its goal).
+    fn count(&mut self, time_s: Option<f64>, bound_s: f64, label: impl FnOnce() -> String) {
+        self.checked += 1;
+        if let Some(t) = time_s.filter(|_| bound_s > 0.0) {
+            let ratio = t / bound_s;
+            if self.tightest.as_ref().is_none_or(|(r, _)| ratio < *r) {
+                self.tightest = Some((ratio, label()));
+            }
+        }
+    }
+}
+
 /// Fails, naming the trial, if it reached its goal faster than its bound.
-fn check(trial: &Trial, checked: &mut usize) {
+fn check(trial: &Trial, tally: &mut Tally) {
     if let (Some(t90), Some(b90)) = (trial.time_to_90_s, trial.bound_90_s) {
         assert!(
             t90 >= b90,
@@ -114,13 +134,26 @@ fn check(trial: &Trial, checked: &mut usize) {
             trial.bound_s
         );
     }
-    *checked += 1;
+    let label = || {
+        format!(
+            "{} {} {} seed {}",
+            trial.policy, trial.environment, trial.pose, trial.seed
+        )
+    };
+    match (trial.time_to_90_s, trial.bound_90_s) {
+        (Some(t90), Some(b90)) => tally.count(Some(t90), b90, label),
+        _ => tally.count(
+            trial.completed.then_some(trial.time_s),
+            trial.bound_s,
+            label,
+        ),
+    }
 }
 
 #[test]
 fn no_trial_of_any_case_beats_its_bound() {
     let n = trials();
-    let mut checked = 0usize;
+    let mut tally = Tally::default();
     let search = || {
         let mut c = vec![
             scripted_contender(Limits::default()),
@@ -146,7 +179,7 @@ fn no_trial_of_any_case_beats_its_bound() {
         };
         let report = eval_case1(&with_guards(&search), &opts, &mut |_| {}).unwrap();
         for t in &report.trials {
-            check(t, &mut checked);
+            check(t, &mut tally);
         }
     }
     // Case 1 at the small camera: the scripted planner, the lanes and the small-camera policy.
@@ -173,7 +206,7 @@ fn no_trial_of_any_case_beats_its_bound() {
         .unwrap()
         .trials
     {
-        check(t, &mut checked);
+        check(t, &mut tally);
     }
     // Case 2: the scripted transit and every transit policy.
     let transit = || {
@@ -190,7 +223,7 @@ fn no_trial_of_any_case_beats_its_bound() {
         .unwrap()
         .trials
     {
-        check(t, &mut checked);
+        check(t, &mut tally);
     }
     // Case 3: the scripted planner (exact and greedy global planners) and the learned stack,
     // alone and guarded.
@@ -245,7 +278,12 @@ fn no_trial_of_any_case_beats_its_bound() {
                     r.bound_s
                 );
             }
-            checked += 1;
+            tally.count(r.time_s, r.bound_s, || {
+                format!(
+                    "case 3 {} {} {} seed {} ({global})",
+                    r.planner, r.world, r.pose, r.seed
+                )
+            });
         }
     }
     // The swarm: 1, 2, 4 and 8 vehicles on the Case 3 worlds and the larger maps.
@@ -268,11 +306,22 @@ fn no_trial_of_any_case_beats_its_bound() {
                             s.bound_s
                         );
                     }
-                    checked += 1;
+                    tally.count(s.completed.then_some(s.sim_time_s), s.bound_s, || {
+                        format!(
+                            "swarm {world} x{vehicles} noisy {noisy} seed {}",
+                            cfg.mission.seed
+                        )
+                    });
                 }
             }
         }
     }
-    eprintln!("bound test: {checked} trials and missions flown, none beat its bound");
+    let checked = tally.checked;
+    let (ratio, which) = tally
+        .tightest
+        .unwrap_or((f64::NAN, "none reached its goal".into()));
+    eprintln!(
+        "bound test: {checked} trials and missions flown, none beat its bound; the closest took {ratio:.3}x its bound ({which})"
+    );
     assert!(checked > 100, "{checked}");
 }

@@ -41,7 +41,7 @@ enum Command {
     Render(render::RenderArgs),
     /// Identify the approximate model's response table from the iris model's step responses.
     Identify(identify::IdentifyArgs),
-    /// Run an evaluation case (case1: search, case2: transit) beside the paper's figures.
+    /// Run an evaluation case (case1, case2, case3, global, swarm, or all) on the evaluation seeds, beside the paper's figures.
     Eval(eval::EvalArgs),
     /// Train a policy from its config (policies/configs/*.toml): ONNX, sidecar, learning curve.
     Train(train::TrainArgs),

@@ -12,7 +12,8 @@ use serde::Serialize;
 pub struct MeanCi {
     /// The mean (NaN with no values).
     pub mean: f64,
-    /// Lower end of the 95 % interval (the mean itself for one value).
+    /// Lower end of the 95 % interval (NaN, `null` in JSON, for fewer than two values: one
+    /// value has no interval).
     pub lo: f64,
     /// Upper end.
     pub hi: f64,
@@ -37,8 +38,8 @@ impl MeanCi {
         if n == 1 {
             return Self {
                 mean,
-                lo: mean,
-                hi: mean,
+                lo: f64::NAN,
+                hi: f64::NAN,
                 n,
             };
         }
@@ -52,15 +53,19 @@ impl MeanCi {
         }
     }
 
-    /// Half the interval's width.
+    /// Half the interval's width (NaN for fewer than two values).
     pub fn half_width(&self) -> f64 {
         0.5 * (self.hi - self.lo)
     }
 
-    /// `mean +- half` with `digits` decimals (`-` with no values).
+    /// `mean +- half` with `digits` decimals (`-` with no values, `mean (1 run)` with one: a
+    /// single value has no interval).
     pub fn show(&self, digits: usize) -> String {
         if !self.mean.is_finite() {
             return "-".to_string();
+        }
+        if self.n == 1 {
+            return format!("{:.digits$} (1 run)", self.mean);
         }
         format!("{:.digits$} ± {:.digits$}", self.mean, self.half_width())
     }
@@ -171,5 +176,9 @@ mod tests {
         let r = RateCi::of(5, 10);
         assert!(r.lo > 0.2 && r.hi < 0.8 && (r.lo + r.hi - 1.0).abs() < 1e-9);
         assert!(MeanCi::of([]).mean.is_nan());
+        let one = MeanCi::of([179.1]);
+        assert_eq!(one.mean, 179.1);
+        assert!(one.lo.is_nan() && one.hi.is_nan());
+        assert_eq!(one.show(1), "179.1 (1 run)");
     }
 }
