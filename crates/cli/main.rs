@@ -6,6 +6,7 @@ mod check_map;
 mod eval;
 mod identify;
 mod launch;
+mod map_cmd;
 mod policies;
 mod render;
 mod run;
@@ -35,6 +36,8 @@ struct Cli {
 enum Command {
     /// Check map files: print a summary of each, or every problem found (exit status 1).
     CheckMap(check_map::CheckMapArgs),
+    /// Work with maps: `map generate` writes a random floor plan (offices, houses, halls, warehouses).
+    Map(map_cmd::MapArgs),
     /// Fly one whole search mission in process (simulated time, as fast as the machine allows).
     Run(run::RunArgs),
     /// Draw the map-management view of a map, or of a run from its trace, as PNG.
@@ -78,6 +81,7 @@ fn main() -> std::process::ExitCode {
         .init();
     let result = match &cli.command {
         Command::CheckMap(args) => check_map::run(args),
+        Command::Map(args) => map_cmd::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Train(args) => train::run(args),
         Command::Run(args) => run::run(args),

@@ -192,7 +192,7 @@ fn markdown_names_every_world_beside_the_papers_figure_and_states_the_goal() {
         }
     }
     assert!(
-        md.contains("| scripted | case3-hall | clean | launched | 1 | 1 | 1 of 1 | 50.5 (a) | 252.0 ± 0.0 | 200.0 | 1.26 ± 0.00 | 1.26 | 0/1 (0.0-79.3 %) | 298.8 |"),
+        md.contains("| scripted | case3-hall | clean | launched | 1 | 1 | 1 of 1 | 50.5 (a) | 252.0 (1 run) | 200.0 | 1.26 (1 run) | 1.26 | 0/1 (0.0-79.3 %) | 298.8 |"),
         "{md}"
     );
     assert!(
