@@ -5,8 +5,9 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use scoutflow_eval::{
-    Case1Options, Case2Options, Case3Options, Case3Row, Contender, GlobalOptions, PaperReference,
-    StateOptions, SwarmOptions, eval_case1, eval_case2, eval_case3, eval_global, eval_swarm,
+    Case1Options, Case2Options, Case3Options, Case3Row, Contender, GeneraliseOptions,
+    GlobalOptions, PaperReference, StateOptions, SwarmOptions, eval_case1, eval_case2, eval_case3,
+    eval_generalise, eval_global, eval_swarm,
 };
 use scoutflow_local_planner::LocalPlanner;
 use scoutflow_map::RoomKind;
@@ -119,6 +120,9 @@ pub struct EvalArgs {
     /// radius), to measure what the conservative belief costs.
     #[arg(long)]
     pub optimistic_belief: bool,
+    /// generalise: generated buildings in the held-out set (single rooms: --trials, default 50).
+    #[arg(long)]
+    pub buildings: Option<usize>,
     /// case1, case2: write each policy's figures (with the command, seeds, CPU and engine)
     /// into the `evaluation` of its sidecar in --policies.
     #[arg(long)]
@@ -179,6 +183,9 @@ pub enum Case {
     Global,
     /// Several vehicles sharing one map (SPEC.md "Swarm").
     Swarm,
+    /// Every stack on held-out generated rooms and buildings (`scoutflow map generate`'s
+    /// held-out seeds), 1 and 4 vehicles, clean and noisy.
+    Generalise,
     /// Every report of docs/eval, from nothing (`--out` required): case1 with the guard rows at
     /// the 1 m and the 0.5 m camera, the generalisation rooms, case2, case3, global, swarm;
     /// writes every policy's figures into its sidecar.
@@ -297,7 +304,9 @@ fn case_policies(args: &EvalArgs) -> Vec<scoutflow_policy::Policy> {
     let kind = match args.case {
         Case::Case1 => scoutflow_policy::PolicyKind::Search,
         Case::Case2 => scoutflow_policy::PolicyKind::Transit,
-        Case::Case3 | Case::Global | Case::Swarm | Case::All => return Vec::new(),
+        Case::Case3 | Case::Global | Case::Swarm | Case::Generalise | Case::All => {
+            return Vec::new();
+        }
     };
     if args.scripted_only {
         return Vec::new();
@@ -540,6 +549,54 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                 .map(|d| report.write_pictures(&d.join("swarm"), &args.maps));
             (report.markdown(), serde_json::to_string(&report)?, pics)
         }
+        Case::Generalise => {
+            let defaults = GeneraliseOptions::default();
+            anyhow::ensure!(
+                args.vehicles.iter().all(|&n| (1..=8).contains(&n)),
+                "--vehicles: each size must be 1 to 8 (a generated map has at most 8 starts)"
+            );
+            let vehicles = if args.vehicles == [1, 2, 4, 8] {
+                defaults.vehicles.clone()
+            } else {
+                args.vehicles.clone()
+            };
+            let opts = GeneraliseOptions {
+                rooms: args.trials.unwrap_or(defaults.rooms),
+                buildings: args.buildings.unwrap_or(defaults.buildings),
+                first_seed: args.seed.unwrap_or(defaults.first_seed),
+                vehicles,
+                model: args.model,
+                view_radius_m: args.view_radius,
+                ..defaults
+            };
+            let mut stacks = vec![scripted()];
+            if !args.scripted_only {
+                let learned = learned_stack(args)?;
+                stacks.push(learned_contender(learned.clone(), "learned", false));
+                stacks.push(learned_contender(learned, "learned+guard", true));
+            }
+            let started = std::time::Instant::now();
+            let report = eval_generalise(&opts, &stacks, &mut |r| {
+                if !quiet {
+                    eprintln!(
+                        "  {:<14} {:<8} {} x{}: {}/{} completed, {} collided ({:.0} s)",
+                        r.stack,
+                        r.set,
+                        r.pose,
+                        r.vehicles,
+                        r.completed,
+                        r.missions,
+                        r.collided,
+                        started.elapsed().as_secs_f64()
+                    );
+                }
+            })?;
+            let pics = args
+                .out
+                .as_ref()
+                .map(|d| report.write_pictures(&d.join("generalise-generated")));
+            (report.markdown(), serde_json::to_string(&report)?, pics)
+        }
         Case::All => anyhow::bail!("eval all runs each case in turn (run_all)"),
         Case::Global => {
             use scoutflow_policy::PolicyKind;
@@ -591,6 +648,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
             Case::Case3 => "case3",
             Case::Global => "global",
             Case::Swarm => "swarm",
+            Case::Generalise => "generalise",
             Case::All => "all",
         };
         std::fs::write(dir.join(format!("{name}.md")), &markdown)?;

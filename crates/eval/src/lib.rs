@@ -10,6 +10,7 @@ mod case1;
 mod case2;
 mod case3;
 mod common;
+mod generalise;
 mod global;
 mod paper;
 mod pictures;
@@ -23,6 +24,10 @@ pub use case3::{
     case3_pictures, eval_case3, scripted_contender,
 };
 pub use common::{Contender, EvalError, PlannerFactory, Trial, draw_start};
+pub use generalise::{
+    BUILDING_KINDS, BUILDING_SEED_OFFSET, GenMission, GenRow, GenWorld, GeneraliseOptions,
+    GeneraliseReport, eval_generalise, held_out_worlds,
+};
 pub use global::{
     FOUR_ROOM_GRAPH_NAMES, GLOBAL_MAPS, GlobalDecider, GlobalEvalError, GlobalOptions,
     GlobalReport, GlobalRow, GlobalScore, GlobalWorld, OPTIMAL_TOLERANCE, PolicyDecider,

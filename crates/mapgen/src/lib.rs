@@ -195,6 +195,12 @@ pub fn generate(cfg: &GenConfig) -> Result<MapSpec, GenError> {
         Some(p) => p,
         None => room_plan(&mut rng).unwrap_or_else(|| Plan::one_room(10.0, 10.0)),
     };
+    // Starts first, on the bare plan; every obstacle then keeps clear of them.
+    let n_starts = cfg
+        .starts
+        .unwrap_or_else(|| rng.random_range(1..=MAX_GENERATED_STARTS));
+    let starts = place_starts(&mut rng, &plan, n_starts);
+    plan.keep_clear = starts.iter().map(|s| s.position).collect();
     match cfg.kind {
         Kind::Warehouse => {
             shelves(&mut rng, &mut plan);
@@ -204,10 +210,6 @@ pub fn generate(cfg: &GenConfig) -> Result<MapSpec, GenError> {
         Kind::Room => furnish(&mut rng, &mut plan, 0..5),
         Kind::House | Kind::Office => furnish(&mut rng, &mut plan, 0..3),
     }
-    let n_starts = cfg
-        .starts
-        .unwrap_or_else(|| rng.random_range(1..=MAX_GENERATED_STARTS));
-    let starts = place_starts(&mut rng, &plan, n_starts);
     Ok(plan.into_spec(cfg, starts))
 }
 
@@ -267,7 +269,12 @@ struct Plan {
     rooms: Vec<PRoom>,
     doors: Vec<PDoor>,
     obstacles: Vec<PObstacle>,
+    /// Points every obstacle keeps [`START_CLEAR_M`] from (the starts).
+    keep_clear: Vec<Vec2>,
 }
+
+/// Distance every obstacle keeps from a start, metres.
+const START_CLEAR_M: f64 = 1.0;
 
 /// The wall two rectangles share: (vertical, line, lo, hi).
 fn shared(a: &PRoom, b: &PRoom) -> Option<(bool, f64, f64, f64)> {
@@ -923,6 +930,13 @@ impl Plan {
             if poly_segment_distance(points, a, b) < need {
                 return false;
             }
+        }
+        if self
+            .keep_clear
+            .iter()
+            .any(|&p| point_poly_distance(p, points) < START_CLEAR_M)
+        {
+            return false;
         }
         self.obstacles
             .iter()

@@ -165,6 +165,8 @@ pub struct SwarmSummary {
     pub seen_twice_pct: f64,
     /// True area of the whole map, percent of explorable cells.
     pub area_pct: f64,
+    /// True area of each room at the end (every vehicle's true trajectory), percent.
+    pub room_true_pct: Vec<f64>,
     /// When each room was first declared searched (by any vehicle), simulated seconds.
     pub room_searched_at_s: Vec<Option<f64>>,
     /// Each room's true area (all vehicles' true trajectories) at that declaration, percent.
@@ -565,6 +567,9 @@ pub fn run_swarm_observed(
         duplicate_pct: pct(&search_mask),
         seen_twice_pct: pct(&seen_mask),
         area_pct: 100.0 * truth_explored as f64 / explorable.max(1) as f64,
+        room_true_pct: (0..rooms)
+            .map(|r| 100.0 * sim.truth().area_fraction(r))
+            .collect(),
         room_searched_at_s,
         room_true_at_declared_pct,
         single_bound_s,
