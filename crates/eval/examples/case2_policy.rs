@@ -10,7 +10,7 @@ use std::path::Path;
 use scoutflow_eval::{Case2Options, Contender, eval_case2};
 use scoutflow_local_planner::LocalPlanner;
 use scoutflow_local_planner::scripted::ScriptedSearch;
-use scoutflow_map::{CELL_SIZE_M, RoomKind, load_map};
+use scoutflow_map::{RoomKind, load_map};
 use scoutflow_policy::{OnnxLocalPolicy, Policy, PolicyKind};
 use scoutflow_vehicle::Limits;
 use scoutflow_world::{World, WorldConfig};
@@ -67,8 +67,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut ratios = Vec::new();
     for t in report.trials.iter().filter(|t| t.completed) {
         let path_m = world
-            .transit_path([t.start[0], t.start[1]], to)
-            .map_or(f64::NAN, |p| p.len().saturating_sub(1) as f64 * CELL_SIZE_M);
+            .transit_route([t.start[0], t.start[1]], to)
+            .map_or(f64::NAN, |r| r.length_m);
         ratios.push(t.time_s / (path_m / 0.5));
     }
     let reached: usize = report.rows.iter().map(|r| r.reached).sum();

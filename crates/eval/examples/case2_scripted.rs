@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use scoutflow_eval::{Case2Options, eval_case2, scripted_contender};
-use scoutflow_map::{CELL_SIZE_M, load_map};
+use scoutflow_map::load_map;
 use scoutflow_vehicle::Limits;
 use scoutflow_world::{World, WorldConfig};
 
@@ -36,8 +36,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut worst: Option<(f64, u64)> = None;
     for t in report.trials.iter().filter(|t| t.completed) {
         let path_m = world
-            .transit_path([t.start[0], t.start[1]], to)
-            .map_or(f64::NAN, |p| p.len().saturating_sub(1) as f64 * CELL_SIZE_M);
+            .transit_route([t.start[0], t.start[1]], to)
+            .map_or(f64::NAN, |r| r.length_m);
         let ratio = t.time_s / (path_m / 0.5);
         if worst.is_none_or(|(w, _)| ratio > w) {
             worst = Some((ratio, t.seed));

@@ -166,9 +166,9 @@ fn breakdown(
         let dt = s.t1 - s.t0;
         let bound = match s.mode {
             1 => sweep_bound(s.room),
-            2 => world.transit_path(s.from, s.room).map_or(f64::NAN, |p| {
-                p.len().saturating_sub(1) as f64 * CELL_SIZE_M / v
-            }),
+            2 => world
+                .transit_route(s.from, s.room)
+                .map_or(f64::NAN, |r| r.length_m / v),
             _ => 0.0,
         };
         let mode = ["idle", "search", "transit"]

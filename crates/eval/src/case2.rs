@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use scoutflow_map::{CELL_SIZE_M, load_map};
+use scoutflow_map::load_map;
 use scoutflow_runner::{Goal, MissionConfig, run_mission_with};
 use scoutflow_vehicle::{ModelKind, PoseNoise};
 use scoutflow_world::{World, WorldConfig};
@@ -123,8 +123,8 @@ pub fn eval_case2(
                 let seed = opts.seed + i as u64 + if noisy { 10_000 } else { 0 };
                 let start = draw_start(&map, from, seed, 1.0)?;
                 let path_m = world
-                    .transit_path(start.position(), to)
-                    .map_or(f64::NAN, |p| p.len().saturating_sub(1) as f64 * CELL_SIZE_M);
+                    .transit_route(start.position(), to)
+                    .map_or(f64::NAN, |r| r.length_m);
                 let mut cfg = MissionConfig::new(map.clone());
                 cfg.model = opts.model;
                 cfg.noise = PoseNoise::when(noisy);

@@ -10,6 +10,7 @@ mod case1;
 mod case2;
 mod case3;
 mod common;
+pub mod doors;
 mod global;
 mod paper;
 mod pictures;

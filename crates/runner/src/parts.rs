@@ -16,7 +16,7 @@
 use std::io::Write;
 use std::sync::Arc;
 
-use scoutflow_map::{CELL_SIZE_M, Vec2};
+use scoutflow_map::Vec2;
 use scoutflow_map_manager::{Completed, LocalObservation, MapManager, MapManagerConfig, Task};
 use scoutflow_msg::{BodyVelocity, GlobalObservation, Pose2};
 use scoutflow_simulator::Simulator;
@@ -112,17 +112,17 @@ fn anchors(world: &World) -> Vec<Vec2> {
         .collect()
 }
 
-/// Transit path lengths between rooms, metres: `d[i][j]` is the length of the L1 path the map
-/// manager would lay from room i's anchor to room j (`INFINITY` where none exists).
+/// Transit path lengths between rooms, metres: `d[i][j]` is the length of the transit path the
+/// map manager would lay from room i's anchor to room j (`INFINITY` where none exists).
 pub fn room_distances(world: &World) -> Vec<Vec<f64>> {
     let a = anchors(world);
     let n = a.len();
     (0..n)
         .map(|i| {
             (0..n)
-                .map(|j| match (i == j, world.transit_path(a[i], j)) {
+                .map(|j| match (i == j, world.transit_route(a[i], j)) {
                     (true, _) => 0.0,
-                    (false, Ok(path)) => path.len().saturating_sub(1) as f64 * CELL_SIZE_M,
+                    (false, Ok(route)) => route.length_m,
                     (false, Err(_)) => f64::INFINITY,
                 })
                 .collect()

@@ -14,7 +14,9 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit, TRANSIT_D_SAFE_M};
+use scoutflow_local_planner::scripted::{
+    ScriptedSearch, ScriptedTransit, TRANSIT_D_SAFE_M_BEFORE_ISSUE_18,
+};
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_msg::{BodyVelocity, LocalAction};
 use scoutflow_runner::{Kill, MissionConfig, SwarmConfig, run_swarm, run_swarm_observed};
@@ -91,7 +93,7 @@ fn fly_switched(switch_at_s: Option<f64>) -> scoutflow_runner::SwarmSummary {
             limits,
             Box::new(ScriptedSearch::new(limits)),
             Box::new(Switched {
-                old: ScriptedTransit::with_d_safe(limits, TRANSIT_D_SAFE_M),
+                old: ScriptedTransit::with_d_safe(limits, TRANSIT_D_SAFE_M_BEFORE_ISSUE_18),
                 new: ScriptedTransit::new(limits),
                 switch: switch.clone(),
             }),

@@ -9,7 +9,7 @@
 
 use parry2d_f64::math::{Pose, Vector};
 use parry2d_f64::query::{PointQuery, Ray, RayCast};
-use parry2d_f64::shape::{Ball, ConvexPolygon, Cuboid};
+use parry2d_f64::shape::{Ball, ConvexPolygon, Cuboid, Segment};
 use scoutflow_map::{Map, Vec2};
 
 /// An axis-aligned box, metres.
@@ -113,6 +113,13 @@ impl WallSolid {
             from: [from[0] - half_t * u[0], from[1] - half_t * u[1]],
             to: [to[0] + half_t * u[0], to[1] + half_t * u[1]],
         }
+    }
+}
+
+impl WallSolid {
+    /// Distance from `p` to the wall's rectangle (0 inside).
+    pub fn distance(&self, p: Vec2) -> f64 {
+        self.cuboid.distance_to_point(&self.pose, v(p), true)
     }
 }
 
@@ -252,6 +259,53 @@ impl Solids {
         best
     }
 
+    /// Distance from the segment `a`-`b` to the nearest wall or obstacle surface (parry's
+    /// segment-to-convex distance), or `limit` if none is nearer; 0 where the segment touches or
+    /// crosses a solid. A non-finite end gives 0.
+    pub fn segment_clearance(&self, a: Vec2, b: Vec2, limit: f64) -> f64 {
+        if !(a[0].is_finite() && a[1].is_finite() && b[0].is_finite() && b[1].is_finite()) {
+            return 0.0;
+        }
+        let seg_box = Aabb2 {
+            min: [a[0].min(b[0]), a[1].min(b[1])],
+            max: [a[0].max(b[0]), a[1].max(b[1])],
+        };
+        let segment = Segment::new(v(a), v(b));
+        let identity = Pose::IDENTITY;
+        let mut best = limit;
+        for w in &self.walls {
+            if box_gap_2(&w.aabb, &seg_box) < best * best {
+                let d = parry2d_f64::query::distance(&identity, &segment, &w.pose, &w.cuboid)
+                    .map_or(0.0, |d| d.distance);
+                best = best.min(d);
+            }
+        }
+        for o in &self.obstacles {
+            if box_gap_2(&o.aabb, &seg_box) < best * best {
+                let d = match &o.polygon {
+                    Some(poly) => {
+                        parry2d_f64::query::distance(&identity, &segment, &identity, poly)
+                            .map_or(0.0, |d| d.distance)
+                    }
+                    None => o
+                        .vertices
+                        .iter()
+                        .map(|q| point_segment_m(*q, a, b))
+                        .fold(f64::INFINITY, f64::min),
+                };
+                // A segment wholly inside a polygon is 0 away from it (parry measures surfaces
+                // of solids, so this only guards a degenerate polygon).
+                let d = if o.contains(a) || o.contains(b) {
+                    0.0
+                } else {
+                    d
+                };
+                best = best.min(d);
+            }
+        }
+        best
+    }
+
     /// Casts `dirs.len()` unit rays from `origin`, writing the clipped distances to `out`.
     pub fn cast_rays(
         &self,
@@ -319,6 +373,25 @@ impl Solids {
             .filter(|w| w.aabb.overlaps(&seg))
             .any(|w| segments_intersect(a, b, w.from, w.to))
     }
+}
+
+/// Squared gap between two boxes (0 where they overlap).
+fn box_gap_2(p: &Aabb2, q: &Aabb2) -> f64 {
+    let dx = (p.min[0] - q.max[0]).max(0.0).max(q.min[0] - p.max[0]);
+    let dy = (p.min[1] - q.max[1]).max(0.0).max(q.min[1] - p.max[1]);
+    dx * dx + dy * dy
+}
+
+/// Distance from `p` to the segment `a`-`b`, metres.
+pub(crate) fn point_segment_m(p: Vec2, a: Vec2, b: Vec2) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - (a[0] + t * dx)).hypot(p[1] - (a[1] + t * dy))
 }
 
 fn orient(a: Vec2, b: Vec2, c: Vec2) -> f64 {

@@ -33,7 +33,12 @@ use cells::RoomCells;
 use exploration::RoomExploration;
 use geometry::Solids;
 use sectors::CellPoint;
-use transit::Grid;
+use std::sync::{Arc, OnceLock};
+use transit::Planner;
+pub use transit::{
+    GATE_LEAD_M, GATE_MAX_WIDTH_M, NEARNESS_COST, NODE_SPACING_M, PREFERRED_CLEARANCE_M,
+    TransitRoute, path_length_m,
+};
 
 /// Tunable quantities of the world model (SPEC.md defaults in [`WorldConfig::default`]).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -98,7 +103,8 @@ pub struct World {
     config: WorldConfig,
     solids: Solids,
     rooms: Vec<RoomCells>,
-    grid: Grid,
+    /// The transit planner, built on the first transit asked for.
+    planner: OnceLock<Arc<Planner>>,
     /// Body-frame unit directions of the 36 standard hazard rays.
     dirs_36: [Vec2; HAZARD_RAYS],
 }
@@ -115,12 +121,6 @@ impl World {
             .iter()
             .map(|r| RoomCells::new(r, &solids))
             .collect();
-        let grid = Grid::new(
-            &map,
-            &solids,
-            config.body_radius_m + config.transit_margin_m,
-            config.view_radius_m,
-        );
         let mut dirs_36 = [[0.0; 2]; HAZARD_RAYS];
         for (k, d) in dirs_36.iter_mut().enumerate() {
             let (s, c) = (k as f64 * std::f64::consts::TAU / HAZARD_RAYS as f64).sin_cos();
@@ -131,7 +131,7 @@ impl World {
             config,
             solids,
             rooms,
-            grid,
+            planner: OnceLock::new(),
             dirs_36,
         }
     }
@@ -257,25 +257,44 @@ impl World {
         self.solids.wall_between(a, b, 0..self.solids.walls.len())
     }
 
-    /// The L1 transit path of SPEC.md: cell centres of a 4-connected shortest path over the
-    /// free cells of the whole map (clearance at least body radius plus margin), from the cell
-    /// holding `from` to a cell inside room `to_room`, at least the clearance away from its
-    /// boundary where possible. Among shortest paths, the one with the fewest turns.
-    ///
-    /// The grid covers the map's bounds in 0.5 m cells aligned with the room grid; a cell is free
-    /// when its centre lies in a room with `clearance_m >= body_radius_m + transit_margin_m`.
-    /// The path starts at the cell holding `from` or, if that one is not free, at the nearest
-    /// free cell within 1 m (else [`TransitError::StartNotFree`]); it ends at the first cell
-    /// reached among the free cells of the target room whose centre lies at least the clearance
-    /// inside the room's rectangle (any free cell of the room if none does). Both ends are
-    /// included. Deterministic: equal (length, turns) ties go to the lower cell index.
-    pub fn transit_path(&self, from: Vec2, to_room: usize) -> Result<Vec<Vec2>, TransitError> {
-        self.grid.path(&self.map, from, to_room)
+    fn planner(&self) -> &Planner {
+        self.planner.get_or_init(|| {
+            Arc::new(Planner::new(
+                &self.map,
+                &self.solids,
+                self.config.body_radius_m + self.config.transit_margin_m,
+                self.config.view_radius_m,
+            ))
+        })
     }
 
-    /// [`World::transit_path`] around stalled vehicles: cells within `radius_m` of a point of
-    /// `blocked` are not free. The start cell is still the one holding `from` (or the nearest
-    /// free one).
+    /// The transit path of SPEC.md, planned with the vehicle's real clearance (issue 18): the
+    /// transit cells (points at most 0.5 m apart, every corner included) along a smoothed path
+    /// from `from` to room `to_room` that keeps at least `body_radius_m + transit_margin_m` from
+    /// every wall and obstacle. See [`World::transit_route`].
+    pub fn transit_path(&self, from: Vec2, to_room: usize) -> Result<Vec<Vec2>, TransitError> {
+        self.transit_route(from, to_room).map(|r| r.cells)
+    }
+
+    /// The transit route from `from` to room `to_room` (module `transit`): a shortest path over
+    /// a 0.05 m lattice of the nodes that keep the clearance (`body_radius_m +
+    /// transit_margin_m`), whose steps cost more the nearer they come to a hazard (up to
+    /// [`PREFERRED_CLEARANCE_M`]), straight through each door of at most [`GATE_MAX_WIDTH_M`]
+    /// along its normal for up to [`GATE_LEAD_M`] each side, pulled taut where the straight
+    /// segment (checked against every wall and obstacle with parry2d distances) keeps the
+    /// clearance the lattice path had; then the transit cells along it.
+    ///
+    /// The path starts at the free node nearest `from` (within 1 m, no wall between; else
+    /// [`TransitError::StartNotFree`]) and ends at the nearest node of the target room that lies
+    /// the view radius plus 0.6 m from each of the room's doors and the clearance inside its
+    /// rectangle (else the clearance inside it, else anywhere in it). Deterministic.
+    pub fn transit_route(&self, from: Vec2, to_room: usize) -> Result<TransitRoute, TransitError> {
+        self.planner()
+            .route(&self.map, &self.solids, from, to_room, &[], 0.0)
+    }
+
+    /// [`World::transit_path`] around stalled vehicles: lattice nodes within `radius_m` of a
+    /// point of `blocked` are not free.
     pub fn transit_path_avoiding(
         &self,
         from: Vec2,
@@ -283,8 +302,15 @@ impl World {
         blocked: &[Vec2],
         radius_m: f64,
     ) -> Result<Vec<Vec2>, TransitError> {
-        self.grid
-            .path_avoiding(&self.map, from, to_room, blocked, radius_m)
+        self.planner()
+            .route(&self.map, &self.solids, from, to_room, blocked, radius_m)
+            .map(|r| r.cells)
+    }
+
+    /// Distance from the segment `a`-`b` to the nearest wall or obstacle surface (parry2d), or
+    /// `limit_m` if none is nearer; 0 where it touches one.
+    pub fn segment_clearance_m(&self, a: Vec2, b: Vec2, limit_m: f64) -> f64 {
+        self.solids.segment_clearance(a, b, limit_m)
     }
 }
 

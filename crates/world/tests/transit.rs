@@ -7,34 +7,15 @@ use scoutflow_msg::{BodyVelocity, Pose2};
 use scoutflow_world::{TransitCells, TransitError, World, WorldConfig, transit_observation};
 use std::f64::consts::{FRAC_PI_2, SQRT_2};
 
-fn turns(path: &[[f64; 2]]) -> usize {
-    let dirs: Vec<[i64; 2]> = path
-        .windows(2)
-        .map(|w| {
-            [
-                ((w[1][0] - w[0][0]) * 2.0).round() as i64,
-                ((w[1][1] - w[0][1]) * 2.0).round() as i64,
-            ]
-        })
-        .collect();
-    dirs.windows(2).filter(|d| d[0] != d[1]).count()
-}
-
-fn assert_four_connected(w: &World, path: &[[f64; 2]]) {
+/// Every segment of a path keeps `need` from every wall and obstacle (parry2d distances; the
+/// lattice path may dip a hair between two nodes), and cells lie at most 0.5 m apart.
+fn assert_clear(w: &World, path: &[[f64; 2]], need: f64) {
     for s in path.windows(2) {
-        let step = (s[1][0] - s[0][0]).abs() + (s[1][1] - s[0][1]).abs();
-        assert!((step - 0.5).abs() < 1e-9, "not a 4-connected step: {s:?}");
+        let c = w.segment_clearance_m(s[0], s[1], 2.0);
+        assert!(c >= need - 0.015, "{s:?} is {c:.3} m from a hazard");
+        let step = (s[1][0] - s[0][0]).hypot(s[1][1] - s[0][1]);
+        assert!(step <= 0.5 + 1e-9, "cells {step} m apart: {s:?}");
     }
-    for p in path {
-        assert!(
-            w.clearance_m(*p) >= 0.5 - 1e-9,
-            "{p:?} too close to a hazard"
-        );
-    }
-}
-
-fn l1_length(path: &[[f64; 2]]) -> f64 {
-    0.5 * (path.len() as f64 - 1.0)
 }
 
 /// Three open 10 m rooms in an L: A (x 0..10, y 0..10), B (x 10..20, y 0..10), C (x 10..20,
@@ -57,41 +38,71 @@ fn l_shape() -> World {
 }
 
 #[test]
-fn path_length_is_the_manhattan_distance_in_open_rooms() {
+fn paths_are_smoothed_in_open_rooms_and_round_the_corner_with_room_to_spare() {
     let w = l_shape();
-    let path = w.transit_path([1.1, 1.4], 2).expect("a path");
-    assert_eq!(path[0], [1.25, 1.25]);
-    let end = *path.last().expect("non-empty");
-    assert_eq!(end, [10.75, 10.75], "the nearest cell 0.5 m inside C");
-    assert_four_connected(&w, &path);
-    let manhattan = (end[0] - 1.25) + (end[1] - 1.25);
-    assert!((l1_length(&path) - manhattan).abs() < 1e-9);
-    assert!((manhattan - 19.0).abs() < 1e-9);
-    // The one 1-turn path: along y = 1.25 to x = 10.75, then up.
-    assert_eq!(turns(&path), 1);
-    assert_eq!(path[19], [10.75, 1.25]);
-    assert_eq!(w.transit_path([1.1, 1.4], 2), Ok(path));
+    let r = w.transit_route([1.1, 1.4], 2).expect("a path");
+    let end = *r.polyline.last().expect("non-empty");
+    assert!((r.polyline[0][0] - 1.1).abs() < 0.05 && (r.polyline[0][1] - 1.4).abs() < 0.05);
+    assert_eq!(w.map().room_at(end), Some(2), "{end:?}");
+    assert!(end[0] >= 10.4 - 1e-9 && end[1] >= 10.4 - 1e-9, "{end:?}");
+    // Any-angle: far shorter than the 19 m L1 path, a little longer than the straight line to
+    // the nearest deep point of C (12.9 m), because it keeps off the L's inner corner.
+    assert!(r.length_m > 12.9 && r.length_m < 14.5, "{} m", r.length_m);
+    assert!(r.polyline.len() <= 6, "{:?}", r.polyline);
+    // Round the inner corner at (10, 10) with more than the hard clearance where the rooms
+    // leave room for it.
+    assert!(r.min_clearance_m >= 0.6, "{}", r.min_clearance_m);
+    assert_clear(&w, &r.cells, 0.4);
+    assert!((crate_path_length(&r.cells) - r.length_m).abs() < 1e-9);
+    // Deterministic.
+    assert_eq!(w.transit_route([1.1, 1.4], 2), Ok(r));
+}
+
+fn crate_path_length(p: &[[f64; 2]]) -> f64 {
+    scoutflow_world::path_length_m(p)
 }
 
 #[test]
-fn path_goes_through_the_door_with_fewest_turns() {
+fn path_goes_through_the_middle_of_a_gap() {
     let w = two_rooms(Some((4.0, 6.0)));
     let path = w.transit_path([1.25, 1.25], 1).expect("a path");
-    assert_four_connected(&w, &path);
+    assert_clear(&w, &path, 0.4);
     let crossing = path
         .windows(2)
-        .find(|s| s[0][0] < 10.0 && s[1][0] > 10.0)
+        .find(|s| s[0][0] <= 10.0 && s[1][0] > 10.0)
         .expect("crosses x = 10");
-    assert!(
-        crossing[0][1] == 4.75 || crossing[0][1] == 5.25,
-        "{crossing:?}"
-    );
-    let end = *path.last().expect("non-empty");
-    assert_eq!(end, [10.75, 4.75]);
-    // 13 m (26 steps); up first then straight through the door: one turn, not two.
-    assert_eq!(path.len(), 27);
-    assert_eq!(turns(&path), 1);
-    assert_eq!(path[7], [1.25, 4.75]);
+    let y = crossing[0][1]
+        + (crossing[1][1] - crossing[0][1]) * (10.0 - crossing[0][0])
+            / (crossing[1][0] - crossing[0][0]);
+    assert!((y - 5.0).abs() < 0.25, "crosses at y = {y}: {crossing:?}");
+    assert_eq!(w.map().room_at(*path.last().unwrap()), Some(1));
+}
+
+/// Issue 18: a 1.2 m gap (1.1 m between the wall ends) held no free 0.5 m cell centre for a
+/// 0.4 m clearance; the 0.05 m lattice passes it, and a 1.0 m one, through their middles.
+#[test]
+fn narrow_gaps_are_passed_through_their_middle() {
+    for (lo, hi) in [(4.4, 5.6), (4.5, 5.5), (4.27, 5.27)] {
+        let w = two_rooms(Some((lo, hi)));
+        let r = w.transit_route([2.0, 8.0], 1).expect("a path");
+        assert_clear(&w, &r.cells, 0.4);
+        let mid = 0.5 * (lo + hi);
+        let crossing = r
+            .polyline
+            .windows(2)
+            .find(|s| s[0][0] <= 10.0 && s[1][0] > 10.0)
+            .expect("crosses x = 10");
+        let y = crossing[0][1]
+            + (crossing[1][1] - crossing[0][1]) * (10.0 - crossing[0][0])
+                / (crossing[1][0] - crossing[0][0]);
+        assert!((y - mid).abs() < 0.03, "gap {lo}..{hi}: crosses at y = {y}");
+    }
+    // A 0.8 m gap, 0.7 m between the walls' ends, leaves 0.35 m either side of its middle.
+    let w = two_rooms(Some((4.6, 5.4)));
+    assert!(matches!(
+        w.transit_path([2.0, 8.0], 1),
+        Err(TransitError::Unreachable { room: 1, .. })
+    ));
 }
 
 #[test]
@@ -110,12 +121,21 @@ fn path_errors() {
         Err(TransitError::StartNotFree(..))
     ));
     assert!(matches!(
+        w.transit_path([f64::INFINITY, 1.0], 1),
+        Err(TransitError::StartNotFree(..))
+    ));
+    assert!(matches!(
         w.transit_path([1.25, 1.25], 1),
         Err(TransitError::Unreachable { room: 1, .. })
     ));
-    // A start too close to a wall snaps to the nearest free cell within 1 m.
+    // A start too close to a wall snaps to the nearest free node within 1 m (0.4 m from the
+    // wall's surface at x = 0.05), which here already lies deep enough in the room.
     let path = w.transit_path([0.2, 5.1], 0).expect("snapped start");
-    assert_eq!(path, vec![[0.75, 5.25]]);
+    assert_eq!(path.len(), 1);
+    assert!(
+        (path[0][0] - 0.45).abs() < 1e-9 && (path[0][1] - 5.1).abs() < 1e-9,
+        "{path:?}"
+    );
 }
 
 #[test]

@@ -35,6 +35,9 @@ pub struct AvoidanceParams {
     pub brake_mps2: f64,
     /// Repulsion gain inside `d_safe_m`, (m/s) per metre.
     pub repulsion_gain: f64,
+    /// Time before the braking takes hold, seconds: the braking curve keeps the distance flown
+    /// meanwhile too (0: the search's curve, `sqrt(2 a (h - d_safe))`).
+    pub reaction_s: f64,
 }
 
 impl Default for AvoidanceParams {
@@ -43,6 +46,7 @@ impl Default for AvoidanceParams {
             d_safe_m: 0.6,
             brake_mps2: 0.35,
             repulsion_gain: 1.5,
+            reaction_s: 0.0,
         }
     }
 }
@@ -57,12 +61,20 @@ fn ray_dir(i: usize) -> [f64; 2] {
 /// two surfaces), so the cuts are repeated until none is needed or the passes run out.
 const AVOID_PASSES: usize = 4;
 
-/// The fastest approach, m/s, allowed toward a surface `h_m` away along one ray: the speed from
-/// which the vehicle can still brake before it comes within `d_safe_m`; inside `d_safe_m` a
+/// The fastest approach, m/s, allowed toward a surface `h_m` away along one ray: the speed `v`
+/// from which the vehicle, reacting after `reaction_s` and then braking at `brake_mps2`, still
+/// stops before it comes within `d_safe_m` (`v reaction_s + v^2 / (2 brake_mps2) = h_m -
+/// d_safe_m`; with no reaction time, `sqrt(2 brake_mps2 (h_m - d_safe_m))`); inside `d_safe_m` a
 /// negative speed (repulsion).
 fn allowed_closing(h_m: f64, p: &AvoidanceParams) -> f64 {
     if h_m > p.d_safe_m {
-        (2.0 * p.brake_mps2 * (h_m - p.d_safe_m)).sqrt()
+        let a = p.brake_mps2;
+        let t = p.reaction_s.max(0.0);
+        if t > 0.0 {
+            -a * t + (a * a * t * t + 2.0 * a * (h_m - p.d_safe_m)).sqrt()
+        } else {
+            (2.0 * a * (h_m - p.d_safe_m)).sqrt()
+        }
     } else {
         -p.repulsion_gain * (p.d_safe_m - h_m)
     }
@@ -142,6 +154,122 @@ pub fn brake_on_motion(
         }
     }
     v
+}
+
+/// A filter of the hazard rays against pose noise.
+///
+/// Under pose noise every scan is cast from an estimate off by about 0.1 m (SPEC.md), so all its
+/// rays move together by up to 0.2 m from one sample to the next, though nothing moved. The raw
+/// avoidance answers each sample in full: in a 0.9 m wide corridor or door its repulsion and
+/// braking cuts kick the setpoint sideways by up to 0.5 m/s per sample, and the lagging vehicle
+/// swings from wall to wall until it touches one. This filter predicts each ray from the
+/// previous estimate and the measured motion, then moves the prediction part of the way
+/// ([`HazardFilter::GAIN`]) toward the new measurement.
+///
+/// The prediction takes the surfaces as still: the previous hits of the ray's two neighbours,
+/// where they lie on one straight surface with its own hit (a wall, a side of a box), give that
+/// surface's line, and the ray from the body's new place (moved by the measured velocity, turned
+/// by the measured yaw rate) is cut with it; elsewhere (a corner, a jamb's end, nothing hit)
+/// the ray is shortened by the closing speed along it. A measurement much nearer than the
+/// prediction (a surface that came into view, another vehicle) is taken at once.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct HazardFilter {
+    h_m: Vec<f64>,
+}
+
+impl HazardFilter {
+    /// Weight of a new measurement.
+    pub const GAIN: f64 = 0.5;
+    /// A measurement this much nearer than the prediction replaces it, metres.
+    pub const DROP_M: f64 = 0.3;
+
+    /// No estimate yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The estimate of each ray, metres (empty before the first scan).
+    pub fn estimate_m(&self) -> &[f64] {
+        &self.h_m
+    }
+
+    /// The ray `i` of the previous estimate predicted from a body moved by `d` (metres, the
+    /// previous body frame) and turned by `turn_rad`.
+    fn predict(&self, i: usize, d: [f64; 2], turn_rad: f64, clip: f64) -> f64 {
+        let n = self.h_m.len();
+        let hit = |k: usize| {
+            let h = self.h_m[k % n];
+            let a = (k % n) as f64 * std::f64::consts::TAU / n as f64;
+            (h.is_finite() && h > 0.0 && h < clip - 1e-3).then(|| [h * a.cos(), h * a.sin()])
+        };
+        let a = (i as f64) * std::f64::consts::TAU / n as f64 + turn_rad;
+        let w = [a.cos(), a.sin()];
+        if let (Some(p0), Some(p1), Some(p2)) = (hit(i + n - 1), hit(i), hit(i + 1)) {
+            let e = [p2[0] - p0[0], p2[1] - p0[1]];
+            let len = norm(e);
+            let off = ((p1[0] - p0[0]) * e[1] - (p1[1] - p0[1]) * e[0]).abs() / len.max(1e-12);
+            // One straight surface: the middle hit lies on the line of the outer two (within
+            // 1 cm), and the outer two are near (no jump from a jamb to a far wall).
+            if len > 1e-6 && off < 0.01 && len < 0.5 * (norm(p0) + norm(p2)) {
+                let cross = |u: [f64; 2], v: [f64; 2]| u[0] * v[1] - u[1] * v[0];
+                let denom = cross(e, w);
+                if denom.abs() > 1e-9 {
+                    let t = cross(e, [p0[0] - d[0], p0[1] - d[1]]) / denom;
+                    if t.is_finite() && t > 0.0 {
+                        return t.min(clip);
+                    }
+                }
+            }
+        }
+        let u = ray_dir(i);
+        let closing = (d[0] * u[0] + d[1] * u[1]) / STEP_S;
+        let h = self.h_m[i] - closing * STEP_S;
+        if h.is_finite() {
+            h.clamp(0.0, clip)
+        } else {
+            clip
+        }
+    }
+
+    /// One 10 Hz step: the filtered rays for this scan, given the measured body velocity (m/s)
+    /// and yaw rate (rad/s). Before the first scan, or with non-finite motion, the scan is
+    /// taken as measured.
+    pub fn update(&mut self, hazards: &[f32], vel: [f64; 2], yaw_rate_radps: f64) -> Vec<f32> {
+        let n = hazards.len();
+        let clip = hazards
+            .iter()
+            .copied()
+            .filter(|h| h.is_finite())
+            .fold(0.0f32, f32::max) as f64;
+        let ok = |x: f64| x.is_finite();
+        if self.h_m.len() != n || n < 3 || !(ok(vel[0]) && ok(vel[1]) && ok(yaw_rate_radps)) {
+            self.h_m = hazards.iter().map(|h| f64::from(*h)).collect();
+            return hazards.to_vec();
+        }
+        let d = [vel[0] * STEP_S, vel[1] * STEP_S];
+        let turn = yaw_rate_radps * STEP_S;
+        let next: Vec<f64> = hazards
+            .iter()
+            .enumerate()
+            .map(|(i, raw)| {
+                let raw = f64::from(*raw);
+                if !raw.is_finite() {
+                    return raw;
+                }
+                let pred = self.predict(i, d, turn, clip);
+                let h = pred + Self::GAIN * (raw - pred);
+                if raw < h - Self::DROP_M { raw } else { h }
+            })
+            .collect();
+        let out = next.iter().map(|h| *h as f32).collect();
+        self.h_m = next;
+        out
+    }
+
+    /// Forgets the estimate.
+    pub fn reset(&mut self) {
+        self.h_m.clear();
+    }
 }
 
 /// The fastest velocity in direction `angle_rad` (body frame) within the per-axis limit.
@@ -530,14 +658,24 @@ pub struct ScriptedTransit {
     /// Gain of [`brake_on_motion`] (0: off, the expert of the shipped transit policy).
     brake_gain: f64,
     yaw: AxisYawHold,
+    /// The hazard filter ([`HazardFilter`]; `None`: raw rays, the expert of the shipped
+    /// transit policy).
+    filter: Option<HazardFilter>,
 }
 
 impl ScriptedTransit {
     /// The planner with default tuning.
     pub fn new(limits: Limits) -> Self {
         Self {
+            limits,
+            avoidance: AvoidanceParams {
+                d_safe_m: TRANSIT_D_SAFE_M,
+                reaction_s: TRANSIT_REACTION_S,
+                ..AvoidanceParams::default()
+            },
             brake_gain: TRANSIT_BRAKE_GAIN,
-            ..Self::with_d_safe(limits, TRANSIT_D_SAFE_M)
+            yaw: AxisYawHold::new(),
+            filter: Some(HazardFilter::new()),
         }
     }
 
@@ -555,6 +693,7 @@ impl ScriptedTransit {
             avoidance,
             brake_gain: 0.0,
             yaw: AxisYawHold::new(),
+            filter: None,
         }
     }
 }
@@ -564,11 +703,26 @@ impl ScriptedTransit {
 /// is set below the curve by this many times the excess.
 pub const TRANSIT_BRAKE_GAIN: f64 = 1.0;
 
-/// Distance from the vehicle centre to a surface that transit keeps, metres: transit paths keep
-/// only body radius plus margin from hazards, so closer than search's 0.6, but 0.55 rather than
-/// 0.5: at 0.5, noisy-pose transits through 1.5 m doors touched a jamb in 4 of 700 swarm runs
-/// (docs/eval/swarm.md); at 0.55 none did.
-pub const TRANSIT_D_SAFE_M: f64 = 0.55;
+/// Distance from the vehicle centre to a surface that transit keeps, metres (issue 18).
+///
+/// It was 0.55 (0.5 let noisy-pose transits touch a 1.5 m door's jamb in 4 of 700 swarm runs),
+/// more than the 0.45 m from a jamb that a 1.0 m door leaves (0.9 m between the wall ends):
+/// there both jambs repelled at once, the cuts along the rays to the jambs' corners left no
+/// forward speed, and the transit stalled before the door (every 1.0 and 1.1 m door in
+/// `crates/eval/tests/doors.rs`, clean pose). Now 0.42, just inside that, with the margin for
+/// lag and pose noise moved where it belongs: into the braking curve's reaction time
+/// ([`TRANSIT_REACTION_S`]: the faster the vehicle closes on a surface, the farther off it
+/// starts braking) and into the [`HazardFilter`] against the noise.
+pub const TRANSIT_D_SAFE_M: f64 = 0.42;
+
+/// Reaction time of the transit's braking curve, seconds: the iris model's velocity loop and
+/// the 10 Hz step take about this long before a new setpoint slows the vehicle. At 0.5 m/s the
+/// curve starts braking 0.2 m earlier than one without it.
+pub const TRANSIT_REACTION_S: f64 = 0.4;
+
+/// The transit's distance from hazards before issue 18, metres (the expert of a policy trained
+/// before then, and the old transit of `crates/runner/tests/swarm_door_jamb.rs`).
+pub const TRANSIT_D_SAFE_M_BEFORE_ISSUE_18: f64 = 0.55;
 
 /// Above this speed the setpoint has a direction that "behind" is judged against, m/s.
 const MOVING_MPS: f64 = 0.1;
@@ -598,14 +752,22 @@ impl LocalPolicy for ScriptedTransit {
     }
 
     fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
-        let hazards = &obs[..HAZARD_RAYS.min(obs.len())];
+        let raw_hazards = &obs[..HAZARD_RAYS.min(obs.len())];
+        let filtered = self.filter.as_mut().map(|f| {
+            f.update(
+                raw_hazards,
+                measured_velocity(obs, BEARING + 1),
+                measured_yaw_rate(obs),
+            )
+        });
+        let hazards = filtered.as_deref().unwrap_or(raw_hazards);
         let bearing = obs.get(BEARING).copied().unwrap_or(0.0);
         let bearing = if bearing.is_finite() {
             f64::from(bearing)
         } else {
             0.0
         };
-        self.yaw.update(hazards, measured_yaw_rate(obs));
+        self.yaw.update(raw_hazards, measured_yaw_rate(obs));
         let yaw_rate = self
             .yaw
             .yaw_rate(setpoint.yaw_rate_radps, self.limits.max_yaw_rate_radps);
@@ -633,6 +795,9 @@ impl LocalPolicy for ScriptedTransit {
 
     fn reset(&mut self) {
         self.yaw.reset();
+        if let Some(f) = self.filter.as_mut() {
+            f.reset();
+        }
     }
 }
 

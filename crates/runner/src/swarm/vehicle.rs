@@ -9,7 +9,7 @@ use scoutflow_global_planner::{ClaimBoard, ClaimError, GlobalPlanner, NO_ROOM, a
 use scoutflow_local_planner::LocalPlanner;
 use scoutflow_local_planner::separation::{Neighbour, SeparationConfig, separate};
 use scoutflow_low_level_control::{LowLevelConfig, LowLevelControl};
-use scoutflow_map::{CELL_SIZE_M, Vec2};
+use scoutflow_map::Vec2;
 use scoutflow_map_manager::{Completed, MapManager, MergeError, Task};
 use scoutflow_msg::{BodyVelocity, MapDelta, Pose2, RoomClaim};
 use scoutflow_simulator::Measurement;
@@ -486,7 +486,7 @@ fn eta_m(world: &World, p: Vec2, r: usize) -> f64 {
     if world.map().room_at(p) == Some(r) {
         return 0.0;
     }
-    world.transit_path(p, r).map_or(f64::INFINITY, |path| {
-        path.len().saturating_sub(1) as f64 * CELL_SIZE_M
-    })
+    world
+        .transit_route(p, r)
+        .map_or(f64::INFINITY, |route| route.length_m)
 }
