@@ -123,6 +123,36 @@ pub struct EvalArgs {
     /// into the `evaluation` of its sidecar in --policies.
     #[arg(long)]
     pub write_sidecars: bool,
+    /// Fly even when a room of a case's map cannot be reached from one of its starts
+    /// (`scoutflow check-map`); the reasons are printed as warnings.
+    #[arg(long)]
+    pub allow_unreachable: bool,
+}
+
+/// The map files a case flies (the reachability check before flight).
+fn case_maps(args: &EvalArgs) -> Vec<PathBuf> {
+    let names: Vec<String> = match args.case {
+        Case::Case1 => vec!["case1-empty".into(), "case1-one-obstacle".into()],
+        Case::Case2 => vec!["case2-transit".into()],
+        Case::Case3 => scoutflow_eval::CASE3_WORLDS
+            .iter()
+            .map(|w| w.to_string())
+            .collect(),
+        Case::Global => scoutflow_eval::GLOBAL_MAPS
+            .iter()
+            .map(|w| w.to_string())
+            .collect(),
+        Case::Swarm if !args.worlds.is_empty() => args.worlds.clone(),
+        Case::Swarm => scoutflow_eval::SWARM_WORLDS
+            .iter()
+            .map(|w| w.to_string())
+            .collect(),
+        Case::All => Vec::new(),
+    };
+    names
+        .iter()
+        .map(|n| args.maps.join(format!("{n}.yaml")))
+        .collect()
 }
 
 /// The learned stack of case 3: search policy files and the transit policy file.
@@ -327,6 +357,18 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         return run_all(args);
     }
     anyhow::ensure!(args.trials != Some(0), "--trials must be at least 1");
+    for file in case_maps(args) {
+        // A missing map is the case's own error to report.
+        if let Ok(map) = scoutflow_map::load_map(&file) {
+            crate::check_map::preflight_or_warn(
+                &map,
+                &file,
+                &scoutflow_world::WorldConfig::default(),
+                None,
+                args.allow_unreachable,
+            )?;
+        }
+    }
     if let Some(seed) = args.seed
         && !scoutflow_runner::seeds::is_evaluation_seed(seed)
         && !args.json
@@ -637,6 +679,7 @@ fn launched_row(args: &EvalArgs, world: &str, seed: u64, pose: &str) -> anyhow::
         trace: None,
         health_every: None,
         relay_output: false,
+        allow_unreachable: args.allow_unreachable,
     };
     let shutdown = Shutdown::on_signals().context("installing the signal handlers")?;
     let report = launch(&opts, &shutdown)?;

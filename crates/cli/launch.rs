@@ -91,6 +91,11 @@ pub struct LaunchArgs {
     /// Print the launch report (summary, nodes, memory) as one JSON object at the end.
     #[arg(long)]
     pub json: bool,
+    /// Launch even when a room cannot be reached from the graph's start (`scoutflow
+    /// check-map`: a door narrower than the body diameter plus 2 x 0.2 m, or no path with the
+    /// clearance); the reasons are printed as warnings.
+    #[arg(long)]
+    pub allow_unreachable: bool,
 }
 
 /// Runs `launch`.
@@ -104,6 +109,7 @@ pub fn run_launch(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         trace: args.trace.clone(),
         health_every: (args.health_every > 0.0).then(|| Duration::from_secs_f64(args.health_every)),
         relay_output: !args.quiet,
+        allow_unreachable: args.allow_unreachable,
     };
     let report = launch(&opts, &shutdown)?;
     let mem: Vec<String> = report

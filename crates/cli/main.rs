@@ -34,6 +34,31 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Check map files: print a summary of each, or every problem found (exit status 1).
+    ///
+    /// For a good map it prints the rooms (kind, size, explorable 0.5 m cells), the room graph
+    /// and the start poses. For a bad one it prints every problem, each naming the file, the
+    /// element and the reason (maps/README.md, "Errors").
+    ///
+    /// It also works out whether a vehicle of --body-radius reaches every room from every start
+    /// (SPEC.md, "Coverage, completion and doors"). A door narrower than the body diameter plus
+    /// twice --margin (1.0 m at the defaults: SPEC.md promises that such a door is flown) is
+    /// taken as closed; on what is left, the transit planner of the flight must find a way
+    /// into each room that keeps the body radius plus the transit margin (0.1 m) from every
+    /// wall and obstacle. A room it cannot reach is named with the door that stops it:
+    ///
+    ///   maps/x.yaml: door "d3": 0.90 m wide; a vehicle of radius 0.30 m needs 1.00 m, so
+    ///   room "r4" cannot be reached from start 0
+    ///
+    /// and the map is refused (exit status 1), unless --allow-unreachable is given: then the
+    /// same words are printed as a warning and the map passes. `scoutflow run`, `launch`,
+    /// `swarm` and `eval` make the same check before they fly (for the starts they fly; each
+    /// takes --allow-unreachable too).
+    ///
+    /// Examples:
+    ///   scoutflow check-map maps/*.yaml
+    ///   scoutflow check-map my-building.yaml --body-radius 0.25
+    ///   scoutflow check-map my-building.yaml --allow-unreachable
+    #[command(verbatim_doc_comment)]
     CheckMap(check_map::CheckMapArgs),
     /// Fly one whole search mission in process (simulated time, as fast as the machine allows).
     Run(run::RunArgs),

@@ -99,6 +99,11 @@ pub struct RunArgs {
     /// Swarm: write a picture of every vehicle's path here (PNG).
     #[arg(long)]
     pub picture: Option<PathBuf>,
+    /// Fly even when a room cannot be reached from a start flown (`scoutflow check-map`: a
+    /// door narrower than the body diameter plus 2 x 0.2 m, or no path with the clearance);
+    /// the reasons are printed as warnings.
+    #[arg(long)]
+    pub allow_unreachable: bool,
 }
 
 pub(crate) fn parse_kill(s: &str) -> Result<scoutflow_runner::Kill, String> {
@@ -158,6 +163,18 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     cfg.map_manager.belief.optimistic = args.optimistic_belief;
     cfg.world.view_radius_m = args.view_radius;
     cfg.time_limit_s = args.time_limit;
+    let flown: Vec<usize> = if args.vehicles > 1 || args.kill.is_some() {
+        (0..usize::from(args.vehicles)).collect()
+    } else {
+        vec![args.start]
+    };
+    crate::check_map::preflight_or_warn(
+        &cfg.map,
+        &args.map,
+        &cfg.world,
+        Some(&flown),
+        args.allow_unreachable,
+    )?;
     let (mut planner, name) = crate::policies::planner(
         &args.search_policy,
         args.transit_policy.as_deref(),

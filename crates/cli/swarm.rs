@@ -69,6 +69,10 @@ pub struct SwarmArgs {
     /// commands). `--listen` must then be `quic/HOST:PORT` (mutual TLS 1.3 over UDP).
     #[arg(long, value_name = "DIR")]
     pub tls: Option<PathBuf>,
+    /// Fly even when a room cannot be reached from the starts of the vehicles (`scoutflow
+    /// check-map`); the reasons are printed as warnings.
+    #[arg(long)]
+    pub allow_unreachable: bool,
 }
 
 /// One process of a launched swarm (started by `scoutflow swarm`).
@@ -196,6 +200,14 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let map = scoutflow_map::load_map(&args.map)?;
+    let flown: Vec<usize> = (0..usize::from(args.vehicles)).collect();
+    crate::check_map::preflight_or_warn(
+        &map,
+        &args.map,
+        &scoutflow_world::WorldConfig::default(),
+        Some(&flown),
+        args.allow_unreachable,
+    )?;
     anyhow::ensure!(
         map.starts.len() >= usize::from(args.vehicles),
         "map {:?} has {} start poses; a swarm of {} needs one per vehicle (add `starts:` to the map)",

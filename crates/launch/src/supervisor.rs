@@ -41,6 +41,9 @@ pub struct LaunchOptions {
     pub health_every: Option<Duration>,
     /// Relay the nodes' output (prefixed with their ids).
     pub relay_output: bool,
+    /// Launch even when a room cannot be reached from the graph's start
+    /// (`scoutflow_world::reach::preflight`; the reasons are printed as warnings).
+    pub allow_unreachable: bool,
 }
 
 /// What became of one node.
@@ -207,6 +210,15 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     let wall = Instant::now();
     // Refused before anything starts.
     let graph = load_graph(&opts.graph, &opts.overrides)?;
+    for w in scoutflow_world::reach::preflight(
+        &graph.map,
+        &graph.world.map.display().to_string(),
+        &scoutflow_world::WorldConfig::default(),
+        Some(&[graph.world.start]),
+        opts.allow_unreachable,
+    )? {
+        eprintln!("warning: {w}");
+    }
     let run_dir = match &opts.run_dir {
         Some(d) => d.clone(),
         None => std::env::temp_dir().join(format!(

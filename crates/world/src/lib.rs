@@ -23,6 +23,7 @@ mod cells;
 mod exploration;
 mod geometry;
 mod observation;
+pub mod reach;
 mod sectors;
 mod transit;
 
@@ -291,6 +292,13 @@ impl World {
     pub fn transit_route(&self, from: Vec2, to_room: usize) -> Result<TransitRoute, TransitError> {
         self.planner()
             .route(&self.map, &self.solids, from, to_room, &[], 0.0)
+    }
+
+    /// Whether [`World::transit_route`] finds a way from `from` into room `to_room` (without
+    /// laying it; errors as there).
+    pub fn transit_reaches(&self, from: Vec2, to_room: usize) -> Result<bool, TransitError> {
+        self.planner()
+            .reaches(&self.map, &self.solids, from, to_room)
     }
 
     /// [`World::transit_path`] around stalled vehicles: lattice nodes within `radius_m` of a

@@ -473,6 +473,28 @@ impl Planner {
         Ok(self.finish(solids, polyline))
     }
 
+    /// Whether [`Planner::route`] (no stalled vehicles) would find a way from `from` to room
+    /// `to_room`, without laying it.
+    pub fn reaches(
+        &self,
+        map: &Map,
+        solids: &Solids,
+        from: Vec2,
+        to_room: usize,
+    ) -> Result<bool, TransitError> {
+        if to_room >= map.rooms.len() {
+            return Err(TransitError::NoSuchRoom(to_room));
+        }
+        let starts = self.start_candidates(solids, from, &self.free);
+        if starts.is_empty() {
+            return Err(TransitError::StartNotFree(from[0], from[1]));
+        }
+        let Some(ways) = self.room_ways(map, to_room) else {
+            return Ok(false);
+        };
+        Ok(starts.iter().any(|s| ways[*s] != NONE))
+    }
+
     fn points_of(&self, nodes: &[usize]) -> Vec<(Vec2, f64)> {
         nodes
             .iter()
