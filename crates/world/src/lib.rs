@@ -5,7 +5,10 @@
 //! - [`Exploration`]: the dynamic part: which cells are explored, an `rstar` R-tree of the
 //!   unexplored cells of each room. The map manager keeps one from the believed (possibly noisy)
 //!   pose, the simulator keeps one from the true pose (true coverage).
-//! - [`TransitCells`]: a transit sub-map, the string of cells of an L1 path to a target room.
+//! - [`World::transit_route`]: a transit path planned with the vehicle's real clearance (module
+//!   `transit`: a 0.05 m lattice, gates through doors, smoothed and checked with parry2d), and
+//!   [`TransitCells`], the transit sub-map of points at most 0.5 m apart along it.
+//! - [`reach`]: which rooms each start cannot reach, before flight.
 //! - [`search_observation`] and [`transit_observation`]: the 47- and 48-value vectors of SPEC.md.
 //! - [`bounds`]: the kinematic lower bounds of SPEC.md.
 //!

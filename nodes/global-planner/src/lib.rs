@@ -23,10 +23,10 @@
 //!
 //! The planner still returns the room it will search next, not the first room of the route
 //! there: the map manager executes a move as one transit path from where the vehicle is to the
-//! target room, laid over the free cells of the whole map (`scoutflow_world::World::transit_path`,
-//! an L1 shortest path that crosses whatever rooms lie between), so a move to a far room
-//! already passes through rooms, and no stop in between can make it shorter (grid shortest
-//! paths obey the triangle inequality; the anchor distances are what do not). Returning the
+//! target room, laid over the free space of the whole map (`scoutflow_world::World::transit_path`,
+//! a shortest path with the vehicle's clearance that crosses whatever rooms lie between), so a
+//! move to a far room already passes through rooms, and no stop in between can make it much
+//! shorter (shortest paths obey the triangle inequality; the anchor distances are what do not). Returning the
 //! intermediate room instead would cost a stop and a macro action at its door, and in the
 //! paper's MDP a move more. So the model charges a move to room `j` the closure distance, and
 //! the executed flight is the direct transit.

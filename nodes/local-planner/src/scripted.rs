@@ -438,6 +438,9 @@ pub struct ScriptedSearch {
     slide_ccw: Option<bool>,
     /// Steps in a row the vehicle has barely moved while heading for a sector.
     stuck_steps: u32,
+    /// The measured motion (body vx, vy, yaw rate) of the last [`STUCK_STEPS`] steps while
+    /// heading for a sector: how far the vehicle got.
+    recent: std::collections::VecDeque<[f64; 3]>,
     /// A sector left out of the choice (its cells could not be reached), for this many steps.
     banned: Option<(usize, u32)>,
     yaw: AxisYawHold,
@@ -452,6 +455,23 @@ const STUCK_STEPS: u32 = 20;
 /// Steps a sector stays left out once it was given up.
 const BAN_STEPS: u32 = 100;
 
+/// Less than this far in [`STUCK_STEPS`] steps of heading for a sector is not getting there,
+/// however fast the vehicle swings, metres.
+const STUCK_DISPLACEMENT_M: f64 = 0.25;
+
+/// How far the body got over `steps` (measured body velocity and yaw rate, one per 0.1 s step),
+/// metres: the velocities integrated in the frame of the first step.
+fn displacement_m(steps: &std::collections::VecDeque<[f64; 3]>) -> f64 {
+    let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.0f64);
+    for [vx, vy, r] in steps {
+        let (s, c) = yaw.sin_cos();
+        x += (c * vx - s * vy) * STEP_S;
+        y += (s * vx + c * vy) * STEP_S;
+        yaw += r * STEP_S;
+    }
+    x.hypot(y)
+}
+
 /// A sector whose hazard-limited speed is below this fraction of its full speed is blocked
 /// (an obstacle face-on): the search slides along it toward a neighbouring sector instead.
 const BLOCKED_FREE: f64 = 0.25;
@@ -465,6 +485,7 @@ impl ScriptedSearch {
             current: None,
             slide_ccw: None,
             stuck_steps: 0,
+            recent: std::collections::VecDeque::new(),
             banned: None,
             yaw: AxisYawHold::new(),
             goal: None,
@@ -624,9 +645,23 @@ impl LocalPolicy for ScriptedSearch {
         } else {
             self.stuck_steps = 0;
         }
-        if self.stuck_steps >= STUCK_STEPS {
+        // Or it swings to and fro without getting anywhere (a gap between an obstacle and a
+        // wall narrower than twice the safe distance: each side's cut pushes it back out).
+        if pick.is_some() {
+            let m = measured_velocity(obs, HAZARD_RAYS + SECTORS);
+            self.recent.push_back([m[0], m[1], measured_yaw_rate(obs)]);
+            if self.recent.len() > STUCK_STEPS as usize {
+                self.recent.pop_front();
+            }
+        } else {
+            self.recent.clear();
+        }
+        let swinging = self.recent.len() == STUCK_STEPS as usize
+            && displacement_m(&self.recent) < STUCK_DISPLACEMENT_M;
+        if self.stuck_steps >= STUCK_STEPS || swinging {
             self.banned = self.current.map(|k| (k, BAN_STEPS));
             self.stuck_steps = 0;
+            self.recent.clear();
             self.current = None;
             self.slide_ccw = None;
         }
@@ -639,6 +674,7 @@ impl LocalPolicy for ScriptedSearch {
         self.current = None;
         self.slide_ccw = None;
         self.stuck_steps = 0;
+        self.recent.clear();
         self.banned = None;
         self.yaw.reset();
         self.goal = None;
