@@ -254,9 +254,9 @@ pub fn door_row(
 
 /// The door table as markdown.
 pub fn door_table_markdown(name: &str, rows: &[DoorRow]) -> String {
-    let mut s = format!(
+    let mut s = String::from(
         "| stack | door | width (m) | mission | pose | runs | completed | collisions | mean time (s) | not completed |\n\
-         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for r in rows {
         s.push_str(&format!(

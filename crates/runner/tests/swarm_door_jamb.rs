@@ -8,18 +8,22 @@
 //! 0.1 to 0.2 m farther than it was).
 //!
 //! The transit now brakes on its measured motion as well
-//! (`scoutflow_local_planner::scripted::brake_on_motion`).
+//! (`scoutflow_local_planner::scripted::brake_on_motion`; its unit test
+//! `braking_on_motion_brakes_below_the_curve_when_the_vehicle_lags`).
+//!
+//! Issue 18 re-planned the transit paths (with the vehicle's real clearance, straight through
+//! each door along its normal), so this mission no longer reaches that state: the second test
+//! here, which flew the old transit until 91.0 s to reproduce the collision, lost its
+//! collision. Looking for a new case as it asked, the old transit (0.55 m, braking on its wish
+//! alone) flew 580 noisy swarm missions on the evaluation seeds from 1,070,000 with the new
+//! paths (office-8 with 2 vehicles, with and without vehicle 1 lost at 52 s, seeds to
+//! 1,070,189; office-8 and case3-four-rooms with 4, seeds to 1,070,039; floor-12 with 4, to
+//! 1,070,019; case3-hall with 2, to 1,070,039) without a collision, so there is none to keep.
+//! The mission itself stays: the new transit must fly it without collision.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-
-use scoutflow_local_planner::scripted::{
-    ScriptedSearch, ScriptedTransit, TRANSIT_D_SAFE_M_BEFORE_ISSUE_18,
-};
-use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
-use scoutflow_msg::{BodyVelocity, LocalAction};
-use scoutflow_runner::{Kill, MissionConfig, SwarmConfig, run_swarm, run_swarm_observed};
+use scoutflow_local_planner::LocalPlanner;
+use scoutflow_runner::{Kill, MissionConfig, SwarmConfig, run_swarm};
 use scoutflow_vehicle::PoseNoise;
 
 /// `scoutflow run --map maps/office-8.yaml --vehicles 2 --noisy --seed 1070015 --kill 1@52.0`.
@@ -50,84 +54,4 @@ fn office8_seed_1070015_vehicle_lost_at_52_s_flies_without_collision() {
         s.per_vehicle.iter().map(|v| v.collided).collect::<Vec<_>>()
     );
     assert!(s.completed, "{}", s.line());
-}
-
-/// The old transit (braking judged on its wish alone) until `switch` is set, the new one after;
-/// both see every observation, so the one taking over has the same state (yaw filter) as if it
-/// had flown all along.
-struct Switched {
-    old: ScriptedTransit,
-    new: ScriptedTransit,
-    switch: Arc<AtomicBool>,
-}
-
-impl LocalPolicy for Switched {
-    fn name(&self) -> String {
-        "switched-transit".to_string()
-    }
-
-    fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
-        let old = self.old.act(obs, setpoint);
-        let new = self.new.act(obs, setpoint);
-        if self.switch.load(Ordering::Relaxed) {
-            new
-        } else {
-            old
-        }
-    }
-
-    fn reset(&mut self) {
-        self.old.reset();
-        self.new.reset();
-    }
-}
-
-/// Flies the mission with the old transit until `switch_at_s` (never: `None`), the new one
-/// after.
-fn fly_switched(switch_at_s: Option<f64>) -> scoutflow_runner::SwarmSummary {
-    let cfg = mission();
-    let limits = cfg.mission.limits;
-    let switch = Arc::new(AtomicBool::new(false));
-    let make = || {
-        LocalPlanner::new(
-            limits,
-            Box::new(ScriptedSearch::new(limits)),
-            Box::new(Switched {
-                old: ScriptedTransit::with_d_safe(limits, TRANSIT_D_SAFE_M_BEFORE_ISSUE_18),
-                new: ScriptedTransit::new(limits),
-                switch: switch.clone(),
-            }),
-        )
-    };
-    run_swarm_observed(&cfg, &make, &mut |t| {
-        if switch_at_s.is_some_and(|at| t >= at - 1e-6) {
-            switch.store(true, Ordering::Relaxed);
-        }
-    })
-    .unwrap()
-}
-
-#[test]
-fn from_the_same_state_after_the_turn_around_the_new_transit_keeps_off_the_jamb() {
-    // The old transit all mission: vehicle 0 hits door-6's east jamb end at 93.3 s. (Should the
-    // mission drift away from this state through a change elsewhere, the first half of this
-    // test no longer reproduces it: find the new case in `eval swarm` rather than drop it.)
-    let old = fly_switched(None);
-    let (at_s, p) = old.per_vehicle[0]
-        .collided
-        .expect("the old transit reproduces the collision");
-    assert!(
-        (at_s - 93.3).abs() < 0.06 && (p[0] - 8.53).abs() < 0.02 && (p[1] - 7.80).abs() < 0.02,
-        "old transit collided at {at_s} s at {p:?}"
-    );
-    // The same mission, the new transit from 91.0 s: the transit out of office-6 has just begun
-    // (office-6 was declared searched at 90.9 s) and the vehicle still moves north-east at
-    // 0.54 m/s; the state until then is the old run's.
-    let new = fly_switched(Some(91.0));
-    assert!(
-        new.per_vehicle[0].collided.is_none(),
-        "new transit: {:?}",
-        new.per_vehicle[0].collided
-    );
-    assert!(new.completed, "{}", new.line());
 }

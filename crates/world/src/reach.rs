@@ -114,7 +114,11 @@ pub fn check_reachability(map: &Map, cfg: &ReachConfig) -> Vec<Unreachable> {
     let narrow: Vec<bool> = map
         .doors
         .iter()
-        .map(|d| !(width(d) >= needed - 1e-9))
+        .map(|d| {
+            // A width that is not a number promises nothing either.
+            let w = width(d);
+            w.is_nan() || w < needed - 1e-9
+        })
         .collect();
     let mut closed = map.clone();
     for (d, n) in map.doors.iter().zip(&narrow) {

@@ -75,8 +75,8 @@ const MAX_NODES: usize = 4_000_000;
 /// itself dips by about this much between two nodes), metres.
 const SLACK_M: f64 = 0.25 * NODE_SPACING_M;
 
-/// Node weight of a step at or beyond the preferred clearance (fixed point, 1000 = 1).
-const UNIT: u64 = 1000;
+/// Node weight of a step at or beyond the preferred clearance (fixed point, 100 = 1).
+const UNIT: u64 = 100;
 
 const NONE: u32 = u32::MAX;
 
@@ -232,8 +232,14 @@ impl Planner {
         for o in &solids.obstacles {
             rasterise(o.aabb.min, o.aabb.max, &|p| o.distance(p));
         }
+        // Nodes on the lattice's border lie on the outer walls; never free, so that a step from a
+        // free node never leaves the lattice.
+        let border = |i: usize| {
+            let (x, y) = (i % nx, i / nx);
+            x == 0 || y == 0 || x + 1 == nx || y + 1 == ny
+        };
         let free: Vec<bool> = (0..n)
-            .map(|i| room[i] != NONE && clear[i] >= clearance_m - 1e-9)
+            .map(|i| !border(i) && room[i] != NONE && clear[i] >= clearance_m - 1e-9)
             .collect();
         let weight = clear
             .iter()
@@ -267,24 +273,30 @@ impl Planner {
         ]
     }
 
-    /// The up to 8 neighbours of `idx` with the step's cost factor (straight 1000, diagonal
-    /// 1414); a diagonal only where both straight neighbours beside it are free.
+    /// The up to 8 free neighbours of the free node `idx` with the step's cost factor
+    /// (straight 1000, diagonal 1414); a diagonal only where both straight neighbours beside
+    /// it are free. Free nodes never lie on the lattice's border.
     fn neighbours(&self, idx: usize, free: &[bool], out: &mut Vec<(usize, u64)>) {
         out.clear();
-        let (i, j) = ((idx % self.nx) as i64, (idx / self.nx) as i64);
-        let at = |di: i64, dj: i64| {
-            let (a, b) = (i + di, j + dj);
-            (a >= 0 && b >= 0 && a < self.nx as i64 && b < self.ny as i64)
-                .then(|| b as usize * self.nx + a as usize)
-                .filter(|k| free[*k])
-        };
-        for (di, dj) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
-            if let Some(k) = at(di, dj) {
+        let (i, j) = (idx % self.nx, idx / self.nx);
+        if i == 0 || j == 0 || i + 1 >= self.nx || j + 1 >= self.ny {
+            return;
+        }
+        let nx = self.nx;
+        let (e, w, n, s) = (idx + 1, idx - 1, idx + nx, idx - nx);
+        let (fe, fw, fn_, fs) = (free[e], free[w], free[n], free[s]);
+        for (k, f) in [(e, fe), (w, fw), (n, fn_), (s, fs)] {
+            if f {
                 out.push((k, 1000));
             }
         }
-        for (di, dj) in [(1, 1), (-1, 1), (1, -1), (-1, -1)] {
-            if let (Some(k), Some(_), Some(_)) = (at(di, dj), at(di, 0), at(0, dj)) {
+        for (k, a, b) in [
+            (n + 1, fn_, fe),
+            (n - 1, fn_, fw),
+            (s + 1, fs, fe),
+            (s - 1, fs, fw),
+        ] {
+            if a && b && free[k] {
                 out.push((k, 1414));
             }
         }
@@ -336,34 +348,51 @@ impl Planner {
     }
 
     /// Multi-source Dijkstra from the goal nodes: the next node toward a goal from every node
-    /// ([`NONE`] where none is reached). Keys are (cost, node), so the order is fixed.
+    /// ([`NONE`] where none is reached). The costs are small integers, so the queue is a ring
+    /// of buckets (Dial's algorithm); a bucket is taken in the order it was filled, so the
+    /// result is fixed.
     fn ways_to(&self, goal: &[bool], free: &[bool]) -> Vec<u32> {
         let n = free.len();
         let mut dist = vec![u64::MAX; n];
         let mut next = vec![NONE; n];
-        let mut heap = BinaryHeap::new();
+        // The dearest step: two nodes at the most weight, diagonally.
+        let max_step = (2 * self.weight.iter().copied().max().unwrap_or(UNIT)) * 1414 / 1000;
+        let ring = max_step as usize + 1;
+        let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); ring];
+        let mut pending = 0usize;
         for (i, g) in goal.iter().enumerate() {
             if *g {
                 dist[i] = 0;
                 next[i] = i as u32;
-                heap.push(Reverse((0u64, i as u32)));
+                buckets[0].push(i as u32);
+                pending += 1;
             }
         }
         let mut nb = Vec::with_capacity(8);
-        while let Some(Reverse((d, u))) = heap.pop() {
-            let u = u as usize;
-            if d > dist[u] {
-                continue;
-            }
-            self.neighbours(u, free, &mut nb);
-            for &(v, f) in &nb {
-                let nd = d + self.step_cost(u, v, f);
-                if nd < dist[v] {
-                    dist[v] = nd;
-                    next[v] = u as u32;
-                    heap.push(Reverse((nd, v as u32)));
+        let mut d = 0u64;
+        let mut bucket = Vec::new();
+        while pending > 0 {
+            let slot = (d % ring as u64) as usize;
+            std::mem::swap(&mut bucket, &mut buckets[slot]);
+            pending -= bucket.len();
+            for &u in &bucket {
+                let u = u as usize;
+                if dist[u] != d {
+                    continue;
+                }
+                self.neighbours(u, free, &mut nb);
+                for &(v, f) in &nb {
+                    let nd = d + self.step_cost(u, v, f);
+                    if nd < dist[v] {
+                        dist[v] = nd;
+                        next[v] = u as u32;
+                        buckets[(nd % ring as u64) as usize].push(v as u32);
+                        pending += 1;
+                    }
                 }
             }
+            bucket.clear();
+            d += 1;
         }
         next
     }

@@ -204,26 +204,46 @@ impl HazardFilter {
         };
         let a = (i as f64) * std::f64::consts::TAU / n as f64 + turn_rad;
         let w = [a.cos(), a.sin()];
-        if let (Some(p0), Some(p1), Some(p2)) = (hit(i + n - 1), hit(i), hit(i + 1)) {
-            let e = [p2[0] - p0[0], p2[1] - p0[1]];
+        let cross = |u: [f64; 2], v: [f64; 2]| u[0] * v[1] - u[1] * v[0];
+        // The ray from the new place cut with the line through two hits, if it meets it ahead.
+        let cut = |p: [f64; 2], q: [f64; 2]| {
+            let e = [q[0] - p[0], q[1] - p[1]];
             let len = norm(e);
-            let off = ((p1[0] - p0[0]) * e[1] - (p1[1] - p0[1]) * e[0]).abs() / len.max(1e-12);
-            // One straight surface: the middle hit lies on the line of the outer two (within
-            // 1 cm), and the outer two are near (no jump from a jamb to a far wall).
-            if len > 1e-6 && off < 0.01 && len < 0.5 * (norm(p0) + norm(p2)) {
-                let cross = |u: [f64; 2], v: [f64; 2]| u[0] * v[1] - u[1] * v[0];
-                let denom = cross(e, w);
-                if denom.abs() > 1e-9 {
-                    let t = cross(e, [p0[0] - d[0], p0[1] - d[1]]) / denom;
-                    if t.is_finite() && t > 0.0 {
-                        return t.min(clip);
-                    }
-                }
+            // Near each other (one surface, not a jamb's end and a wall behind it).
+            if !(len > 1e-6 && len < 0.5 * (norm(p) + norm(q))) {
+                return None;
+            }
+            let denom = cross(e, w);
+            (denom.abs() > 1e-9)
+                .then(|| cross(e, [p[0] - d[0], p[1] - d[1]]) / denom)
+                .filter(|t| t.is_finite() && *t > 0.0)
+        };
+        let (before, here, after) = (hit(i + n - 1), hit(i), hit(i + 1));
+        if let (Some(p0), Some(p1), Some(p2)) = (before, here, after) {
+            let e = [p2[0] - p0[0], p2[1] - p0[1]];
+            let off = cross([p1[0] - p0[0], p1[1] - p0[1]], e).abs() / norm(e).max(1e-12);
+            // One straight surface: the middle hit on the line of the outer two (within 1 cm).
+            if off < 0.01
+                && let Some(t) = cut(p0, p2)
+            {
+                return t.min(clip);
             }
         }
+        // The ray's own hit and a neighbour's (the other neighbour out of reach, or on another
+        // surface).
+        for other in [after, before] {
+            if let (Some(p), Some(q)) = (here, other)
+                && let Some(t) = cut(p, q)
+            {
+                return t.min(clip);
+            }
+        }
+        // Nothing within reach stays so (what comes into reach, the measurement shows).
+        if !(self.h_m[i] < clip - 1e-3) {
+            return clip;
+        }
         let u = ray_dir(i);
-        let closing = (d[0] * u[0] + d[1] * u[1]) / STEP_S;
-        let h = self.h_m[i] - closing * STEP_S;
+        let h = self.h_m[i] - (d[0] * u[0] + d[1] * u[1]);
         if h.is_finite() {
             h.clamp(0.0, clip)
         } else {
@@ -1120,5 +1140,172 @@ mod tests {
         // Already flying left at the limit: no change (the old test slowed it to half).
         let a = t.act(&obs, &BodyVelocity::new(0.0, 0.5, 0.0));
         assert!(a.dvy_mps.abs() < 1e-6 && a.dvx_mps.abs() < 1e-6, "{a:?}");
+    }
+
+    /// Hazard rays (body frame, heading +x) of a vehicle `d_m` before the near face of a wall
+    /// `thick_m` thick across its way, with a gap `gap_m` wide between the wall ends centred
+    /// `offset_m` to its left, clipped to `clip`.
+    fn door_rays(d_m: f64, gap_m: f64, thick_m: f64, offset_m: f64, clip: f64) -> Vec<f32> {
+        (0..HAZARD_RAYS)
+            .map(|i| {
+                let u = ray_dir(i);
+                let mut best = clip;
+                // The wall's two faces and the two ends facing into the gap.
+                let mut hit = |t: f64| {
+                    if t > 0.0 && t < best {
+                        best = t;
+                    }
+                };
+                for x in [d_m, d_m + thick_m] {
+                    if u[0].abs() > 1e-12 {
+                        let t = x / u[0];
+                        let y = t * u[1] - offset_m;
+                        if y.abs() >= 0.5 * gap_m {
+                            hit(t);
+                        }
+                    }
+                }
+                for y_end in [offset_m - 0.5 * gap_m, offset_m + 0.5 * gap_m] {
+                    if u[1].abs() > 1e-12 {
+                        let t = y_end / u[1];
+                        let x = t * u[0];
+                        if x >= d_m && x <= d_m + thick_m {
+                            hit(t);
+                        }
+                    }
+                }
+                best as f32
+            })
+            .collect()
+    }
+
+    /// Issue 18: at the old 0.55 m the transit stalled before a 1.0 m door (0.9 m between the
+    /// wall ends): the rays to both jambs' corners lie within the safe distance, and their cuts
+    /// leave no speed toward the door. At 0.42 m, with the reaction time, it flies on.
+    #[test]
+    fn transit_avoidance_lets_the_vehicle_into_a_one_metre_door() {
+        let old = AvoidanceParams {
+            d_safe_m: TRANSIT_D_SAFE_M_BEFORE_ISSUE_18,
+            ..AvoidanceParams::default()
+        };
+        let new = AvoidanceParams {
+            d_safe_m: TRANSIT_D_SAFE_M,
+            reaction_s: TRANSIT_REACTION_S,
+            ..AvoidanceParams::default()
+        };
+        for d in [0.5, 0.3, 0.15, 0.1, 0.05] {
+            let rays = door_rays(d, 0.9, 0.1, 0.0, 2.5);
+            let wish = [0.7, 0.0];
+            let v_old = avoid(wish, &rays, &old);
+            let v_new = avoid(wish, &rays, &new);
+            assert!(v_new[0] > 0.2, "{d} m before the wall: {v_new:?}");
+            assert!(
+                v_new[1].abs() < 0.05,
+                "centred: next to no push sideways: {v_new:?}"
+            );
+            if (0.1..=0.15).contains(&d) {
+                assert!(
+                    v_old[0] < 0.0,
+                    "the old transit is pushed back {d} m before the wall: {v_old:?}"
+                );
+            }
+        }
+        // Inside the gap, 0.45 m from both ends: through at speed, no push to either side.
+        let rays = door_rays(-0.05, 0.9, 0.1, 0.0, 2.5);
+        let v = avoid([0.7, 0.0], &rays, &new);
+        assert!(v[0] > 0.3 && v[1].abs() < 0.05, "{v:?}");
+        // Off centre by 0.05 m (0.40 m from one end, inside 0.42): pushed back toward the middle.
+        let rays = door_rays(-0.05, 0.9, 0.1, 0.05, 2.5);
+        let v = avoid([0.7, 0.0], &rays, &new);
+        assert!(v[1] > 0.0, "{v:?}");
+    }
+
+    /// The braking curve with a reaction time starts braking earlier: it allows `v` with
+    /// `v t + v^2 / 2a = h - d`, and never more than the curve without it.
+    #[test]
+    fn the_reaction_time_braking_curve_stops_in_time() {
+        let p = AvoidanceParams {
+            d_safe_m: TRANSIT_D_SAFE_M,
+            reaction_s: TRANSIT_REACTION_S,
+            ..AvoidanceParams::default()
+        };
+        let plain = AvoidanceParams {
+            reaction_s: 0.0,
+            ..p
+        };
+        for h in [0.5, 0.7, 1.0, 2.0] {
+            let v = allowed_closing(h, &p);
+            let stop = v * p.reaction_s + v * v / (2.0 * p.brake_mps2);
+            assert!(
+                (stop - (h - p.d_safe_m)).abs() < 1e-9,
+                "h {h}: stops in {stop}"
+            );
+            assert!(v < allowed_closing(h, &plain));
+        }
+        assert!(
+            allowed_closing(0.3, &p) < 0.0,
+            "inside the safe distance: pushed off"
+        );
+    }
+
+    /// Braking on the measured motion (issue 17, item 8: a lagging vehicle closed on a jamb
+    /// end faster than the curve allowed and never slowed enough): where the vehicle closes
+    /// faster than the curve, the setpoint along that ray goes below the curve by the excess.
+    #[test]
+    fn braking_on_motion_brakes_below_the_curve_when_the_vehicle_lags() {
+        let p = AvoidanceParams {
+            d_safe_m: TRANSIT_D_SAFE_M,
+            reaction_s: TRANSIT_REACTION_S,
+            ..AvoidanceParams::default()
+        };
+        let mut rays = vec![2.5f32; HAZARD_RAYS];
+        rays[0] = 0.9;
+        let curve = allowed_closing(0.9, &p);
+        let wish = avoid([0.5, 0.0], &rays, &p);
+        assert!(
+            (wish[0] - curve.min(0.5)).abs() < 1e-6,
+            "{wish:?} vs {curve}"
+        );
+        // Moving at 0.6 m/s toward it, faster than the curve: the setpoint goes below it.
+        let v = brake_on_motion(wish, [0.6, 0.0], &rays, &p, TRANSIT_BRAKE_GAIN);
+        assert!((v[0] - (curve - (0.6 - curve))).abs() < 1e-6, "{v:?}");
+        // Within the curve: left alone.
+        let v = brake_on_motion(wish, [0.3, 0.0], &rays, &p, TRANSIT_BRAKE_GAIN);
+        assert_eq!(v, wish);
+    }
+
+    /// The hazard filter: a still scan under pose noise is steadied (the wall does not jump),
+    /// and a scan moving with the vehicle is followed without lag.
+    #[test]
+    fn the_hazard_filter_steadies_noise_and_follows_motion() {
+        // Still, 0.5 m from a wall ahead in a 10 m room; the estimate jumps 0.15 m either way.
+        let mut f = HazardFilter::new();
+        let mut worst: f64 = 0.0;
+        for k in 0..40 {
+            let e = if k % 2 == 0 { 0.15 } else { -0.15 };
+            let rays = room_rays(9.5 - e, 5.0, 0.0, 10.0, 10.0, 2.5);
+            let out = f.update(&rays, [0.0, 0.0], 0.0);
+            if k > 5 {
+                worst = worst.max((f64::from(out[0]) - 0.5).abs());
+            }
+        }
+        assert!(worst < 0.1, "the filtered wall moves {worst} m (raw: 0.15)");
+        // Flying along a wall at 0.5 m/s, 0.6 m from it: the filter keeps up with every ray.
+        let mut f = HazardFilter::new();
+        for k in 0..30 {
+            let x = 2.0 + 0.05 * k as f64;
+            let rays = room_rays(x, 0.6, 0.0, 10.0, 10.0, 2.5);
+            let out = f.update(&rays, [0.5, 0.0], 0.0);
+            for (i, (a, b)) in out.iter().zip(&rays).enumerate() {
+                assert!((a - b).abs() < 0.02, "step {k} ray {i}: {a} vs {b}");
+            }
+        }
+        // A surface that comes into view much nearer is taken at once.
+        let mut f = HazardFilter::new();
+        let open = vec![2.5f32; HAZARD_RAYS];
+        f.update(&open, [0.0, 0.0], 0.0);
+        let mut near = open.clone();
+        near[3] = 0.7;
+        assert_eq!(f.update(&near, [0.0, 0.0], 0.0)[3], 0.7);
     }
 }
