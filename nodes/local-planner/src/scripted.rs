@@ -239,7 +239,7 @@ impl HazardFilter {
             }
         }
         // Nothing within reach stays so (what comes into reach, the measurement shows).
-        if !(self.h_m[i] < clip - 1e-3) {
+        if self.h_m[i].is_nan() || self.h_m[i] >= clip - 1e-3 {
             return clip;
         }
         let u = ray_dir(i);
