@@ -408,21 +408,28 @@ impl Planner {
         )
     }
 
-    /// Free nodes within [`START_SEARCH_M`] of `from` with no wall between, nearest first (ties
-    /// to the lower index).
-    fn start_candidates(&self, solids: &Solids, from: Vec2, free: &[bool]) -> Vec<usize> {
-        if self.nx == 0 || !(from[0].is_finite() && from[1].is_finite()) {
+    /// Free nodes within [`START_SEARCH_M`] of `from`, nearest first (ties to the lower
+    /// index); empty for a point that is not finite or lies farther than that outside the
+    /// lattice.
+    fn start_candidates(&self, from: Vec2, free: &[bool]) -> Vec<usize> {
+        let far = START_SEARCH_M + self.h;
+        let (hi_x, hi_y) = (
+            self.origin[0] + (self.nx as f64) * self.h,
+            self.origin[1] + (self.ny as f64) * self.h,
+        );
+        let inside = from[0] >= self.origin[0] - far
+            && from[0] <= hi_x + far
+            && from[1] >= self.origin[1] - far
+            && from[1] <= hi_y + far;
+        if self.nx == 0 || !inside {
             return Vec::new();
         }
         let reach = (START_SEARCH_M / self.h).ceil() as i64 + 1;
         let fi = ((from[0] - self.origin[0]) / self.h).round() as i64;
         let fj = ((from[1] - self.origin[1]) / self.h).round() as i64;
         let mut c: Vec<(f64, usize)> = Vec::new();
-        for j in (fj - reach)..=(fj + reach) {
-            for i in (fi - reach)..=(fi + reach) {
-                if i < 0 || j < 0 || i >= self.nx as i64 || j >= self.ny as i64 {
-                    continue;
-                }
+        for j in (fj - reach).max(0)..=(fj + reach).min(self.ny as i64 - 1) {
+            for i in (fi - reach).max(0)..=(fi + reach).min(self.nx as i64 - 1) {
                 let idx = j as usize * self.nx + i as usize;
                 let p = self.pos(idx);
                 let d = (p[0] - from[0]).hypot(p[1] - from[1]);
@@ -432,12 +439,36 @@ impl Planner {
             }
         }
         c.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        c.into_iter()
-            .filter(|(d, idx)| {
-                *d < 1e-9 || !solids.wall_between(from, self.pos(*idx), 0..solids.walls.len())
-            })
-            .map(|(_, idx)| idx)
-            .collect()
+        c.into_iter().map(|(_, idx)| idx).collect()
+    }
+
+    /// The first of `candidates` with no wall between it and `from` for which `ok` holds:
+    /// `Ok(node)`, or `Err(true)` when some had no wall between but none was `ok`, `Err(false)`
+    /// when every one lay behind a wall.
+    fn first_start(
+        &self,
+        solids: &Solids,
+        from: Vec2,
+        candidates: &[usize],
+        ok: impl Fn(usize) -> bool,
+    ) -> Result<usize, bool> {
+        let mut seen = false;
+        for &c in candidates {
+            let p = self.pos(c);
+            let near = (p[0] - from[0]).hypot(p[1] - from[1]) < 1e-9;
+            // The cheap test first: a wall test for every candidate would cost a pass over
+            // every wall each.
+            if !seen || ok(c) {
+                let visible = near || !solids.wall_between(from, p, 0..solids.walls.len());
+                if visible {
+                    seen = true;
+                    if ok(c) {
+                        return Ok(c);
+                    }
+                }
+            }
+        }
+        Err(seen)
     }
 
     /// The route of [`crate::World::transit_route`].
@@ -474,7 +505,7 @@ impl Planner {
                 .collect::<Vec<bool>>();
             &owned_free
         };
-        let starts = self.start_candidates(solids, from, free);
+        let starts = self.start_candidates(from, free);
         if starts.is_empty() {
             return Err(TransitError::StartNotFree(from[0], from[1]));
         }
@@ -483,10 +514,11 @@ impl Planner {
         } else {
             Arc::new(self.ways_to(&self.goals(map, to_room, free), free))
         };
-        let start = starts
-            .into_iter()
-            .find(|s| ways[*s] != NONE)
-            .ok_or(unreachable.clone())?;
+        let start = match self.first_start(solids, from, &starts, |s| ways[s] != NONE) {
+            Ok(s) => s,
+            Err(true) => return Err(unreachable),
+            Err(false) => return Err(TransitError::StartNotFree(from[0], from[1])),
+        };
         let mut nodes = vec![start];
         let mut at = start;
         while ways[at] as usize != at {
@@ -514,14 +546,18 @@ impl Planner {
         if to_room >= map.rooms.len() {
             return Err(TransitError::NoSuchRoom(to_room));
         }
-        let starts = self.start_candidates(solids, from, &self.free);
+        let starts = self.start_candidates(from, &self.free);
         if starts.is_empty() {
             return Err(TransitError::StartNotFree(from[0], from[1]));
         }
         let Some(ways) = self.room_ways(map, to_room) else {
             return Ok(false);
         };
-        Ok(starts.iter().any(|s| ways[*s] != NONE))
+        match self.first_start(solids, from, &starts, |s| ways[s] != NONE) {
+            Ok(_) => Ok(true),
+            Err(true) => Ok(false),
+            Err(false) => Err(TransitError::StartNotFree(from[0], from[1])),
+        }
     }
 
     fn points_of(&self, nodes: &[usize]) -> Vec<(Vec2, f64)> {
@@ -557,7 +593,8 @@ impl Planner {
 
     /// The nearest free node to `p` with no wall between (within [`START_SEARCH_M`]).
     fn nearest_free(&self, solids: &Solids, p: Vec2, free: &[bool]) -> Option<usize> {
-        self.start_candidates(solids, p, free).into_iter().next()
+        self.first_start(solids, p, &self.start_candidates(p, free), |_| true)
+            .ok()
     }
 
     /// A smoothed leg from `from` (a point and a free node at it or beside it) to `to`.

@@ -120,10 +120,18 @@ fn path_errors() {
         w.transit_path([f64::NAN, 1.0], 1),
         Err(TransitError::StartNotFree(..))
     ));
-    assert!(matches!(
-        w.transit_path([f64::INFINITY, 1.0], 1),
-        Err(TransitError::StartNotFree(..))
-    ));
+    for far in [
+        [f64::INFINITY, 1.0],
+        [1e300, -1e300],
+        [f64::MAX, f64::MIN],
+        [30.0, 5.0],
+    ] {
+        assert!(
+            matches!(w.transit_path(far, 1), Err(TransitError::StartNotFree(..))),
+            "{far:?}"
+        );
+        assert!(w.transit_reaches(far, 1).is_err());
+    }
     assert!(matches!(
         w.transit_path([1.25, 1.25], 1),
         Err(TransitError::Unreachable { room: 1, .. })
