@@ -15,11 +15,12 @@ fn scoutflow_in(dir: &Path, args: &[&str]) -> Output {
         .expect("the scoutflow binary runs")
 }
 
-/// A folder holding `maps/x.yaml`: three rooms in a row, the second door 0.90 m wide.
-fn x_map(door_m: f64) -> PathBuf {
+/// A folder of its own (tests run in parallel) for `test`, holding `maps/x.yaml`: three rooms
+/// in a row, the second door `door_m` wide.
+fn x_map(test: &str, door_m: f64) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
         .join("check-map-reach")
-        .join(format!("{door_m:.2}"));
+        .join(format!("{test}-{door_m:.2}"));
     std::fs::create_dir_all(dir.join("maps")).unwrap();
     std::fs::write(
         dir.join("maps/x.yaml"),
@@ -38,7 +39,7 @@ const MESSAGE: &str = "maps/x.yaml: door \"d3\": 0.90 m wide; a vehicle of radiu
 
 #[test]
 fn a_map_with_a_0_9_m_door_is_refused_naming_the_door() {
-    let dir = x_map(0.9);
+    let dir = x_map("refused", 0.9);
     let out = scoutflow_in(&dir, &["check-map", "maps/x.yaml"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
@@ -48,7 +49,7 @@ fn a_map_with_a_0_9_m_door_is_refused_naming_the_door() {
 
 #[test]
 fn allow_unreachable_accepts_it_with_the_same_words_as_a_warning() {
-    let dir = x_map(0.9);
+    let dir = x_map("allowed", 0.9);
     let out = scoutflow_in(&dir, &["check-map", "maps/x.yaml", "--allow-unreachable"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
@@ -58,7 +59,7 @@ fn allow_unreachable_accepts_it_with_the_same_words_as_a_warning() {
 
 #[test]
 fn a_1_0_m_door_passes_and_a_smaller_vehicle_passes_the_0_9_m_one() {
-    let dir = x_map(1.0);
+    let dir = x_map("passes", 1.0);
     let out = scoutflow_in(&dir, &["check-map", "maps/x.yaml"]);
     assert!(
         out.status.success(),
@@ -70,7 +71,7 @@ fn a_1_0_m_door_passes_and_a_smaller_vehicle_passes_the_0_9_m_one() {
             "every room is reached from every start by a vehicle of radius 0.30 m (doors of 1.00 m or more)"
         )
     );
-    let dir = x_map(0.9);
+    let dir = x_map("smaller", 0.9);
     let out = scoutflow_in(&dir, &["check-map", "maps/x.yaml", "--body-radius", "0.25"]);
     assert!(
         out.status.success(),
@@ -83,7 +84,7 @@ fn a_1_0_m_door_passes_and_a_smaller_vehicle_passes_the_0_9_m_one() {
 
 #[test]
 fn run_and_launch_check_before_they_fly() {
-    let dir = x_map(0.9);
+    let dir = x_map("run", 0.9);
     let out = scoutflow_in(&dir, &["run", "--map", "maps/x.yaml"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
@@ -165,7 +166,7 @@ fn every_shipped_map_passes() {
 
 #[test]
 fn bad_reach_flags_are_refused_and_odd_ones_do_not_panic() {
-    let dir = x_map(0.9);
+    let dir = x_map("flags", 0.9);
     for bad in [
         &["--body-radius", "0"][..],
         &["--body-radius=-1"],

@@ -1,7 +1,9 @@
 //! Debug helper (issue 18): one door mission with the scripted stack, the last samples before
-//! its end with the true clearance, mode and velocity.
+//! its end with the true clearance, mode, and velocity and setpoint in the world frame.
 //!
-//! `cargo run -p scoutflow-eval --example door_trace -- PLACE WIDTH SEED [noisy] [LAST]`
+//! `cargo run -p scoutflow-eval --example door_trace -- PLACE WIDTH SEED [noisy|clean] [LAST]
+//! [transit]` (PLACE: centred, off-centre, corner, obstacle, corridor; `transit`: fly from the
+//! start to the last room instead of searching every room)
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use scoutflow_eval::doors::{DoorPlace, door_map};
@@ -26,7 +28,7 @@ fn main() {
     cfg.seed = seed;
     cfg.time_limit_s = 600.0;
     cfg.start_pose = scoutflow_eval::draw_start(&map, 0, seed, 1.0).ok();
-    if std::env::var("XTT").is_ok() {
+    if a.get(5).is_some_and(|s| s == "transit") {
         cfg.goal = scoutflow_runner::Goal::TransitTo(map.rooms.len() - 1);
     }
     let mut trace = Vec::new();
@@ -43,7 +45,7 @@ fn main() {
     let n = recs.len();
     for r in recs.iter().skip(n.saturating_sub(last)) {
         match r {
-            TraceRecord::Sample(s) if std::env::var("XW").is_ok() => {
+            TraceRecord::Sample(s) => {
                 let (sn, cs) = s.pose[2].sin_cos();
                 let w = |b: [f64; 3]| [b[0] * cs - b[1] * sn, b[0] * sn + b[1] * cs];
                 let v = w(s.vel);
@@ -63,22 +65,6 @@ fn main() {
                     sp[1]
                 )
             }
-            TraceRecord::Sample(s) => println!(
-                "t {:6.2} mode {} room {} pos ({:5.2},{:5.2}) yaw {:5.2} est ({:5.2},{:5.2}) clear {:5.3} vel ({:5.2},{:5.2}) sp ({:5.2},{:5.2})",
-                s.t,
-                s.mode,
-                s.room,
-                s.pose[0],
-                s.pose[1],
-                s.pose[2],
-                s.est[0],
-                s.est[1],
-                world.clearance_m([s.pose[0], s.pose[1]]),
-                s.vel[0],
-                s.vel[1],
-                s.sp[0],
-                s.sp[1]
-            ),
             other => println!("{other:?}"),
         }
     }
