@@ -123,13 +123,19 @@ fn the_four_room_worlds_are_the_graphs_the_env_trains_on() {
 fn office_8_distances_break_the_triangle_inequality_and_the_plan_goes_through_rooms() {
     let w = map_world("office-8");
     // Transit distances run from a room's anchor to the first cell inside the target room, so
-    // a detour through a room skips the leg from its door to its anchor.
-    assert_eq!(
-        (w.dist[5][0], w.dist[0][6], w.dist[5][6]),
-        (17.0, 4.5, 22.5)
+    // a detour through a room skips the leg from its door to its anchor. (Issue 18: the paths
+    // are planned with the vehicle's real clearance, no longer L1 on 0.5 m cells, so the
+    // lengths are no longer multiples of 0.5 m; measured.)
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-6;
+    let (d50, d06, d56) = (w.dist[5][0], w.dist[0][6], w.dist[5][6]);
+    assert!(
+        close(d50, 16.939863) && close(d06, 4.65) && close(d56, 22.639863),
+        "{:?}",
+        (d50, d06, d56)
     );
-    // Through room 0 it is 21.5 m; the closure finds a shorter chain still.
-    assert_eq!(w.closure()[5][6], 21.0);
+    // Through room 0 it is 21.59 m; the closure finds a shorter chain still.
+    assert!(d50 + d06 < d56);
+    assert!(close(w.closure()[5][6], 20.847126), "{}", w.closure()[5][6]);
     // The straight-to-unsearched optimum (Held-Karp over the distances as given, the solver
     // before the closure) is longer than the exact plan's in many states: that solver was not
     // optimal for the distances it was given.
@@ -146,7 +152,7 @@ fn office_8_distances_break_the_triangle_inequality_and_the_plan_goes_through_ro
         states += 1;
     }
     assert_eq!(states, 10 * 1023);
-    assert_eq!(longer, 4468, "measured");
+    assert_eq!(longer, 4992, "measured");
 }
 
 fn direct_held_karp(d: &[Vec<f64>], start: usize, todo: &[usize]) -> f64 {
@@ -302,10 +308,11 @@ fn greedy_has_a_gap_under_the_distance_cost_that_the_paper_cost_cannot_see() {
     .unwrap();
     assert_eq!(p.optimal, 60);
     assert_eq!(p.max_gap_s, Some(20.0));
-    // Measured (docs/eval/global.md): the larger maps.
+    // Measured (docs/eval/global.md once regenerated after issue 18's transit paths): the
+    // larger maps.
     for (name, optimal, mean, max) in [
-        ("office-8", 8593, 5.56, 29.0),
-        ("floor-12", 3_974_741, 12.61, 87.0),
+        ("office-8", 8462, 5.35, 28.19),
+        ("floor-12", 3_927_340, 12.54, 81.98),
     ] {
         let w = map_world(name);
         let s = score_solver(
@@ -318,7 +325,7 @@ fn greedy_has_a_gap_under_the_distance_cost_that_the_paper_cost_cannot_see() {
         assert_eq!(s.states, n * ((1 << n) - 1));
         assert_eq!((s.optimal, s.incomplete), (optimal, 0), "{name}");
         assert!((s.mean_gap_s.unwrap() - mean).abs() < 0.005, "{name} {s:?}");
-        assert_eq!(s.max_gap_s, Some(max), "{name}");
+        assert!((s.max_gap_s.unwrap() - max).abs() < 0.005, "{name} {s:?}");
     }
 }
 
@@ -416,12 +423,14 @@ fn shipped_global_nroom_on_office_8() {
     let mut d = PolicyDecider::new(p, true).unwrap();
     let s = score_decider(&w, &mut d, &opts(MoveCost::Distance)).unwrap();
     assert_eq!(d.error_count(), 0);
-    // Measured (docs/eval/global.md): near the exact plan and well ahead of greedy (5.56 s
-    // mean, 29 s worst).
-    assert_eq!((s.states, s.optimal, s.incomplete), (10 * 1023, 9891, 0));
-    assert!((s.mean_gap_s.unwrap() - 0.29).abs() < 0.005, "{s:?}");
-    assert_eq!(s.max_gap_s, Some(32.0));
-    assert!(s.start_max_gap_s.unwrap() <= 2.0);
+    // Measured (docs/eval/global.md once regenerated after issue 18's transit paths): near the
+    // exact plan and well ahead of greedy (5.35 s mean, 28.2 s worst). The policy was trained
+    // on the old L1 distances; on the new ones it is optimal in 9502 states of 10230 (9891
+    // before) and 0.58 s off on average (0.29 before).
+    assert_eq!((s.states, s.optimal, s.incomplete), (10 * 1023, 9502, 0));
+    assert!((s.mean_gap_s.unwrap() - 0.577).abs() < 0.005, "{s:?}");
+    assert!((s.max_gap_s.unwrap() - 33.53).abs() < 0.005, "{s:?}");
+    assert!(s.start_max_gap_s.unwrap() <= 3.0, "{s:?}");
 }
 
 #[test]
