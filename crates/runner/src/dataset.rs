@@ -26,7 +26,9 @@ use crate::{Goal, MissionConfig, MissionSummary, RunnerError, run_mission_with};
 
 /// The scripted transit's hazard distance when `policies/transit-dart` was collected (0.5 m; the
 /// planner's default is now [`scoutflow_local_planner::scripted::TRANSIT_D_SAFE_M`]). Transit
-/// datasets keep the old expert so the shipped policy's command reproduces it.
+/// datasets keep the old expert so the shipped policy's command reproduces it (as far as the
+/// paths go: issue 18 re-planned the transit paths with the vehicle's real clearance, so a
+/// collection now flies other paths than the one the shipped policy learned from).
 pub const DART_TRANSIT_EXPERT_D_SAFE_M: f64 = 0.5;
 
 /// How far a drawn start pose keeps from every wall and obstacle, metres.
