@@ -40,3 +40,16 @@ fn the_held_out_set_comes_from_the_held_out_block_and_every_row_is_reported() {
     let md = report.markdown();
     assert!(md.contains("| scripted | building | noisy | 4 |"), "{md}");
 }
+
+#[test]
+fn every_held_out_world_can_be_reached_from_every_start() {
+    use scoutflow_world::WorldConfig;
+    use scoutflow_world::reach::{ReachConfig, check_reachability};
+    let cfg = ReachConfig::for_world(&WorldConfig::default());
+    let worlds = held_out_worlds(&GeneraliseOptions::default()).unwrap();
+    assert_eq!(worlds.len(), 70);
+    for w in &worlds {
+        let problems = check_reachability(&w.map, &cfg);
+        assert!(problems.is_empty(), "{}: {problems:?}", w.map.name);
+    }
+}

@@ -35,6 +35,9 @@ pub struct AvoidanceParams {
     pub brake_mps2: f64,
     /// Repulsion gain inside `d_safe_m`, (m/s) per metre.
     pub repulsion_gain: f64,
+    /// Time before the braking takes hold, seconds: the braking curve keeps the distance flown
+    /// meanwhile too (0: the search's curve, `sqrt(2 a (h - d_safe))`).
+    pub reaction_s: f64,
 }
 
 impl Default for AvoidanceParams {
@@ -43,6 +46,7 @@ impl Default for AvoidanceParams {
             d_safe_m: 0.6,
             brake_mps2: 0.35,
             repulsion_gain: 1.5,
+            reaction_s: 0.0,
         }
     }
 }
@@ -57,12 +61,20 @@ fn ray_dir(i: usize) -> [f64; 2] {
 /// two surfaces), so the cuts are repeated until none is needed or the passes run out.
 const AVOID_PASSES: usize = 4;
 
-/// The fastest approach, m/s, allowed toward a surface `h_m` away along one ray: the speed from
-/// which the vehicle can still brake before it comes within `d_safe_m`; inside `d_safe_m` a
+/// The fastest approach, m/s, allowed toward a surface `h_m` away along one ray: the speed `v`
+/// from which the vehicle, reacting after `reaction_s` and then braking at `brake_mps2`, still
+/// stops before it comes within `d_safe_m` (`v reaction_s + v^2 / (2 brake_mps2) = h_m -
+/// d_safe_m`; with no reaction time, `sqrt(2 brake_mps2 (h_m - d_safe_m))`); inside `d_safe_m` a
 /// negative speed (repulsion).
 fn allowed_closing(h_m: f64, p: &AvoidanceParams) -> f64 {
     if h_m > p.d_safe_m {
-        (2.0 * p.brake_mps2 * (h_m - p.d_safe_m)).sqrt()
+        let a = p.brake_mps2;
+        let t = p.reaction_s.max(0.0);
+        if t > 0.0 {
+            -a * t + (a * a * t * t + 2.0 * a * (h_m - p.d_safe_m)).sqrt()
+        } else {
+            (2.0 * a * (h_m - p.d_safe_m)).sqrt()
+        }
     } else {
         -p.repulsion_gain * (p.d_safe_m - h_m)
     }
@@ -142,6 +154,142 @@ pub fn brake_on_motion(
         }
     }
     v
+}
+
+/// A filter of the hazard rays against pose noise.
+///
+/// Under pose noise every scan is cast from an estimate off by about 0.1 m (SPEC.md), so all its
+/// rays move together by up to 0.2 m from one sample to the next, though nothing moved. The raw
+/// avoidance answers each sample in full: in a 0.9 m wide corridor or door its repulsion and
+/// braking cuts kick the setpoint sideways by up to 0.5 m/s per sample, and the lagging vehicle
+/// swings from wall to wall until it touches one. This filter predicts each ray from the
+/// previous estimate and the measured motion, then moves the prediction part of the way
+/// ([`HazardFilter::GAIN`]) toward the new measurement.
+///
+/// The prediction takes the surfaces as still: the previous hits of the ray's two neighbours,
+/// where they lie on one straight surface with its own hit (a wall, a side of a box), give that
+/// surface's line, and the ray from the body's new place (moved by the measured velocity, turned
+/// by the measured yaw rate) is cut with it; elsewhere (a corner, a jamb's end, nothing hit)
+/// the ray is shortened by the closing speed along it. A measurement much nearer than the
+/// prediction (a surface that came into view, another vehicle) is taken at once.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct HazardFilter {
+    h_m: Vec<f64>,
+}
+
+impl HazardFilter {
+    /// Weight of a new measurement.
+    pub const GAIN: f64 = 0.5;
+    /// A measurement this much nearer than the prediction replaces it, metres.
+    pub const DROP_M: f64 = 0.3;
+
+    /// No estimate yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The estimate of each ray, metres (empty before the first scan).
+    pub fn estimate_m(&self) -> &[f64] {
+        &self.h_m
+    }
+
+    /// The ray `i` of the previous estimate predicted from a body moved by `d` (metres, the
+    /// previous body frame) and turned by `turn_rad`.
+    fn predict(&self, i: usize, d: [f64; 2], turn_rad: f64, clip: f64) -> f64 {
+        let n = self.h_m.len();
+        let hit = |k: usize| {
+            let h = self.h_m[k % n];
+            let a = (k % n) as f64 * std::f64::consts::TAU / n as f64;
+            (h.is_finite() && h > 0.0 && h < clip - 1e-3).then(|| [h * a.cos(), h * a.sin()])
+        };
+        let a = (i as f64) * std::f64::consts::TAU / n as f64 + turn_rad;
+        let w = [a.cos(), a.sin()];
+        let cross = |u: [f64; 2], v: [f64; 2]| u[0] * v[1] - u[1] * v[0];
+        // The ray from the new place cut with the line through two hits, if it meets it ahead.
+        let cut = |p: [f64; 2], q: [f64; 2]| {
+            let e = [q[0] - p[0], q[1] - p[1]];
+            let len = norm(e);
+            // Near each other (one surface, not a jamb's end and a wall behind it).
+            if !(len > 1e-6 && len < 0.5 * (norm(p) + norm(q))) {
+                return None;
+            }
+            let denom = cross(e, w);
+            (denom.abs() > 1e-9)
+                .then(|| cross(e, [p[0] - d[0], p[1] - d[1]]) / denom)
+                .filter(|t| t.is_finite() && *t > 0.0)
+        };
+        let (before, here, after) = (hit(i + n - 1), hit(i), hit(i + 1));
+        if let (Some(p0), Some(p1), Some(p2)) = (before, here, after) {
+            let e = [p2[0] - p0[0], p2[1] - p0[1]];
+            let off = cross([p1[0] - p0[0], p1[1] - p0[1]], e).abs() / norm(e).max(1e-12);
+            // One straight surface: the middle hit on the line of the outer two (within 1 cm).
+            if off < 0.01
+                && let Some(t) = cut(p0, p2)
+            {
+                return t.min(clip);
+            }
+        }
+        // The ray's own hit and a neighbour's (the other neighbour out of reach, or on another
+        // surface).
+        for other in [after, before] {
+            if let (Some(p), Some(q)) = (here, other)
+                && let Some(t) = cut(p, q)
+            {
+                return t.min(clip);
+            }
+        }
+        // Nothing within reach stays so (what comes into reach, the measurement shows).
+        if self.h_m[i].is_nan() || self.h_m[i] >= clip - 1e-3 {
+            return clip;
+        }
+        let u = ray_dir(i);
+        let h = self.h_m[i] - (d[0] * u[0] + d[1] * u[1]);
+        if h.is_finite() {
+            h.clamp(0.0, clip)
+        } else {
+            clip
+        }
+    }
+
+    /// One 10 Hz step: the filtered rays for this scan, given the measured body velocity (m/s)
+    /// and yaw rate (rad/s). Before the first scan, or with non-finite motion, the scan is
+    /// taken as measured.
+    pub fn update(&mut self, hazards: &[f32], vel: [f64; 2], yaw_rate_radps: f64) -> Vec<f32> {
+        let n = hazards.len();
+        let clip = hazards
+            .iter()
+            .copied()
+            .filter(|h| h.is_finite())
+            .fold(0.0f32, f32::max) as f64;
+        let ok = |x: f64| x.is_finite();
+        if self.h_m.len() != n || n < 3 || !(ok(vel[0]) && ok(vel[1]) && ok(yaw_rate_radps)) {
+            self.h_m = hazards.iter().map(|h| f64::from(*h)).collect();
+            return hazards.to_vec();
+        }
+        let d = [vel[0] * STEP_S, vel[1] * STEP_S];
+        let turn = yaw_rate_radps * STEP_S;
+        let next: Vec<f64> = hazards
+            .iter()
+            .enumerate()
+            .map(|(i, raw)| {
+                let raw = f64::from(*raw);
+                if !raw.is_finite() {
+                    return raw;
+                }
+                let pred = self.predict(i, d, turn, clip);
+                let h = pred + Self::GAIN * (raw - pred);
+                if raw < h - Self::DROP_M { raw } else { h }
+            })
+            .collect();
+        let out = next.iter().map(|h| *h as f32).collect();
+        self.h_m = next;
+        out
+    }
+
+    /// Forgets the estimate.
+    pub fn reset(&mut self) {
+        self.h_m.clear();
+    }
 }
 
 /// The fastest velocity in direction `angle_rad` (body frame) within the per-axis limit.
@@ -310,6 +458,9 @@ pub struct ScriptedSearch {
     slide_ccw: Option<bool>,
     /// Steps in a row the vehicle has barely moved while heading for a sector.
     stuck_steps: u32,
+    /// The measured motion (body vx, vy, yaw rate) of the last [`STUCK_STEPS`] steps while
+    /// heading for a sector: how far the vehicle got.
+    recent: std::collections::VecDeque<[f64; 3]>,
     /// A sector left out of the choice (its cells could not be reached), for this many steps.
     banned: Option<(usize, u32)>,
     yaw: AxisYawHold,
@@ -324,6 +475,23 @@ const STUCK_STEPS: u32 = 20;
 /// Steps a sector stays left out once it was given up.
 const BAN_STEPS: u32 = 100;
 
+/// Less than this far in [`STUCK_STEPS`] steps of heading for a sector is not getting there,
+/// however fast the vehicle swings, metres.
+const STUCK_DISPLACEMENT_M: f64 = 0.25;
+
+/// How far the body got over `steps` (measured body velocity and yaw rate, one per 0.1 s step),
+/// metres: the velocities integrated in the frame of the first step.
+fn displacement_m(steps: &std::collections::VecDeque<[f64; 3]>) -> f64 {
+    let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.0f64);
+    for [vx, vy, r] in steps {
+        let (s, c) = yaw.sin_cos();
+        x += (c * vx - s * vy) * STEP_S;
+        y += (s * vx + c * vy) * STEP_S;
+        yaw += r * STEP_S;
+    }
+    x.hypot(y)
+}
+
 /// A sector whose hazard-limited speed is below this fraction of its full speed is blocked
 /// (an obstacle face-on): the search slides along it toward a neighbouring sector instead.
 const BLOCKED_FREE: f64 = 0.25;
@@ -337,6 +505,7 @@ impl ScriptedSearch {
             current: None,
             slide_ccw: None,
             stuck_steps: 0,
+            recent: std::collections::VecDeque::new(),
             banned: None,
             yaw: AxisYawHold::new(),
             goal: None,
@@ -496,9 +665,23 @@ impl LocalPolicy for ScriptedSearch {
         } else {
             self.stuck_steps = 0;
         }
-        if self.stuck_steps >= STUCK_STEPS {
+        // Or it swings to and fro without getting anywhere (a gap between an obstacle and a
+        // wall narrower than twice the safe distance: each side's cut pushes it back out).
+        if pick.is_some() {
+            let m = measured_velocity(obs, HAZARD_RAYS + SECTORS);
+            self.recent.push_back([m[0], m[1], measured_yaw_rate(obs)]);
+            if self.recent.len() > STUCK_STEPS as usize {
+                self.recent.pop_front();
+            }
+        } else {
+            self.recent.clear();
+        }
+        let swinging = self.recent.len() == STUCK_STEPS as usize
+            && displacement_m(&self.recent) < STUCK_DISPLACEMENT_M;
+        if self.stuck_steps >= STUCK_STEPS || swinging {
             self.banned = self.current.map(|k| (k, BAN_STEPS));
             self.stuck_steps = 0;
+            self.recent.clear();
             self.current = None;
             self.slide_ccw = None;
         }
@@ -511,6 +694,7 @@ impl LocalPolicy for ScriptedSearch {
         self.current = None;
         self.slide_ccw = None;
         self.stuck_steps = 0;
+        self.recent.clear();
         self.banned = None;
         self.yaw.reset();
         self.goal = None;
@@ -530,14 +714,24 @@ pub struct ScriptedTransit {
     /// Gain of [`brake_on_motion`] (0: off, the expert of the shipped transit policy).
     brake_gain: f64,
     yaw: AxisYawHold,
+    /// The hazard filter ([`HazardFilter`]; `None`: raw rays, the expert of the shipped
+    /// transit policy).
+    filter: Option<HazardFilter>,
 }
 
 impl ScriptedTransit {
     /// The planner with default tuning.
     pub fn new(limits: Limits) -> Self {
         Self {
+            limits,
+            avoidance: AvoidanceParams {
+                d_safe_m: TRANSIT_D_SAFE_M,
+                reaction_s: TRANSIT_REACTION_S,
+                ..AvoidanceParams::default()
+            },
             brake_gain: TRANSIT_BRAKE_GAIN,
-            ..Self::with_d_safe(limits, TRANSIT_D_SAFE_M)
+            yaw: AxisYawHold::new(),
+            filter: Some(HazardFilter::new()),
         }
     }
 
@@ -555,6 +749,7 @@ impl ScriptedTransit {
             avoidance,
             brake_gain: 0.0,
             yaw: AxisYawHold::new(),
+            filter: None,
         }
     }
 }
@@ -564,11 +759,26 @@ impl ScriptedTransit {
 /// is set below the curve by this many times the excess.
 pub const TRANSIT_BRAKE_GAIN: f64 = 1.0;
 
-/// Distance from the vehicle centre to a surface that transit keeps, metres: transit paths keep
-/// only body radius plus margin from hazards, so closer than search's 0.6, but 0.55 rather than
-/// 0.5: at 0.5, noisy-pose transits through 1.5 m doors touched a jamb in 4 of 700 swarm runs
-/// (docs/eval/swarm.md); at 0.55 none did.
-pub const TRANSIT_D_SAFE_M: f64 = 0.55;
+/// Distance from the vehicle centre to a surface that transit keeps, metres (issue 18).
+///
+/// It was 0.55 (0.5 let noisy-pose transits touch a 1.5 m door's jamb in 4 of 700 swarm runs),
+/// more than the 0.45 m from a jamb that a 1.0 m door leaves (0.9 m between the wall ends):
+/// there both jambs repelled at once, the cuts along the rays to the jambs' corners left no
+/// forward speed, and the transit stalled before the door (every 1.0 and 1.1 m door in
+/// `crates/eval/tests/doors.rs`, clean pose). Now 0.42, just inside that, with the margin for
+/// lag and pose noise moved where it belongs: into the braking curve's reaction time
+/// ([`TRANSIT_REACTION_S`]: the faster the vehicle closes on a surface, the farther off it
+/// starts braking) and into the [`HazardFilter`] against the noise.
+pub const TRANSIT_D_SAFE_M: f64 = 0.42;
+
+/// Reaction time of the transit's braking curve, seconds: the iris model's velocity loop and
+/// the 10 Hz step take about this long before a new setpoint slows the vehicle. At 0.5 m/s the
+/// curve starts braking 0.2 m earlier than one without it.
+pub const TRANSIT_REACTION_S: f64 = 0.4;
+
+/// The transit's distance from hazards before issue 18, metres (the expert of a policy trained
+/// before then, and the old transit of `crates/runner/tests/swarm_door_jamb.rs`).
+pub const TRANSIT_D_SAFE_M_BEFORE_ISSUE_18: f64 = 0.55;
 
 /// Above this speed the setpoint has a direction that "behind" is judged against, m/s.
 const MOVING_MPS: f64 = 0.1;
@@ -598,14 +808,22 @@ impl LocalPolicy for ScriptedTransit {
     }
 
     fn act(&mut self, obs: &[f32], setpoint: &BodyVelocity) -> LocalAction {
-        let hazards = &obs[..HAZARD_RAYS.min(obs.len())];
+        let raw_hazards = &obs[..HAZARD_RAYS.min(obs.len())];
+        let filtered = self.filter.as_mut().map(|f| {
+            f.update(
+                raw_hazards,
+                measured_velocity(obs, BEARING + 1),
+                measured_yaw_rate(obs),
+            )
+        });
+        let hazards = filtered.as_deref().unwrap_or(raw_hazards);
         let bearing = obs.get(BEARING).copied().unwrap_or(0.0);
         let bearing = if bearing.is_finite() {
             f64::from(bearing)
         } else {
             0.0
         };
-        self.yaw.update(hazards, measured_yaw_rate(obs));
+        self.yaw.update(raw_hazards, measured_yaw_rate(obs));
         let yaw_rate = self
             .yaw
             .yaw_rate(setpoint.yaw_rate_radps, self.limits.max_yaw_rate_radps);
@@ -633,6 +851,9 @@ impl LocalPolicy for ScriptedTransit {
 
     fn reset(&mut self) {
         self.yaw.reset();
+        if let Some(f) = self.filter.as_mut() {
+            f.reset();
+        }
     }
 }
 
@@ -919,5 +1140,172 @@ mod tests {
         // Already flying left at the limit: no change (the old test slowed it to half).
         let a = t.act(&obs, &BodyVelocity::new(0.0, 0.5, 0.0));
         assert!(a.dvy_mps.abs() < 1e-6 && a.dvx_mps.abs() < 1e-6, "{a:?}");
+    }
+
+    /// Hazard rays (body frame, heading +x) of a vehicle `d_m` before the near face of a wall
+    /// `thick_m` thick across its way, with a gap `gap_m` wide between the wall ends centred
+    /// `offset_m` to its left, clipped to `clip`.
+    fn door_rays(d_m: f64, gap_m: f64, thick_m: f64, offset_m: f64, clip: f64) -> Vec<f32> {
+        (0..HAZARD_RAYS)
+            .map(|i| {
+                let u = ray_dir(i);
+                let mut best = clip;
+                // The wall's two faces and the two ends facing into the gap.
+                let mut hit = |t: f64| {
+                    if t > 0.0 && t < best {
+                        best = t;
+                    }
+                };
+                for x in [d_m, d_m + thick_m] {
+                    if u[0].abs() > 1e-12 {
+                        let t = x / u[0];
+                        let y = t * u[1] - offset_m;
+                        if y.abs() >= 0.5 * gap_m {
+                            hit(t);
+                        }
+                    }
+                }
+                for y_end in [offset_m - 0.5 * gap_m, offset_m + 0.5 * gap_m] {
+                    if u[1].abs() > 1e-12 {
+                        let t = y_end / u[1];
+                        let x = t * u[0];
+                        if x >= d_m && x <= d_m + thick_m {
+                            hit(t);
+                        }
+                    }
+                }
+                best as f32
+            })
+            .collect()
+    }
+
+    /// Issue 18: at the old 0.55 m the transit stalled before a 1.0 m door (0.9 m between the
+    /// wall ends): the rays to both jambs' corners lie within the safe distance, and their cuts
+    /// leave no speed toward the door. At 0.42 m, with the reaction time, it flies on.
+    #[test]
+    fn transit_avoidance_lets_the_vehicle_into_a_one_metre_door() {
+        let old = AvoidanceParams {
+            d_safe_m: TRANSIT_D_SAFE_M_BEFORE_ISSUE_18,
+            ..AvoidanceParams::default()
+        };
+        let new = AvoidanceParams {
+            d_safe_m: TRANSIT_D_SAFE_M,
+            reaction_s: TRANSIT_REACTION_S,
+            ..AvoidanceParams::default()
+        };
+        for d in [0.5, 0.3, 0.15, 0.1, 0.05] {
+            let rays = door_rays(d, 0.9, 0.1, 0.0, 2.5);
+            let wish = [0.7, 0.0];
+            let v_old = avoid(wish, &rays, &old);
+            let v_new = avoid(wish, &rays, &new);
+            assert!(v_new[0] > 0.2, "{d} m before the wall: {v_new:?}");
+            assert!(
+                v_new[1].abs() < 0.05,
+                "centred: next to no push sideways: {v_new:?}"
+            );
+            if (0.1..=0.15).contains(&d) {
+                assert!(
+                    v_old[0] < 0.0,
+                    "the old transit is pushed back {d} m before the wall: {v_old:?}"
+                );
+            }
+        }
+        // Inside the gap, 0.45 m from both ends: through at speed, no push to either side.
+        let rays = door_rays(-0.05, 0.9, 0.1, 0.0, 2.5);
+        let v = avoid([0.7, 0.0], &rays, &new);
+        assert!(v[0] > 0.3 && v[1].abs() < 0.05, "{v:?}");
+        // Off centre by 0.05 m (0.40 m from one end, inside 0.42): pushed back toward the middle.
+        let rays = door_rays(-0.05, 0.9, 0.1, 0.05, 2.5);
+        let v = avoid([0.7, 0.0], &rays, &new);
+        assert!(v[1] > 0.0, "{v:?}");
+    }
+
+    /// The braking curve with a reaction time starts braking earlier: it allows `v` with
+    /// `v t + v^2 / 2a = h - d`, and never more than the curve without it.
+    #[test]
+    fn the_reaction_time_braking_curve_stops_in_time() {
+        let p = AvoidanceParams {
+            d_safe_m: TRANSIT_D_SAFE_M,
+            reaction_s: TRANSIT_REACTION_S,
+            ..AvoidanceParams::default()
+        };
+        let plain = AvoidanceParams {
+            reaction_s: 0.0,
+            ..p
+        };
+        for h in [0.5, 0.7, 1.0, 2.0] {
+            let v = allowed_closing(h, &p);
+            let stop = v * p.reaction_s + v * v / (2.0 * p.brake_mps2);
+            assert!(
+                (stop - (h - p.d_safe_m)).abs() < 1e-9,
+                "h {h}: stops in {stop}"
+            );
+            assert!(v < allowed_closing(h, &plain));
+        }
+        assert!(
+            allowed_closing(0.3, &p) < 0.0,
+            "inside the safe distance: pushed off"
+        );
+    }
+
+    /// Braking on the measured motion (issue 17, item 8: a lagging vehicle closed on a jamb
+    /// end faster than the curve allowed and never slowed enough): where the vehicle closes
+    /// faster than the curve, the setpoint along that ray goes below the curve by the excess.
+    #[test]
+    fn braking_on_motion_brakes_below_the_curve_when_the_vehicle_lags() {
+        let p = AvoidanceParams {
+            d_safe_m: TRANSIT_D_SAFE_M,
+            reaction_s: TRANSIT_REACTION_S,
+            ..AvoidanceParams::default()
+        };
+        let mut rays = vec![2.5f32; HAZARD_RAYS];
+        rays[0] = 0.9;
+        let curve = allowed_closing(0.9, &p);
+        let wish = avoid([0.5, 0.0], &rays, &p);
+        assert!(
+            (wish[0] - curve.min(0.5)).abs() < 1e-6,
+            "{wish:?} vs {curve}"
+        );
+        // Moving at 0.6 m/s toward it, faster than the curve: the setpoint goes below it.
+        let v = brake_on_motion(wish, [0.6, 0.0], &rays, &p, TRANSIT_BRAKE_GAIN);
+        assert!((v[0] - (curve - (0.6 - curve))).abs() < 1e-6, "{v:?}");
+        // Within the curve: left alone.
+        let v = brake_on_motion(wish, [0.3, 0.0], &rays, &p, TRANSIT_BRAKE_GAIN);
+        assert_eq!(v, wish);
+    }
+
+    /// The hazard filter: a still scan under pose noise is steadied (the wall does not jump),
+    /// and a scan moving with the vehicle is followed without lag.
+    #[test]
+    fn the_hazard_filter_steadies_noise_and_follows_motion() {
+        // Still, 0.5 m from a wall ahead in a 10 m room; the estimate jumps 0.15 m either way.
+        let mut f = HazardFilter::new();
+        let mut worst: f64 = 0.0;
+        for k in 0..40 {
+            let e = if k % 2 == 0 { 0.15 } else { -0.15 };
+            let rays = room_rays(9.5 - e, 5.0, 0.0, 10.0, 10.0, 2.5);
+            let out = f.update(&rays, [0.0, 0.0], 0.0);
+            if k > 5 {
+                worst = worst.max((f64::from(out[0]) - 0.5).abs());
+            }
+        }
+        assert!(worst < 0.1, "the filtered wall moves {worst} m (raw: 0.15)");
+        // Flying along a wall at 0.5 m/s, 0.6 m from it: the filter keeps up with every ray.
+        let mut f = HazardFilter::new();
+        for k in 0..30 {
+            let x = 2.0 + 0.05 * k as f64;
+            let rays = room_rays(x, 0.6, 0.0, 10.0, 10.0, 2.5);
+            let out = f.update(&rays, [0.5, 0.0], 0.0);
+            for (i, (a, b)) in out.iter().zip(&rays).enumerate() {
+                assert!((a - b).abs() < 0.02, "step {k} ray {i}: {a} vs {b}");
+            }
+        }
+        // A surface that comes into view much nearer is taken at once.
+        let mut f = HazardFilter::new();
+        let open = vec![2.5f32; HAZARD_RAYS];
+        f.update(&open, [0.0, 0.0], 0.0);
+        let mut near = open.clone();
+        near[3] = 0.7;
+        assert_eq!(f.update(&near, [0.0, 0.0], 0.0)[3], 0.7);
     }
 }
