@@ -1,4 +1,5 @@
-//! Small 2-D geometry helpers on plain `[f64; 2]` points (no geometry engine needed here).
+//! Small 2-D geometry helpers on plain `[f64; 2]` points (no geometry engine needed here);
+//! the distance and box helpers are public for the crates that build or measure maps.
 
 use crate::model::Vec2;
 
@@ -7,7 +8,7 @@ use crate::model::Vec2;
 pub(crate) const EPS: f64 = 1e-6;
 
 /// The distance from `p` to the segment `a`-`b`.
-pub(crate) fn dist_point_segment(p: Vec2, a: Vec2, b: Vec2) -> f64 {
+pub fn dist_point_segment(p: Vec2, a: Vec2, b: Vec2) -> f64 {
     let d = [b[0] - a[0], b[1] - a[1]];
     let len2 = d[0] * d[0] + d[1] * d[1];
     let t = if len2 > 0.0 {
@@ -84,7 +85,7 @@ pub(crate) fn dist_point_convex(p: Vec2, poly: &[Vec2]) -> f64 {
 
 /// The four corners, counter-clockwise, of a `size` box centred at `center` and rotated by
 /// `yaw_rad`.
-pub(crate) fn box_corners(center: Vec2, size: Vec2, yaw_rad: f64) -> Vec<Vec2> {
+pub fn box_corners(center: Vec2, size: Vec2, yaw_rad: f64) -> Vec<Vec2> {
     let (s, c) = yaw_rad.sin_cos();
     let (hx, hy) = (0.5 * size[0], 0.5 * size[1]);
     [[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]

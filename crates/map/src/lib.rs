@@ -22,7 +22,7 @@
 //! ```
 
 mod error;
-mod geom;
+pub mod geom;
 mod load;
 mod model;
 mod query;

@@ -35,6 +35,7 @@ use std::ops::Range;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use scoutflow_map::geom::{box_corners, dist_point_segment};
 use scoutflow_map::{
     DoorSpec, Map, MapError, MapSpec, ObstacleSpec, RoomKind, RoomSpec, ShapeSpec, StartPoseSpec,
     Vec2,
@@ -816,17 +817,6 @@ fn hall_plan(rng: &mut ChaCha8Rng, rooms: Option<usize>, warehouse: bool) -> Opt
 
 // ---- obstacles ----
 
-fn dist_point_segment(p: Vec2, a: Vec2, b: Vec2) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let len2 = dx * dx + dy * dy;
-    let t = if len2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
-}
-
 fn cross(o: Vec2, a: Vec2, b: Vec2) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 }
@@ -894,17 +884,6 @@ fn poly_segment_distance(poly: &[Vec2], a: Vec2, b: Vec2) -> f64 {
     poly_distance(poly, &[a, b])
 }
 
-fn box_points(center: Vec2, size: Vec2, yaw: f64) -> Vec<Vec2> {
-    let (s, c) = yaw.sin_cos();
-    [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
-        .iter()
-        .map(|k: &[f64; 2]| {
-            let (x, y) = (k[0] * size[0] / 2.0, k[1] * size[1] / 2.0);
-            [center[0] + c * x - s * y, center[1] + s * x + c * y]
-        })
-        .collect()
-}
-
 fn round_pt(p: Vec2) -> Vec2 {
     [round_to(p[0], 0.01), round_to(p[1], 0.01)]
 }
@@ -949,7 +928,7 @@ impl Plan {
                 center,
                 size,
                 yaw_rad,
-            } => box_points(*center, *size, *yaw_rad),
+            } => box_corners(*center, *size, *yaw_rad),
             ShapeSpec::Polygon { points } => points.clone(),
         };
         if !self.fits(room, &points, wall_gap) {
@@ -1237,12 +1216,12 @@ mod tests {
 
     #[test]
     fn polygon_distances() {
-        let a = box_points([0.0, 0.0], [2.0, 2.0], 0.0);
-        let b = box_points([4.0, 0.0], [2.0, 2.0], 0.0);
+        let a = box_corners([0.0, 0.0], [2.0, 2.0], 0.0);
+        let b = box_corners([4.0, 0.0], [2.0, 2.0], 0.0);
         assert!((poly_distance(&a, &b) - 2.0).abs() < 1e-12);
         // A plus sign: no vertex inside the other, the edges cross.
-        let h = box_points([0.0, 0.0], [4.0, 1.0], 0.0);
-        let v = box_points([0.0, 0.0], [1.0, 4.0], 0.0);
+        let h = box_corners([0.0, 0.0], [4.0, 1.0], 0.0);
+        let v = box_corners([0.0, 0.0], [1.0, 4.0], 0.0);
         assert_eq!(poly_distance(&h, &v), 0.0);
         assert!((poly_segment_distance(&a, [3.0, -5.0], [3.0, 5.0]) - 2.0).abs() < 1e-12);
         assert_eq!(point_poly_distance([0.5, 0.5], &a), 0.0);

@@ -27,6 +27,7 @@
 //! and the mission lasts at least the longest, so at least that over `N v`. For one vehicle the
 //! transit legs are added, so the N-vehicle formula with N = 1 is the one-vehicle bound.
 
+use scoutflow_map::geom::dist_point_segment;
 use scoutflow_map::{CELL_SIZE_M, Map, Vec2};
 
 use crate::World;
@@ -142,7 +143,7 @@ pub fn transit_bound_s(world: &World, from: Vec2, target: usize, v_max_mps: f64)
     let mut dist = vec![f64::INFINITY; m];
     for (i, d) in doors.iter().enumerate() {
         if d.rooms.contains(&start_room) {
-            dist[i] = point_segment(from, d.from, d.to);
+            dist[i] = dist_point_segment(from, d.from, d.to);
         }
     }
     let dd = door_to_door(map);
@@ -276,25 +277,14 @@ fn best_transit_m(d: &[Vec<f64>], todo: &[usize], allowance: f64) -> f64 {
     f[full].iter().copied().fold(f64::INFINITY, f64::min)
 }
 
-fn point_segment(p: Vec2, a: Vec2, b: Vec2) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let len2 = dx * dx + dy * dy;
-    let t = if len2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p[0] - (a[0] + t * dx)).hypot(p[1] - (a[1] + t * dy))
-}
-
 fn segment_segment(a0: Vec2, a1: Vec2, b0: Vec2, b1: Vec2) -> f64 {
     if segments_cross(a0, a1, b0, b1) {
         return 0.0;
     }
-    point_segment(a0, b0, b1)
-        .min(point_segment(a1, b0, b1))
-        .min(point_segment(b0, a0, a1))
-        .min(point_segment(b1, a0, a1))
+    dist_point_segment(a0, b0, b1)
+        .min(dist_point_segment(a1, b0, b1))
+        .min(dist_point_segment(b0, a0, a1))
+        .min(dist_point_segment(b1, a0, a1))
 }
 
 fn segments_cross(a0: Vec2, a1: Vec2, b0: Vec2, b1: Vec2) -> bool {

@@ -290,7 +290,7 @@ impl Solids {
                     None => o
                         .vertices
                         .iter()
-                        .map(|q| point_segment_m(*q, a, b))
+                        .map(|q| scoutflow_map::geom::dist_point_segment(*q, a, b))
                         .fold(f64::INFINITY, f64::min),
                 };
                 // A segment wholly inside a polygon is 0 away from it (parry measures surfaces
@@ -380,18 +380,6 @@ fn box_gap_2(p: &Aabb2, q: &Aabb2) -> f64 {
     let dx = (p.min[0] - q.max[0]).max(0.0).max(q.min[0] - p.max[0]);
     let dy = (p.min[1] - q.max[1]).max(0.0).max(q.min[1] - p.max[1]);
     dx * dx + dy * dy
-}
-
-/// Distance from `p` to the segment `a`-`b`, metres.
-pub(crate) fn point_segment_m(p: Vec2, a: Vec2, b: Vec2) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let len2 = dx * dx + dy * dy;
-    let t = if len2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p[0] - (a[0] + t * dx)).hypot(p[1] - (a[1] + t * dy))
 }
 
 fn orient(a: Vec2, b: Vec2, c: Vec2) -> f64 {

@@ -36,7 +36,8 @@ use std::collections::BinaryHeap;
 use std::sync::{Arc, OnceLock};
 
 use crate::TransitError;
-use crate::geometry::{Solids, point_segment_m, segments_intersect};
+use crate::geometry::{Solids, segments_intersect};
+use scoutflow_map::geom::dist_point_segment;
 use scoutflow_map::{CELL_SIZE_M, Map, Vec2};
 
 /// Spacing of the planning lattice, metres (doubled for maps so large that the lattice would
@@ -333,7 +334,7 @@ impl Planner {
             let p = self.pos(idx);
             doors
                 .iter()
-                .all(|(a, b)| point_segment_m(p, *a, *b) >= self.end_from_door_m)
+                .all(|(a, b)| dist_point_segment(p, *a, *b) >= self.end_from_door_m)
         };
         let mut goal: Vec<bool> = (0..free.len())
             .map(|i| in_target(i) && deep(i) && clear_of_doors(i))

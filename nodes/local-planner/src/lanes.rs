@@ -255,17 +255,22 @@ fn surface_at(hazards: &[f32], angle_rad: f64) -> (f64, f64, bool) {
     (lo, hi, hi - lo <= FLAT_SLACK_M + FLAT_SPREAD * lo)
 }
 
+/// The clip distance of the rays: the longest finite one (a ray at it hit nothing).
+fn clip_distance(hazards: &[f32]) -> f32 {
+    hazards
+        .iter()
+        .copied()
+        .filter(|h| h.is_finite())
+        .fold(0.0f32, f32::max)
+}
+
 /// How far toward body angle `angle_rad` the nearest surface the rays hit lies: the least
 /// projection onto that direction of a hit within [`SIDE_HALF_ANGLE_RAD`] of it (rays at the
 /// clip distance hit nothing). A ray straight through a door misses the wall the door is in;
 /// the slanting ones beside it do not.
 fn side_extent(hazards: &[f32], angle_rad: f64) -> f64 {
     let n = hazards.len();
-    let clip = hazards
-        .iter()
-        .copied()
-        .filter(|h| h.is_finite())
-        .fold(0.0f32, f32::max);
+    let clip = clip_distance(hazards);
     (0..n)
         .filter_map(|i| {
             let h = hazards[i];
@@ -289,11 +294,7 @@ fn free_along(hazards: &[f32], angle_rad: f64) -> f64 {
 /// wall a lane ended at, which the step over to the next lane runs along).
 fn free_along_past(hazards: &[f32], angle_rad: f64, half_m: f64, skip: Option<(f64, f64)>) -> f64 {
     let n = hazards.len();
-    let clip = hazards
-        .iter()
-        .copied()
-        .filter(|h| h.is_finite())
-        .fold(0.0f32, f32::max);
+    let clip = clip_distance(hazards);
     (0..n)
         .filter_map(|i| {
             let h = hazards[i];
