@@ -516,3 +516,77 @@ fn learned_policies_fly_the_launched_graph() {
     assert_eq!(r["summary"]["inference_errors"], 0);
     assert_nothing_left(&m);
 }
+
+/// Issue 18, "no silent stall", with the learned global planner in the launched graph: room r3
+/// of the four rooms (both its doors 0.7 m, refused by `check-map` and flown with
+/// `--allow-unreachable`) is given up at once by name, the policy plans over the other three,
+/// and the mission ends as partial, naming r3 and why, on the tick the last reachable room is
+/// searched.
+#[test]
+fn the_learned_global_planner_flies_the_reachable_rooms_and_the_mission_ends_partial() {
+    let map = std::fs::read_to_string(root().join("maps/case3-four-rooms.yaml"))
+        .unwrap()
+        .replace(
+            "center: [15, 10], width_m: 1.5",
+            "center: [15, 10], width_m: 0.7",
+        )
+        .replace(
+            "center: [10, 5], width_m: 1.5",
+            "center: [10, 5], width_m: 0.7",
+        );
+    let path = tmp("four-rooms-r3-closed.yaml");
+    std::fs::write(&path, map).unwrap();
+    let m = mission("partial");
+    let trace = tmp("partial-trace.jsonl");
+    let out = Command::new(exe())
+        .current_dir(root())
+        .args([
+            "launch",
+            "tests/graphs/learned.yaml",
+            "--mission",
+            &m,
+            "--json",
+        ])
+        .arg("--map")
+        .arg(&path)
+        .arg("--allow-unreachable")
+        .arg("--trace")
+        .arg(&trace)
+        .args(["--health-every", "0", "--listen"])
+        .arg(format!("tcp/127.0.0.1:{}", free_port()))
+        .output()
+        .unwrap();
+    let all = text(&out);
+    assert_eq!(out.status.code(), Some(2), "{all}");
+    assert!(all.contains("global planner: policy"), "{all}");
+    assert!(
+        all.contains("PARTIAL, left r3 (no path with 0.40 m clearance reaches it)"),
+        "{all}"
+    );
+    let r = report(&out);
+    let s = &r["summary"];
+    assert_eq!(s["outcome"], "partial", "{r}");
+    assert_eq!(s["global_planner"], "policy:global-4room");
+    assert_eq!(s["left"][0]["id"], "r3", "{r}");
+    assert_eq!(s["left"][0]["reason"]["kind"], "no-path", "{r}");
+    for room in 0..3 {
+        assert_eq!(s["rooms"][room]["searched"], true, "{r}");
+    }
+    let last = (0..3)
+        .map(|i| s["rooms"][i]["searched_at_s"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    let end = s["sim_time_s"].as_f64().unwrap();
+    println!(
+        "learned global planner: last reachable room searched at {last:.1} s; ended {:.2} s later",
+        end - last
+    );
+    assert!(end - last <= 5.0, "{r}");
+    let text = std::fs::read_to_string(&trace).unwrap();
+    assert!(
+        text.lines().any(|l| l.contains(
+            r#""what":"stuck","room":3,"reason":"no path with 0.40 m clearance reaches it""#
+        )),
+        "{text:.2000}"
+    );
+    assert_nothing_left(&m);
+}

@@ -215,7 +215,7 @@ pub enum Case {
     /// Several vehicles sharing one map (SPEC.md "Swarm").
     Swarm,
     /// Every stack on held-out generated rooms and buildings (`scoutflow map generate`'s
-    /// held-out seeds), 1 and 4 vehicles, clean and noisy.
+    /// held-out seeds), 1, 2 and 4 vehicles, clean and noisy.
     Generalise,
     /// Every report of docs/eval, from nothing (`--out` required): case1 with the guard rows at
     /// the 1 m and the 0.5 m camera, the generalisation rooms, case2, case3, global, swarm;
@@ -291,6 +291,10 @@ fn run_all(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         ("case3", Case::Case3),
         ("global", Case::Global),
         ("swarm", Case::Swarm),
+        (
+            "generalise (generated held-out rooms and buildings)",
+            Case::Generalise,
+        ),
     ] {
         steps.push((
             label.to_string(),

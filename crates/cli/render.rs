@@ -166,6 +166,7 @@ fn from_trace(world: &World, records: &[TraceRecord], at: Option<f64>) -> anyhow
                 t,
                 what,
                 room: Some(room),
+                ..
             } if what == "move" && *t <= last.t => Some((*t, *room)),
             _ => None,
         });

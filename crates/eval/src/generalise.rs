@@ -1,8 +1,8 @@
 //! `scoutflow eval generalise`: every planner stack on a held-out set of generated single rooms
-//! and buildings (`scoutflow_mapgen`, seeds of its held-out block), clean and noisy, with one and
-//! with four vehicles.
+//! and buildings (`scoutflow_mapgen`, seeds of its held-out block), clean and noisy, with one, two
+//! and four vehicles.
 //!
-//! Every mission flies the swarm runner (one vehicle is a swarm of one), so one and four vehicles
+//! Every mission flies the swarm runner (one vehicle is a swarm of one), so one, two and four vehicles
 //! are judged the same way: completed by true area, the true area of every room at the end
 //! (lowest and mean), collisions, and the time over the N-vehicle bound. The worst mission of
 //! each row (collided, else not completed, else the highest time over bound) is drawn.
@@ -59,7 +59,7 @@ impl Default for GeneraliseOptions {
             buildings: 20,
             first_map_seed: HELD_OUT_SEEDS.start,
             first_seed: scoutflow_runner::seeds::EVAL_SEED + 80_000,
-            vehicles: vec![1, 4],
+            vehicles: vec![1, 2, 4],
             model: ModelKind::Iris,
             time_limit_s: 1800.0,
             view_radius_m: 1.0,
@@ -421,6 +421,76 @@ impl GeneraliseReport {
                 r.not_flown
             ));
         }
+        s.push_str(&self.per_building_markdown());
+        s
+    }
+
+    /// Per held-out building, for each stack and pose: time over the N-vehicle bound with 1, 2
+    /// and 4 vehicles (completed missions), and whether 2 vehicles were at least as fast as 1.
+    fn per_building_markdown(&self) -> String {
+        let mut s = String::from(
+            "\n### Swarm on each held-out building\n\nTime over the N-vehicle bound (`-`: not completed), and the time of 2 and of 4 vehicles over the time of 1.\n\n| stack | pose | building | rooms | x1 time / bound | x2 time / bound | x4 time / bound | x2 time / x1 time | x4 time / x1 time |\n|---|---|---|---|---|---|---|---|---|\n",
+        );
+        let mut stacks: Vec<&str> = Vec::new();
+        for m in &self.missions {
+            if !stacks.contains(&m.stack.as_str()) {
+                stacks.push(&m.stack);
+            }
+        }
+        let mut slower = Vec::new();
+        for stack in stacks {
+            for noisy in [false, true] {
+                for w in self.worlds.iter().filter(|w| w.set == "building") {
+                    let find = |n: usize| {
+                        self.missions.iter().find(|m| {
+                            m.stack == stack
+                                && m.noisy == noisy
+                                && m.vehicles == n
+                                && m.world == w.map.name
+                                && !m.not_flown
+                        })
+                    };
+                    let ratio = |n: usize| {
+                        find(n)
+                            .filter(|m| m.completed && m.bound_s > 0.0)
+                            .map_or("-".to_string(), |m| format!("{:.2}", m.time_s / m.bound_s))
+                    };
+                    let over_one = |n: usize| match (find(n), find(1)) {
+                        (Some(a), Some(b)) if a.completed && b.completed && b.time_s > 0.0 => {
+                            Some(a.time_s / b.time_s)
+                        }
+                        _ => None,
+                    };
+                    if over_one(2).is_some_and(|x| x > 1.0) {
+                        slower.push(format!(
+                            "{stack} {} {}",
+                            if noisy { "noisy" } else { "clean" },
+                            w.map.name
+                        ));
+                    }
+                    let show = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.2}"));
+                    s.push_str(&format!(
+                        "| {stack} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                        if noisy { "noisy" } else { "clean" },
+                        w.map.name,
+                        w.map.rooms.len(),
+                        ratio(1),
+                        ratio(2),
+                        ratio(4),
+                        show(over_one(2)),
+                        show(over_one(4)),
+                    ));
+                }
+            }
+        }
+        s.push_str(&if slower.is_empty() {
+            "\nTwo vehicles were never slower than one.\n".to_string()
+        } else {
+            format!(
+                "\nTwo vehicles were slower than one on: {}.\n",
+                slower.join(", ")
+            )
+        });
         s
     }
 

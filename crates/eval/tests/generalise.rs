@@ -22,8 +22,8 @@ fn the_held_out_set_comes_from_the_held_out_block_and_every_row_is_reported() {
     assert!(worlds[3].map.rooms.len() >= 3, "a building has rooms");
     let report =
         eval_generalise(&opts, &[scripted_contender(Limits::default())], &mut |_| {}).unwrap();
-    // 2 sets x 2 poses x 2 vehicle counts.
-    assert_eq!(report.rows.len(), 8);
+    // 2 sets x 2 poses x 3 vehicle counts.
+    assert_eq!(report.rows.len(), 12);
     let rooms_x1 = report
         .rows
         .iter()
@@ -39,6 +39,12 @@ fn the_held_out_set_comes_from_the_held_out_block_and_every_row_is_reported() {
     }
     let md = report.markdown();
     assert!(md.contains("| scripted | building | noisy | 4 |"), "{md}");
+    // The swarm on each building: one line per building and pose, with 1, 2 and 4 vehicles.
+    for w in worlds.iter().filter(|w| w.set == "building") {
+        let line = format!("| scripted | clean | {} | {} |", w.map.name, w.map.rooms.len());
+        assert!(md.contains(&line), "{line}\n{md}");
+    }
+    assert!(md.contains("Two vehicles were"), "{md}");
 }
 
 #[test]

@@ -1,5 +1,8 @@
 //! The collision-prevention filter in the case 1 protocol: a planner that flies straight at
 //! full speed crashes into the walls without it and never with it.
+//!
+//! (With the guard it stays pinned where the wall stopped it, so its search is given up as
+//! stalled `STALL_S` after its last new cell.)
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::PathBuf;
@@ -58,9 +61,12 @@ fn the_guard_keeps_a_reckless_planner_off_the_walls() {
         let guarded = row.policy == "reckless+guard";
         assert!(guarded || row.policy == "reckless", "{}", row.policy);
         if guarded {
+            // Pinned against a wall by the guard, it gains no cell: the trial ends at the
+            // time limit or when the search is given up as stalled (scoutflow_runner::stuck),
+            // never by a collision, and never before the unguarded planner's crash.
             assert_eq!(row.collisions, 0, "{row:?}");
             assert!(
-                row.mean_time_s >= 59.9,
+                row.mean_time_s >= scoutflow_runner::stuck::STALL_S,
                 "a guarded trial ended early: {row:?}"
             );
         } else {

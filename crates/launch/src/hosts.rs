@@ -22,7 +22,7 @@ use scoutflow_map::CELL_SIZE_M;
 use scoutflow_map_manager::{Completed, LocalObservation, MapManager};
 use scoutflow_msg::GlobalObservation;
 use scoutflow_runner::parts::{MapAction, MapSide, MapSideError, MapTick, MissionSetup, Recorder};
-use scoutflow_runner::{Goal, MissionConfig};
+use scoutflow_runner::{Goal, MissionConfig, StuckReason};
 use scoutflow_simulator::{SimConfig, Simulator};
 use scoutflow_transport::{
     GlobalObsSample, MAX_ROOMS, MapStatusSample, MissionPhase, MissionState, ObservationSample,
@@ -194,7 +194,7 @@ fn completed_of(s: &MapStatusSample) -> Option<Completed> {
 
 /// Whether a map status ends the mission (the map manager is done, or stuck).
 pub(crate) fn mission_ends(s: &MapStatusSample) -> bool {
-    matches!(action_of(s), Some(MapAction::Done | MapAction::Stuck))
+    matches!(action_of(s), Some(MapAction::Done | MapAction::Partial))
 }
 
 /// The MAVLink backend of the low-level control on `node`'s vehicle, if it has one.
@@ -217,7 +217,7 @@ fn action_of(s: &MapStatusSample) -> Option<MapAction> {
         1 => Some(MapAction::Search(r)),
         2 => Some(MapAction::Move(r)),
         3 => Some(MapAction::Done),
-        4 => Some(MapAction::Stuck),
+        4 => Some(MapAction::Partial),
         _ => None,
     }
 }
@@ -229,6 +229,7 @@ fn status_sample(
     tick: &MapTick,
     mm: &MapManager,
     n_rooms: usize,
+    left: &[Option<StuckReason>],
 ) -> MapStatusSample {
     let mut s = MapStatusSample {
         time_s: t,
@@ -248,13 +249,24 @@ fn status_sample(
         Some(MapAction::Search(r)) => (s.action, s.action_room) = (1, r as u32),
         Some(MapAction::Move(r)) => (s.action, s.action_room) = (2, r as u32),
         Some(MapAction::Done) => s.action = 3,
-        Some(MapAction::Stuck) => s.action = 4,
+        Some(MapAction::Partial) => s.action = 4,
         None => {}
     }
     for (r, slot) in s.belief_explored.iter_mut().enumerate().take(n_rooms) {
         *slot = mm.belief().explored_count(r) as u32;
     }
+    for (slot, reason) in s.left.iter_mut().zip(left) {
+        *slot = reason.map_or(0, |r| r.code());
+    }
     s
+}
+
+/// The rooms given up, from a map status (`clearance_m`: the world's transit clearance).
+fn left_of(s: &MapStatusSample, clearance_m: f64) -> Vec<Option<StuckReason>> {
+    s.left[..usize::from(s.n_rooms).min(MAX_ROOMS)]
+        .iter()
+        .map(|&c| StuckReason::from_code(c, clearance_m))
+        .collect()
 }
 
 fn observation_sample(
@@ -332,6 +344,7 @@ fn simulator(
     )?;
     let vehicle = io.vehicle().unwrap_or(0);
     let lockstep = graph.clock.mode == ClockMode::Lockstep;
+    let clearance_m = cfg.world.body_radius_m + cfg.world.transit_margin_m;
     let dt = Duration::from_secs_f64(cfg.dt_s);
     let start = Instant::now();
     let mut status = MapStatusSample::default();
@@ -369,7 +382,12 @@ fn simulator(
             s.check()
                 .map_err(|e| anyhow!("map status of tick {k}: {e}"))?;
             status = s;
-            if rec.map_events(t, completed_of(&status), action_of(&status))? {
+            if rec.map_events(
+                t,
+                completed_of(&status),
+                action_of(&status),
+                &left_of(&status, clearance_m),
+            )? {
                 break;
             }
             let deadline = Instant::now() + TICK_TIMEOUT;
@@ -392,7 +410,12 @@ fn simulator(
                     && s.check().is_ok()
                 {
                     status = s;
-                    if rec.map_events(s.time_s, completed_of(&s), action_of(&s))? {
+                    if rec.map_events(
+                        s.time_s,
+                        completed_of(&s),
+                        action_of(&s),
+                        &left_of(&s, clearance_m),
+                    )? {
                         break 'mission;
                     }
                 }
@@ -515,7 +538,7 @@ pub(crate) fn vehicle_status(
         time_s: t,
         pose: est,
         mode: match (ended, mode) {
-            (Some(MapAction::Done | MapAction::Stuck), _) => VehicleMode::Done,
+            (Some(MapAction::Done | MapAction::Partial), _) => VehicleMode::Done,
             (_, 1) => VehicleMode::Searching,
             (_, 2) => VehicleMode::Transit,
             _ => VehicleMode::Idle,
@@ -632,7 +655,15 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
             &tick,
             side.map_manager(),
             n_rooms,
+            side.left(),
         ))?;
+        if tick.action == Some(MapAction::Partial) {
+            for (r, why) in side.left().iter().enumerate() {
+                if let Some(why) = why {
+                    tracing::warn!("uav{vehicle}: room {:?} left: {why}", cfg.map.rooms[r].id);
+                }
+            }
+        }
         if tick.action.is_some_and(|a| a.ends()) {
             ended = tick.action;
         }
@@ -930,7 +961,7 @@ mod tests {
             (Some(Completed::Searched(2)), Some(MapAction::Move(3))),
             (Some(Completed::Arrived(3)), Some(MapAction::Search(3))),
             (Some(Completed::Searched(1)), Some(MapAction::Done)),
-            (None, Some(MapAction::Stuck)),
+            (None, Some(MapAction::Partial)),
         ] {
             let tick = MapTick {
                 local: LocalObservation::Hover,
@@ -939,8 +970,15 @@ mod tests {
                 room: 3,
                 mode: 2,
             };
-            let s = status_sample(1.5, 0, 30, &tick, &mm, 4);
+            let left = [
+                None,
+                Some(StuckReason::NoPath { clearance_m: 0.4 }),
+                None,
+                None,
+            ];
+            let s = status_sample(1.5, 0, 30, &tick, &mm, 4, &left);
             s.check().unwrap();
+            assert_eq!(left_of(&s, 0.4), left);
             assert_eq!(completed_of(&s), completed);
             assert_eq!(action_of(&s), action);
             assert_eq!((s.room, s.mode, s.pose_seq), (3, 2, 30));

@@ -11,6 +11,7 @@ pub mod dataset;
 mod mission;
 pub mod parts;
 pub mod seeds;
+pub mod stuck;
 pub mod swarm;
 mod trace;
 
@@ -19,6 +20,7 @@ pub use mission::{
     run_mission, run_mission_watched, run_mission_with,
 };
 pub use parts::{mission_bound, room_distances};
+pub use stuck::{RoomLeft, StuckReason};
 pub use swarm::{
     Kill, ReceiveError, Sensed, SwarmConfig, SwarmError, SwarmMessage, SwarmSummary, SwarmVehicle,
     VehicleStep, VehicleSummary, run_swarm, run_swarm_observed,

@@ -15,6 +15,7 @@ use scoutflow_world::{Exploration, WorldConfig};
 use serde::Serialize;
 
 use crate::parts::{MapSide, MapSideError, MissionSetup, Recorder};
+use crate::stuck::{RoomLeft, describe_left};
 
 /// Everything that defines one mission. Same config and seed, same mission.
 #[derive(Debug, Clone)]
@@ -136,8 +137,9 @@ pub enum Outcome {
     Collided,
     /// The time limit ended it.
     TimeLimit,
-    /// The global planner had nothing left to do while rooms were unsearched.
-    Stuck,
+    /// Partial: nothing the vehicle could still do was left while rooms were unsearched; each
+    /// of them is in the summary's `left`, with why (module [`crate::stuck`]).
+    Partial,
     /// A policy's inference failed on some steps (the planner held its setpoint there): the
     /// mission counts as failed whatever else happened.
     InferenceErrors,
@@ -153,7 +155,7 @@ impl Outcome {
             Outcome::DeclaredShort => "declared-short",
             Outcome::Collided => "collided",
             Outcome::TimeLimit => "time-limit",
-            Outcome::Stuck => "stuck",
+            Outcome::Partial => "partial",
             Outcome::InferenceErrors => "inference-errors",
             Outcome::Running => "running",
         }
@@ -198,6 +200,8 @@ pub struct MissionSummary {
     pub bound_s: f64,
     /// Per-room results.
     pub rooms: Vec<RoomSummary>,
+    /// The rooms given up, when and why (module [`crate::stuck`]); empty when none was.
+    pub left: Vec<RoomLeft>,
     /// True area of the whole map, percent, once per simulated second: `[t_s, pct]`.
     #[serde(skip)]
     pub area_timeline: Vec<[f64; 2]>,
@@ -233,6 +237,12 @@ impl MissionSummary {
             Outcome::DeclaredShort => {
                 format!("NOT completed (declared short: {})", short.join(", "))
             }
+            Outcome::Partial => format!("PARTIAL, left {}", describe_left(&s.left)),
+            other if !s.left.is_empty() => format!(
+                "NOT completed ({}; left {})",
+                other.as_str(),
+                describe_left(&s.left)
+            ),
             other => format!("NOT completed ({})", other.as_str()),
         };
         format!(
@@ -356,7 +366,7 @@ pub fn run_mission_watched(
                 MapSideError::Planner(e) => RunnerError::Global(e),
                 MapSideError::Transit(e) => RunnerError::Transit(e),
             })?;
-        if rec.map_events(t, tick.completed, tick.action)? {
+        if rec.map_events(t, tick.completed, tick.action, map.left())? {
             break;
         }
         if rec.tick().is_multiple_of(2) {

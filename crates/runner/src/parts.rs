@@ -6,7 +6,7 @@
 //!
 //! - [`MissionSetup`]: the world, the transit distances, the start and the kinematic bound;
 //! - [`MapSide`]: the map manager plus the protocol with the global planner (ask when a macro
-//!   action completed, take the answer, retry a transit that could not be laid);
+//!   action completed, take the answer, give up a room that cannot be reached or finished);
 //! - [`Recorder`]: the simulator side's bookkeeping: true coverage over time, the trace, the
 //!   summary.
 //!
@@ -24,10 +24,8 @@ use scoutflow_vehicle::{Limits, ModelKind, top_ground_speed_mps};
 use scoutflow_world::{World, bounds};
 
 use crate::mission::{Goal, MissionConfig, MissionSummary, Outcome, RoomSummary, RunnerError};
+use crate::stuck::{GiveUps, RoomLeft, StuckReason};
 use crate::trace::{TraceHeader, TraceRecord, TraceSample};
-
-/// Transit attempts that may fail in a row before a mission gives up.
-pub const MAX_TRANSIT_FAILURES: u32 = 200;
 
 /// Everything derived from a [`MissionConfig`] before the first tick.
 #[derive(Debug, Clone)]
@@ -156,8 +154,9 @@ pub enum MapAction {
     Move(usize),
     /// Mission complete: nothing left to do.
     Done,
-    /// The global planner has nothing to do, yet rooms are unsearched.
-    Stuck,
+    /// Nothing it can do is left, yet rooms are unsearched: each was given up, for the reason
+    /// [`MapSide::left`] holds.
+    Partial,
 }
 
 impl MapAction {
@@ -167,13 +166,13 @@ impl MapAction {
             MapAction::Search(r) => ("search", Some(r)),
             MapAction::Move(r) => ("move", Some(r)),
             MapAction::Done => ("done", None),
-            MapAction::Stuck => ("stuck", None),
+            MapAction::Partial => ("partial", None),
         }
     }
 
     /// Whether the mission ends with this action.
     pub fn ends(&self) -> bool {
-        matches!(self, MapAction::Done | MapAction::Stuck)
+        matches!(self, MapAction::Done | MapAction::Partial)
     }
 }
 
@@ -198,28 +197,30 @@ pub enum MapSideError<E: std::error::Error + 'static> {
     /// The global planner failed.
     #[error("global planner: {0}")]
     Planner(#[source] E),
-    /// No transit path could be laid, again and again.
+    /// The global planner asked for a room the map does not have.
     #[error("map manager: {0}")]
     Transit(String),
 }
 
-/// The map manager with its side of the global-planner protocol.
+/// The map manager with its side of the global-planner protocol, and the rooms it gave up
+/// ([`GiveUps`]: module [`crate::stuck`]).
 #[derive(Debug, Clone)]
 pub struct MapSide {
     mm: MapManager,
     goal: Goal,
     need_action: bool,
-    transit_failures: u32,
+    give_ups: GiveUps,
 }
 
 impl MapSide {
     /// The map side of a vehicle starting in `start_room`.
     pub fn new(world: Arc<World>, config: MapManagerConfig, start_room: usize, goal: Goal) -> Self {
+        let rooms = world.map().rooms.len();
         Self {
             mm: MapManager::new(world, config, start_room),
             goal,
             need_action: true,
-            transit_failures: 0,
+            give_ups: GiveUps::new(rooms),
         }
     }
 
@@ -228,8 +229,16 @@ impl MapSide {
         &self.mm
     }
 
+    /// Per room, why it was given up (`None`: it was not).
+    pub fn left(&self) -> &[Option<StuckReason>] {
+        self.give_ups.left()
+    }
+
     /// One tick: marks the belief from the pose estimate, makes the local observation, and when a
-    /// macro action is due asks `decide` (the global planner) for the next room.
+    /// macro action is due asks `decide` (the global planner) for the next room. A room that
+    /// cannot be reached or finished is given up at once ([`MapSide::left`]) and the planner is
+    /// asked again, shown that room as done; when nothing is left that it can do, the action is
+    /// [`MapAction::Partial`].
     pub fn on_pose<E: std::error::Error + 'static>(
         &mut self,
         est: &Pose2,
@@ -249,41 +258,15 @@ impl MapSide {
             }
             None => {}
         }
-        if self.need_action {
-            let decision = match self.goal {
-                Goal::SearchAll => {
-                    decide(&self.mm.global_observation()).map_err(MapSideError::Planner)?
-                }
-                Goal::TransitTo(r) => Some(r),
-            };
-            match decision {
-                None => {
-                    let all = self.mm.global_observation().searched.iter().all(|&s| s);
-                    action = Some(if all {
-                        MapAction::Done
-                    } else {
-                        MapAction::Stuck
-                    });
-                    self.need_action = false;
-                }
-                Some(r) => match self.mm.on_global_action(r, est) {
-                    Ok(()) => {
-                        action = Some(if r == self.mm.global_observation().location {
-                            MapAction::Search(r)
-                        } else {
-                            MapAction::Move(r)
-                        });
-                        self.need_action = false;
-                        self.transit_failures = 0;
-                    }
-                    Err(e) => {
-                        self.transit_failures += 1;
-                        if self.transit_failures > MAX_TRANSIT_FAILURES {
-                            return Err(MapSideError::Transit(e.to_string()));
-                        }
-                    }
-                },
-            }
+        if action.is_none()
+            && let Some((room, reason)) = self.give_ups.watch(&self.mm, &out)
+        {
+            self.give_ups.give_up(room, reason);
+            self.mm.cancel_task();
+            self.need_action = true;
+        }
+        if self.need_action && action.is_none() {
+            action = self.next_action(est, decide)?;
         }
         let (room, mode) = match self.mm.task() {
             Task::Idle => (self.mm.global_observation().location, 0),
@@ -297,6 +280,78 @@ impl MapSide {
             room,
             mode,
         })
+    }
+
+    /// Asks for the next room until one can be taken, none is left (done or partial), or a
+    /// transit must wait for the next tick.
+    fn next_action<E: std::error::Error + 'static>(
+        &mut self,
+        est: &Pose2,
+        decide: &mut dyn FnMut(&GlobalObservation) -> Result<Option<usize>, E>,
+    ) -> Result<Option<MapAction>, MapSideError<E>> {
+        let truth = self.mm.global_observation();
+        if self.goal == Goal::SearchAll {
+            let world = self.mm.world().clone();
+            self.give_ups
+                .check_reach(&world, est.position(), truth.location, &truth.searched);
+        }
+        // Each pass either takes an action, waits, or gives one more room up.
+        for _ in 0..=truth.searched.len() {
+            let open = |g: &GiveUps, searched: &[bool]| {
+                (0..searched.len())
+                    .filter(|&r| !searched[r] && !g.is_left(r))
+                    .collect::<Vec<usize>>()
+            };
+            let obs = self.mm.global_observation();
+            let decision = match self.goal {
+                Goal::SearchAll => {
+                    let mut shown = obs.clone();
+                    self.give_ups.mask(&mut shown);
+                    if shown.searched.iter().all(|&s| s) {
+                        None
+                    } else {
+                        decide(&shown).map_err(MapSideError::Planner)?
+                    }
+                }
+                Goal::TransitTo(r) if self.give_ups.is_left(r) => None,
+                Goal::TransitTo(r) => Some(r),
+            };
+            let Some(r) = decision else {
+                self.need_action = false;
+                if self.goal == Goal::SearchAll && obs.searched.iter().all(|&s| s) {
+                    return Ok(Some(MapAction::Done));
+                }
+                // Rooms still open that the planner did not choose: given up too.
+                for r in open(&self.give_ups, &obs.searched) {
+                    self.give_ups.give_up(r, StuckReason::PlannerGaveUp);
+                }
+                return Ok(Some(MapAction::Partial));
+            };
+            match self.mm.on_global_action(r, est) {
+                Ok(()) => {
+                    self.need_action = false;
+                    self.give_ups.on_action_taken();
+                    return Ok(Some(if r == self.mm.global_observation().location {
+                        MapAction::Search(r)
+                    } else {
+                        MapAction::Move(r)
+                    }));
+                }
+                Err(e) => {
+                    match self
+                        .give_ups
+                        .on_transit_error(&self.mm, est.position(), r, &e)
+                        .map_err(MapSideError::Transit)?
+                    {
+                        Some(reason) => {
+                            self.give_ups.give_up(r, reason);
+                        }
+                        None => return Ok(None),
+                    }
+                }
+            }
+        }
+        Ok(None)
     }
 }
 
@@ -380,6 +435,7 @@ impl<'a> Recorder<'a> {
                     time_to_90_s: None,
                 })
                 .collect(),
+            left: Vec::new(),
             area_timeline: Vec::new(),
             path: Vec::new(),
         };
@@ -425,7 +481,31 @@ impl<'a> Recorder<'a> {
             t,
             what: what.to_string(),
             room,
+            reason: None,
         })
+    }
+
+    /// Records the rooms given up so far (`left[r]`: why room r was, if it was): a `stuck`
+    /// event with its reason for each room not recorded before, and the summary's `left`.
+    pub fn rooms_left(&mut self, t: f64, left: &[Option<StuckReason>]) -> std::io::Result<()> {
+        for (r, reason) in left.iter().enumerate() {
+            let Some(reason) = reason else { continue };
+            if self.summary.left.iter().any(|l| l.index == r) {
+                continue;
+            }
+            let Some(room) = self.summary.rooms.get(r) else {
+                continue;
+            };
+            let l = RoomLeft::new(&room.id, r, t, *reason);
+            self.write(&TraceRecord::Event {
+                t,
+                what: "stuck".to_string(),
+                room: Some(r),
+                reason: Some(l.why.clone()),
+            })?;
+            self.summary.left.push(l);
+        }
+        Ok(())
     }
 
     /// Ticks recorded so far.
@@ -462,12 +542,14 @@ impl<'a> Recorder<'a> {
     }
 
     /// Records what the map side reported at time `t`: the completed macro action, then what was
-    /// done about the plan. Returns `true` when the mission ends here.
+    /// done about the plan, and the rooms given up so far (`left`, as [`MapSide::left`]).
+    /// Returns `true` when the mission ends here.
     pub fn map_events(
         &mut self,
         t: f64,
         completed: Option<Completed>,
         action: Option<MapAction>,
+        left: &[Option<StuckReason>],
     ) -> std::io::Result<bool> {
         match completed {
             Some(Completed::Searched(r)) => {
@@ -482,6 +564,7 @@ impl<'a> Recorder<'a> {
             Some(Completed::Arrived(r)) => self.event(t, "arrived", Some(r))?,
             None => {}
         }
+        self.rooms_left(t, left)?;
         if let Some(a) = action {
             let (what, room) = a.event();
             self.event(t, what, room)?;
@@ -495,7 +578,7 @@ impl<'a> Recorder<'a> {
                             Outcome::DeclaredShort
                         }
                     }
-                    _ => Outcome::Stuck,
+                    _ => Outcome::Partial,
                 };
                 self.summary.completed = self.summary.outcome == Outcome::Completed;
                 return Ok(true);

@@ -67,6 +67,9 @@ pub enum TraceRecord {
         what: String,
         /// The room concerned, if any.
         room: Option<usize>,
+        /// Why, for a `stuck` event (a room given up).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        reason: Option<String>,
     },
     /// The run's summary (without wall-clock figures).
     Summary(serde_json::Value),

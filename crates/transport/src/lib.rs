@@ -32,9 +32,10 @@ pub use onboard::{
     init_iceoryx2_logging,
 };
 pub use payload::{
-    ActionCommand, ClockTick, GlobalObsSample, MAX_NEIGHBOURS, MAX_ROOMS, MapStatusSample,
-    NeighbourSample, ObservationMode, ObservationSample, ObservationView, ObservationWire,
-    OnboardPayload, PayloadError, PlanSample, PortPayload, PoseSample, TickAck, VelocitySetpoint,
+    ActionCommand, ClockTick, GlobalObsSample, MAX_LEFT_CODE, MAX_NEIGHBOURS, MAX_ROOMS,
+    MapStatusSample, NeighbourSample, ObservationMode, ObservationSample, ObservationView,
+    ObservationWire, OnboardPayload, PayloadError, PlanSample, PortPayload, PoseSample, TickAck,
+    VelocitySetpoint,
 };
 pub use queue::BoundedQueue;
 pub use secure::{AccessPolicy, LinkRole, SecureLink, SecureLinkError};

@@ -599,7 +599,8 @@ pub struct MapStatusSample {
     pub mode: u8,
     /// Completed this tick: 0 nothing, 1 searched, 2 arrived.
     pub completed: u8,
-    /// Done about the plan this tick: 0 nothing, 1 search, 2 move, 3 done, 4 stuck.
+    /// Done about the plan this tick: 0 nothing, 1 search, 2 move, 3 done, 4 partial (nothing it
+    /// can do is left; `left` says why for each room given up).
     pub action: u8,
     /// Number of valid entries of `belief_explored`.
     pub n_rooms: u8,
@@ -607,7 +608,13 @@ pub struct MapStatusSample {
     pub reserved: u32,
     /// Cells the map manager believes explored, per room.
     pub belief_explored: [u32; MAX_ROOMS],
+    /// Per room, why the map manager gave it up: 0 it did not, else the code of
+    /// `scoutflow_runner::StuckReason` (1 to [`MAX_LEFT_CODE`]).
+    pub left: [u8; MAX_ROOMS],
 }
+
+/// The largest reason code of [`MapStatusSample::left`].
+pub const MAX_LEFT_CODE: u8 = 7;
 
 impl Default for MapStatusSample {
     fn default() -> Self {
@@ -624,6 +631,7 @@ impl Default for MapStatusSample {
             n_rooms: 0,
             reserved: 0,
             belief_explored: [0; MAX_ROOMS],
+            left: [0; MAX_ROOMS],
         }
     }
 }
@@ -649,6 +657,9 @@ impl MapStatusSample {
             if room as usize >= n {
                 return Err(PayloadError::NoSuchRoom(room));
             }
+        }
+        if let Some(&code) = self.left.iter().find(|&&c| c > MAX_LEFT_CODE) {
+            return Err(PayloadError::UnknownAction(code));
         }
         Ok(())
     }

@@ -30,7 +30,7 @@ pub mod reach;
 mod sectors;
 mod transit;
 
-pub use observation::{search_observation, transit_observation};
+pub use observation::{search_observation, search_observation_in, transit_observation};
 pub use sectors::sector_index;
 
 use cells::RoomCells;
@@ -457,6 +457,55 @@ impl Exploration {
         };
         sectors::fill_sectors(&state.unexplored, pose, r.diagonal_m() as f32, out);
     }
+
+    /// [`Exploration::sector_distances`] over the unexplored cells of room `room` whose centres
+    /// lie in `region` only (a swarm vehicle's share of a room it searches with others).
+    pub fn sector_distances_in(
+        &self,
+        world: &World,
+        room: usize,
+        region: &Region,
+        pose: &Pose2,
+        out: &mut [f32; 8],
+    ) {
+        let (Some(state), Some(r)) = (self.rooms.get(room), world.map.rooms.get(room)) else {
+            out.fill(0.0);
+            return;
+        };
+        sectors::fill_sectors_in(
+            &state.unexplored,
+            Some((region.lo, region.hi)),
+            pose,
+            r.diagonal_m() as f32,
+            out,
+        );
+    }
+
+    /// The unexplored explorable cells of room `room` whose centres lie in `region`.
+    pub fn unexplored_in(&self, room: usize, region: &Region) -> usize {
+        self.rooms.get(room).map_or(0, |s| {
+            s.unexplored
+                .locate_in_envelope(rstar::AABB::from_corners(region.lo, region.hi))
+                .count()
+        })
+    }
+
+    /// The centres of the unexplored explorable cells of room `room`, in the tree's order.
+    pub fn unexplored_centres(&self, room: usize) -> Vec<Vec2> {
+        self.rooms.get(room).map_or(Vec::new(), |s| {
+            s.unexplored.iter().map(|p| *p.geom()).collect()
+        })
+    }
+}
+
+/// A part of a room that one of several vehicles searching it takes (a box, edges included,
+/// world frame): its search observation sees only the unexplored cells inside.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region {
+    /// Lower corner, metres.
+    pub lo: Vec2,
+    /// Upper corner, metres.
+    pub hi: Vec2,
 }
 
 /// A transit sub-map: the remaining cells of a transit path, in an R-tree.

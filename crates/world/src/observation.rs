@@ -1,6 +1,6 @@
 //! The observation vectors of SPEC.md.
 
-use crate::{Exploration, TransitCells, World};
+use crate::{Exploration, Region, TransitCells, World};
 use scoutflow_map::Vec2;
 use scoutflow_msg::{
     BodyVelocity, HAZARD_RAYS, Pose2, SECTORS, SearchObservation, TransitObservation,
@@ -29,11 +29,28 @@ pub fn search_observation(
     vel: &BodyVelocity,
     others_in_world: &[Vec2],
 ) -> SearchObservation {
+    search_observation_in(world, exploration, room, None, pose, vel, others_in_world)
+}
+
+/// [`search_observation`] whose sectors see only the unexplored cells in `region` (a swarm
+/// vehicle's share of a room it searches with others); `None`: the whole room.
+pub fn search_observation_in(
+    world: &World,
+    exploration: &Exploration,
+    room: usize,
+    region: Option<&Region>,
+    pose: &Pose2,
+    vel: &BodyVelocity,
+    others_in_world: &[Vec2],
+) -> SearchObservation {
     let mut obs = [0.0_f32; scoutflow_msg::SEARCH_OBS_LEN];
     let max_m = world.config().search_ray_max_m;
     world.hazard_rays(pose, others_in_world, max_m, &mut obs[..HAZARD_RAYS]);
     let mut sectors = [0.0_f32; SECTORS];
-    exploration.sector_distances(world, room, pose, &mut sectors);
+    match region {
+        None => exploration.sector_distances(world, room, pose, &mut sectors),
+        Some(region) => exploration.sector_distances_in(world, room, region, pose, &mut sectors),
+    }
     obs[SECTORS_AT..AFTER_SECTORS].copy_from_slice(&sectors);
     put_velocity(&mut obs[AFTER_SECTORS..], vel);
     obs

@@ -141,6 +141,26 @@ pub(crate) fn fill_sectors(
     empty_m: f32,
     out: &mut [f32; SECTORS],
 ) -> Option<Vec2> {
+    fill_sectors_in(tree, None, pose, empty_m, out)
+}
+
+/// [`fill_sectors`] over the points of `tree` inside the box `region` (`[lo, hi]`, edges
+/// included) only; `None`: every point.
+pub(crate) fn fill_sectors_in(
+    tree: &RTree<CellPoint>,
+    region: Option<(Vec2, Vec2)>,
+    pose: &Pose2,
+    empty_m: f32,
+    out: &mut [f32; SECTORS],
+) -> Option<Vec2> {
+    let inside = |q: Vec2| {
+        region
+            .is_none_or(|(lo, hi)| q[0] >= lo[0] && q[0] <= hi[0] && q[1] >= lo[1] && q[1] <= hi[1])
+    };
+    let meets = |l: Vec2, u: Vec2| {
+        region
+            .is_none_or(|(lo, hi)| l[0] <= hi[0] && u[0] >= lo[0] && l[1] <= hi[1] && u[1] >= lo[1])
+    };
     out.fill(empty_m);
     let p = pose.position();
     if tree.size() == 0 || !(p[0].is_finite() && p[1].is_finite() && pose.yaw_rad.is_finite()) {
@@ -182,6 +202,9 @@ pub(crate) fn fill_sectors(
                     match child {
                         RTreeNode::Leaf(point) => {
                             let q = *point.geom();
+                            if !inside(q) {
+                                continue;
+                            }
                             let d = [q[0] - p[0], q[1] - p[1]];
                             let k = sector_of(exact, d);
                             if open & (1 << k) != 0 {
@@ -194,6 +217,9 @@ pub(crate) fn fill_sectors(
                         }
                         RTreeNode::Parent(sub) => {
                             let env = sub.envelope();
+                            if !meets(env.lower(), env.upper()) {
+                                continue;
+                            }
                             let m = box_mask(env.lower(), env.upper(), p, &rots) & open;
                             if m != 0 {
                                 heap.push(Entry {

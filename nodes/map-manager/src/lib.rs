@@ -15,7 +15,8 @@ use scoutflow_msg::{
     BodyVelocity, CellId, GlobalObservation, Pose2, SearchObservation, TransitObservation,
 };
 use scoutflow_world::{
-    Exploration, TransitCells, TransitError, World, search_observation, transit_observation,
+    Exploration, Region, TransitCells, TransitError, World, search_observation_in,
+    transit_observation,
 };
 
 /// How far transit paths keep from a stalled vehicle's centre, metres (two body radii, the
@@ -325,6 +326,8 @@ pub struct MapManager {
     blockers: Vec<Vec2>,
     /// Ticks of the transit in hand without a cell consumed.
     stalled_ticks: u32,
+    /// The share of a room it searches with other vehicles: (room, region).
+    region: Option<(usize, Region)>,
     /// Where the belief marks from under pose noise.
     belief_pose: BeliefPose,
 }
@@ -344,6 +347,7 @@ impl MapManager {
             fresh: None,
             blockers: Vec::new(),
             stalled_ticks: 0,
+            region: None,
             belief_pose: BeliefPose::default(),
         }
     }
@@ -359,6 +363,24 @@ impl MapManager {
     pub fn add_blocker(&mut self, position: Vec2) -> bool {
         self.blockers.push(position);
         matches!(self.task, Task::Transit { .. })
+    }
+
+    /// Searches only `region` of room `room` from now on (its share of a room that several
+    /// vehicles search): the search observation's sectors see only the unexplored cells inside
+    /// it. The room is still searched when its whole belief reaches the threshold. `None`: the
+    /// whole room.
+    pub fn set_region(&mut self, region: Option<(usize, Region)>) {
+        self.region = region;
+    }
+
+    /// The share of a room it searches, if any ([`MapManager::set_region`]).
+    pub fn region(&self) -> Option<(usize, Region)> {
+        self.region
+    }
+
+    /// Where the stalled vehicles it keeps clear of are ([`MapManager::add_blocker`]).
+    pub fn blockers(&self) -> &[Vec2] {
+        &self.blockers
     }
 
     /// Starts keeping the cells this vehicle explores for [`MapManager::take_fresh`] (a swarm
@@ -575,7 +597,18 @@ impl MapManager {
             Task::Idle => LocalObservation::Hover,
             Task::Search { room } => LocalObservation::Search {
                 kind: self.world.map().rooms[*room].kind,
-                obs: search_observation(&self.world, &self.belief, *room, pose, vel, others),
+                obs: search_observation_in(
+                    &self.world,
+                    &self.belief,
+                    *room,
+                    self.region
+                        .as_ref()
+                        .filter(|(r, _)| r == room)
+                        .map(|(_, g)| g),
+                    pose,
+                    vel,
+                    others,
+                ),
             },
             Task::Transit { cells } => LocalObservation::Transit {
                 obs: transit_observation(&self.world, cells, pose, vel, others),

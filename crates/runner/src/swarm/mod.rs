@@ -26,6 +26,7 @@ use serde::Serialize;
 
 use crate::mission::{MissionConfig, RunnerError};
 use crate::parts::{mission_bound, room_distances};
+use crate::stuck::{RoomLeft, StuckReason, describe_left};
 
 mod vehicle;
 
@@ -117,6 +118,9 @@ pub struct VehicleSummary {
     pub collided: Option<(f64, Vec2)>,
     /// Whether it was killed.
     pub killed: bool,
+    /// Simulated seconds it spent flying with each task in hand: [idle (hovering with nothing
+    /// to do), search, transit] (lost or collided: not counted).
+    pub task_s: [f64; 3],
     /// Map-delta bytes it sent (postcard frames, without the transport's headers).
     pub delta_bytes: usize,
     /// Map deltas it sent.
@@ -180,6 +184,9 @@ pub struct SwarmSummary {
     /// Of the cells the killed vehicle shared before it died, how many it shared and how many of
     /// them every surviving vehicle's map holds at the end (`None` with no kill).
     pub killed_cells_kept: Option<(usize, usize)>,
+    /// The rooms left unsearched when the swarm could do nothing more, when and why (module
+    /// [`crate::stuck`]): the mission was partial. Empty when it completed or ran out of time.
+    pub left: Vec<RoomLeft>,
     /// Per-vehicle results.
     pub per_vehicle: Vec<VehicleSummary>,
 }
@@ -209,9 +216,11 @@ impl SwarmSummary {
             self.vehicles,
             if self.noisy { "noisy" } else { "clean" },
             if self.completed {
-                "completed"
+                "completed".to_string()
+            } else if !self.left.is_empty() {
+                format!("PARTIAL, left {},", describe_left(&self.left))
             } else {
-                "NOT completed"
+                "NOT completed".to_string()
             },
             self.sim_time_s,
             self.wall_time_s,
@@ -226,6 +235,12 @@ impl SwarmSummary {
         )
     }
 }
+
+/// Simulated seconds in which no flying vehicle has anything it can do (each withdrew from every
+/// room) before a swarm mission ends as partial: long enough for a lost vehicle's claims to drop
+/// (the liveliness timeout, 1 s) and the others to ask again (every 0.5 s).
+pub const NOTHING_TO_DO_S: f64 = 3.0;
+const NOTHING_TO_DO_TICKS: u64 = 60;
 
 /// Runs one swarm mission with `make_lp()` as every vehicle's local planner.
 pub fn run_swarm(
@@ -318,6 +333,7 @@ pub fn run_swarm_observed(
             cells_seen: 0,
             collided: None,
             killed: false,
+            task_s: [0.0; 3],
             delta_bytes: 0,
             deltas: 0,
             path: Vec::new(),
@@ -342,6 +358,9 @@ pub fn run_swarm_observed(
     let mut outbox: Vec<SwarmMessage> = Vec::new();
     let mut rounds_completed = 0u32;
     let ticks_per_s = (1.0 / m.dt_s).round().max(1.0) as u64;
+    // Ticks in a row in which no flying vehicle had anything it could do.
+    let mut nothing_to_do_ticks = 0u64;
+    let mut left: Vec<RoomLeft> = Vec::new();
     loop {
         let t = sim.time_s();
         if tick.is_multiple_of(ticks_per_s) {
@@ -376,7 +395,33 @@ pub fn run_swarm_observed(
                 *e = Exploration::new(&world);
             }
         }
-        if t >= m.time_limit_s || alive.iter().all(|a| !a) {
+        if t >= m.time_limit_s {
+            break;
+        }
+        // No silent stall: every vehicle lost, or none of the flying ones with anything it can
+        // do for NOTHING_TO_DO_S, ends the mission as partial, naming each room left and why.
+        let flying: Vec<usize> = (0..n)
+            .filter(|&i| alive[i] && matches!(sim.vehicles()[i].status(), VehicleStatus::Flying))
+            .collect();
+        if flying.iter().all(|&i| stacks[i].has_nothing_to_do()) {
+            nothing_to_do_ticks += 1;
+        } else {
+            nothing_to_do_ticks = 0;
+        }
+        if flying.is_empty() || nothing_to_do_ticks >= NOTHING_TO_DO_TICKS {
+            for (r, at) in room_searched_at_s.iter().enumerate() {
+                if at.is_some() {
+                    continue;
+                }
+                let reason = flying.iter().find_map(|&i| stacks[i].left()[r]).unwrap_or(
+                    if flying.is_empty() {
+                        StuckReason::NoVehicle
+                    } else {
+                        StuckReason::PlannerGaveUp
+                    },
+                );
+                left.push(RoomLeft::new(&m.map.rooms[r].id, r, t, reason));
+            }
             break;
         }
         if let Some(k) = cfg.kill
@@ -467,6 +512,8 @@ pub fn run_swarm_observed(
                 }
             }
             commands[i] = Some(step.command);
+            let mode = usize::from(s.map_manager().task().mode()).min(2);
+            per_vehicle[i].task_s[mode] += m.dt_s;
             for msg in outbox.drain(..) {
                 if let SwarmMessage::Delta(d) = &msg {
                     if cfg.kill.is_some_and(|k| k.vehicle == i) {
@@ -576,6 +623,7 @@ pub fn run_swarm_observed(
         bound_s,
         delta_bytes_per_vehicle_s: bytes as f64 / live_vehicle_s.max(1e-9),
         killed_cells_kept,
+        left,
         per_vehicle,
     })
 }

@@ -13,9 +13,10 @@ use scoutflow_map::Vec2;
 use scoutflow_map_manager::{Completed, MapManager, MergeError, Task};
 use scoutflow_msg::{BodyVelocity, MapDelta, Pose2, RoomClaim};
 use scoutflow_simulator::Measurement;
-use scoutflow_world::World;
+use scoutflow_world::{Region, World};
 
 use crate::mission::{MissionConfig, RunnerError, local_input};
+use crate::stuck::{GiveUps, StuckReason};
 
 /// What swarm vehicles tell each other.
 #[derive(Debug, Clone, PartialEq)]
@@ -104,6 +105,10 @@ pub struct SwarmVehicle {
     rays: Vec<f32>,
     /// Where lost vehicles' bodies stay (transits go around them), kept across rounds.
     blockers: Vec<Vec2>,
+    /// The rooms it gave up, and the stall watchdog (module [`crate::stuck`]).
+    give_ups: GiveUps,
+    /// The room and the vehicles searching it when its share of that room was last set.
+    share_key: Option<(usize, Vec<u16>)>,
 }
 
 impl SwarmVehicle {
@@ -146,6 +151,8 @@ impl SwarmVehicle {
             static_rays: [0.0; 36],
             rays: Vec::new(),
             blockers: Vec::new(),
+            give_ups: GiveUps::new(rooms),
+            share_key: None,
             world,
             mm,
         })
@@ -186,6 +193,18 @@ impl SwarmVehicle {
         self.need_action = true;
         self.withdrawn = false;
         self.helping = false;
+        self.give_ups.clear();
+        self.share_key = None;
+    }
+
+    /// Per room, why this vehicle gave it up (`None`: it did not).
+    pub fn left(&self) -> &[Option<StuckReason>] {
+        self.give_ups.left()
+    }
+
+    /// Whether it has nothing it can do: no task, and it withdrew from every room.
+    pub fn has_nothing_to_do(&self) -> bool {
+        self.withdrawn && self.target.is_none() && matches!(self.mm.task(), Task::Idle)
     }
 
     /// Its id.
@@ -255,7 +274,15 @@ impl SwarmVehicle {
             && let Some(r) = self.target
         {
             let pose = Pose2::new(self.last_est[0], self.last_est[1], 0.0);
-            if self.mm.on_global_action(r, &pose).is_err() {
+            if let Err(e) = self.mm.on_global_action(r, &pose) {
+                if let Ok(Some(reason)) =
+                    self.give_ups
+                        .on_transit_error(&self.mm, self.last_est, r, &e)
+                {
+                    self.give_ups.give_up(r, reason);
+                }
+                self.mm.cancel_task();
+                self.target = None;
                 self.need_action = true;
             }
         }
@@ -290,6 +317,12 @@ impl SwarmVehicle {
             Some(Completed::Arrived(_)) => self.need_action = true,
             None => {}
         }
+        if let Some((room, reason)) = self.give_ups.watch(&self.mm, &obs) {
+            self.give_ups.give_up(room, reason);
+            self.mm.cancel_task();
+            self.target = None;
+            self.need_action = true;
+        }
         // Outbid for the room in hand, or the room searched by the swarm meanwhile.
         if let Some(r) = self.target {
             let outbid = !self.helping && self.board.holder(r).is_some_and(|h| h != self.id);
@@ -305,6 +338,7 @@ impl SwarmVehicle {
         if self.need_action || (idle && self.withdrawn && tick.is_multiple_of(IDLE_RETRY_TICKS)) {
             self.decide(tick, &est, &searched, out)?;
         }
+        self.update_share();
         if tick.is_multiple_of(2) {
             let sp = self.lp.step(&local_input(&obs.local))?;
             self.llc.on_setpoint(t, sp);
@@ -349,6 +383,90 @@ impl SwarmVehicle {
         })
     }
 
+    /// Its share of the room it searches: when other vehicles claim the same room, the room's
+    /// unexplored cells are cut across its longer side into as many parts of equal cell count as
+    /// there are vehicles on it, in the order of their positions along that side, and it takes
+    /// its own part (set again whenever the vehicles on the room change). Once its part is
+    /// explored it searches what is left of the whole room.
+    fn update_share(&mut self) {
+        let Task::Search { room } = *self.mm.task() else {
+            if self.mm.region().is_some() {
+                self.mm.set_region(None);
+            }
+            self.share_key = None;
+            return;
+        };
+        let mut on_it = self.board.claimants(room);
+        if !on_it.contains(&self.id) {
+            on_it.push(self.id);
+        }
+        on_it.sort_unstable();
+        if on_it.len() < 2 {
+            self.mm.set_region(None);
+            self.share_key = None;
+            return;
+        }
+        let key = (room, on_it);
+        if self.share_key.as_ref() == Some(&key) {
+            if let Some((r, region)) = self.mm.region()
+                && self.mm.belief().unexplored_in(r, &region) == 0
+            {
+                self.mm.set_region(None);
+            }
+            return;
+        }
+        let region = self.share_of(room, &key.1);
+        self.mm.set_region(region.map(|g| (room, g)));
+        self.share_key = Some(key);
+    }
+
+    /// Its part of room `room` when the vehicles `on_it` (ids, itself among them) search it.
+    fn share_of(&self, room: usize, on_it: &[u16]) -> Option<Region> {
+        let rect = self.world.map().rooms.get(room)?;
+        let axis = usize::from(rect.max[1] - rect.min[1] > rect.max[0] - rect.min[0]);
+        let mut along: Vec<f64> = self
+            .mm
+            .belief()
+            .unexplored_centres(room)
+            .iter()
+            .map(|c| c[axis])
+            .collect();
+        if along.is_empty() {
+            return None;
+        }
+        along.sort_by(f64::total_cmp);
+        // The vehicles in order along the axis (their last known positions; ties and unknown
+        // positions by id).
+        let at = |v: u16| {
+            if v == self.id {
+                Some(self.last_est[axis])
+            } else {
+                self.known
+                    .get(usize::from(v))
+                    .copied()
+                    .flatten()
+                    .map(|p| p[axis])
+            }
+        };
+        let mut order: Vec<(f64, u16)> = on_it
+            .iter()
+            .map(|&v| (at(v).unwrap_or(f64::INFINITY), v))
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let k = order.len();
+        let j = order.iter().position(|&(_, v)| v == self.id)?;
+        // Cut i lies just below the first cell of part i (cells sit on a 0.5 m grid).
+        let cut = |i: usize| along[(i * along.len() / k).min(along.len() - 1)] - 0.01;
+        let (mut lo, mut hi) = (rect.min, rect.max);
+        if j > 0 {
+            lo[axis] = cut(j);
+        }
+        if j + 1 < k {
+            hi[axis] = cut(j + 1);
+        }
+        Some(Region { lo, hi })
+    }
+
     /// Who makes way for whom, as vehicle `s` sees vehicle `v`: lower ranks first. A vehicle with
     /// a room in hand (0) before a helper (1) before one with nothing to do (2); a lost vehicle
     /// cannot move, so everyone makes way for it (-1); then the lower id.
@@ -386,17 +504,30 @@ impl SwarmVehicle {
         let world = world.as_ref();
         let s = self;
         let rooms = searched.len();
+        let location = s.mm.global_observation().location;
+        s.give_ups
+            .check_reach(world, est.position(), location, searched);
         let others = s.board.held_by_others(s.id);
-        let open: Vec<usize> = (0..rooms).filter(|&r| !searched[r] && !others[r]).collect();
+        let left: Vec<bool> = (0..rooms).map(|r| s.give_ups.is_left(r)).collect();
+        let open: Vec<usize> = (0..rooms)
+            .filter(|&r| !searched[r] && !others[r] && !left[r])
+            .collect();
         let me = s.id;
         let mut helping = false;
-        let choice = if !open.is_empty() {
+        let held = s.board.held_by(me).filter(|&r| !searched[r] && !left[r]);
+        let free_pick = if let Some(r) = held {
+            // Its own room (it arrived there, or its transit was laid again): keep it.
+            Some(r)
+        } else if open.is_empty() {
+            None
+        } else {
             let free = s.board.free_vehicles();
             if free.len() <= 1 {
                 let mut obs = s.mm.global_observation();
                 for (r, b) in obs.searched.iter_mut().enumerate() {
                     *b = *b || others[r];
                 }
+                s.give_ups.mask(&mut obs);
                 s.gp.decide(&obs)?
             } else {
                 let known = &s.known;
@@ -410,17 +541,20 @@ impl SwarmVehicle {
                 };
                 allocate(me, &free, &open, &mut eta)
             }
+        };
+        let choice = if free_pick.is_some() {
+            free_pick
         } else {
-            // Every unsearched room is held: help where the most work is left per vehicle on it.
+            // No free room to take: help where the most work is left per vehicle on it.
             let thr = s.mm.config().search_threshold;
             let belief = s.mm.belief();
             let mut best: Option<(f64, usize)> = None;
-            for r in (0..rooms).filter(|&r| !searched[r] && others[r]) {
+            for r in (0..rooms).filter(|&r| !searched[r] && others[r] && !left[r]) {
                 let need = (thr * world.explorable_count(r) as f64).ceil();
                 let rem = need - belief.explored_count(r) as f64;
                 let on_it = s.board.claimants(r).iter().filter(|&&v| v != me).count();
                 let eta = eta_m(world, est.position(), r);
-                let value = (rem - CELLS_PER_TRANSIT_M * eta) / (on_it.max(1) as f64);
+                let value = (rem - CELLS_PER_TRANSIT_M * eta) / ((on_it + 1) as f64);
                 if value >= MIN_HELP_CELLS && best.is_none_or(|(b, _)| value > b) {
                     best = Some((value, r));
                 }
@@ -431,25 +565,40 @@ impl SwarmVehicle {
         match choice {
             Some(r) => match s.mm.on_global_action(r, est) {
                 Ok(()) => {
-                    let cost_m = if s.mm.global_observation().location == r {
-                        0.0
-                    } else {
-                        eta_m(world, est.position(), r).min(1e6)
-                    };
-                    let claim = RoomClaim {
-                        stamp_tick: tick,
-                        cost_dm: (cost_m * 10.0).round().clamp(0.0, 4e9) as u32,
-                        vehicle: me,
-                        room: u16::try_from(r).unwrap_or(NO_ROOM),
-                    };
-                    let _ = s.board.offer(claim);
-                    out.push(SwarmMessage::Claim(claim));
+                    // Its own room keeps its claim (a new stamp would lose its place).
+                    if held != Some(r) {
+                        let cost_m = if s.mm.global_observation().location == r {
+                            0.0
+                        } else {
+                            eta_m(world, est.position(), r).min(1e6)
+                        };
+                        let claim = RoomClaim {
+                            stamp_tick: tick,
+                            cost_dm: (cost_m * 10.0).round().clamp(0.0, 4e9) as u32,
+                            vehicle: me,
+                            room: u16::try_from(r).unwrap_or(NO_ROOM),
+                        };
+                        let _ = s.board.offer(claim);
+                        out.push(SwarmMessage::Claim(claim));
+                    }
                     s.target = Some(r);
                     s.need_action = false;
                     s.withdrawn = false;
                     s.helping = helping;
+                    s.give_ups.on_action_taken();
                 }
-                Err(_) => s.need_action = true,
+                Err(e) => {
+                    // Given up at once (asked again next tick, without it), or tried again
+                    // next tick.
+                    if let Some(reason) = s
+                        .give_ups
+                        .on_transit_error(&s.mm, est.position(), r, &e)
+                        .map_err(RunnerError::Transit)?
+                    {
+                        s.give_ups.give_up(r, reason);
+                    }
+                    s.need_action = true;
+                }
             },
             None => {
                 if !s.withdrawn {
@@ -478,8 +627,10 @@ const IDLE_RETRY_TICKS: u64 = 10;
 /// cells/s at v_diag with a 1 m view radius, over 0.71 m/s).
 const CELLS_PER_TRANSIT_M: f64 = 8.0;
 
-/// The least share of a room's remaining work (cells) worth flying over to help with.
-const MIN_HELP_CELLS: f64 = 30.0;
+/// The least share of a room's remaining work (cells) worth flying over to help with: the
+/// remaining cells less what the vehicles on it explore while the helper flies there, split
+/// between them and the helper (each searches its own part: `update_share`).
+const MIN_HELP_CELLS: f64 = 5.0;
 
 /// The transit distance from `p` to room `r`: 0 inside it, `INFINITY` with no path.
 fn eta_m(world: &World, p: Vec2, r: usize) -> f64 {
