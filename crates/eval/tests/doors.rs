@@ -6,10 +6,10 @@
 //! seeds of the tuning block, each twice: a whole search (the transit starts where the search
 //! of the start room ended, moving, often near a wall) and a transit from rest at any heading.
 //!
-//! Not here: the whole search of the corridor building, whose 1 m wide corridor is a room the
-//! scripted *search* cannot search (its avoidance keeps 0.6 m from both walls at once; see the
-//! door table, `cargo run -p scoutflow-eval --example doors`). The transit through the corridor
-//! is here.
+//! The whole search of the corridor building searches its 1 m wide corridor as a room: the
+//! scripted search keeps 0.6 m from hazards, more than the corridor leaves on either side, and
+//! until the avoidance shared the width between the two walls (`AvoidanceParams::squeeze_min_m`)
+//! it drifted into one of them (2 of 4 clean searches collided).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use scoutflow_eval::doors::{
@@ -69,7 +69,7 @@ fn doors_beside_an_obstacle_are_flown() {
 
 #[test]
 fn a_1_0_m_corridor_between_two_rooms_is_flown() {
-    fly(DoorPlace::Corridor, &[DoorGoal::TransitToLast]);
+    fly(DoorPlace::Corridor, &DoorGoal::ALL);
 }
 
 /// The planned path through each door keeps the clearance (body radius plus transit margin)

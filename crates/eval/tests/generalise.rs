@@ -41,7 +41,11 @@ fn the_held_out_set_comes_from_the_held_out_block_and_every_row_is_reported() {
     assert!(md.contains("| scripted | building | noisy | 4 |"), "{md}");
     // The swarm on each building: one line per building and pose, with 1, 2 and 4 vehicles.
     for w in worlds.iter().filter(|w| w.set == "building") {
-        let line = format!("| scripted | clean | {} | {} |", w.map.name, w.map.rooms.len());
+        let line = format!(
+            "| scripted | clean | {} | {} |",
+            w.map.name,
+            w.map.rooms.len()
+        );
         assert!(md.contains(&line), "{line}\n{md}");
     }
     assert!(md.contains("Two vehicles were"), "{md}");

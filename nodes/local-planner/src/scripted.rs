@@ -38,6 +38,13 @@ pub struct AvoidanceParams {
     /// Time before the braking takes hold, seconds: the braking curve keeps the distance flown
     /// meanwhile too (0: the search's curve, `sqrt(2 a (h - d_safe))`).
     pub reaction_s: f64,
+    /// In a space narrower than `2 d_safe_m` (a ray and the opposite ray together shorter), the
+    /// safe distance along that ray is half their sum, but not below this, metres: between two
+    /// walls both inside `d_safe_m` (a 1.0 m corridor, 0.9 m between its faces) each would push
+    /// the vehicle off at once, the cuts could not all hold, and the last one applied (the
+    /// farther wall's) flew it toward the nearer wall; with the shared distance the two pushes
+    /// balance on the centre line. At or above `d_safe_m`: off.
+    pub squeeze_min_m: f64,
 }
 
 impl Default for AvoidanceParams {
@@ -47,6 +54,7 @@ impl Default for AvoidanceParams {
             brake_mps2: 0.35,
             repulsion_gain: 1.5,
             reaction_s: 0.0,
+            squeeze_min_m: 0.45,
         }
     }
 }
@@ -66,18 +74,44 @@ const AVOID_PASSES: usize = 4;
 /// stops before it comes within `d_safe_m` (`v reaction_s + v^2 / (2 brake_mps2) = h_m -
 /// d_safe_m`; with no reaction time, `sqrt(2 brake_mps2 (h_m - d_safe_m))`); inside `d_safe_m` a
 /// negative speed (repulsion).
+#[cfg(test)]
 fn allowed_closing(h_m: f64, p: &AvoidanceParams) -> f64 {
-    if h_m > p.d_safe_m {
+    allowed_closing_within(h_m, p.d_safe_m, p)
+}
+
+/// [`allowed_closing`] with the safe distance `d_m` (see [`safe_distances`]).
+fn allowed_closing_within(h_m: f64, d_m: f64, p: &AvoidanceParams) -> f64 {
+    if h_m > d_m {
         let a = p.brake_mps2;
         let t = p.reaction_s.max(0.0);
         if t > 0.0 {
-            -a * t + (a * a * t * t + 2.0 * a * (h_m - p.d_safe_m)).sqrt()
+            -a * t + (a * a * t * t + 2.0 * a * (h_m - d_m)).sqrt()
         } else {
-            (2.0 * a * (h_m - p.d_safe_m)).sqrt()
+            (2.0 * a * (h_m - d_m)).sqrt()
         }
     } else {
-        -p.repulsion_gain * (p.d_safe_m - h_m)
+        -p.repulsion_gain * (d_m - h_m)
     }
+}
+
+/// The safe distance along each hazard ray: `d_safe_m`, or in a space narrower than twice that
+/// (the ray and its opposite together shorter), half their sum, not below `squeeze_min_m`
+/// ([`AvoidanceParams::squeeze_min_m`]).
+fn safe_distances(hazards: &[f32], p: &AvoidanceParams) -> Vec<f64> {
+    let n = hazards.len();
+    (0..n)
+        .map(|i| {
+            if p.squeeze_min_m >= p.d_safe_m || n % 2 != 0 {
+                return p.d_safe_m;
+            }
+            let across = f64::from(hazards[i]) + f64::from(hazards[(i + n / 2) % n]);
+            if across.is_finite() {
+                p.d_safe_m.min(p.squeeze_min_m.max(0.5 * across))
+            } else {
+                p.d_safe_m
+            }
+        })
+        .collect()
 }
 
 /// Limits `v` (body frame, m/s) so that no hazard ray is approached faster than it can brake.
@@ -86,6 +120,7 @@ pub fn avoid(v: [f64; 2], hazards: &[f32], p: &AvoidanceParams) -> [f64; 2] {
     // Closest hazards first, so the tightest limit is applied before the looser ones.
     let mut order: Vec<usize> = (0..hazards.len()).collect();
     order.sort_by(|&a, &b| hazards[a].total_cmp(&hazards[b]).then(a.cmp(&b)));
+    let safe = safe_distances(hazards, p);
     for _ in 0..AVOID_PASSES {
         let mut changed = false;
         for &i in &order {
@@ -95,7 +130,7 @@ pub fn avoid(v: [f64; 2], hazards: &[f32], p: &AvoidanceParams) -> [f64; 2] {
             }
             let u = ray_dir(i);
             let along = v[0] * u[0] + v[1] * u[1];
-            let allowed = allowed_closing(h, p);
+            let allowed = allowed_closing_within(h, safe[i], p);
             if along > allowed + 1e-9 {
                 let cut = along - allowed;
                 v = [v[0] - cut * u[0], v[1] - cut * u[1]];
@@ -129,6 +164,7 @@ pub fn brake_on_motion(
     }
     let mut order: Vec<usize> = (0..hazards.len()).collect();
     order.sort_by(|&a, &b| hazards[a].total_cmp(&hazards[b]).then(a.cmp(&b)));
+    let safe = safe_distances(hazards, p);
     for _ in 0..AVOID_PASSES {
         let mut changed = false;
         for &i in &order {
@@ -137,7 +173,7 @@ pub fn brake_on_motion(
                 continue;
             }
             let u = ray_dir(i);
-            let allowed = allowed_closing(h, p);
+            let allowed = allowed_closing_within(h, safe[i], p);
             let excess = moving[0] * u[0] + moving[1] * u[1] - allowed;
             if excess <= 0.0 {
                 continue;
@@ -742,6 +778,7 @@ impl ScriptedTransit {
     pub fn with_d_safe(limits: Limits, d_safe_m: f64) -> Self {
         let avoidance = AvoidanceParams {
             d_safe_m,
+            squeeze_min_m: d_safe_m,
             ..AvoidanceParams::default()
         };
         Self {
@@ -882,6 +919,34 @@ mod tests {
         // Inside the safe distance it is pushed away.
         h[0] = 0.4;
         assert!(avoid([0.0, 0.0], &h, &p)[0] < 0.0);
+    }
+
+    #[test]
+    fn between_two_near_walls_the_avoidance_pushes_toward_the_centre() {
+        // A 0.9 m gap: the left wall (ray 9, body +y) 0.40 m away, the right (ray 27) 0.50 m.
+        let p = AvoidanceParams::default();
+        let mut h = vec![6.0f32; HAZARD_RAYS];
+        h[9] = 0.40;
+        h[27] = 0.50;
+        let v = avoid([0.3, 0.0], &h, &p);
+        assert!(v[1] < -0.01, "away from the nearer wall: {v:?}");
+        assert!(v[0] > 0.29, "along the gap at speed: {v:?}");
+        // Mirrored.
+        h[9] = 0.50;
+        h[27] = 0.40;
+        assert!(avoid([0.3, 0.0], &h, &p)[1] > 0.01);
+        // On the centre line nothing pushes sideways.
+        h[9] = 0.45;
+        h[27] = 0.45;
+        assert!(avoid([0.3, 0.0], &h, &p)[1].abs() < 1e-6);
+        // Without the shared width the farther wall's cut, applied last, won (the drift).
+        let off = AvoidanceParams {
+            squeeze_min_m: p.d_safe_m,
+            ..p
+        };
+        h[9] = 0.40;
+        h[27] = 0.50;
+        assert!(avoid([0.3, 0.0], &h, &off)[1] > 0.0);
     }
 
     #[test]
