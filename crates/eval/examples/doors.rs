@@ -4,14 +4,16 @@
 //! learned transit policy.
 //!
 //! ```sh
-//! cargo run -p scoutflow-eval --example doors -- [SEEDS] [scripted|POLICY.onnx ...]
+//! cargo run -p scoutflow-eval --example doors -- [SEEDS] [scripted|POLICY.onnx[+guard] ...]
 //! ```
-//! (default: 4 seeds, `scripted` and `policies/transit-dart.onnx`). Measured, not asserted;
-//! `crates/eval/tests/doors.rs` asserts the scripted rows.
+//! (default: 4 seeds, `scripted`, `policies/transit-dart.onnx` and the same with collision
+//! prevention, `+guard`). Measured, not asserted; `crates/eval/tests/doors.rs` asserts the
+//! scripted rows.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use scoutflow_eval::doors::{door_table, door_table_markdown};
 use scoutflow_local_planner::LocalPlanner;
+use scoutflow_local_planner::guard::GuardConfig;
 use scoutflow_local_planner::scripted::ScriptedSearch;
 use scoutflow_policy::{OnnxLocalPolicy, Policy};
 use scoutflow_vehicle::Limits;
@@ -23,13 +25,14 @@ fn main() {
         .map_or(4, |s| s.parse().expect("SEEDS is a number"));
     let mut stacks: Vec<String> = args.collect();
     if stacks.is_empty() {
+        let dart = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../policies/transit-dart.onnx"
+        );
         stacks = vec![
             "scripted".to_string(),
-            concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../../policies/transit-dart.onnx"
-            )
-            .to_string(),
+            dart.to_string(),
+            format!("{dart}+guard"),
         ];
     }
     let limits = Limits::default();
@@ -38,15 +41,23 @@ fn main() {
             let make = || Ok(LocalPlanner::scripted(limits));
             ("scripted".to_string(), door_table(seeds, &make, "scripted"))
         } else {
-            let policy = Policy::load(std::path::Path::new(&stack)).expect("a transit policy");
-            let name = policy.name().to_string();
+            let (file, guard) = match stack.strip_suffix("+guard") {
+                Some(file) => (file, true),
+                None => (stack.as_str(), false),
+            };
+            let policy = Policy::load(std::path::Path::new(file)).expect("a transit policy");
+            let name = format!("{}{}", policy.name(), if guard { "+guard" } else { "" });
             let make = || {
                 let onnx = OnnxLocalPolicy::new(policy.clone()).map_err(|e| e.to_string())?;
-                Ok(LocalPlanner::new(
+                let mut lp = LocalPlanner::new(
                     limits,
                     Box::new(ScriptedSearch::new(limits)),
                     Box::new(onnx),
-                ))
+                );
+                if guard {
+                    lp.set_guard(Some(GuardConfig::default()));
+                }
+                Ok(lp)
             };
             let rows = door_table(seeds, &make, &name);
             (name, rows)

@@ -261,7 +261,7 @@ impl MapSide {
         if action.is_none()
             && let Some((room, reason)) = self.give_ups.watch(&self.mm, &out)
         {
-            self.give_ups.give_up(room, reason);
+            self.give_ups.stalled(room, reason);
             self.mm.cancel_task();
             self.need_action = true;
         }
@@ -303,6 +303,8 @@ impl MapSide {
                     .collect::<Vec<usize>>()
             };
             let obs = self.mm.global_observation();
+            let unsearched: Vec<bool> = obs.searched.iter().map(|s| !s).collect();
+            self.give_ups.retry_when_nothing_else(&unsearched);
             let decision = match self.goal {
                 Goal::SearchAll => {
                     let mut shown = obs.clone();

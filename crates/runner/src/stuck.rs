@@ -10,8 +10,11 @@
 //!   (checked from the start pose) and given up at once;
 //! - a transit that cannot be laid in flight (a lost vehicle's body in a door) gives its room up
 //!   on the spot;
-//! - a search that gains no cell, or a transit that comes no nearer, for [`STALL_S`] gives its
-//!   room up (the local planner is stuck: a policy hovering, a vehicle pinned in a corner);
+//! - a search that gains no cell, or a transit that comes no nearer, for [`STALL_S`] sets its
+//!   room aside while other rooms are open, and is tried again once nothing else is left (a
+//!   learned policy that dithers in one place often does well from a fresh start); a room that
+//!   stalls [`MAX_STALLS`] times is given up (the local planner is stuck: a policy hovering, a
+//!   vehicle pinned in a corner);
 //! - a global planner that chooses nothing while rooms are open gives those rooms up;
 //! - a swarm whose every vehicle is lost, or whose every flying vehicle has nothing it can do,
 //!   ends there.
@@ -31,6 +34,10 @@ pub const STALL_S: f64 = 30.0;
 /// Ticks of the map side in [`STALL_S`] (20 Hz, SPEC.md).
 pub const STALL_TICKS: u32 = 600;
 
+/// Stalls of one room's task after which the room is given up: the first sets it aside until
+/// nothing else is left, the second ends its chances.
+pub const MAX_STALLS: u8 = 2;
+
 /// Why a room was given up.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
@@ -46,9 +53,9 @@ pub enum StuckReason {
         /// Clearance kept by transit paths, metres.
         clearance_m: f64,
     },
-    /// The room's search gained no believed cell for [`STALL_S`].
+    /// The room's search gained no believed cell for [`STALL_S`], [`MAX_STALLS`] times.
     SearchStalled,
-    /// The transit to the room consumed no transit cell for [`STALL_S`].
+    /// The transit to the room consumed no transit cell for [`STALL_S`], [`MAX_STALLS`] times.
     TransitStalled,
     /// No transit could start from where the vehicle is (inside a hazard's clearance), again
     /// and again.
@@ -102,12 +109,14 @@ impl std::fmt::Display for StuckReason {
                 f,
                 "a lost vehicle's body blocks every way to it with {clearance_m:.2} m clearance"
             ),
-            StuckReason::SearchStalled => {
-                write!(f, "its search gained no cell in {STALL_S:.0} s")
-            }
-            StuckReason::TransitStalled => {
-                write!(f, "the transit to it came no nearer in {STALL_S:.0} s")
-            }
+            StuckReason::SearchStalled => write!(
+                f,
+                "its search gained no cell in {STALL_S:.0} s, {MAX_STALLS} times"
+            ),
+            StuckReason::TransitStalled => write!(
+                f,
+                "the transit to it came no nearer in {STALL_S:.0} s, {MAX_STALLS} times"
+            ),
             StuckReason::NoStart => write!(f, "no transit could start from where the vehicle is"),
             StuckReason::PlannerGaveUp => {
                 write!(f, "the global planner chose no room while it was open")
@@ -163,6 +172,10 @@ pub const MAX_TRANSIT_FAILURES: u32 = 200;
 #[derive(Debug, Clone)]
 pub struct GiveUps {
     left: Vec<Option<StuckReason>>,
+    /// Rooms set aside after a stall, until nothing else is left.
+    deferred: Vec<bool>,
+    /// Stalls per room.
+    stalls: Vec<u8>,
     reach_checked: bool,
     transit_failures: u32,
     /// Ticks of the task in hand without progress.
@@ -178,6 +191,8 @@ impl GiveUps {
     pub fn new(rooms: usize) -> Self {
         Self {
             left: vec![None; rooms],
+            deferred: vec![false; rooms],
+            stalls: vec![0; rooms],
             reach_checked: false,
             transit_failures: 0,
             stall_ticks: 0,
@@ -210,16 +225,54 @@ impl GiveUps {
     /// Forgets every room given up (a patrol's new round); the reach check is made again.
     pub fn clear(&mut self) {
         self.left.fill(None);
+        self.deferred.fill(false);
+        self.stalls.fill(0);
         self.reach_checked = false;
         self.forget_task();
     }
 
-    /// What a global planner is shown: `obs` with every room given up marked done, so that
-    /// every planner (exact, greedy, learned) plans over the rooms it can still do.
+    /// What a global planner is shown: `obs` with every room given up or set aside marked
+    /// done, so that every planner (exact, greedy, learned) plans over the rooms it can still do.
     pub fn mask(&self, obs: &mut GlobalObservation) {
-        for (s, l) in obs.searched.iter_mut().zip(&self.left) {
-            *s = *s || l.is_some();
+        for (r, s) in obs.searched.iter_mut().enumerate() {
+            *s = *s || !self.may_take(r);
         }
+    }
+
+    /// Whether room `r` may be taken now: neither given up nor set aside.
+    pub fn may_take(&self, r: usize) -> bool {
+        !self.is_left(r) && !self.deferred.get(r).copied().unwrap_or(false)
+    }
+
+    /// A task on room `r` stalled (`reason`, from [`GiveUps::watch`]): the room is set aside
+    /// until nothing else is left, or given up at its [`MAX_STALLS`]th stall. Returns whether it
+    /// was given up.
+    pub fn stalled(&mut self, r: usize, reason: StuckReason) -> bool {
+        let Some(n) = self.stalls.get_mut(r) else {
+            return false;
+        };
+        *n = n.saturating_add(1);
+        if *n >= MAX_STALLS {
+            self.give_up(r, reason)
+        } else {
+            if let Some(d) = self.deferred.get_mut(r) {
+                *d = true;
+            }
+            false
+        }
+    }
+
+    /// Takes back the rooms set aside, when no room with `open[r]` true is left that may be
+    /// taken (`open`: unsearched and, in a swarm, not held by another vehicle). Returns whether
+    /// any was taken back.
+    pub fn retry_when_nothing_else(&mut self, open: &[bool]) -> bool {
+        let anything = (0..open.len()).any(|r| open[r] && self.may_take(r));
+        let deferred = (0..open.len()).any(|r| open[r] && self.deferred[r] && !self.is_left(r));
+        if anything || !deferred {
+            return false;
+        }
+        self.deferred.fill(false);
+        true
     }
 
     /// Once (until it succeeds): gives up every unsearched room that no path with the

@@ -130,22 +130,29 @@ fn a_search_that_gains_nothing_gives_its_room_up_and_the_mission_goes_on() {
     assert_eq!(s.outcome, Outcome::Partial, "{}", s.line());
     let reasons: Vec<(&str, StuckReason)> =
         s.left.iter().map(|l| (l.id.as_str(), l.reason)).collect();
+    // r0 stalls STALL_S after its last new cell and is set aside; the vehicle flies to r1 (the
+    // scripted transit works), which stalls too; with nothing else left both are tried again,
+    // r1 (where it is) first, and each is given up at its second stall.
     assert_eq!(
         reasons,
         vec![
             ("r4", CLEARANCE),
-            ("r0", StuckReason::SearchStalled),
-            ("r1", StuckReason::SearchStalled)
+            ("r1", StuckReason::SearchStalled),
+            ("r0", StuckReason::SearchStalled)
         ]
     );
-    // r0 is given up STALL_S after its last new cell; the vehicle then flew to r1 (the scripted
-    // transit works) and gave that up too.
-    assert!(s.left[1].at_s >= STALL_S && s.left[1].at_s <= STALL_S + 5.0);
-    assert!(s.left[2].at_s > s.left[1].at_s + STALL_S);
+    assert!(s.left[1].at_s >= 3.0 * STALL_S, "{}", s.left[1].at_s);
+    assert!(s.left[2].at_s >= s.left[1].at_s + STALL_S);
     assert_eq!(stuck_events(&records).len(), 3);
+    assert!(
+        s.line()
+            .contains("its search gained no cell in 30 s, 2 times"),
+        "{}",
+        s.line()
+    );
     let late = s.sim_time_s - knew_at(&s);
     println!(
-        "search stalled: r0 given up at {:.1} s, r1 at {:.1} s; ended {late:.2} s later",
+        "search stalled: r1 given up at {:.1} s, r0 at {:.1} s (each set aside once before); ended {late:.2} s later",
         s.left[1].at_s, s.left[2].at_s
     );
     assert!(late <= 5.0, "{late}");
@@ -162,8 +169,8 @@ fn a_transit_that_comes_no_nearer_gives_its_room_up() {
     let (s, _) = fly(&cfg, lp);
     assert_eq!(s.outcome, Outcome::Partial, "{}", s.line());
     assert!(s.rooms[0].searched);
-    // The move to r1 stalls; with r1 given up the planner tries r4, whose transit (through r1)
-    // stalls as well.
+    // The move to r1 stalls and r1 is set aside; the planner tries r4, whose transit (through
+    // r1) stalls as well; both are tried again and given up at their second stall.
     let reasons: Vec<(&str, StuckReason)> =
         s.left.iter().map(|l| (l.id.as_str(), l.reason)).collect();
     assert_eq!(
@@ -173,9 +180,10 @@ fn a_transit_that_comes_no_nearer_gives_its_room_up() {
             ("r4", StuckReason::TransitStalled)
         ]
     );
+    assert!(s.left[0].at_s >= 3.0 * STALL_S, "{}", s.left[0].at_s);
     let late = s.sim_time_s - knew_at(&s);
     println!(
-        "transit stalled: r1 given up at {:.1} s, r4 at {:.1} s; ended {late:.2} s later",
+        "transit stalled: r1 given up at {:.1} s, r4 at {:.1} s (each set aside once before); ended {late:.2} s later",
         s.left[0].at_s, s.left[1].at_s
     );
     assert!(late <= 5.0, "{late}");

@@ -318,7 +318,7 @@ impl SwarmVehicle {
             None => {}
         }
         if let Some((room, reason)) = self.give_ups.watch(&self.mm, &obs) {
-            self.give_ups.give_up(room, reason);
+            self.give_ups.stalled(room, reason);
             self.mm.cancel_task();
             self.target = None;
             self.need_action = true;
@@ -508,7 +508,9 @@ impl SwarmVehicle {
         s.give_ups
             .check_reach(world, est.position(), location, searched);
         let others = s.board.held_by_others(s.id);
-        let left: Vec<bool> = (0..rooms).map(|r| s.give_ups.is_left(r)).collect();
+        let unheld: Vec<bool> = (0..rooms).map(|r| !searched[r] && !others[r]).collect();
+        s.give_ups.retry_when_nothing_else(&unheld);
+        let left: Vec<bool> = (0..rooms).map(|r| !s.give_ups.may_take(r)).collect();
         let open: Vec<usize> = (0..rooms)
             .filter(|&r| !searched[r] && !others[r] && !left[r])
             .collect();
