@@ -1,15 +1,20 @@
 //! The ground station's live page in a real browser (Debian's headless Chromium, driven over
-//! the DevTools protocol): with a swarm that holds for the start order, the page loads and
-//! draws the map and the waiting vehicles; a click on Start sets them moving, with their rays
-//! and the explored cells drawn; a screenshot is taken; a click on Abort makes them hover and
-//! ends the mission. Needs `/usr/bin/chromium` (`.ci/run` installs it and sets
-//! SCOUTFLOW_REQUIRE_BROWSER=1, so there a missing browser fails the test; elsewhere the test
-//! says it did not run).
+//! the DevTools protocol): with a swarm that holds for the start order, the station prints its
+//! page's URL with the token. Opened without the token, the page follows the station over
+//! server-sent events and draws the map and the waiting vehicles, but its Start and Abort, and
+//! the same orders sent without the token or with a wrong one, are refused with 401 and the
+//! vehicles keep waiting. Opened from the printed URL, a click on Start sets them moving, with
+//! their rays and the explored cells drawn; aborts without the token are refused and they fly
+//! on; a screenshot is taken; a click on Abort makes them hover and ends the mission. Needs
+//! `/usr/bin/chromium` (`.ci/run` installs it and sets SCOUTFLOW_REQUIRE_BROWSER=1, so there a
+//! missing browser fails the test; elsewhere the test says it did not run).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use base64::Engine as _;
@@ -163,6 +168,53 @@ fn positions(b: &mut Browser) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// `POST path` to the station at `addr`, with `Authorization: auth` if given: the whole answer.
+fn post(addr: &str, path: &str, auth: Option<&str>) -> String {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let auth = auth
+        .map(|a| format!("Authorization: {a}\r\n"))
+        .unwrap_or_default();
+    write!(
+        s,
+        "POST {path} HTTP/1.1\r\nHost: {addr}\r\n{auth}Content-Length: 0\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut out = String::new();
+    s.read_to_string(&mut out).unwrap();
+    out
+}
+
+/// Sends start and abort without the token, with a wrong one, and with the token in another
+/// scheme: each must be a 401 that names what is missing. Prints one answer whole.
+fn orders_without_the_token_are_refused(http: &str, token: &str) {
+    let wrong = format!("Bearer {}", "0".repeat(token.len()));
+    let basic = format!("Basic {token}");
+    for auth in [None, Some(wrong.as_str()), Some(basic.as_str())] {
+        for path in ["/mission/start", "/mission/abort"] {
+            let answer = post(http, path, auth);
+            assert!(
+                answer.starts_with("HTTP/1.1 401 Unauthorized\r\n"),
+                "{path} with {auth:?}: {answer}"
+            );
+            assert!(
+                answer.contains("Authorization: Bearer TOKEN"),
+                "the 401 does not say what it needs: {answer}"
+            );
+            if auth.is_none() && path == "/mission/abort" {
+                eprintln!("POST {path} without the token:\n{answer}");
+            }
+        }
+    }
+}
+
+/// Evaluates, in the page, an order posted with `headers` (JS object literal): its status.
+fn page_post_status(b: &mut Browser, path: &str, headers: &str) -> Value {
+    b.eval(&format!(
+        "fetch('{path}', {{method: 'POST', headers: {headers}}}).then(r => r.status)"
+    ))
+}
+
 const ALL_WAITING: &str = "!!(window.scoutflow.status && window.scoutflow.status.vehicles.length === 3 && \
     window.scoutflow.status.vehicles.every(v => v.alive && v.status && v.status.mode === 'Waiting') && \
     window.scoutflow.drawn.vehicles === 3)";
@@ -204,7 +256,7 @@ fn the_live_page_starts_and_aborts_the_swarm_in_a_real_browser() {
             .unwrap(),
     );
     std::thread::sleep(Duration::from_secs(2));
-    let _gs = Killed(
+    let mut gs = Killed(
         Command::new(exe)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .args([
@@ -222,15 +274,56 @@ fn the_live_page_starts_and_aborts_the_swarm_in_a_real_browser() {
                 "--duration",
                 "120",
             ])
-            .stdout(Stdio::null())
+            .env_remove("SCOUTFLOW_HTTP_TOKEN")
+            .stdout(Stdio::piped())
             .stderr(Stdio::null())
             .spawn()
             .unwrap(),
     );
+    // The station's lines, read all along (a full pipe would stall it); the page's URL, with
+    // the token, is what an operator opens.
+    let said = Arc::new(Mutex::new(Vec::<String>::new()));
+    let out = gs.0.stdout.take().unwrap();
+    let lines = Arc::clone(&said);
+    std::thread::spawn(move || {
+        for line in BufReader::new(out).lines().map_while(Result::ok) {
+            lines.lock().unwrap().push(line);
+        }
+    });
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let printed = loop {
+        let found = said.lock().unwrap().iter().find_map(|l| {
+            l.strip_prefix("ground station: live page ")
+                .map(str::to_string)
+        });
+        if let Some(url) = found {
+            break url;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the station printed no live page URL: {:?}",
+            said.lock().unwrap()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let url = format!("http://{http}/");
+    let token = printed
+        .strip_prefix(&format!("{url}#token="))
+        .unwrap_or_else(|| panic!("the page's URL is not {url}#token=...: {printed}"))
+        .to_string();
+    assert_eq!(token.len(), 32, "a 128-bit token in hex: {token}");
+    assert!(token.chars().all(|c| c.is_ascii_hexdigit()), "{token}");
+    let said_with = |what: &str| said.lock().unwrap().iter().any(|l| l.contains(what));
+    assert!(
+        said_with(&format!("'Authorization: Bearer {token}'")),
+        "the station did not say how to send orders: {:?}",
+        said.lock().unwrap()
+    );
+
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(&mission);
     let mut b = Browser::launch(&dir.join("profile"));
-    // The station may still be starting: load the page until it answers.
-    let url = format!("http://{http}/");
+    // Without the token first: the page loads and follows the station (read-only views are
+    // open on loopback).
     let deadline = Instant::now() + Duration::from_secs(20);
     loop {
         b.call("Page.navigate", json!({"url": url}));
@@ -243,8 +336,10 @@ fn the_live_page_starts_and_aborts_the_swarm_in_a_real_browser() {
             "the page never loaded from {url}"
         );
     }
+    assert_eq!(b.eval("window.scoutflow.token"), json!(false));
 
-    // Held: the map is drawn, the three vehicles wait at their starts, nothing is explored.
+    // Held: the map is drawn, the three vehicles wait at their starts, nothing is explored;
+    // the page is fed by the event stream, and never polls /status.
     b.wait_for(
         ALL_WAITING,
         Duration::from_secs(30),
@@ -253,12 +348,38 @@ fn the_live_page_starts_and_aborts_the_swarm_in_a_real_browser() {
     let drawn = b.eval("window.scoutflow.drawn");
     assert!(drawn["walls"].as_u64().unwrap() >= 4, "{drawn}");
     assert_eq!(drawn["explored"], json!(0), "{drawn}");
+    let events = b.eval("window.scoutflow.events").as_u64().unwrap();
+    assert!(events >= 1, "no status event reached the page");
+
+    // Start and Abort without the token: refused, and said so on the page.
+    b.click("start");
+    b.wait_for(
+        "document.getElementById('order').textContent === 'start refused: 401 (no token)'",
+        Duration::from_secs(5),
+        "the page did not show the refused start",
+    );
+    b.click("abort");
+    b.wait_for(
+        "document.getElementById('order').textContent === 'abort refused: 401 (no token)'",
+        Duration::from_secs(5),
+        "the page did not show the refused abort",
+    );
+    let wrong = format!("{{Authorization: 'Bearer ' + '0'.repeat({})}}", token.len());
+    for path in ["/mission/start", "/mission/abort"] {
+        assert_eq!(page_post_status(&mut b, path, "{}"), json!(401));
+        assert_eq!(page_post_status(&mut b, path, &wrong), json!(401));
+    }
+    orders_without_the_token_are_refused(&http, &token);
+    let png = b.screenshot();
+    assert_eq!(&png[1..4], b"PNG");
+    std::fs::write(dir.join("ground-station-no-token.png"), &png).unwrap();
+    // ... and they changed nothing: still waiting, where they were.
     let before = positions(&mut b);
     std::thread::sleep(Duration::from_secs(2));
     b.wait_for(
         ALL_WAITING,
         Duration::from_secs(5),
-        "left the waiting state unordered",
+        "left the waiting state on refused orders",
     );
     let held = positions(&mut b);
     for (p, q) in before.iter().zip(&held) {
@@ -267,6 +388,31 @@ fn the_live_page_starts_and_aborts_the_swarm_in_a_real_browser() {
             "moved while held: {p:?} -> {q:?}"
         );
     }
+    assert!(
+        b.eval("window.scoutflow.events").as_u64().unwrap() > events,
+        "the event stream stopped"
+    );
+    let polled = b.eval(
+        "performance.getEntriesByType('resource').filter(e => new URL(e.name).pathname === '/status').length",
+    );
+    assert_eq!(polled, json!(0), "the page polled /status");
+    assert!(swarm.0.try_wait().unwrap().is_none(), "the swarm ended");
+
+    // From the printed URL, as the operator opens it: the page keeps the token and takes it
+    // out of the address bar.
+    b.call("Page.navigate", json!({"url": "about:blank"}));
+    b.call("Page.navigate", json!({"url": printed}));
+    std::thread::sleep(Duration::from_millis(500));
+    b.wait_for(
+        "!!document.getElementById('start') && window.scoutflow.token === true && location.hash === ''",
+        Duration::from_secs(10),
+        "the page did not take the token from its URL",
+    );
+    b.wait_for(
+        ALL_WAITING,
+        Duration::from_secs(10),
+        "the page with the token did not show the waiting vehicles",
+    );
 
     // Start: the vehicles move, their rays and the explored cells are drawn.
     b.click("start");
@@ -275,9 +421,11 @@ fn the_live_page_starts_and_aborts_the_swarm_in_a_real_browser() {
         Duration::from_secs(5),
         "the Start button sent nothing",
     );
+    const FLYING: &str = "window.scoutflow.status.vehicles.every(v => ['Searching', 'Transit'].includes(v.status.mode))";
     b.wait_for(
-        "window.scoutflow.status.vehicles.every(v => ['Searching', 'Transit'].includes(v.status.mode)) && \
-         window.scoutflow.drawn.rays >= 36 && window.scoutflow.drawn.explored > 20",
+        &format!(
+            "{FLYING} && window.scoutflow.drawn.rays >= 36 && window.scoutflow.drawn.explored > 20"
+        ),
         Duration::from_secs(30),
         "the vehicles did not start searching",
     );
@@ -298,14 +446,42 @@ fn the_live_page_starts_and_aborts_the_swarm_in_a_real_browser() {
         );
         std::thread::sleep(Duration::from_millis(250));
     }
+
+    // Flying: aborts without the token are refused and change nothing: they fly on.
+    orders_without_the_token_are_refused(&http, &token);
+    assert_eq!(page_post_status(&mut b, "/mission/abort", "{}"), json!(401));
+    let before = positions(&mut b);
+    std::thread::sleep(Duration::from_secs(2));
+    b.wait_for(
+        FLYING,
+        Duration::from_secs(1),
+        "stopped searching on a refused abort",
+    );
+    let after = positions(&mut b);
+    let moved = before
+        .iter()
+        .zip(&after)
+        .filter(|(p, q)| (p.0 - q.0).hypot(p.1 - q.1) > 0.3)
+        .count();
+    assert!(
+        moved >= 2,
+        "the vehicles stopped on a refused abort: {before:?} -> {after:?}"
+    );
+    assert!(swarm.0.try_wait().unwrap().is_none(), "the swarm ended");
+
     let png = b.screenshot();
     assert_eq!(&png[1..4], b"PNG");
     let shot = dir.join("ground-station.png");
     std::fs::write(&shot, &png).unwrap();
     eprintln!("screenshot: {} ({} bytes)", shot.display(), png.len());
 
-    // Abort: every vehicle hovers, the mission ends with status 3.
+    // Abort with the token: every vehicle hovers, the mission ends with status 3.
     b.click("abort");
+    b.wait_for(
+        "document.getElementById('order').textContent === 'abort sent'",
+        Duration::from_secs(5),
+        "the Abort button sent nothing",
+    );
     b.wait_for(
         "window.scoutflow.status.vehicles.every(v => v.status.mode === 'Aborted')",
         Duration::from_secs(15),
@@ -323,4 +499,26 @@ fn the_live_page_starts_and_aborts_the_swarm_in_a_real_browser() {
         std::thread::sleep(Duration::from_millis(100));
     };
     assert_eq!(code, Some(3), "an aborted swarm exits with 3");
+    // The station sent two orders, and said it refused the rest.
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !said_with("HTTP request(s) without the token") {
+        assert!(
+            Instant::now() < deadline,
+            "the station did not report the refused requests: {:?}",
+            said.lock().unwrap()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let ordered = said
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|l| l.starts_with("ground station: ordered "))
+        .cloned()
+        .collect::<Vec<_>>();
+    assert_eq!(ordered.len(), 2, "{ordered:?}");
+    assert!(
+        ordered[0].contains("Start") && ordered[1].contains("Abort"),
+        "{ordered:?}"
+    );
 }

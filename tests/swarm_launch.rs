@@ -275,7 +275,7 @@ fn the_ground_station_serves_the_swarm_as_json_and_a_live_page() {
         );
     }
     let page = http_get(&http, "/").unwrap();
-    assert!(page.starts_with("HTTP/1.1 200 OK") && page.contains("fetch('/status')"));
+    assert!(page.starts_with("HTTP/1.1 200 OK") && page.contains("new EventSource("));
     gs.kill().unwrap();
     gs.wait().unwrap();
     let pid = nix::unistd::Pid::from_raw(i32::try_from(swarm.id()).unwrap());

@@ -209,15 +209,28 @@ pub struct GroundStationArgs {
     /// With --map: vehicles in the swarm (messages naming others are refused).
     #[arg(long, default_value_t = 64)]
     pub vehicles: u16,
-    /// Serve a live page (`/`) and the JSON status (`/status`) on this address, for example
-    /// 127.0.0.1:8080.
+    /// Serve a live page (`/`), the JSON status (`/status`, and pushed as server-sent events on
+    /// `/events`) and the mission orders (`POST /mission/start`, `/mission/abort`, with the
+    /// token) on this address, for example 127.0.0.1:8080. The page's URL with its token is
+    /// printed at start-up.
     #[arg(long)]
     pub http: Option<String>,
+    /// With --http: the token that mission orders must carry (`Authorization: Bearer TOKEN`),
+    /// 16 to 128 characters of A-Z a-z 0-9 . _ ~ -, for scripts that need to know it in
+    /// advance. Without it a random 128-bit token is made at start-up and printed.
+    #[arg(long, env = "SCOUTFLOW_HTTP_TOKEN", hide_env_values = true,
+          value_parser = parse_http_token, value_name = "TOKEN")]
+    pub http_token: Option<String>,
     /// Join a secured swarm (`scoutflow swarm --tls DIR`) with the certificates in this folder
     /// (ca.pem, ground.pem, ground.key; docs/security.md): a mutual-TLS client of the router,
     /// the one member allowed to send mission orders. `--connect` must be `quic/HOST:PORT`.
     #[arg(long, value_name = "DIR")]
     pub tls: Option<PathBuf>,
+}
+
+/// `--http-token`'s check.
+fn parse_http_token(token: &str) -> Result<String, String> {
+    scoutflow_launch::http_status::check_token(token).map(|()| token.to_string())
 }
 
 /// Runs `ground-station`.
@@ -250,14 +263,36 @@ pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> 
     let until = args
         .duration
         .map(|s| Instant::now() + Duration::from_secs_f64(s.max(0.0)));
+    // The variable may be set for every run; the flag without --http is a mistake.
+    if args.http.is_none()
+        && args.http_token.is_some()
+        && std::env::var_os("SCOUTFLOW_HTTP_TOKEN").is_none()
+    {
+        anyhow::bail!("--http-token needs --http (the address to serve the live page on)");
+    }
     let http = match &args.http {
         Some(addr) => {
-            let server = scoutflow_launch::http_status::StatusServer::start(addr)
-                .with_context(|| format!("serving HTTP on {addr}"))?;
+            let server = scoutflow_launch::http_status::StatusServer::start_with_token(
+                addr,
+                args.http_token.as_deref(),
+            )
+            .with_context(|| format!("serving HTTP on {addr}"))?;
+            let a = server.addr();
+            // A token the operator chose is not echoed into logs; a fresh one must be shown.
+            let token = if args.http_token.is_some() {
+                "<your --http-token>"
+            } else {
+                server.token()
+            };
+            println!("ground station: live page http://{a}/#token={token}");
             println!(
-                "ground station: live page http://{}/ , JSON status http://{}/status",
-                server.addr(),
-                server.addr()
+                "ground station: JSON status http://{a}/status, pushed on http://{a}/events ({}); \
+                 mission orders (POST /mission/start, /mission/abort) need 'Authorization: Bearer {token}'",
+                if server.views_need_token() {
+                    "these need the token too: not a loopback address"
+                } else {
+                    "open on loopback"
+                }
             );
             Some(server)
         }

@@ -76,6 +76,25 @@ enum Command {
     /// Launch a dataflow graph (dataflow.yaml): every node a process, supervised.
     Launch(launch::LaunchArgs),
     /// Follow a mission over the network: vehicles coming and going, per-room progress.
+    ///
+    /// With --http it also serves a live page, pushed the station's view as it changes
+    /// (server-sent events). Anything that changes the mission (the page's Start and Abort,
+    /// POST /mission/start and /mission/abort) needs the station's token, sent as
+    /// `Authorization: Bearer TOKEN`; without it, or with a wrong one, the answer is 401 and
+    /// nothing reaches the vehicles. The token is 128 random bits made at start-up and printed
+    /// in the page's URL (http://ADDR/#token=...: open that link; the page keeps the token for
+    /// its tab), or the one given with --http-token or SCOUTFLOW_HTTP_TOKEN. The read-only
+    /// views (/, /status, /events, /map) are open when ADDR is a loopback address; on any other
+    /// address they need the token too (docs/security.md).
+    ///
+    /// Examples:
+    ///   scoutflow ground-station --connect tcp/127.0.0.1:7447
+    ///   scoutflow ground-station --connect tcp/10.0.0.5:7447 --mission demo --print-every 5
+    ///   scoutflow ground-station --connect tcp/127.0.0.1:7447 \
+    ///       --map maps/case3-four-rooms.yaml --vehicles 3 --http 127.0.0.1:8080
+    ///   SCOUTFLOW_HTTP_TOKEN=my-script-token-0001 scoutflow ground-station ... --http 127.0.0.1:8080
+    ///   curl -X POST -H 'Authorization: Bearer my-script-token-0001' http://127.0.0.1:8080/mission/start
+    #[command(verbatim_doc_comment)]
     GroundStation(launch::GroundStationArgs),
     /// Launch a swarm: one simulator process, one process per vehicle, Zenoh between them.
     Swarm(swarm::SwarmArgs),

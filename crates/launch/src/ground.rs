@@ -235,6 +235,7 @@ pub fn follow(
     );
     let mut ask_state = true;
     let mut reported_drops = 0;
+    let mut reported_refusals = 0;
     let mut map = match swarm {
         Some(o) => Some(GroundMap::open(&session, &keys, o.vehicles, &o.world)?),
         None => None,
@@ -317,6 +318,13 @@ pub fn follow(
             };
             let json = status_json(mission, &gs, map.as_ref(), &extras);
             server.set(json);
+            let refused = server.refused_requests();
+            if refused > reported_refusals {
+                println!(
+                    "ground station: refused {refused} HTTP request(s) without the token so far (401)"
+                );
+                reported_refusals = refused;
+            }
         }
         let dropped = status.drops().total()
             + drops.snapshot().total()
