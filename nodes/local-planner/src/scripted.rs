@@ -101,7 +101,7 @@ fn safe_distances(hazards: &[f32], p: &AvoidanceParams) -> Vec<f64> {
     let n = hazards.len();
     (0..n)
         .map(|i| {
-            if p.squeeze_min_m >= p.d_safe_m || n % 2 != 0 {
+            if p.squeeze_min_m >= p.d_safe_m || !n.is_multiple_of(2) {
                 return p.d_safe_m;
             }
             let across = f64::from(hazards[i]) + f64::from(hazards[(i + n / 2) % n]);
