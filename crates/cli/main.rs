@@ -119,6 +119,9 @@ fn main() -> std::process::ExitCode {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_filter)),
         )
         .with_writer(std::io::stderr)
+        // A failed write (a launched node whose launcher died, its stderr a broken pipe) is
+        // dropped: tracing-subscriber's own report of it is an eprintln!, which would panic.
+        .log_internal_errors(false)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_target(false)
         .without_time()

@@ -46,6 +46,18 @@ pub const EXIT_NOT_COMPLETED: i32 = 2;
 /// Process exit code of a node (and of the launcher) stopped by SIGINT or SIGTERM.
 pub const EXIT_INTERRUPTED: i32 = 130;
 
+/// How often a launched node looks for its launcher ([`Shutdown::stop_when_orphaned`]).
+pub const ORPHAN_POLL: std::time::Duration = std::time::Duration::from_millis(50);
+
+/// Points stdout and stderr at `/dev/null`, so that writing to them no longer fails (their
+/// reader, the launcher, is gone) and nothing that prints can panic.
+fn silence_stdio() -> std::io::Result<()> {
+    let null = std::fs::OpenOptions::new().write(true).open("/dev/null")?;
+    nix::unistd::dup2_stdout(&null)?;
+    nix::unistd::dup2_stderr(&null)?;
+    Ok(())
+}
+
 /// Set when the process was asked to stop (SIGINT or SIGTERM).
 #[derive(Debug, Clone, Default)]
 pub struct Shutdown(Arc<AtomicBool>);
@@ -61,10 +73,16 @@ impl Shutdown {
     }
 
     /// Also raises the flag when this process's launcher dies: a thread polls the parent
-    /// process id every 100 ms and requests a stop once it changes (the process was
+    /// process id every [`ORPHAN_POLL`] and requests a stop once it changes (the process was
     /// reparented). A launched node (`scoutflow node`, `scoutflow swarm-node`) calls it so a
     /// launcher killed with SIGKILL, which cannot stop its children, leaves none running.
     /// A process whose parent is already init (1) has no launcher to watch.
+    ///
+    /// The flag is raised first; then the process's stdout and stderr, pipes that the dead
+    /// launcher read, are pointed at `/dev/null`, and only then is the launcher's death
+    /// logged. (Logging first was the bug of issue 19: the write to the broken pipe failed,
+    /// `tracing-subscriber` reported that with `eprintln!`, which panics on a broken pipe, and
+    /// the watch thread died before it raised the flag, so nodes in flight kept running.)
     pub fn stop_when_orphaned(&self) -> std::io::Result<()> {
         let parent = std::os::unix::process::parent_id();
         if parent == 1 {
@@ -74,16 +92,20 @@ impl Shutdown {
         std::thread::Builder::new()
             .name("orphan-watch".into())
             .spawn(move || {
-                while !flag.load(Ordering::SeqCst) {
+                loop {
                     if std::os::unix::process::parent_id() != parent {
+                        flag.store(true, Ordering::SeqCst);
+                        let silenced = silence_stdio();
                         tracing::warn!(
                             launcher = parent,
                             "the launcher is gone (killed?): stopping this node"
                         );
-                        flag.store(true, Ordering::SeqCst);
+                        if let Err(e) = silenced {
+                            tracing::debug!("stdout/stderr not redirected: {e}");
+                        }
                         return;
                     }
-                    std::thread::sleep(std::time::Duration::from_millis(100));
+                    std::thread::sleep(ORPHAN_POLL);
                 }
             })?;
         Ok(())
