@@ -63,7 +63,10 @@ impl OverrideArgs {
 /// prints their health, restarts nodes per their `restart` policy, and ends with the mission:
 /// exit 0 when every room was searched, 2 when the mission did not complete, 1 when a node
 /// failed for good, 130 on Ctrl-C / SIGTERM (every node is stopped and the shared-memory files
-/// are removed in every case).
+/// are removed in every case). A MAVLink vehicle (docs/mavlink.md) adds 3 when its autopilot
+/// was lost, 4 when it would not fly (on the ground without takeoff: true, a mode it may not
+/// take over, a refused request), 5 when someone else took the vehicle; the cause is printed
+/// and in the run folder's mavlink.json.
 ///
 ///   scoutflow launch dataflow.yaml
 ///   scoutflow launch dataflow.yaml --pose noisy --seed 3 --trace out/launched.jsonl

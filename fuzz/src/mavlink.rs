@@ -12,21 +12,23 @@
 //! - every estimate is finite (a NaN or infinite LOCAL_POSITION_NED or ATTITUDE never reaches it);
 //! - once an autopilot is heard, a message from another system or component changes neither
 //!   the autopilot's status nor the estimate;
-//! - every SET_POSITION_TARGET_LOCAL_NED is finite, in the body frame with the velocity mask,
-//!   addressed to the autopilot heard, and within the low-level limits;
+//! - every SET_POSITION_TARGET_LOCAL_NED is finite, in the local frame with the velocity and
+//!   height mask, addressed to the autopilot heard, within the low-level limits (turned by the
+//!   heading: each body axis within its limit, so the horizontal speed within sqrt(2) times
+//!   it), and its height within the configured range;
 //! - no velocity is commanded once the planner's setpoint is older than the failsafe's hover
 //!   age, and 6 s after the stream ends the machine no longer streams (it asked for hold, or
 //!   waits for an autopilot).
 
 use mavlink::dialects::common::{
-    ATTITUDE_DATA, COMMAND_ACK_DATA, LOCAL_POSITION_NED_DATA, MavCmd, MavMessage, MavResult,
-    MavState,
+    ATTITUDE_DATA, COMMAND_ACK_DATA, EXTENDED_SYS_STATE_DATA, LOCAL_POSITION_NED_DATA, MavCmd,
+    MavLandedState, MavMessage, MavResult, MavState, MavVtolState,
 };
 use mavlink::error::MessageReadError;
 use mavlink::{MavHeader, MavlinkReader, MavlinkVersion};
 use scoutflow_mavlink::{
-    BODY_NED, LinkConfig, OffboardMachine, Px4Mode, State, TRANSITION_LOG_CAPACITY,
-    VELOCITY_YAW_RATE_MASK,
+    LOCAL_NED, LinkConfig, MAX_HOLD_ALTITUDE_M, MIN_HOLD_ALTITUDE_M, OffboardMachine, Px4Mode,
+    State, TRANSITION_LOG_CAPACITY, VELOCITY_ALTITUDE_MASK,
 };
 use scoutflow_msg::BodyVelocity;
 
@@ -147,10 +149,16 @@ fn check_sent(
         let MavMessage::SET_POSITION_TARGET_LOCAL_NED(s) = msg else {
             continue;
         };
-        let v = [s.vx, s.vy, s.vz, s.yaw_rate];
+        let v = [s.vx, s.vy, s.vz, s.yaw_rate, s.z];
         assert!(v.iter().all(|x| x.is_finite()), "setpoint {s:?}");
-        assert_eq!(s.coordinate_frame, BODY_NED, "{s:?}");
-        assert_eq!(s.type_mask.bits(), VELOCITY_YAW_RATE_MASK, "{s:?}");
+        assert_eq!(s.coordinate_frame, LOCAL_NED, "{s:?}");
+        assert_eq!(s.type_mask.bits(), VELOCITY_ALTITUDE_MASK, "{s:?}");
+        let height = -f64::from(s.z);
+        assert!(
+            (MIN_HOLD_ALTITUDE_M - EPS..=MAX_HOLD_ALTITUDE_M + EPS).contains(&height)
+                || m.estimate().is_some(),
+            "a height target out of range without an estimate to start from: {s:?}"
+        );
         if let Some(a) = m.autopilot() {
             assert_eq!(
                 (s.target_system, s.target_component),
@@ -158,8 +166,8 @@ fn check_sent(
             );
         }
         assert!(
-            f64::from(s.vx.abs()) <= limits.max_vel_xy_mps + EPS
-                && f64::from(s.vy.abs()) <= limits.max_vel_xy_mps + EPS
+            f64::from(s.vx).hypot(f64::from(s.vy))
+                <= limits.max_vel_xy_mps * std::f64::consts::SQRT_2 + EPS
                 && f64::from(s.yaw_rate.abs()) <= limits.max_yaw_rate_radps + EPS,
             "setpoint past the limits: {s:?}"
         );
@@ -175,8 +183,9 @@ fn check_sent(
 
 /// Seeds: byte streams an autopilot would send, written with the `mavlink` crate's encoder
 /// (the library's, not ours): heartbeats of a PX4 in a mode, attitude and local position, and
-/// the acknowledgements of the machine's requests, for a takeoff into OFFBOARD and a few
-/// variations (MAVLink 1, a far or NaN setpoint, a NaN position, a refused arming, a second PX4).
+/// the acknowledgements of the machine's requests, for a take-over into OFFBOARD and a few
+/// variations (MAVLink 1, a far or NaN setpoint, a NaN position, a vehicle on the ground that is
+/// refused, a second PX4).
 pub fn seeds() -> Vec<(String, Vec<u8>)> {
     let ap = MavHeader {
         system_id: 1,
@@ -188,29 +197,43 @@ pub fn seeds() -> Vec<(String, Vec<u8>)> {
         component_id: 1,
         sequence: 0,
     };
-    let flight = |arm: MavResult, nan: bool| {
+    // An armed vehicle holding in the air that accepts OFFBOARD (the machine takes it over), or
+    // (`armed` false) one on the ground, which the machine refuses and never arms.
+    let flight = |armed: bool, nan: bool| {
         let mut msgs = Vec::new();
         for k in 0..60u32 {
-            let offboard = k >= 20;
-            let armed = offboard && arm == MavResult::MAV_RESULT_ACCEPTED && k >= 25;
+            let offboard = armed && k >= 20;
             if k % 5 == 0 {
                 msgs.push(heartbeat(
                     if offboard {
                         Px4Mode::OFFBOARD
-                    } else {
+                    } else if armed {
                         Px4Mode::HOLD
+                    } else {
+                        Px4Mode { main: 3, sub: 0 }
                     },
                     armed,
                 ));
+                msgs.push(MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                    vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                    landed_state: if armed {
+                        MavLandedState::MAV_LANDED_STATE_IN_AIR
+                    } else {
+                        MavLandedState::MAV_LANDED_STATE_ON_GROUND
+                    },
+                }));
             }
-            if k == 20 {
+            if k == 20 && armed {
                 msgs.push(ack(
                     MavCmd::MAV_CMD_DO_SET_MODE,
                     MavResult::MAV_RESULT_ACCEPTED,
                 ));
             }
-            if k == 24 {
-                msgs.push(ack(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm));
+            if k == 24 && !armed {
+                msgs.push(ack(
+                    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                    MavResult::MAV_RESULT_DENIED,
+                ));
             }
             let x = 0.05 * f64::from(k) as f32;
             msgs.push(MavMessage::ATTITUDE(ATTITUDE_DATA {
@@ -223,7 +246,7 @@ pub fn seeds() -> Vec<(String, Vec<u8>)> {
                 time_boot_ms: 100 * k,
                 x: if nan && k == 30 { f32::NAN } else { x },
                 y: -0.5 * x,
-                z: -1.2,
+                z: if armed { -1.2 } else { 0.0 },
                 vx: 0.3,
                 vy: -0.1,
                 vz: 0.0,
@@ -247,7 +270,7 @@ pub fn seeds() -> Vec<(String, Vec<u8>)> {
         v.extend(bytes);
         v
     };
-    let ok = flight(MavResult::MAV_RESULT_ACCEPTED, false);
+    let ok = flight(true, false);
     // A second PX4 (system 7) talks once the machine has taken system 1 as its autopilot.
     let mut stranger_between = encode(MavlinkVersion::V2, ap, &ok[..30]);
     stranger_between.extend(encode(MavlinkVersion::V2, stranger, &ok[..40]));
@@ -276,7 +299,7 @@ pub fn seeds() -> Vec<(String, Vec<u8>)> {
                 encode(
                     MavlinkVersion::V2,
                     ap,
-                    &flight(MavResult::MAV_RESULT_ACCEPTED, true),
+                    &flight(true, true),
                 ),
             ),
         ),
@@ -287,7 +310,7 @@ pub fn seeds() -> Vec<(String, Vec<u8>)> {
                 encode(
                     MavlinkVersion::V2,
                     ap,
-                    &flight(MavResult::MAV_RESULT_DENIED, false),
+                    &flight(false, false),
                 ),
             ),
         ),
@@ -313,7 +336,7 @@ mod tests {
     use super::*;
 
     // The seeds exercise what they are named for: a PX4 that accepts takes the machine to
-    // Flying and then, silent, to Hold; a refused arming never flies.
+    // Flying and then, silent, to Hold; a vehicle on the ground never flies.
     #[test]
     fn the_seeds_fly_and_hold() {
         let seeds: std::collections::BTreeMap<_, _> = seeds().into_iter().collect();

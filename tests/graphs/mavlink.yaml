@@ -2,7 +2,8 @@
 # simulator. The only changes from dataflow.yaml: low-level control's `backend: mavlink` with
 # the autopilot's address, and a realtime clock (a real vehicle keeps the wall clock). The
 # vehicle node (id simulator) then talks to the autopilot: pose from LOCAL_POSITION_NED and
-# ATTITUDE, commands out as body-frame velocity setpoints; nothing else in the graph changes.
+# ATTITUDE, commands out as velocity setpoints with the height held; nothing else in the graph
+# changes. Every field of config.mavlink is in docs/mavlink.md.
 # PX4 SITL sends its offboard MAVLink stream to UDP 14540 (docs/mavlink.md); tests/mavlink_graph.rs
 # flies this graph against a pymavlink autopilot stand-in on a port of its own.
 version: 1
@@ -54,6 +55,9 @@ nodes:
       mavlink:
         address: udpin:0.0.0.0:14540   # where PX4 sends (SITL: 14540); serial:/dev/ttyACM0:57600 on a vehicle
         anchor: start                  # the autopilot's first pose is the map's start pose
+        hold_altitude_m: 1.5           # the height flown (every setpoint's z), above PX4's local origin
+        takeover_modes: [hold, position]  # an airborne, armed vehicle in these modes is taken over
+        takeoff: false                 # true: arm a landed vehicle, PX4's own take-off, then OFFBOARD
   - id: global-planner
     crate: scoutflow-global-planner
     machine: ground

@@ -75,9 +75,9 @@ mod validate;
 pub use error::{GraphError, GraphProblem, ParseNameError};
 pub use load::{Overrides, load_graph, parse_graph};
 pub use model::{
-    Backend, Clock, ClockMode, Edge, Graph, Input, MODELS, Machine, MachineRole, Network, Node,
-    NodeConfig, PoseKind, Program, RestartPolicy, Transport, WorldSpec,
+    Backend, Clock, ClockMode, Edge, Graph, Input, MODELS, Machine, MachineRole, MavlinkAnchor,
+    Network, Node, NodeConfig, PoseKind, Program, RestartPolicy, Transport, WorldSpec,
 };
 pub use operator::{InputRole, MsgType, Operator, Placement, PortSpec};
-pub use validate::config::{BACKENDS, PLANNERS};
+pub use validate::config::{BACKENDS, MAVLINK_GRAPH_KEYS, PLANNERS, mavlink_keys};
 pub use validate::{FORMAT_VERSION, MAX_ID_LEN, MAX_MISSION_LEN, MAX_ROOMS};

@@ -211,10 +211,24 @@ pub enum Backend {
         /// Where the autopilot is: `udpin:HOST:PORT`, `udpout:HOST:PORT` or
         /// `serial:DEVICE:BAUD`.
         address: String,
-        /// Where the autopilot's local frame sits in the map: `start` (its first pose is the
-        /// mission's start pose, the default) or `identity`.
-        anchor: String,
+        /// Where the autopilot's local frame sits in the map.
+        anchor: MavlinkAnchor,
+        /// The rest of `config.mavlink`: the link's protocol, height, take-over and take-off
+        /// settings (checked with `LinkConfig::check`). Its `anchor` and `limits` are not read
+        /// from the graph: the anchor is the field above, the limits are the mission's.
+        link: Box<scoutflow_mavlink::LinkConfig>,
     },
+}
+
+/// `config.mavlink.anchor`: where the autopilot's local frame sits in the map.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum MavlinkAnchor {
+    /// `start` (the default): the autopilot's first pose is the mission's start pose.
+    #[default]
+    Start,
+    /// `identity` (`LocalFrameAt` the origin), or a mapping `local_frame_at: {x_m, y_m,
+    /// yaw_rad}` / `first_pose: {x_m, y_m, yaw_rad}`.
+    Fixed(scoutflow_mavlink::WorldAnchor),
 }
 
 /// One input of a node: which output of which node feeds it.

@@ -185,17 +185,11 @@ pub(crate) struct LowLevelConfig {
     pub backend: String,
     #[serde(default)]
     pub setpoint_timeout_s: Option<f64>,
+    /// `config.mavlink` of a low-level-control node with `backend: mavlink`: `address`,
+    /// `anchor` and the fields of `scoutflow_mavlink::LinkConfig`, read by
+    /// `Checker::mavlink`.
     #[serde(default)]
-    pub mavlink: Option<MavlinkConfig>,
-}
-
-/// `config.mavlink` of a low-level-control node with `backend: mavlink`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct MavlinkConfig {
-    pub address: String,
-    #[serde(default)]
-    pub anchor: Option<String>,
+    pub mavlink: Option<serde_yaml_ng::Value>,
 }
 
 fn default_print_every() -> f64 {

@@ -686,7 +686,8 @@ fn the_mavlink_graph_differs_from_the_demo_only_in_the_backend_and_the_clock() {
             setpoint_timeout_s: None,
             backend: scoutflow_graph::Backend::Mavlink {
                 address: "udpin:0.0.0.0:14540".into(),
-                anchor: "start".into(),
+                anchor: scoutflow_graph::MavlinkAnchor::Start,
+                link: Box::default(),
             },
         }
     );
@@ -700,4 +701,77 @@ fn the_mavlink_graph_differs_from_the_demo_only_in_the_backend_and_the_clock() {
             .collect::<Vec<_>>()
     };
     assert_eq!(edges(&g), edges(&demo));
+}
+
+#[test]
+fn every_documented_mavlink_field_is_read_from_the_graph() {
+    // The mavlink graph with every field of config.mavlink set; each arrives in the link's
+    // configuration.
+    let text: String = std::fs::read_to_string(root().join("tests/graphs/mavlink.yaml"))
+        .unwrap()
+        .lines()
+        .filter(|l| {
+            !["hold_altitude_m:", "takeover_modes:", "takeoff:"]
+                .iter()
+                .any(|k| l.trim_start().starts_with(k))
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let block = "        anchor: start                  # the autopilot's first pose is the map's start pose";
+    assert!(text.contains(block), "the demo's anchor line moved");
+    let text = text.replace(
+        block,
+        "        anchor: {local_frame_at: {x_m: 1.0, y_m: 2.0, yaw_rad: 0.5}}
+        hold_altitude_m: 2.2
+        vertical_speed_mps: 0.3
+        takeover_modes: [loiter, altitude]
+        takeoff: true
+        takeoff_timeout_s: 12
+        target_system: 3
+        failsafe: {link_timeout_s: 2.0}
+        resume_after_failsafe: false",
+    );
+    let g = parse_graph(
+        &text,
+        &root().join("tests/graphs/mavlink.yaml"),
+        &Overrides::default(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let NodeConfig::LowLevelControl {
+        backend:
+            scoutflow_graph::Backend::Mavlink {
+                address,
+                anchor,
+                link,
+            },
+        ..
+    } = &g.node("low-level-control").unwrap().config
+    else {
+        panic!("not a mavlink backend");
+    };
+    assert_eq!(address, "udpin:0.0.0.0:14540");
+    assert_eq!(
+        *anchor,
+        scoutflow_graph::MavlinkAnchor::Fixed(scoutflow_mavlink::WorldAnchor::LocalFrameAt(
+            scoutflow_msg::Pose2::new(1.0, 2.0, 0.5)
+        ))
+    );
+    assert_eq!(link.hold_altitude_m, 2.2);
+    assert_eq!(link.vertical_speed_mps, 0.3);
+    assert_eq!(
+        link.takeover_modes,
+        [
+            scoutflow_mavlink::TakeoverMode::Hold,
+            scoutflow_mavlink::TakeoverMode::Altitude
+        ]
+    );
+    assert!(link.takeoff && !link.resume_after_failsafe);
+    assert_eq!(
+        (link.takeoff_timeout_s, link.target_system),
+        (12.0, Some(3))
+    );
+    assert_eq!(
+        (link.failsafe.link_timeout_s, link.failsafe.hold_after_s),
+        (2.0, 1.5)
+    );
 }

@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 
 use scoutflow_graph::{
     BACKENDS, ClockMode, MAX_ID_LEN, MAX_MISSION_LEN, MODELS, MachineRole, Operator, Overrides,
-    PLANNERS, PoseKind, RestartPolicy, parse_graph,
+    PLANNERS, PoseKind, RestartPolicy, mavlink_keys, parse_graph,
 };
 
 fn schema() -> Value {
@@ -81,7 +81,18 @@ fn full(bin: &Path) -> Value {
             {"id": "low-level-control", "crate": "scoutflow-low-level-control", "machine": "uav0",
              "inputs": {"setpoint": "local-planner/setpoint"}, "outputs": ["command"],
              "config": {"backend": "mavlink", "setpoint_timeout_s": 0.5,
-                        "mavlink": {"address": "udpin:0.0.0.0:14540", "anchor": "identity"}}},
+                        "mavlink": {
+                            "address": "udpin:0.0.0.0:14540", "anchor": "identity",
+                            "system_id": 1, "component_id": 191, "target_system": 1,
+                            "failsafe": {"hover_after_s": 0.5, "hold_after_s": 1.5,
+                                         "link_timeout_s": 3.0},
+                            "setpoint_period_s": 0.1, "heartbeat_period_s": 1.0,
+                            "prestream_s": 1.0, "command_timeout_s": 0.5,
+                            "command_attempts": 5, "confirm_timeout_s": 3.0,
+                            "hold_altitude_m": 1.8, "vertical_speed_mps": 0.4,
+                            "takeover_modes": ["hold", "position", "altitude"],
+                            "takeoff": true, "takeoff_timeout_s": 20.0,
+                            "resume_after_failsafe": true}}},
             {"id": "global-planner", "crate": "scoutflow-global-planner", "machine": "ground",
              "inputs": {"global": "map-manager/global"}, "outputs": ["plan"],
              "restart": "on-failure",
@@ -163,6 +174,19 @@ fn a_document_with_every_key_loads_and_has_the_schema_keys() {
             "{name}"
         );
         assert_eq!(def(&s, name)["additionalProperties"], false, "{name}");
+        if op == Operator::LowLevelControl {
+            // Every key of config.mavlink: the graph's own and the link's, in the full
+            // document, in the schema, and in what the loader takes.
+            let m = &def(&s, name)["properties"]["mavlink"];
+            assert_eq!(m["additionalProperties"], false);
+            let loader: BTreeSet<String> = mavlink_keys().into_iter().collect();
+            assert_eq!(keys(&node["config"]["mavlink"]), loader);
+            assert_eq!(keys(&m["properties"]), loader);
+            assert_eq!(
+                keys(&node["config"]["mavlink"]["failsafe"]),
+                keys(&m["properties"]["failsafe"]["properties"])
+            );
+        }
         let pick = &s["$defs"]["configOf"][op.name()];
         assert_eq!(
             pick["then"]["properties"]["config"]["$ref"],
@@ -306,4 +330,40 @@ fn schema_defaults_are_the_loader_defaults() {
                 .unwrap()
         }
     );
+}
+
+#[test]
+fn every_field_docs_mavlink_md_documents_is_a_graph_field_and_back() {
+    // The rows of the Configuration table of docs/mavlink.md: `field`, or `a`, `b` in one row.
+    let text = std::fs::read_to_string(root().join("docs/mavlink.md")).unwrap();
+    let table = text
+        .split("\n## Configuration\n")
+        .nth(1)
+        .and_then(|t| t.split("\n## ").next())
+        .expect("a Configuration section");
+    let documented: BTreeSet<String> = table
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .filter_map(|l| l.split('|').nth(1))
+        .flat_map(|cell| {
+            cell.split(", ")
+                .map(|f| f.trim().trim_matches('`').to_string())
+                .collect::<Vec<_>>()
+        })
+        .map(|f| f.split('.').next().unwrap_or_default().to_string())
+        .collect();
+    let graph: BTreeSet<String> = mavlink_keys().into_iter().collect();
+    // `address` is the graph's own (documented under Addresses); `limits` are the mission's.
+    for f in &documented {
+        assert!(
+            graph.contains(f) || f == "limits",
+            "docs/mavlink.md documents `{f}`, which config.mavlink does not take"
+        );
+    }
+    for k in &graph {
+        assert!(
+            documented.contains(k) || k == "address",
+            "config.mavlink takes `{k}`, which docs/mavlink.md does not document"
+        );
+    }
 }

@@ -83,7 +83,7 @@ pub fn mission_config(graph: &Graph) -> anyhow::Result<MissionConfig> {
 }
 
 /// The local planner's configuration in the graph: search policies, transit policy, guard.
-fn local_planner_config(graph: &Graph) -> (Vec<PathBuf>, Option<PathBuf>, bool) {
+pub(crate) fn local_planner_config(graph: &Graph) -> (Vec<PathBuf>, Option<PathBuf>, bool) {
     graph
         .nodes
         .iter()
@@ -122,9 +122,21 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
     let cfg = mission_config(&run.graph)?;
     match node.operator {
         Operator::Simulator if mavlink_backend(&run.graph, &node).is_some() => {
-            let (address, anchor) = mavlink_backend(&run.graph, &node).unwrap_or_default();
-            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
-            crate::mavlink_host::run(&io, &cfg, &address, &anchor, &run.run_dir, shutdown)
+            let backend = mavlink_backend(&run.graph, &node)
+                .ok_or_else(|| anyhow!("no MAVLink backend on {}", node.machine))?;
+            let trace = run.trace.clone().or(match &node.config {
+                NodeConfig::Simulator { trace } => trace.clone(),
+                _ => None,
+            });
+            crate::mavlink_host::run(
+                &run.graph,
+                &node.id,
+                &cfg,
+                &backend,
+                &run.run_dir,
+                trace.as_deref(),
+                shutdown,
+            )
         }
         Operator::Simulator => {
             let trace = run.trace.clone().or(match &node.config {
@@ -201,12 +213,21 @@ pub(crate) fn mission_ends(s: &MapStatusSample) -> bool {
 fn mavlink_backend(
     graph: &scoutflow_graph::Graph,
     node: &scoutflow_graph::Node,
-) -> Option<(String, String)> {
+) -> Option<crate::mavlink_host::Backend> {
     graph.nodes.iter().find_map(|n| match &n.config {
         NodeConfig::LowLevelControl {
-            backend: scoutflow_graph::Backend::Mavlink { address, anchor },
+            backend:
+                scoutflow_graph::Backend::Mavlink {
+                    address,
+                    anchor,
+                    link,
+                },
             ..
-        } if n.machine == node.machine => Some((address.clone(), anchor.clone())),
+        } if n.machine == node.machine => Some(crate::mavlink_host::Backend {
+            address: address.clone(),
+            anchor: anchor.clone(),
+            link: (**link).clone(),
+        }),
         _ => None,
     })
 }

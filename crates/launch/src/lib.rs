@@ -45,6 +45,16 @@ pub mod swarm_link;
 pub const EXIT_NOT_COMPLETED: i32 = 2;
 /// Process exit code of a node (and of the launcher) stopped by SIGINT or SIGTERM.
 pub const EXIT_INTERRUPTED: i32 = 130;
+/// Exit code of a MAVLink vehicle node (and of its launch) whose autopilot was lost: no
+/// heartbeat for `failsafe.link_timeout_s`, an autopilot reboot, a failed serial link.
+pub const EXIT_AUTOPILOT_LOST: i32 = 3;
+/// Exit code of a MAVLink vehicle node that would not or could not fly: a vehicle on the
+/// ground without `takeoff: true`, in a mode not allowed to be taken over, a refused request,
+/// not ready in time.
+pub const EXIT_WOULD_NOT_FLY: i32 = 4;
+/// Exit code of a MAVLink vehicle node whose vehicle was taken from the mission (a mode change
+/// or a disarm by a pilot, a ground station or PX4's own failsafe).
+pub const EXIT_PREEMPTED: i32 = 5;
 
 /// How often a launched node looks for its launcher ([`Shutdown::stop_when_orphaned`]).
 pub const ORPHAN_POLL: std::time::Duration = std::time::Duration::from_millis(50);

@@ -62,13 +62,16 @@ pub struct NodeReport {
 /// What a launch did.
 #[derive(Debug, Clone, Serialize)]
 pub struct LaunchReport {
-    /// The launcher's exit code: the clock source's (0 completed, 2 not completed), 1 when a node
-    /// failed and stayed down, 130 when interrupted.
+    /// The launcher's exit code: the clock source's (0 completed, 2 not completed; a MAVLink
+    /// vehicle's 3 autopilot lost, 4 would not fly, 5 preempted), 1 when a node failed and
+    /// stayed down, 130 when interrupted.
     pub exit_code: i32,
     /// The mission summary the simulator wrote, if it did.
     pub summary: Option<serde_json::Value>,
     /// The loop timing the simulator wrote, if it did.
     pub loop_stats: Option<crate::hosts::LoopStats>,
+    /// How a MAVLink vehicle's mission ended (its `mavlink.json`), if the graph flies one.
+    pub mavlink: Option<crate::mavlink_host::MavlinkEnd>,
     /// Every node.
     pub nodes: Vec<NodeReport>,
     /// Wall time of the whole launch, seconds (starting included).
@@ -229,7 +232,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     };
     std::fs::create_dir_all(&run_dir)
         .with_context(|| format!("creating the run folder {}", run_dir.display()))?;
-    for stale in ["summary.json", "loop.json"] {
+    for stale in ["summary.json", "loop.json", "mavlink.json"] {
         let _ = std::fs::remove_file(run_dir.join(stale));
     }
     let scopes = vehicle_scopes(&graph)?;
@@ -410,12 +413,26 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
         );
     }
     let summary = read_summary(&run_dir.join("summary.json"));
+    let mavlink = crate::mavlink_host::MavlinkRecord::read_end(&run_dir.join("mavlink.json"));
+    if let Some(m) = &mavlink {
+        eprintln!(
+            "launch: MAVLink vehicle at {}: {}{}; autopilot {}",
+            m.address,
+            m.outcome.name(),
+            m.cause
+                .as_deref()
+                .map(|c| format!(": {c}"))
+                .unwrap_or_default(),
+            m.final_state
+        );
+    }
     let loop_stats =
         read_summary(&run_dir.join("loop.json")).and_then(|v| serde_json::from_value(v).ok());
     Ok(LaunchReport {
         exit_code: exit_code.unwrap_or(EXIT_NODE_FAILED),
         summary,
         loop_stats,
+        mavlink,
         nodes: nodes
             .iter()
             .map(|n| NodeReport {

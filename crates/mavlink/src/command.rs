@@ -12,6 +12,19 @@ pub enum Request {
     Offboard,
     /// Switch to PX4 AUTO.LOITER, "Hold" (MAV_CMD_DO_SET_MODE, main mode 4, sub mode 3).
     Hold,
+    /// PX4's own take-off (MAV_CMD_NAV_TAKEOFF, param7 the altitude above mean sea level).
+    Takeoff,
+}
+
+impl core::fmt::Display for Request {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Self::Arm => "arming (MAV_CMD_COMPONENT_ARM_DISARM)",
+            Self::Offboard => "OFFBOARD (MAV_CMD_DO_SET_MODE)",
+            Self::Hold => "Hold (MAV_CMD_DO_SET_MODE AUTO.LOITER)",
+            Self::Takeoff => "the take-off (MAV_CMD_NAV_TAKEOFF)",
+        })
+    }
 }
 
 /// How a command ended.
@@ -44,6 +57,7 @@ impl Pending {
         let command = match request {
             Request::Arm => MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
             Request::Offboard | Request::Hold => MavCmd::MAV_CMD_DO_SET_MODE,
+            Request::Takeoff => MavCmd::MAV_CMD_NAV_TAKEOFF,
         };
         Self {
             request,

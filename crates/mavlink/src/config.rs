@@ -1,12 +1,62 @@
-//! The link's configuration, as a graph file's `config:` block gives it, and its check.
+//! The link's configuration, as a graph file's `config.mavlink` block gives it, and its check.
 
 use crate::failsafe::FailsafeConfig;
 use crate::frames::WorldAnchor;
+use crate::px4::Px4Mode;
 use scoutflow_vehicle::Limits;
 use serde::{Deserialize, Serialize};
 
+/// The height held when the configuration names none (the default), metres above the
+/// autopilot's local origin.
+pub const DEFAULT_HOLD_ALTITUDE_M: f64 = 1.5;
+/// The lowest hold altitude accepted, metres (lower is ground effect, or the ground).
+pub const MIN_HOLD_ALTITUDE_M: f64 = 0.3;
+/// The highest hold altitude accepted, metres.
+pub const MAX_HOLD_ALTITUDE_M: f64 = 120.0;
+
+/// A flight mode in which an airborne, armed vehicle may be taken over (switched to OFFBOARD).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TakeoverMode {
+    /// PX4 AUTO.LOITER ("Hold", QGroundControl's name; "loiter" is accepted too).
+    #[serde(alias = "loiter")]
+    Hold,
+    /// PX4 POSCTL ("Position").
+    Position,
+    /// PX4 ALTCTL ("Altitude").
+    Altitude,
+    /// PX4 OFFBOARD already (another offboard program was flying it).
+    Offboard,
+}
+
+impl TakeoverMode {
+    /// Whether a PX4 mode is this one.
+    pub fn matches(self, mode: Px4Mode) -> bool {
+        match self {
+            Self::Hold => mode.is_hold(),
+            Self::Position => mode.main == crate::px4::MAIN_POSCTL,
+            Self::Altitude => mode.main == crate::px4::MAIN_ALTCTL,
+            Self::Offboard => mode.is_offboard(),
+        }
+    }
+
+    /// Its name in a configuration.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Hold => "hold",
+            Self::Position => "position",
+            Self::Altitude => "altitude",
+            Self::Offboard => "offboard",
+        }
+    }
+}
+
+fn default_takeover_modes() -> Vec<TakeoverMode> {
+    vec![TakeoverMode::Hold, TakeoverMode::Position]
+}
+
 /// Configuration of the link's protocol.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LinkConfig {
     /// Our MAVLink system id (a companion computer shares its vehicle's, usually 1).
@@ -26,7 +76,8 @@ pub struct LinkConfig {
     pub prestream_s: f64,
     /// Wait for a COMMAND_ACK before resending, seconds.
     pub command_timeout_s: f64,
-    /// Attempts at arming and at OFFBOARD before giving up (hold is retried for ever).
+    /// Attempts at each request (OFFBOARD, arming, take-off) before giving up (hold is retried
+    /// for ever).
     pub command_attempts: u32,
     /// How long after an accepted request the autopilot's heartbeat may take to show it, seconds.
     pub confirm_timeout_s: f64,
@@ -34,10 +85,22 @@ pub struct LinkConfig {
     pub anchor: WorldAnchor,
     /// Limits every setpoint is clamped to (the low-level-control operator's).
     pub limits: Limits,
-    /// Height to hold with a vertical-speed term while flying (`None`: zero vertical speed),
-    /// metres above the local origin.
-    pub hold_altitude_m: Option<f64>,
-    /// After a setpoint-loss hold, fly again when setpoints come back.
+    /// The height flown, metres above the autopilot's local origin (where its estimator
+    /// started, normally the take-off point): sent as the position-z target of every setpoint.
+    pub hold_altitude_m: f64,
+    /// The fastest the height target moves from the height at take-over to `hold_altitude_m`,
+    /// metres per second.
+    pub vertical_speed_mps: f64,
+    /// The modes in which an airborne, armed vehicle may be taken over.
+    pub takeover_modes: Vec<TakeoverMode>,
+    /// Whether a vehicle on the ground may be armed and taken off (PX4's own take-off,
+    /// MAV_CMD_NAV_TAKEOFF, to `hold_altitude_m`) before OFFBOARD. Off: a vehicle on the ground
+    /// is refused and never armed.
+    pub takeoff: bool,
+    /// How long the take-off may take from its acceptance to the hold altitude, seconds.
+    pub takeoff_timeout_s: f64,
+    /// After a setpoint-loss hold, fly again when setpoints come back (never after a lost link,
+    /// an autopilot reboot or a pilot's take-over).
     pub resume_after_failsafe: bool,
 }
 
@@ -56,7 +119,11 @@ impl Default for LinkConfig {
             confirm_timeout_s: 3.0,
             anchor: WorldAnchor::default(),
             limits: Limits::default(),
-            hold_altitude_m: None,
+            hold_altitude_m: DEFAULT_HOLD_ALTITUDE_M,
+            vertical_speed_mps: 0.5,
+            takeover_modes: default_takeover_modes(),
+            takeoff: false,
+            takeoff_timeout_s: 30.0,
             resume_after_failsafe: true,
         }
     }
@@ -89,9 +156,37 @@ pub enum ConfigError {
     /// No attempt at all.
     #[error("MAVLink config: command_attempts must be at least 1")]
     NoAttempts,
-    /// The hold altitude is not a finite number.
-    #[error("MAVLink config: hold_altitude_m = {0} is not a finite number")]
+    /// The hold altitude is not a finite number in range.
+    #[error(
+        "MAVLink config: hold_altitude_m = {0} must be a height from {MIN_HOLD_ALTITUDE_M} to {MAX_HOLD_ALTITUDE_M} m above the autopilot's local origin"
+    )]
     BadAltitude(f64),
+    /// The vertical speed is not a positive finite number.
+    #[error("MAVLink config: vertical_speed_mps = {0} must be a positive speed (at most 3 m/s)")]
+    BadVerticalSpeed(f64),
+    /// A setpoint limit is not a positive finite number.
+    #[error("MAVLink config: limits.{name} = {value} must be a positive number")]
+    BadLimit {
+        /// The field.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+impl ConfigError {
+    /// The field at fault, as a configuration names it (`failsafe.hold_after_s`).
+    pub fn field(&self) -> &'static str {
+        match self {
+            Self::BadTime { name, .. } => name,
+            Self::StreamTooSlow(_) => "setpoint_period_s",
+            Self::HoldBeforeHover { .. } => "failsafe.hold_after_s",
+            Self::NoAttempts => "command_attempts",
+            Self::BadAltitude(_) => "hold_altitude_m",
+            Self::BadVerticalSpeed(_) => "vertical_speed_mps",
+            Self::BadLimit { .. } => "limits",
+        }
+    }
 }
 
 impl LinkConfig {
@@ -103,6 +198,7 @@ impl LinkConfig {
             ("heartbeat_period_s", self.heartbeat_period_s),
             ("command_timeout_s", self.command_timeout_s),
             ("confirm_timeout_s", self.confirm_timeout_s),
+            ("takeoff_timeout_s", self.takeoff_timeout_s),
             ("failsafe.hover_after_s", f.hover_after_s),
             ("failsafe.hold_after_s", f.hold_after_s),
             ("failsafe.link_timeout_s", f.link_timeout_s),
@@ -129,11 +225,39 @@ impl LinkConfig {
         if self.command_attempts == 0 {
             return Err(ConfigError::NoAttempts);
         }
-        if let Some(h) = self.hold_altitude_m
-            && !h.is_finite()
-        {
+        let h = self.hold_altitude_m;
+        if !(h.is_finite() && (MIN_HOLD_ALTITUDE_M..=MAX_HOLD_ALTITUDE_M).contains(&h)) {
             return Err(ConfigError::BadAltitude(h));
         }
+        let v = self.vertical_speed_mps;
+        if !(v.is_finite() && v > 0.0 && v <= 3.0) {
+            return Err(ConfigError::BadVerticalSpeed(v));
+        }
+        for (name, value) in [
+            ("max_vel_xy_mps", self.limits.max_vel_xy_mps),
+            ("max_yaw_rate_radps", self.limits.max_yaw_rate_radps),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ConfigError::BadLimit { name, value });
+            }
+        }
         Ok(())
+    }
+
+    /// Whether an airborne, armed vehicle in `mode` may be taken over.
+    pub fn may_take_over(&self, mode: Px4Mode) -> bool {
+        self.takeover_modes.iter().any(|m| m.matches(mode))
+    }
+
+    /// The modes that may be taken over, by name (`hold, position`).
+    pub fn takeover_mode_names(&self) -> String {
+        if self.takeover_modes.is_empty() {
+            return "none".to_string();
+        }
+        self.takeover_modes
+            .iter()
+            .map(|m| m.name())
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }

@@ -43,6 +43,16 @@ pub enum HoldReason {
     Requested,
 }
 
+impl core::fmt::Display for HoldReason {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Self::SetpointsStopped => "the planner's setpoints stopped",
+            Self::LinkQuiet => "no heartbeat from the autopilot: link lost",
+            Self::Requested => "requested",
+        })
+    }
+}
+
 /// What the failsafe says to fly.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum FailsafeStage {

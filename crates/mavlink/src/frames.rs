@@ -5,9 +5,10 @@
 //! z up), and a yaw rate is counter-clockwise positive.
 //!
 //! MAVLink/PX4: the local frame is NED (x north, y east, z down), yaw is clockwise from north;
-//! body velocities in `MAV_FRAME_BODY_NED` are in the heading-aligned FRD frame (x forward,
-//! y right, z down: PX4 rotates them into NED with the vehicle's heading only), and a yaw rate
-//! is clockwise positive seen from above.
+//! a body velocity is in the heading-aligned FRD frame (x forward, y right, z down), which the
+//! setpoints turn into north and east with the vehicle's heading (they are sent in
+//! `MAV_FRAME_LOCAL_NED`, where PX4 also reads the height target), and a yaw rate is clockwise
+//! positive seen from above.
 //!
 //! So, for a body velocity: forward stays, left = -right, up = -down, yaw rate flips sign. For a
 //! pose: east = y_ned, north = x_ned, yaw_enu = pi/2 - yaw_ned. The autopilot's local origin is
@@ -17,7 +18,7 @@ use scoutflow_msg::{BodyVelocity, Pose2, wrap_angle};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
 
-/// A velocity setpoint as SET_POSITION_TARGET_LOCAL_NED carries it in `MAV_FRAME_BODY_NED`.
+/// A velocity in the heading-aligned FRD body frame (what `MAV_FRAME_BODY_NED` would carry).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BodyNedVelocity {
     /// Forward speed (body x), metres per second.

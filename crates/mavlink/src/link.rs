@@ -151,7 +151,8 @@ impl MavlinkLink {
         self.machine.set_setpoint(t, vel_in_body);
     }
 
-    /// Ask to fly (stream, OFFBOARD, arm, then the planner's setpoints).
+    /// Ask to fly: take over an airborne, armed vehicle in an allowed mode, or take off first
+    /// where the configuration allows it ([`OffboardMachine::engage`]).
     pub fn engage(&mut self) {
         self.machine.engage();
     }
@@ -244,6 +245,11 @@ impl MavlinkLink {
             }
             std::thread::sleep(Duration::from_millis(10));
         }
+    }
+
+    /// Whether the autopilot, once heard, has gone quiet for `failsafe.link_timeout_s`.
+    pub fn link_quiet(&self) -> bool {
+        self.machine.link_quiet(self.time_s())
     }
 
     /// The protocol state.

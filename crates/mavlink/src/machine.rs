@@ -7,30 +7,70 @@ use crate::config::LinkConfig;
 use crate::failsafe::{Failsafe, FailsafeStage, HoldReason};
 use crate::frames::{NedState, body_ned_from_flu, world_pose};
 use crate::px4::Px4Mode;
-use crate::state::{AbortReason, AutopilotStatus, Estimate, MachineCounters, State, Transition};
+use crate::state::{
+    AbortReason, AutopilotStatus, Estimate, LandedState, MachineCounters, State, Transition,
+};
 use mavlink::MavHeader;
 use mavlink::dialects::common::{
-    HEARTBEAT_DATA, MavAutopilot, MavFrame, MavMessage, MavModeFlag, MavState, MavType,
-    PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    HEARTBEAT_DATA, MavAutopilot, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavState,
+    MavType, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use scoutflow_msg::{BodyVelocity, Pose2};
 use std::collections::VecDeque;
 
-/// SET_POSITION_TARGET_LOCAL_NED `type_mask` for a velocity and yaw-rate setpoint: position,
-/// acceleration and yaw ignored (bits 0-2, 6-8, 10), velocity and yaw rate used. 0x05C7 = 1479.
-pub const VELOCITY_YAW_RATE_MASK: u16 = 0x05C7;
+/// SET_POSITION_TARGET_LOCAL_NED `type_mask` of every setpoint: x and y position ignored, z
+/// position used (the height held), vx and vy used (the planner's velocity, turned into NED
+/// with the vehicle's heading), vz ignored, acceleration and yaw ignored, yaw rate used
+/// (bits 0, 1, 5, 6, 7, 8, 10 set). 0x05E3 = 1507.
+pub const VELOCITY_ALTITUDE_MASK: u16 = 0x05E3;
 
-/// `MAV_FRAME_BODY_NED` (8). MAVLink marks it superseded by `MAV_FRAME_BODY_FRD` (12), but
-/// PX4's offboard handling of SET_POSITION_TARGET_LOCAL_NED accepts only `MAV_FRAME_LOCAL_NED`
-/// and `MAV_FRAME_BODY_NED` (PX4 user guide, Offboard mode), so 8 it is.
-#[allow(deprecated)]
-pub const BODY_NED: MavFrame = MavFrame::MAV_FRAME_BODY_NED;
+/// `MAV_FRAME_LOCAL_NED` (1): the frame of every setpoint. PX4 reads a position only in the
+/// local frame (in `MAV_FRAME_BODY_NED` it sets the position target to NaN), so the height
+/// target needs it; the planner's body-frame velocity is turned into north and east with the
+/// heading of the latest ATTITUDE (advanced by its yaw rate to the moment of sending).
+pub const LOCAL_NED: MavFrame = MavFrame::MAV_FRAME_LOCAL_NED;
 
 /// Slack on periodic sends, so a period of 0.1 s polled every 0.05 s stays 0.1 s, seconds.
 const TIME_SLACK_S: f64 = 1e-3;
 
 /// How many state transitions [`OffboardMachine::take_transitions`] keeps (oldest dropped).
 pub const TRANSITION_LOG_CAPACITY: usize = 256;
+
+/// Without EXTENDED_SYS_STATE, an armed vehicle at least this high above its local origin
+/// counts as airborne (and anything else as on the ground), metres.
+pub const AIRBORNE_MIN_ALTITUDE_M: f64 = 0.3;
+
+/// How long after the first heartbeat the machine waits for an EXTENDED_SYS_STATE (the landed
+/// state) before it judges from the armed flag and the height, seconds.
+pub const LANDED_STATE_WAIT_S: f64 = 2.0;
+
+/// A landed state older than this is not used, seconds.
+const LANDED_STATE_STALE_S: f64 = 5.0;
+
+/// An estimate older than this is not used to decide whether the vehicle may be flown, seconds.
+const ESTIMATE_STALE_S: f64 = 1.0;
+
+/// The take-off is done this close below the hold altitude, metres.
+pub const TAKEOFF_TOLERANCE_M: f64 = 0.15;
+
+/// The autopilot's clock (`time_boot_ms`) going back by more than this is a reboot, ms.
+const REBOOT_CLOCK_JUMP_MS: u32 = 1000;
+
+/// The heading is advanced by the yaw rate for at most this long, seconds.
+const YAW_PREDICT_MAX_S: f64 = 0.2;
+
+/// Whether the vehicle is flying, as far as the machine can tell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Situation {
+    /// Not known yet (no landed state yet, or taking off).
+    Unknown,
+    /// On the ground.
+    OnGround,
+    /// In the air.
+    Airborne,
+    /// Landing.
+    Landing,
+}
 
 /// The MAVLink offboard protocol of one vehicle: a plain state machine.
 #[derive(Debug, Clone)]
@@ -39,7 +79,11 @@ pub struct OffboardMachine {
     state: State,
     failsafe: Failsafe,
     autopilot: Option<AutopilotStatus>,
+    first_heartbeat_s: Option<f64>,
     engaged: bool,
+    /// Whether this machine ever asked the autopilot for anything (a mode, arming, a take-off):
+    /// only then is a hold at the end its to ask for.
+    commanded: bool,
     setpoint: BodyVelocity,
     fresh_setpoint: bool,
     last_setpoint_sent_s: Option<f64>,
@@ -48,11 +92,22 @@ pub struct OffboardMachine {
     pending: Option<Pending>,
     /// When the last request was accepted, waiting for the heartbeat to show it.
     awaiting_since_s: Option<f64>,
-    /// Whether a heartbeat showed the mode we want in the current state.
+    /// Whether a heartbeat showed what the current state wants (the mode, or armed).
     confirmed: bool,
-    yaw: Option<(f64, f64)>,
+    /// ATTITUDE's yaw (NED, clockwise from north), yaw rate (clockwise) and arrival time.
+    yaw: Option<(f64, f64, f64)>,
     world_from_local: Option<Pose2>,
     estimate: Option<Estimate>,
+    /// The vehicle's height above mean sea level (GLOBAL_POSITION_INT), metres: against the
+    /// estimate's height it places the local origin, for the take-off's altitude is given
+    /// above sea level.
+    amsl_m: Option<f64>,
+    /// The autopilot's clock at its last timestamped message, milliseconds since its boot.
+    last_boot_ms: Option<u32>,
+    /// The height target now (metres above the local origin) and when it was moved.
+    altitude_target: Option<(f64, f64)>,
+    /// When the take-off was accepted.
+    takeoff_since_s: Option<f64>,
     epoch_s: Option<f64>,
     transitions: VecDeque<Transition>,
     counters: MachineCounters,
@@ -61,12 +116,15 @@ pub struct OffboardMachine {
 impl OffboardMachine {
     /// A machine with this configuration, waiting for an autopilot.
     pub fn new(config: LinkConfig) -> Self {
+        let failsafe = Failsafe::new(config.failsafe);
         Self {
             config,
             state: State::WaitingForAutopilot,
-            failsafe: Failsafe::new(config.failsafe),
+            failsafe,
             autopilot: None,
+            first_heartbeat_s: None,
             engaged: false,
+            commanded: false,
             setpoint: BodyVelocity::default(),
             fresh_setpoint: false,
             last_setpoint_sent_s: None,
@@ -78,6 +136,10 @@ impl OffboardMachine {
             yaw: None,
             world_from_local: None,
             estimate: None,
+            amsl_m: None,
+            last_boot_ms: None,
+            altitude_target: None,
+            takeoff_since_s: None,
             epoch_s: None,
             transitions: VecDeque::new(),
             counters: MachineCounters::default(),
@@ -114,21 +176,50 @@ impl OffboardMachine {
         self.counters
     }
 
+    /// Whether the machine ever asked the autopilot for a mode, arming or a take-off.
+    pub fn commanded(&self) -> bool {
+        self.commanded
+    }
+
+    /// Whether the autopilot, once heard, has been quiet for `failsafe.link_timeout_s` at
+    /// `time_s`.
+    pub fn link_quiet(&self, time_s: f64) -> bool {
+        self.failsafe.link_quiet(time_s)
+    }
+
+    /// The height target of the setpoints now, metres above the local origin (`None` while
+    /// nothing streams).
+    pub fn altitude_target_m(&self) -> Option<f64> {
+        self.altitude_target.map(|(h, _)| h)
+    }
+
+    /// Whether the machine is in hold and the autopilot accepted the request or shows the mode.
+    pub fn hold_acknowledged(&self) -> bool {
+        matches!(self.state, State::Hold(_))
+            && (self.confirmed
+                || self.awaiting_since_s.is_some()
+                || self.autopilot.is_some_and(|a| a.mode.is_hold()))
+    }
+
     /// The transitions since the last call, oldest first.
     pub fn take_transitions(&mut self) -> Vec<Transition> {
         self.transitions.drain(..).collect()
     }
 
-    /// Ask to fly: stream, switch to OFFBOARD, arm, then fly the planner's setpoints.
+    /// Ask to fly. With fresh setpoints and the vehicle's state known, an airborne, armed
+    /// vehicle in a mode of `takeover_modes` is taken over (setpoints stream, then OFFBOARD); a
+    /// vehicle on the ground is armed and taken off first only with `takeoff: true`; anything
+    /// else ends in [`State::Aborted`] with the reason. Never arms otherwise.
     pub fn engage(&mut self) {
         self.engaged = true;
     }
 
     /// Ask for the autopilot's hold mode now, and stop flying setpoints until
-    /// [`engage`](Self::engage).
+    /// [`engage`](Self::engage). Only an armed vehicle this machine commanded is asked (a
+    /// vehicle it never took over keeps its mode, and one that is not armed needs no hold).
     pub fn request_hold(&mut self, time_s: f64) {
         self.engaged = false;
-        if self.autopilot.is_some() {
+        if self.autopilot.is_some_and(|a| a.armed) && self.commanded {
             self.enter_hold(time_s, HoldReason::Requested);
         }
     }
@@ -169,13 +260,14 @@ impl OffboardMachine {
                 let (yaw, rate) = (f64::from(att.yaw), f64::from(att.yawspeed));
                 if yaw.is_finite() && rate.is_finite() {
                     self.counters.handled += 1;
-                    self.yaw = Some((yaw, rate));
+                    self.yaw = Some((yaw, rate, time_s));
+                    self.check_clock(time_s, att.time_boot_ms);
                 } else {
                     self.counters.ignored += 1;
                 }
             }
             MavMessage::LOCAL_POSITION_NED(lp) if from_target => {
-                let Some((yaw, rate)) = self.yaw else {
+                let Some((yaw, rate, _)) = self.yaw else {
                     self.counters.ignored += 1;
                     return;
                 };
@@ -207,8 +299,49 @@ impl OffboardMachine {
                     altitude_m: s.altitude_m(),
                     climb_mps: -s.v_down_mps,
                 });
+                self.check_clock(time_s, lp.time_boot_ms);
+            }
+            MavMessage::EXTENDED_SYS_STATE(x) if from_target => {
+                self.counters.handled += 1;
+                let landed = match x.landed_state {
+                    MavLandedState::MAV_LANDED_STATE_ON_GROUND => LandedState::OnGround,
+                    MavLandedState::MAV_LANDED_STATE_IN_AIR => LandedState::InAir,
+                    MavLandedState::MAV_LANDED_STATE_TAKEOFF => LandedState::Takeoff,
+                    MavLandedState::MAV_LANDED_STATE_LANDING => LandedState::Landing,
+                    MavLandedState::MAV_LANDED_STATE_UNDEFINED => LandedState::Undefined,
+                };
+                if let Some(a) = self.autopilot.as_mut() {
+                    a.landed = Some((landed, time_s));
+                }
+            }
+            MavMessage::GLOBAL_POSITION_INT(gp) if from_target => {
+                self.counters.handled += 1;
+                self.amsl_m = Some(f64::from(gp.alt) / 1000.0);
             }
             _ => self.counters.ignored += 1,
+        }
+    }
+
+    /// The autopilot's clock at `time_s`: going back means it rebooted.
+    fn check_clock(&mut self, time_s: f64, boot_ms: u32) {
+        let last = self.last_boot_ms.replace(boot_ms);
+        if let Some(last) = last
+            && boot_ms.saturating_add(REBOOT_CLOCK_JUMP_MS) < last
+        {
+            tracing::warn!(
+                time_s,
+                from_ms = last,
+                to_ms = boot_ms,
+                "the autopilot's clock went back: it rebooted"
+            );
+            self.engaged = false;
+            self.pending = None;
+            if !matches!(
+                self.state,
+                State::WaitingForAutopilot | State::Standby | State::Aborted(_)
+            ) {
+                self.set_state(time_s, State::Aborted(AbortReason::Rebooted));
+            }
         }
     }
 
@@ -241,6 +374,7 @@ impl OffboardMachine {
             mode: Px4Mode::from_custom_mode(hb.custom_mode),
             last_heartbeat_s: time_s,
             heartbeats: self.autopilot.map_or(0, |a| a.heartbeats) + 1,
+            landed: self.autopilot.and_then(|a| a.landed),
         };
         if self.autopilot.is_none() {
             tracing::info!(
@@ -254,6 +388,7 @@ impl OffboardMachine {
             if !status.is_px4 {
                 tracing::warn!("autopilot {system_id} is not PX4: its modes are read as PX4's");
             }
+            self.first_heartbeat_s = Some(time_s);
         }
         self.autopilot = Some(status);
         self.failsafe.on_heartbeat(time_s);
@@ -267,14 +402,22 @@ impl OffboardMachine {
             armed: a.armed,
         };
         match self.state {
+            State::Arming if a.armed => {
+                self.pending = None;
+                self.start_takeoff(time_s);
+            }
+            State::TakingOff => {
+                if a.armed {
+                    self.confirmed = true;
+                } else if self.confirmed {
+                    self.engaged = false;
+                    self.pending = None;
+                    self.set_state(time_s, preempted);
+                }
+            }
             State::SwitchingToOffboard if a.mode.is_offboard() => {
                 self.pending = None;
                 self.after_offboard(time_s, a.armed);
-            }
-            State::Arming if a.armed && a.mode.is_offboard() => {
-                self.pending = None;
-                self.set_state(time_s, State::Flying);
-                self.confirmed = true;
             }
             State::Flying | State::Hover => {
                 if a.mode.is_offboard() && a.armed {
@@ -304,7 +447,10 @@ impl OffboardMachine {
                 let armed = self.autopilot.is_some_and(|a| a.armed);
                 self.after_offboard(time_s, armed);
             }
-            (Request::Arm, Outcome::Accepted, State::Arming) => self.fly(time_s),
+            (Request::Arm, Outcome::Accepted, State::Arming) => self.start_takeoff(time_s),
+            (Request::Takeoff, Outcome::Accepted, State::TakingOff) => {
+                self.takeoff_since_s.get_or_insert(time_s);
+            }
             (Request::Hold, Outcome::Accepted, State::Hold(_)) => {
                 self.awaiting_since_s.get_or_insert(time_s);
             }
@@ -313,7 +459,7 @@ impl OffboardMachine {
                 self.pending =
                     Some(Pending::new(Request::Hold, hold_params(), None).not_before(time_s));
             }
-            (Request::Offboard | Request::Arm, Outcome::Refused(code), _) => {
+            (Request::Offboard | Request::Arm | Request::Takeoff, Outcome::Refused(code), _) => {
                 self.abort(
                     time_s,
                     AbortReason::Refused {
@@ -322,23 +468,27 @@ impl OffboardMachine {
                     },
                 );
             }
-            (Request::Offboard | Request::Arm, Outcome::NoAnswer, _) => {
+            (Request::Offboard | Request::Arm | Request::Takeoff, Outcome::NoAnswer, _) => {
                 self.abort(time_s, AbortReason::NoAnswer { request });
             }
             _ => {}
         }
     }
 
+    /// OFFBOARD is on: fly, or, if the vehicle was disarmed meanwhile, stop (someone else did).
     fn after_offboard(&mut self, time_s: f64, armed: bool) {
         if armed {
             self.fly(time_s);
         } else {
-            self.set_state(time_s, State::Arming);
-            self.pending = Some(Pending::new(
-                Request::Arm,
-                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                Some(self.config.command_attempts),
-            ));
+            self.engaged = false;
+            self.pending = None;
+            self.set_state(
+                time_s,
+                State::Preempted {
+                    mode: Px4Mode::OFFBOARD,
+                    armed: false,
+                },
+            );
         }
     }
 
@@ -362,7 +512,10 @@ impl OffboardMachine {
     }
 
     fn enter_hold(&mut self, time_s: f64, reason: HoldReason) {
-        if reason == HoldReason::SetpointsStopped && !self.config.resume_after_failsafe {
+        if reason == HoldReason::LinkQuiet
+            || (reason == HoldReason::SetpointsStopped && !self.config.resume_after_failsafe)
+        {
+            // A lost link never resumes on its own: a new mission start does.
             self.engaged = false;
         }
         if self.state != State::Hold(reason) {
@@ -413,6 +566,7 @@ impl OffboardMachine {
         let (stage, _) = self.failsafe.update(time_s);
         let quiet = self.failsafe.link_quiet(time_s);
         self.step_state(time_s, stage, quiet);
+        self.move_altitude_target(time_s);
 
         let mut out = Vec::new();
         if self
@@ -445,7 +599,7 @@ impl OffboardMachine {
                 self.fresh_setpoint = false;
                 self.counters.setpoints_sent += 1;
                 out.push(MavMessage::SET_POSITION_TARGET_LOCAL_NED(
-                    self.setpoint_message(boot_ms, target),
+                    self.setpoint_message(time_s, boot_ms, target),
                 ));
             }
         }
@@ -456,6 +610,9 @@ impl OffboardMachine {
                         tracing::debug!(request = ?p.request, attempt = p.sends(), "command resent");
                     }
                     self.counters.commands_sent += 1;
+                    if p.request == Request::Arm {
+                        self.counters.arm_requests += 1;
+                    }
                     out.push(MavMessage::COMMAND_LONG(cmd));
                 }
                 Ok(None) => {}
@@ -467,6 +624,102 @@ impl OffboardMachine {
             }
         }
         out
+    }
+
+    /// Whether the vehicle is flying, from its landed state, or without one from its armed
+    /// flag and height.
+    fn situation(&self, time_s: f64, a: &AutopilotStatus, e: &Estimate) -> Situation {
+        let fallback = || {
+            if a.armed && e.altitude_m >= AIRBORNE_MIN_ALTITUDE_M {
+                Situation::Airborne
+            } else {
+                Situation::OnGround
+            }
+        };
+        match a.landed {
+            Some((landed, t)) if time_s - t <= LANDED_STATE_STALE_S => match landed {
+                LandedState::InAir => Situation::Airborne,
+                LandedState::OnGround => Situation::OnGround,
+                LandedState::Landing => Situation::Landing,
+                LandedState::Takeoff => Situation::Unknown,
+                LandedState::Undefined => fallback(),
+            },
+            _ if self
+                .first_heartbeat_s
+                .is_some_and(|t| time_s - t >= LANDED_STATE_WAIT_S) =>
+            {
+                fallback()
+            }
+            _ => Situation::Unknown,
+        }
+    }
+
+    /// Engaged with fresh setpoints in Standby: may the vehicle be flown, and how?
+    fn preflight(&mut self, time_s: f64) {
+        let Some(a) = self.autopilot else {
+            return;
+        };
+        let Some(e) = self
+            .estimate
+            .filter(|e| time_s - e.time_s <= ESTIMATE_STALE_S)
+        else {
+            return;
+        };
+        match self.situation(time_s, &a, &e) {
+            Situation::Unknown => {}
+            Situation::Landing => self.abort(time_s, AbortReason::Landing),
+            Situation::Airborne if !a.armed => self.abort(time_s, AbortReason::NotArmed),
+            Situation::Airborne if self.config.may_take_over(a.mode) => {
+                tracing::info!(
+                    time_s,
+                    mode = %a.mode,
+                    altitude_m = e.altitude_m,
+                    "airborne and armed in an allowed mode: taking over"
+                );
+                self.set_state(time_s, State::Prestream);
+            }
+            Situation::Airborne => {
+                self.abort(time_s, AbortReason::ModeNotAllowed { mode: a.mode });
+            }
+            Situation::OnGround if !self.config.takeoff => {
+                self.abort(time_s, AbortReason::OnGround { armed: a.armed });
+            }
+            Situation::OnGround if a.armed => self.start_takeoff(time_s),
+            Situation::OnGround => {
+                tracing::info!(time_s, "on the ground, takeoff: true: arming");
+                self.commanded = true;
+                self.set_state(time_s, State::Arming);
+                self.pending = Some(Pending::new(
+                    Request::Arm,
+                    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    Some(self.config.command_attempts),
+                ));
+            }
+        }
+    }
+
+    /// PX4's own take-off to the hold altitude (above sea level where the autopilot gives a
+    /// global position; otherwise NaN, and PX4 climbs to its MIS_TAKEOFF_ALT).
+    fn start_takeoff(&mut self, time_s: f64) {
+        let altitude = match (self.amsl_m, self.estimate) {
+            (Some(amsl), Some(e)) => (amsl - e.altitude_m + self.config.hold_altitude_m) as f32,
+            _ => {
+                tracing::warn!(
+                    "no GLOBAL_POSITION_INT from the autopilot: the take-off climbs to PX4's MIS_TAKEOFF_ALT, then OFFBOARD flies to hold_altitude_m"
+                );
+                f32::NAN
+            }
+        };
+        tracing::info!(time_s, altitude_amsl_m = altitude, "take-off requested");
+        self.commanded = true;
+        self.takeoff_since_s = None;
+        self.set_state(time_s, State::TakingOff);
+        self.confirmed = self.autopilot.is_some_and(|a| a.armed);
+        self.pending = Some(Pending::new(
+            Request::Takeoff,
+            [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, altitude],
+            Some(self.config.command_attempts),
+        ));
     }
 
     /// State changes that follow from time passing.
@@ -494,15 +747,27 @@ impl OffboardMachine {
                     self.set_state(time_s, State::Standby);
                 }
             }
-            State::Standby | State::Preempted { .. } | State::Aborted(_) => {
+            State::Standby => {
                 if quiet {
+                    self.engaged = false;
                     self.set_state(time_s, State::WaitingForAutopilot);
                 } else if self.engaged && nominal {
-                    self.set_state(time_s, State::Prestream);
+                    self.preflight(time_s);
+                }
+            }
+            State::Preempted { .. } | State::Aborted(_) => {
+                if quiet {
+                    self.engaged = false;
+                    self.set_state(time_s, State::WaitingForAutopilot);
+                } else if self.engaged && nominal {
+                    self.set_state(time_s, State::Standby);
                 }
             }
             State::Prestream => {
-                if quiet || !nominal {
+                if quiet {
+                    self.engaged = false;
+                    self.set_state(time_s, State::WaitingForAutopilot);
+                } else if !nominal {
                     self.set_state(time_s, State::Standby);
                 } else if self
                     .stream_since_s
@@ -511,18 +776,21 @@ impl OffboardMachine {
                     self.request_offboard(time_s);
                 }
             }
-            State::SwitchingToOffboard | State::Arming | State::Flying | State::Hover => {
-                match stage {
-                    FailsafeStage::Hold(reason) => self.enter_hold(time_s, reason),
-                    FailsafeStage::Hover if self.state == State::Flying => {
-                        self.set_state_same_mode(time_s, State::Hover);
-                    }
-                    FailsafeStage::Nominal if self.state == State::Hover => {
-                        self.set_state_same_mode(time_s, State::Flying);
-                    }
-                    _ => {}
+            State::Arming | State::TakingOff => match stage {
+                FailsafeStage::Hold(reason) => self.enter_hold(time_s, reason),
+                _ if self.state == State::TakingOff => self.step_takeoff(time_s),
+                _ => {}
+            },
+            State::SwitchingToOffboard | State::Flying | State::Hover => match stage {
+                FailsafeStage::Hold(reason) => self.enter_hold(time_s, reason),
+                FailsafeStage::Hover if self.state == State::Flying => {
+                    self.set_state_same_mode(time_s, State::Hover);
                 }
-            }
+                FailsafeStage::Nominal if self.state == State::Hover => {
+                    self.set_state_same_mode(time_s, State::Flying);
+                }
+                _ => {}
+            },
             State::Hold(reason) => match stage {
                 FailsafeStage::Hold(r) if r != reason && reason != HoldReason::Requested => {
                     self.enter_hold(time_s, r);
@@ -542,7 +810,32 @@ impl OffboardMachine {
         }
     }
 
+    /// Taking off: at the hold altitude (less [`TAKEOFF_TOLERANCE_M`]) and airborne, stream and
+    /// switch to OFFBOARD; past `takeoff_timeout_s`, give up.
+    fn step_takeoff(&mut self, time_s: f64) {
+        let Some(since) = self.takeoff_since_s else {
+            return;
+        };
+        let (Some(a), Some(e)) = (self.autopilot, self.estimate) else {
+            return;
+        };
+        let high = e.altitude_m >= self.config.hold_altitude_m - TAKEOFF_TOLERANCE_M;
+        if high && a.armed && self.situation(time_s, &a, &e) == Situation::Airborne {
+            tracing::info!(
+                time_s,
+                altitude_m = e.altitude_m,
+                "take-off done: streaming setpoints, then OFFBOARD"
+            );
+            self.pending = None;
+            self.set_state(time_s, State::Prestream);
+        } else if time_s - since > self.config.takeoff_timeout_s {
+            let reached_cm = (e.altitude_m * 100.0).round().clamp(-1e9, 1e9) as i32;
+            self.abort(time_s, AbortReason::TakeoffTimedOut { reached_cm });
+        }
+    }
+
     fn request_offboard(&mut self, time_s: f64) {
+        self.commanded = true;
         self.set_state(time_s, State::SwitchingToOffboard);
         if self.autopilot.is_some_and(|a| a.mode.is_offboard()) {
             let armed = self.autopilot.is_some_and(|a| a.armed);
@@ -557,44 +850,68 @@ impl OffboardMachine {
         ));
     }
 
-    /// The setpoint message for the current state.
+    /// Moves the height target towards `hold_altitude_m` at `vertical_speed_mps`, from the
+    /// vehicle's height when the stream started.
+    fn move_altitude_target(&mut self, time_s: f64) {
+        if !self.state.streams() {
+            self.altitude_target = None;
+            return;
+        }
+        let goal = self.config.hold_altitude_m;
+        let (from, since) = self
+            .altitude_target
+            .unwrap_or_else(|| (self.estimate.map_or(goal, |e| e.altitude_m), time_s));
+        let step = self.config.vertical_speed_mps * (time_s - since).max(0.0);
+        self.altitude_target = Some((from + (goal - from).clamp(-step, step), time_s));
+    }
+
+    /// The heading at `time_s` (NED, clockwise from north): ATTITUDE's, advanced by its yaw
+    /// rate for at most [`YAW_PREDICT_MAX_S`].
+    fn heading_now(&self, time_s: f64) -> Option<f64> {
+        self.yaw
+            .map(|(yaw, rate, t)| yaw + rate * (time_s - t).clamp(0.0, YAW_PREDICT_MAX_S))
+    }
+
+    /// The setpoint message for the current state: the planner's velocity while flying (zero
+    /// otherwise, and zero while no heading is known), turned into NED, and the height target.
     fn setpoint_message(
         &self,
+        time_s: f64,
         boot_ms: u32,
         target: (u8, u8),
     ) -> SET_POSITION_TARGET_LOCAL_NED_DATA {
-        let flying = matches!(self.state, State::Flying);
-        let vel = if flying {
+        let heading = self.heading_now(time_s);
+        let vel = if matches!(self.state, State::Flying) && heading.is_some() {
             self.setpoint
         } else {
             BodyVelocity::default()
         };
-        let up = match (self.config.hold_altitude_m, self.estimate) {
-            (Some(h), Some(e)) if matches!(self.state, State::Flying | State::Hover) => {
-                (h - e.altitude_m).clamp(-0.5, 0.5)
-            }
-            _ => 0.0,
-        };
-        let b = body_ned_from_flu(vel, up);
+        let b = body_ned_from_flu(vel, 0.0);
+        let (s, c) = heading.unwrap_or(0.0).sin_cos();
+        let north = c * b.forward_mps - s * b.right_mps;
+        let east = s * b.forward_mps + c * b.right_mps;
+        let altitude = self
+            .altitude_target_m()
+            .unwrap_or(self.config.hold_altitude_m);
         // `+ 0.0` turns the -0.0 of a negated zero into 0.0.
         let f = |x: f64| x as f32 + 0.0;
         SET_POSITION_TARGET_LOCAL_NED_DATA {
             time_boot_ms: boot_ms,
             x: 0.0,
             y: 0.0,
-            z: 0.0,
-            vx: f(b.forward_mps),
-            vy: f(b.right_mps),
-            vz: f(b.down_mps),
+            z: f(-altitude),
+            vx: f(north),
+            vy: f(east),
+            vz: 0.0,
             afx: 0.0,
             afy: 0.0,
             afz: 0.0,
             yaw: 0.0,
             yaw_rate: f(b.yaw_rate_cw_radps),
-            type_mask: PositionTargetTypemask::from_bits_truncate(VELOCITY_YAW_RATE_MASK),
+            type_mask: PositionTargetTypemask::from_bits_truncate(VELOCITY_ALTITUDE_MASK),
             target_system: target.0,
             target_component: target.1,
-            coordinate_frame: BODY_NED,
+            coordinate_frame: LOCAL_NED,
         }
     }
 }

@@ -3,9 +3,11 @@
 //! them), the machine's messages out, no sockets and no sleeping.
 
 use super::*;
+use crate::config::TakeoverMode;
 use crate::frames::WorldAnchor;
 use mavlink::dialects::common::{
-    ATTITUDE_DATA, COMMAND_ACK_DATA, COMMAND_LONG_DATA, LOCAL_POSITION_NED_DATA, MavCmd, MavResult,
+    ATTITUDE_DATA, COMMAND_ACK_DATA, COMMAND_LONG_DATA, EXTENDED_SYS_STATE_DATA,
+    GLOBAL_POSITION_INT_DATA, LOCAL_POSITION_NED_DATA, MavCmd, MavResult, MavVtolState,
 };
 
 const AP: MavHeader = MavHeader {
@@ -13,6 +15,37 @@ const AP: MavHeader = MavHeader {
     component_id: 1,
     sequence: 0,
 };
+
+const POSCTL: Px4Mode = Px4Mode { main: 3, sub: 0 };
+const ALTCTL: Px4Mode = Px4Mode { main: 2, sub: 0 };
+
+/// What the simulated autopilot says about itself on every tick of [`run`].
+#[derive(Debug, Clone, Copy)]
+struct Ap {
+    mode: Px4Mode,
+    armed: bool,
+    /// EXTENDED_SYS_STATE's landed state (none: never sent).
+    landed: Option<LandedState>,
+    /// Height above the local origin, metres.
+    alt: f64,
+    /// Heading, NED (clockwise from north), radians.
+    yaw: f64,
+}
+
+/// An autopilot in `mode`: armed means flying at 1.5 m, disarmed on the ground.
+fn ap(mode: Px4Mode, armed: bool) -> Ap {
+    Ap {
+        mode,
+        armed,
+        landed: Some(if armed {
+            LandedState::InAir
+        } else {
+            LandedState::OnGround
+        }),
+        alt: if armed { 1.5 } else { 0.0 },
+        yaw: 0.0,
+    }
+}
 
 fn heartbeat(mode: Px4Mode, armed: bool) -> MavMessage {
     mode.heartbeat(armed, MavState::MAV_STATE_STANDBY)
@@ -40,14 +73,45 @@ fn setpoints(out: &[MavMessage]) -> Vec<SET_POSITION_TARGET_LOCAL_NED_DATA> {
         .collect()
 }
 
+/// The state messages of `a` at `t`: attitude, local position, and the landed state.
+fn state_messages(t: f64, a: &Ap) -> Vec<MavMessage> {
+    let ms = (t * 1000.0) as u32;
+    let mut v = vec![
+        MavMessage::ATTITUDE(ATTITUDE_DATA {
+            time_boot_ms: ms,
+            yaw: a.yaw as f32,
+            ..ATTITUDE_DATA::default()
+        }),
+        MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            time_boot_ms: ms,
+            z: -a.alt as f32,
+            ..LOCAL_POSITION_NED_DATA::default()
+        }),
+    ];
+    if let Some(landed) = a.landed {
+        v.push(MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+            vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+            landed_state: match landed {
+                LandedState::Undefined => MavLandedState::MAV_LANDED_STATE_UNDEFINED,
+                LandedState::OnGround => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+                LandedState::InAir => MavLandedState::MAV_LANDED_STATE_IN_AIR,
+                LandedState::Takeoff => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+                LandedState::Landing => MavLandedState::MAV_LANDED_STATE_LANDING,
+            },
+        }));
+    }
+    v
+}
+
 /// Drives the machine at 20 Hz from `t0` to `t1` (exclusive), feeding `setpoint` at 10 Hz
-/// when given and an autopilot heartbeat every second; returns everything sent.
+/// when given and, with an autopilot, its heartbeat every second and its state every tick;
+/// returns everything sent.
 fn run(
     m: &mut OffboardMachine,
     t0: f64,
     t1: f64,
     setpoint: Option<BodyVelocity>,
-    hb: Option<(Px4Mode, bool)>,
+    autopilot: Option<Ap>,
 ) -> Vec<(f64, MavMessage)> {
     let mut sent = Vec::new();
     let mut k = 0u32;
@@ -56,10 +120,13 @@ fn run(
         if t >= t1 - 1e-9 {
             break;
         }
-        if let Some((mode, armed)) = hb
-            && k.is_multiple_of(20)
-        {
-            m.on_message(t, &AP, &heartbeat(mode, armed));
+        if let Some(a) = autopilot {
+            if k.is_multiple_of(20) {
+                m.on_message(t, &AP, &heartbeat(a.mode, a.armed));
+            }
+            for msg in state_messages(t, &a) {
+                m.on_message(t, &AP, &msg);
+            }
         }
         if let Some(sp) = setpoint
             && k.is_multiple_of(2)
@@ -76,36 +143,34 @@ fn msgs(v: &[(f64, MavMessage)]) -> Vec<MavMessage> {
     v.iter().map(|(_, m)| m.clone()).collect()
 }
 
-const POSCTL: Px4Mode = Px4Mode { main: 3, sub: 0 };
+fn is(c: &COMMAND_LONG_DATA, command: MavCmd) -> bool {
+    c.command == command
+}
 
-/// A machine that has just reached Flying (disarmed POSCTL autopilot at the start).
-fn flying() -> (OffboardMachine, f64) {
-    let mut m = OffboardMachine::new(LinkConfig::default());
+/// A machine with `config` that has just taken over a vehicle holding at 1.5 m, and the time.
+fn flying_with(config: LinkConfig) -> (OffboardMachine, f64) {
+    let mut m = OffboardMachine::new(config);
     m.engage();
     run(
         &mut m,
         0.0,
         1.5,
         Some(BodyVelocity::default()),
-        Some((POSCTL, false)),
+        Some(ap(Px4Mode::HOLD, true)),
     );
+    assert_eq!(m.state(), State::SwitchingToOffboard);
     m.on_message(
         1.5,
         &AP,
         &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
     );
-    run(&mut m, 1.5, 1.6, Some(BodyVelocity::default()), None);
-    m.on_message(
-        1.6,
-        &AP,
-        &ack(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            MavResult::MAV_RESULT_ACCEPTED,
-        ),
-    );
     assert_eq!(m.state(), State::Flying);
-    m.on_message(1.6, &AP, &heartbeat(Px4Mode::OFFBOARD, true));
-    (m, 1.6)
+    m.on_message(1.5, &AP, &heartbeat(Px4Mode::OFFBOARD, true));
+    (m, 1.5)
+}
+
+fn flying() -> (OffboardMachine, f64) {
+    flying_with(LinkConfig::default())
 }
 
 #[test]
@@ -133,78 +198,67 @@ fn heartbeats_go_out_at_1_hz_and_nothing_else_before_an_autopilot() {
 }
 
 #[test]
-fn engaging_streams_first_then_switches_to_offboard_then_arms() {
+fn an_airborne_armed_vehicle_in_hold_is_taken_over_without_arming() {
     let mut m = OffboardMachine::new(LinkConfig::default());
-    run(&mut m, 0.0, 0.5, None, Some((POSCTL, false)));
-    assert_eq!(m.state(), State::Standby);
+    let hold = ap(Px4Mode::HOLD, true);
+    run(&mut m, 0.0, 0.5, None, Some(hold));
+    assert_eq!(m.state(), State::Standby, "not engaged: nothing happens");
     assert!(
         m.autopilot()
-            .is_some_and(|a| a.is_px4 && !a.armed && a.mode == POSCTL)
+            .is_some_and(|a| a.is_px4 && a.armed && a.mode.is_hold())
     );
     m.engage();
     let planner = BodyVelocity::new(0.4, 0.1, 0.2);
-    let sent = run(&mut m, 0.5, 1.6, Some(planner), Some((POSCTL, false)));
+    let sent = run(&mut m, 0.5, 1.6, Some(planner), Some(hold));
     let first_cmd = sent
         .iter()
         .position(|(_, m)| matches!(m, MavMessage::COMMAND_LONG(_)))
         .expect("offboard requested");
     let before = setpoints(&msgs(&sent[..first_cmd]));
-    // 1 s of prestream at the 10 Hz setpoint rate, all zero, before OFFBOARD is asked for.
+    // 1 s of prestream at the 10 Hz setpoint rate, zero velocity at the height held, before
+    // OFFBOARD is asked for.
     assert!(before.len() >= 10, "{}", before.len());
-    assert!(
-        before
-            .iter()
-            .all(|s| s.vx == 0.0 && s.vy == 0.0 && s.yaw_rate == 0.0)
-    );
+    for s in &before {
+        assert_eq!((s.vx, s.vy, s.yaw_rate), (0.0, 0.0, 0.0));
+        assert_eq!(s.coordinate_frame, LOCAL_NED);
+        assert_eq!(s.type_mask.bits(), VELOCITY_ALTITUDE_MASK);
+        assert!((s.z + 1.5).abs() < 1e-6, "z {}", s.z);
+    }
     assert!(
         sent[first_cmd].0 - sent[0].0 >= 1.0 - 1e-9,
         "offboard asked only after the prestream"
     );
     let cmd = commands(&msgs(&sent));
     assert_eq!(cmd.len(), 1);
-    assert_eq!(cmd[0].command, MavCmd::MAV_CMD_DO_SET_MODE);
+    assert!(is(&cmd[0], MavCmd::MAV_CMD_DO_SET_MODE));
     assert_eq!(
         (cmd[0].param1, cmd[0].param2, cmd[0].param3),
         (1.0, 6.0, 0.0)
     );
     assert_eq!((cmd[0].target_system, cmd[0].target_component), (1, 1));
     assert_eq!(m.state(), State::SwitchingToOffboard);
-
     m.on_message(
         1.6,
         &AP,
         &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
     );
-    assert_eq!(m.state(), State::Arming);
-    let sent = run(&mut m, 1.6, 1.7, Some(planner), None);
-    let cmd = commands(&msgs(&sent));
-    assert_eq!(cmd[0].command, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM);
-    assert_eq!(cmd[0].param1, 1.0);
-    m.on_message(
-        1.7,
-        &AP,
-        &ack(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            MavResult::MAV_RESULT_ACCEPTED,
-        ),
-    );
-    assert_eq!(m.state(), State::Flying);
+    assert_eq!(m.state(), State::Flying, "armed already: flying at once");
 
-    // Now the planner's setpoint flies, in BODY_NED with the velocity + yaw-rate mask.
-    let sent = run(
-        &mut m,
-        1.7,
-        2.0,
-        Some(planner),
-        Some((Px4Mode::OFFBOARD, true)),
-    );
+    // Now the planner's setpoint flies: facing north, forward is north and left is west.
+    let offboard = Ap {
+        mode: Px4Mode::OFFBOARD,
+        ..hold
+    };
+    let sent = run(&mut m, 1.6, 2.0, Some(planner), Some(offboard));
     let sp = setpoints(&msgs(&sent));
     assert!(sp.len() >= 3);
     for s in &sp {
-        assert_eq!(s.coordinate_frame as u8, 8, "MAV_FRAME_BODY_NED");
-        assert_eq!(s.type_mask.bits(), 1479);
+        assert_eq!(s.coordinate_frame as u8, 1, "MAV_FRAME_LOCAL_NED");
+        assert_eq!(s.type_mask.bits(), 0x05E3);
         assert_eq!((s.vx, s.vy, s.vz, s.yaw_rate), (0.4, -0.1, 0.0, -0.2));
+        assert!((s.z + 1.5).abs() < 1e-6);
     }
+    assert_eq!(m.counters().arm_requests, 0, "never armed");
     let states: Vec<State> = m.take_transitions().iter().map(|t| t.to).collect();
     assert_eq!(
         states,
@@ -212,38 +266,393 @@ fn engaging_streams_first_then_switches_to_offboard_then_arms() {
             State::Standby,
             State::Prestream,
             State::SwitchingToOffboard,
-            State::Arming,
             State::Flying
         ]
     );
+    assert!(m.commanded());
 }
 
 #[test]
-fn an_armed_vehicle_already_in_offboard_is_not_asked_again() {
+fn the_body_velocity_is_turned_into_north_and_east_by_the_heading() {
+    // Facing east (NED yaw pi/2): forward is east, left is north.
+    let (mut m, t) = flying();
+    let east = Ap {
+        yaw: std::f64::consts::FRAC_PI_2,
+        ..ap(Px4Mode::OFFBOARD, true)
+    };
+    let sent = run(
+        &mut m,
+        t,
+        t + 0.5,
+        Some(BodyVelocity::new(0.4, 0.1, 0.0)),
+        Some(east),
+    );
+    let sp = setpoints(&msgs(&sent));
+    let last = sp.last().unwrap();
+    assert!((last.vx - 0.1).abs() < 1e-6, "north {}", last.vx);
+    assert!((last.vy - 0.4).abs() < 1e-6, "east {}", last.vy);
+}
+
+#[test]
+fn a_vehicle_on_the_ground_is_refused_and_never_armed_without_takeoff() {
     let mut m = OffboardMachine::new(LinkConfig::default());
+    m.engage();
+    let sent = run(
+        &mut m,
+        0.0,
+        5.0,
+        Some(BodyVelocity::default()),
+        Some(ap(POSCTL, false)),
+    );
+    assert_eq!(
+        m.state(),
+        State::Aborted(AbortReason::OnGround { armed: false })
+    );
+    assert!(commands(&msgs(&sent)).is_empty(), "no command at all");
+    assert!(setpoints(&msgs(&sent)).is_empty(), "no setpoint either");
+    assert_eq!(m.counters().arm_requests, 0);
+    let why = AbortReason::OnGround { armed: false }.to_string();
+    assert!(
+        why.contains("takeoff: true") && why.contains("on the ground"),
+        "{why}"
+    );
+    // A hold at the end is not asked of a vehicle never commanded.
+    m.request_hold(5.0);
+    assert!(commands(&m.poll(5.1)).is_empty());
+    assert!(!m.commanded());
+    // Armed on the ground (someone else armed it): still refused.
+    let mut m = OffboardMachine::new(LinkConfig::default());
+    m.engage();
+    let armed_on_ground = Ap {
+        alt: 0.0,
+        landed: Some(LandedState::OnGround),
+        ..ap(POSCTL, true)
+    };
+    let sent = run(
+        &mut m,
+        0.0,
+        2.0,
+        Some(BodyVelocity::default()),
+        Some(armed_on_ground),
+    );
+    assert_eq!(
+        m.state(),
+        State::Aborted(AbortReason::OnGround { armed: true })
+    );
+    assert!(commands(&msgs(&sent)).is_empty());
+}
+
+#[test]
+fn modes_not_allowed_landing_and_disarmed_in_the_air_are_refused() {
+    let refused = |a: Ap, config: LinkConfig| {
+        let mut m = OffboardMachine::new(config);
+        m.engage();
+        let sent = run(&mut m, 0.0, 2.0, Some(BodyVelocity::default()), Some(a));
+        assert!(commands(&msgs(&sent)).is_empty(), "{a:?}");
+        m.state()
+    };
+    assert_eq!(
+        refused(ap(ALTCTL, true), LinkConfig::default()),
+        State::Aborted(AbortReason::ModeNotAllowed { mode: ALTCTL })
+    );
+    assert_eq!(
+        refused(ap(Px4Mode::OFFBOARD, true), LinkConfig::default()),
+        State::Aborted(AbortReason::ModeNotAllowed {
+            mode: Px4Mode::OFFBOARD
+        }),
+        "another program's OFFBOARD is not taken over by default"
+    );
+    let landing = Ap {
+        landed: Some(LandedState::Landing),
+        ..ap(Px4Mode::HOLD, true)
+    };
+    assert_eq!(
+        refused(landing, LinkConfig::default()),
+        State::Aborted(AbortReason::Landing)
+    );
+    let disarmed_in_air = Ap {
+        armed: false,
+        ..ap(Px4Mode::HOLD, true)
+    };
+    assert_eq!(
+        refused(disarmed_in_air, LinkConfig::default()),
+        State::Aborted(AbortReason::NotArmed)
+    );
+    let why = AbortReason::ModeNotAllowed { mode: ALTCTL }.to_string();
+    assert!(
+        why.contains("ALTCTL") && why.contains("takeover_modes"),
+        "{why}"
+    );
+    // Allowed by the configuration: taken over.
+    let mut m = OffboardMachine::new(LinkConfig {
+        takeover_modes: vec![TakeoverMode::Altitude],
+        ..LinkConfig::default()
+    });
+    m.engage();
+    run(
+        &mut m,
+        0.0,
+        0.5,
+        Some(BodyVelocity::default()),
+        Some(ap(ALTCTL, true)),
+    );
+    assert_eq!(m.state(), State::Prestream);
+    // Another program's OFFBOARD, allowed: flown at once, nothing asked.
+    let mut m = OffboardMachine::new(LinkConfig {
+        takeover_modes: vec![TakeoverMode::Offboard],
+        ..LinkConfig::default()
+    });
     m.engage();
     let sent = run(
         &mut m,
         0.0,
         2.0,
         Some(BodyVelocity::default()),
-        Some((Px4Mode::OFFBOARD, true)),
+        Some(ap(Px4Mode::OFFBOARD, true)),
     );
     assert!(commands(&msgs(&sent)).is_empty());
     assert_eq!(m.state(), State::Flying);
 }
 
 #[test]
-fn temporary_rejection_is_retried_and_a_denial_aborts() {
+fn without_a_landed_state_the_armed_flag_and_height_decide_after_a_wait() {
+    let no_landed = |armed: bool, alt: f64| Ap {
+        landed: None,
+        alt,
+        ..ap(Px4Mode::HOLD, armed)
+    };
     let mut m = OffboardMachine::new(LinkConfig::default());
     m.engage();
     run(
         &mut m,
         0.0,
-        1.5,
+        LANDED_STATE_WAIT_S - 0.1,
         Some(BodyVelocity::default()),
-        Some((POSCTL, false)),
+        Some(no_landed(true, 1.2)),
     );
+    assert_eq!(m.state(), State::Standby, "waits for EXTENDED_SYS_STATE");
+    run(
+        &mut m,
+        LANDED_STATE_WAIT_S - 0.1,
+        LANDED_STATE_WAIT_S + 0.2,
+        Some(BodyVelocity::default()),
+        Some(no_landed(true, 1.2)),
+    );
+    assert_eq!(m.state(), State::Prestream);
+    // Armed but at 0.1 m: on the ground.
+    let mut m = OffboardMachine::new(LinkConfig::default());
+    m.engage();
+    run(
+        &mut m,
+        0.0,
+        3.0,
+        Some(BodyVelocity::default()),
+        Some(no_landed(true, 0.1)),
+    );
+    assert_eq!(
+        m.state(),
+        State::Aborted(AbortReason::OnGround { armed: true })
+    );
+}
+
+#[test]
+fn with_takeoff_a_landed_vehicle_is_armed_taken_off_then_switched_to_offboard() {
+    let mut m = OffboardMachine::new(LinkConfig {
+        takeoff: true,
+        ..LinkConfig::default()
+    });
+    let ground = ap(POSCTL, false);
+    run(&mut m, 0.0, 0.2, None, Some(ground));
+    // The autopilot's global position: the local origin is 488 m above sea level.
+    m.on_message(
+        0.2,
+        &AP,
+        &MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            alt: 488_000,
+            ..GLOBAL_POSITION_INT_DATA::default()
+        }),
+    );
+    m.engage();
+    let sent = run(
+        &mut m,
+        0.2,
+        0.5,
+        Some(BodyVelocity::default()),
+        Some(ground),
+    );
+    assert_eq!(m.state(), State::Arming);
+    let cmd = commands(&msgs(&sent));
+    assert_eq!(cmd.len(), 1);
+    assert!(is(&cmd[0], MavCmd::MAV_CMD_COMPONENT_ARM_DISARM) && cmd[0].param1 == 1.0);
+    assert!(
+        setpoints(&msgs(&sent)).is_empty(),
+        "no stream on the ground"
+    );
+    m.on_message(
+        0.5,
+        &AP,
+        &ack(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            MavResult::MAV_RESULT_ACCEPTED,
+        ),
+    );
+    assert_eq!(m.state(), State::TakingOff);
+    let armed_on_ground = Ap {
+        armed: true,
+        ..ground
+    };
+    let sent = run(
+        &mut m,
+        0.5,
+        0.6,
+        Some(BodyVelocity::default()),
+        Some(armed_on_ground),
+    );
+    let cmd = commands(&msgs(&sent));
+    assert_eq!(cmd.len(), 1);
+    assert!(is(&cmd[0], MavCmd::MAV_CMD_NAV_TAKEOFF));
+    assert!(
+        (cmd[0].param7 - 489.5).abs() < 1e-3,
+        "the hold altitude above sea level: {}",
+        cmd[0].param7
+    );
+    assert!(
+        cmd[0].param5.is_nan() && cmd[0].param6.is_nan(),
+        "where it is"
+    );
+    m.on_message(
+        0.6,
+        &AP,
+        &ack(MavCmd::MAV_CMD_NAV_TAKEOFF, MavResult::MAV_RESULT_ACCEPTED),
+    );
+    // Climbing in AUTO.TAKEOFF: not yet.
+    let climbing = Ap {
+        mode: Px4Mode { main: 4, sub: 2 },
+        armed: true,
+        landed: Some(LandedState::Takeoff),
+        alt: 0.8,
+        yaw: 0.0,
+    };
+    let sent = run(
+        &mut m,
+        0.6,
+        2.0,
+        Some(BodyVelocity::default()),
+        Some(climbing),
+    );
+    assert_eq!(m.state(), State::TakingOff);
+    assert!(commands(&msgs(&sent)).is_empty());
+    // At 1.4 m in the air, holding: stream, then OFFBOARD.
+    let up = Ap {
+        mode: Px4Mode::HOLD,
+        landed: Some(LandedState::InAir),
+        alt: 1.4,
+        ..climbing
+    };
+    let sent = run(&mut m, 2.0, 3.2, Some(BodyVelocity::default()), Some(up));
+    let cmd = commands(&msgs(&sent));
+    assert_eq!(cmd.len(), 1);
+    assert_eq!((cmd[0].param2, cmd[0].param3), (6.0, 0.0));
+    m.on_message(
+        3.2,
+        &AP,
+        &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
+    );
+    assert_eq!(m.state(), State::Flying);
+    let states: Vec<State> = m.take_transitions().iter().map(|t| t.to).collect();
+    assert_eq!(
+        states,
+        [
+            State::Standby,
+            State::Arming,
+            State::TakingOff,
+            State::Prestream,
+            State::SwitchingToOffboard,
+            State::Flying
+        ]
+    );
+    assert_eq!(m.counters().arm_requests, 1);
+}
+
+#[test]
+fn a_refused_arming_and_a_takeoff_that_never_arrives_abort() {
+    let config = LinkConfig {
+        takeoff: true,
+        ..LinkConfig::default()
+    };
+    let mut m = OffboardMachine::new(config.clone());
+    m.engage();
+    let ground = ap(POSCTL, false);
+    run(
+        &mut m,
+        0.0,
+        0.3,
+        Some(BodyVelocity::default()),
+        Some(ground),
+    );
+    assert_eq!(m.state(), State::Arming);
+    m.on_message(
+        0.3,
+        &AP,
+        &ack(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            MavResult::MAV_RESULT_DENIED,
+        ),
+    );
+    assert_eq!(
+        m.state(),
+        State::Aborted(AbortReason::Refused {
+            request: Request::Arm,
+            mav_result: 2
+        })
+    );
+    let why = m.state().to_string();
+    assert!(
+        why.contains("refused arming") && why.contains("denied"),
+        "{why}"
+    );
+    // Still on the ground, disarmed: a hold at the end is not asked for.
+    m.request_hold(0.3);
+    assert!(commands(&m.poll(0.35)).is_empty());
+    // Armed already on the ground; the take-off is accepted but the vehicle stays low.
+    let mut m = OffboardMachine::new(LinkConfig {
+        takeoff_timeout_s: 2.0,
+        ..config
+    });
+    m.engage();
+    let low = Ap {
+        alt: 0.05,
+        landed: Some(LandedState::OnGround),
+        ..ap(POSCTL, true)
+    };
+    let sent = run(&mut m, 0.0, 0.3, Some(BodyVelocity::default()), Some(low));
+    let cmd = commands(&msgs(&sent));
+    assert!(
+        is(&cmd[0], MavCmd::MAV_CMD_NAV_TAKEOFF),
+        "armed: take-off at once"
+    );
+    assert!(
+        cmd[0].param7.is_nan(),
+        "no global position: PX4's own altitude"
+    );
+    m.on_message(
+        0.3,
+        &AP,
+        &ack(MavCmd::MAV_CMD_NAV_TAKEOFF, MavResult::MAV_RESULT_ACCEPTED),
+    );
+    run(&mut m, 0.3, 2.5, Some(BodyVelocity::default()), Some(low));
+    assert!(matches!(
+        m.state(),
+        State::Aborted(AbortReason::TakeoffTimedOut { reached_cm: 5 })
+    ));
+}
+
+#[test]
+fn temporary_rejection_is_retried_and_a_denial_aborts() {
+    let mut m = OffboardMachine::new(LinkConfig::default());
+    m.engage();
+    let hold = ap(Px4Mode::HOLD, true);
+    run(&mut m, 0.0, 1.5, Some(BodyVelocity::default()), Some(hold));
     m.on_message(
         1.5,
         &AP,
@@ -269,14 +678,14 @@ fn temporary_rejection_is_retried_and_a_denial_aborts() {
             mav_result: 2
         })
     );
-    let sent = run(&mut m, 2.2, 3.0, Some(BodyVelocity::default()), None);
+    let sent = run(&mut m, 2.2, 3.0, Some(BodyVelocity::default()), Some(hold));
     assert!(
         setpoints(&msgs(&sent)).is_empty(),
         "an aborted link streams nothing"
     );
-    // Engaging again starts over.
+    // Engaging again starts over: checked again, then streaming.
     m.engage();
-    run(&mut m, 3.0, 3.1, Some(BodyVelocity::default()), None);
+    run(&mut m, 3.0, 3.1, Some(BodyVelocity::default()), Some(hold));
     assert_eq!(m.state(), State::Prestream);
 }
 
@@ -289,7 +698,7 @@ fn an_unanswered_request_gives_up_after_its_attempts() {
         0.0,
         5.0,
         Some(BodyVelocity::default()),
-        Some((POSCTL, false)),
+        Some(ap(Px4Mode::HOLD, true)),
     );
     assert_eq!(commands(&msgs(&sent)).len(), 5);
     assert_eq!(
@@ -309,12 +718,14 @@ fn stopped_setpoints_hover_then_request_hold_then_resume() {
         t,
         t + 1.0,
         Some(moving),
-        Some((Px4Mode::OFFBOARD, true)),
+        Some(ap(Px4Mode::OFFBOARD, true)),
     );
     let t = t + 1.0;
-    // The planner stops: its last setpoint was at t - 0.1.
+    // The planner stops: its last setpoint was at t - 0.1. The autopilot stays in OFFBOARD
+    // until it takes the hold.
     let last = t - 0.1;
-    let sent = run(&mut m, t, t + 1.5, None, None);
+    let offboard = ap(Px4Mode::OFFBOARD, true);
+    let sent = run(&mut m, t, t + 1.5, None, Some(offboard));
     let transitions = m.take_transitions();
     let hover = transitions.iter().find(|x| x.to == State::Hover).unwrap();
     let hold = transitions
@@ -323,11 +734,13 @@ fn stopped_setpoints_hover_then_request_hold_then_resume() {
         .unwrap();
     assert!((hover.time_s - last - 0.5).abs() <= 0.051, "{hover:?}");
     assert!((hold.time_s - last - 1.5).abs() <= 0.051, "{hold:?}");
-    // Setpoints never stop (PX4 stays in offboard): moving before the hover, zero after.
+    // Setpoints never stop (PX4 stays in offboard): moving before the hover, zero after, the
+    // height always.
     for (when, msg) in &sent {
         if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(s) = msg {
             let want = if *when < hover.time_s { 0.5 } else { 0.0 };
             assert_eq!(s.vx, want, "at {when}");
+            assert!((s.z + 1.5).abs() < 1e-6);
         }
     }
     let gaps: Vec<f64> = sent
@@ -341,38 +754,32 @@ fn stopped_setpoints_hover_then_request_hold_then_resume() {
     assert!(gaps.iter().all(|g| *g <= 0.1 + 1e-9), "{gaps:?}");
     let cmd = commands(&msgs(&sent));
     assert_eq!(cmd.len(), 1);
-    assert_eq!(cmd[0].command, MavCmd::MAV_CMD_DO_SET_MODE);
+    assert!(is(&cmd[0], MavCmd::MAV_CMD_DO_SET_MODE));
     assert_eq!(
         (cmd[0].param1, cmd[0].param2, cmd[0].param3),
         (1.0, 4.0, 3.0)
     );
     // Unanswered: resent; accepted: not asked again while the heartbeat catches up; once the
     // heartbeat shows AUTO.LOITER, no more.
-    let sent = run(&mut m, t + 1.5, t + 2.3, None, None);
+    let sent = run(&mut m, t + 1.5, t + 2.3, None, Some(offboard));
     assert!(!commands(&msgs(&sent)).is_empty());
     m.on_message(
         t + 2.3,
         &AP,
         &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
     );
-    let sent = run(&mut m, t + 2.3, t + 3.3, None, None);
+    let sent = run(&mut m, t + 2.3, t + 3.3, None, Some(offboard));
     assert!(
         commands(&msgs(&sent)).is_empty(),
         "{:?}",
         commands(&msgs(&sent))
     );
-    m.on_message(t + 3.3, &AP, &heartbeat(Px4Mode::HOLD, true));
-    let sent = run(&mut m, t + 3.3, t + 4.0, None, Some((Px4Mode::HOLD, true)));
+    let held = ap(Px4Mode::HOLD, true);
+    let sent = run(&mut m, t + 3.3, t + 4.0, None, Some(held));
     assert!(commands(&msgs(&sent)).is_empty());
     assert_eq!(m.state(), State::Hold(HoldReason::SetpointsStopped));
     // The planner comes back: OFFBOARD again, and flying.
-    let sent = run(
-        &mut m,
-        t + 4.0,
-        t + 4.2,
-        Some(moving),
-        Some((Px4Mode::HOLD, true)),
-    );
+    let sent = run(&mut m, t + 4.0, t + 4.2, Some(moving), Some(held));
     let cmd = commands(&msgs(&sent));
     assert_eq!((cmd[0].param2, cmd[0].param3), (6.0, 0.0));
     m.on_message(
@@ -385,27 +792,32 @@ fn stopped_setpoints_hover_then_request_hold_then_resume() {
 
 #[test]
 fn without_resume_a_setpoint_loss_hold_waits_for_engage() {
-    let mut m = OffboardMachine::new(LinkConfig {
+    let (mut m, t) = flying_with(LinkConfig {
         resume_after_failsafe: false,
         ..LinkConfig::default()
     });
-    m.engage();
-    m.on_message(0.0, &AP, &heartbeat(Px4Mode::OFFBOARD, true));
     run(
         &mut m,
-        0.0,
-        1.0,
+        t,
+        t + 1.0,
         Some(BodyVelocity::default()),
-        Some((Px4Mode::OFFBOARD, true)),
+        Some(ap(Px4Mode::OFFBOARD, true)),
     );
-    run(&mut m, 1.0, 3.0, None, Some((Px4Mode::HOLD, true)));
+    let held = ap(Px4Mode::HOLD, true);
+    run(
+        &mut m,
+        t + 1.0,
+        t + 3.0,
+        None,
+        Some(ap(Px4Mode::OFFBOARD, true)),
+    );
     assert_eq!(m.state(), State::Hold(HoldReason::SetpointsStopped));
     run(
         &mut m,
-        3.0,
-        4.0,
+        t + 3.0,
+        t + 4.0,
         Some(BodyVelocity::default()),
-        Some((Px4Mode::HOLD, true)),
+        Some(held),
     );
     assert_eq!(
         m.state(),
@@ -415,16 +827,16 @@ fn without_resume_a_setpoint_loss_hold_waits_for_engage() {
     m.engage();
     run(
         &mut m,
-        4.0,
-        4.1,
+        t + 4.0,
+        t + 4.1,
         Some(BodyVelocity::default()),
-        Some((Px4Mode::HOLD, true)),
+        Some(held),
     );
     assert_eq!(m.state(), State::SwitchingToOffboard);
 }
 
 #[test]
-fn a_quiet_autopilot_gets_a_hold_request() {
+fn a_quiet_autopilot_gets_a_hold_request_and_is_never_engaged_again_on_its_own() {
     let (mut m, t) = flying();
     // Setpoints keep coming; the autopilot's heartbeats stop (its last one at t).
     let sent = run(
@@ -442,6 +854,56 @@ fn a_quiet_autopilot_gets_a_hold_request() {
     assert!(hold.time_s > t + 3.0 && hold.time_s <= t + 3.1, "{hold:?}");
     let cmd = commands(&msgs(&sent));
     assert_eq!((cmd[0].param2, cmd[0].param3), (4.0, 3.0));
+    assert!(m.link_quiet(t + 3.2));
+    // The autopilot comes back (rebooted and holding, or the link healed): the hold is
+    // confirmed, OFFBOARD is never asked for again although setpoints keep coming.
+    let sent = run(
+        &mut m,
+        t + 3.2,
+        t + 8.0,
+        Some(BodyVelocity::new(0.2, 0.0, 0.0)),
+        Some(ap(Px4Mode::HOLD, true)),
+    );
+    assert!(
+        !commands(&msgs(&sent)).iter().any(|c| c.param2 == 6.0),
+        "no OFFBOARD after a lost link"
+    );
+    assert_eq!(m.state(), State::Hold(HoldReason::LinkQuiet));
+}
+
+#[test]
+fn an_autopilot_reboot_ends_the_engagement() {
+    let (mut m, t) = flying();
+    let offboard = ap(Px4Mode::OFFBOARD, true);
+    run(
+        &mut m,
+        t,
+        t + 2.0,
+        Some(BodyVelocity::default()),
+        Some(offboard),
+    );
+    // Its clock restarts from 0.3 s.
+    m.on_message(
+        t + 2.0,
+        &AP,
+        &MavMessage::ATTITUDE(ATTITUDE_DATA {
+            time_boot_ms: 300,
+            ..ATTITUDE_DATA::default()
+        }),
+    );
+    assert_eq!(m.state(), State::Aborted(AbortReason::Rebooted));
+    assert!(m.state().to_string().contains("rebooted"));
+    // The freshly booted vehicle, on the ground: nothing is sent to it, never armed.
+    let mut sent = Vec::new();
+    for k in 0..100u32 {
+        let tk = t + 2.05 + f64::from(k) * 0.05;
+        if k % 20 == 0 {
+            m.on_message(tk, &AP, &heartbeat(POSCTL, false));
+        }
+        m.set_setpoint(tk, BodyVelocity::default());
+        sent.extend(m.poll(tk));
+    }
+    assert!(commands(&sent).is_empty() && setpoints(&sent).is_empty());
 }
 
 #[test]
@@ -452,7 +914,7 @@ fn a_pilot_taking_over_preempts_the_link() {
         t,
         t + 1.0,
         Some(BodyVelocity::default()),
-        Some((Px4Mode::OFFBOARD, true)),
+        Some(ap(Px4Mode::OFFBOARD, true)),
     );
     m.on_message(t + 1.0, &AP, &heartbeat(POSCTL, true));
     assert_eq!(
@@ -467,30 +929,28 @@ fn a_pilot_taking_over_preempts_the_link() {
         t + 1.0,
         t + 5.0,
         Some(BodyVelocity::default()),
-        Some((POSCTL, true)),
+        Some(ap(POSCTL, true)),
     );
     assert!(setpoints(&msgs(&sent)).is_empty() && commands(&msgs(&sent)).is_empty());
 }
 
 #[test]
 fn a_stale_heartbeat_right_after_the_switch_does_not_preempt() {
-    let (mut m, t) = {
-        let mut m = OffboardMachine::new(LinkConfig::default());
-        m.engage();
-        run(
-            &mut m,
-            0.0,
-            1.5,
-            Some(BodyVelocity::default()),
-            Some((POSCTL, true)),
-        );
-        m.on_message(
-            1.5,
-            &AP,
-            &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
-        );
-        (m, 1.5)
-    };
+    let mut m = OffboardMachine::new(LinkConfig::default());
+    m.engage();
+    run(
+        &mut m,
+        0.0,
+        1.5,
+        Some(BodyVelocity::default()),
+        Some(ap(POSCTL, true)),
+    );
+    m.on_message(
+        1.5,
+        &AP,
+        &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
+    );
+    let t = 1.5;
     assert_eq!(m.state(), State::Flying, "armed already: no arm request");
     m.on_message(t + 0.1, &AP, &heartbeat(POSCTL, true));
     assert_eq!(m.state(), State::Flying);
@@ -500,7 +960,7 @@ fn a_stale_heartbeat_right_after_the_switch_does_not_preempt() {
         t,
         t + 3.2,
         Some(BodyVelocity::default()),
-        Some((POSCTL, true)),
+        Some(ap(POSCTL, true)),
     );
     assert_eq!(
         m.state(),
@@ -524,13 +984,13 @@ fn a_requested_hold_stops_flying_until_engaged() {
     );
     assert_eq!(commands(&msgs(&sent)).len(), 1);
     assert!(setpoints(&msgs(&sent)).iter().all(|s| s.vx == 0.0));
-    m.on_message(t + 0.2, &AP, &heartbeat(Px4Mode::HOLD, true));
+    let held = ap(Px4Mode::HOLD, true);
     run(
         &mut m,
         t + 0.2,
         t + 2.0,
         Some(BodyVelocity::new(0.5, 0.0, 0.0)),
-        Some((Px4Mode::HOLD, true)),
+        Some(held),
     );
     assert_eq!(m.state(), State::Hold(HoldReason::Requested));
     m.engage();
@@ -542,6 +1002,46 @@ fn a_requested_hold_stops_flying_until_engaged() {
         None,
     );
     assert_eq!(m.state(), State::SwitchingToOffboard);
+}
+
+#[test]
+fn the_height_target_moves_from_the_takeover_height_to_the_hold_altitude() {
+    let mut m = OffboardMachine::new(LinkConfig::default());
+    m.engage();
+    // Taken over at 2.0 m: the target starts there and comes down at 0.5 m/s to 1.5 m.
+    let high = Ap {
+        alt: 2.0,
+        ..ap(Px4Mode::HOLD, true)
+    };
+    let sent = run(&mut m, 0.0, 2.0, Some(BodyVelocity::default()), Some(high));
+    let z: Vec<f32> = setpoints(&msgs(&sent)).iter().map(|s| s.z).collect();
+    assert!((z[0] + 2.0).abs() < 1e-6, "{z:?}");
+    assert!(z.windows(2).all(|w| w[1] >= w[0] - 1e-6), "never up: {z:?}");
+    assert!(
+        z.windows(2)
+            .all(|w| f64::from(w[1] - w[0]) <= 0.5 * 0.1 + 1e-4),
+        "at most 0.5 m/s: {z:?}"
+    );
+    assert!((z[z.len() - 1] + 1.5).abs() < 1e-6, "{z:?}");
+    assert!(
+        m.altitude_target_m()
+            .is_some_and(|h| (h - 1.5).abs() < 1e-9)
+    );
+    // A configured height.
+    let (mut m, t) = flying_with(LinkConfig {
+        hold_altitude_m: 2.4,
+        vertical_speed_mps: 3.0,
+        ..LinkConfig::default()
+    });
+    let sent = run(
+        &mut m,
+        t,
+        t + 1.0,
+        Some(BodyVelocity::default()),
+        Some(ap(Px4Mode::OFFBOARD, true)),
+    );
+    let last = setpoints(&msgs(&sent)).pop().unwrap();
+    assert!((last.z + 2.4).abs() < 1e-6 && last.vz == 0.0, "{last:?}");
 }
 
 #[test]
@@ -666,26 +1166,8 @@ fn non_finite_setpoints_fly_as_zero_and_big_ones_are_clamped() {
     let (mut m, t) = flying();
     m.set_setpoint(t, BodyVelocity::new(f64::NAN, 3.0, f64::NEG_INFINITY));
     let sp = setpoints(&m.poll(t + 0.05));
+    // Facing north: left 0.5 (clamped) is west, east -0.5.
     assert_eq!((sp[0].vx, sp[0].vy, sp[0].yaw_rate), (0.0, -0.5, 0.0));
-}
-
-#[test]
-fn altitude_is_held_with_a_vertical_speed_while_flying() {
-    let (mut m, t) = flying();
-    m.config.hold_altitude_m = Some(1.5);
-    m.on_message(t, &AP, &MavMessage::ATTITUDE(ATTITUDE_DATA::default()));
-    m.on_message(
-        t,
-        &AP,
-        &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-            z: -1.2,
-            ..LOCAL_POSITION_NED_DATA::default()
-        }),
-    );
-    m.set_setpoint(t, BodyVelocity::default());
-    let sp = setpoints(&m.poll(t + 0.1));
-    // 0.3 m low: climb at 0.3 m/s, i.e. vz = -0.3 down.
-    assert!((sp[0].vz + 0.3).abs() < 1e-6, "{}", sp[0].vz);
 }
 
 #[test]
@@ -717,7 +1199,8 @@ fn time_boot_ms_wraps_like_mavlink() {
 fn the_config_reads_from_a_graph_file_block_with_defaults() {
     let c: LinkConfig = serde_json::from_str(
         r#"{"target_system": 1, "failsafe": {"hold_after_s": 2.0},
-            "anchor": {"first_pose": {"x_m": 1.0, "y_m": 2.0, "yaw_rad": 0.0}}}"#,
+            "anchor": {"first_pose": {"x_m": 1.0, "y_m": 2.0, "yaw_rad": 0.0}},
+            "hold_altitude_m": 2.0, "takeoff": true, "takeover_modes": ["loiter", "altitude"]}"#,
     )
     .unwrap();
     assert_eq!(c.target_system, Some(1));
@@ -727,11 +1210,28 @@ fn the_config_reads_from_a_graph_file_block_with_defaults() {
     );
     assert_eq!(c.anchor, WorldAnchor::FirstPose(Pose2::new(1.0, 2.0, 0.0)));
     assert_eq!((c.system_id, c.component_id, c.prestream_s), (1, 191, 1.0));
+    assert_eq!((c.hold_altitude_m, c.takeoff), (2.0, true));
+    assert_eq!(
+        c.takeover_modes,
+        [TakeoverMode::Hold, TakeoverMode::Altitude]
+    );
+    assert!(c.may_take_over(Px4Mode::HOLD) && !c.may_take_over(POSCTL));
+    let d = LinkConfig::default();
+    assert_eq!(
+        (
+            d.hold_altitude_m,
+            d.takeoff,
+            d.takeover_mode_names().as_str()
+        ),
+        (1.5, false, "hold, position")
+    );
     let e = serde_json::from_str::<LinkConfig>(r#"{"hold_after_s": 2.0}"#).unwrap_err();
     assert!(
         e.to_string().contains("unknown field `hold_after_s`"),
         "{e}"
     );
+    let e = serde_json::from_str::<LinkConfig>(r#"{"takeover_modes": ["manual"]}"#).unwrap_err();
+    assert!(e.to_string().contains("unknown variant `manual`"), "{e}");
 }
 
 #[test]
@@ -748,7 +1248,12 @@ fn configs_that_cannot_work_are_refused_by_name() {
     assert!(bad(|c| c.setpoint_period_s = 1.0).contains("PX4 needs more than 2 Hz"));
     assert!(bad(|c| c.failsafe.hold_after_s = 0.4).contains("must be more than"));
     assert!(bad(|c| c.command_attempts = 0).contains("at least 1"));
-    assert!(bad(|c| c.hold_altitude_m = Some(f64::INFINITY)).contains("hold_altitude_m"));
+    assert!(bad(|c| c.hold_altitude_m = f64::INFINITY).contains("hold_altitude_m = inf"));
+    assert!(bad(|c| c.hold_altitude_m = 0.1).contains("from 0.3 to 120 m"));
+    assert!(bad(|c| c.hold_altitude_m = 500.0).contains("hold_altitude_m = 500"));
+    assert!(bad(|c| c.vertical_speed_mps = 0.0).contains("vertical_speed_mps = 0"));
+    assert!(bad(|c| c.takeoff_timeout_s = -1.0).contains("takeoff_timeout_s = -1"));
+    assert!(bad(|c| c.limits.max_vel_xy_mps = f64::NAN).contains("limits.max_vel_xy_mps"));
     let zero_prestream = LinkConfig {
         prestream_s: 0.0,
         ..LinkConfig::default()

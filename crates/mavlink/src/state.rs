@@ -1,11 +1,41 @@
 //! What the protocol machine reports: its state, the autopilot, the estimate, counters.
 
+use core::fmt;
+
 use crate::command::Request;
 use crate::failsafe::HoldReason;
 use crate::px4::Px4Mode;
 use scoutflow_msg::{BodyVelocity, Pose2};
 
-/// Why the link stopped trying to fly.
+/// Whether the vehicle is on the ground or flying, as EXTENDED_SYS_STATE's `landed_state` says
+/// (MAV_LANDED_STATE).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LandedState {
+    /// MAV_LANDED_STATE_UNDEFINED: the autopilot does not know.
+    Undefined,
+    /// MAV_LANDED_STATE_ON_GROUND.
+    OnGround,
+    /// MAV_LANDED_STATE_IN_AIR.
+    InAir,
+    /// MAV_LANDED_STATE_TAKEOFF: taking off.
+    Takeoff,
+    /// MAV_LANDED_STATE_LANDING: landing.
+    Landing,
+}
+
+impl fmt::Display for LandedState {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Undefined => "landed state unknown",
+            Self::OnGround => "on the ground",
+            Self::InAir => "in the air",
+            Self::Takeoff => "taking off",
+            Self::Landing => "landing",
+        })
+    }
+}
+
+/// Why the link stopped trying to fly (or never started).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum AbortReason {
     /// The autopilot refused a request (MAV_RESULT code: 1 temporarily rejected, 2 denied,
@@ -26,6 +56,87 @@ pub enum AbortReason {
         /// The request.
         request: Request,
     },
+    /// The vehicle is on the ground and the configuration does not allow a take-off
+    /// (`takeoff: false`): it is never armed by this link.
+    OnGround {
+        /// Whether it was armed.
+        armed: bool,
+    },
+    /// The vehicle says it is flying but is not armed: nothing to take over.
+    NotArmed,
+    /// The vehicle is airborne and armed, but in a mode the configuration does not allow to be
+    /// taken over (`takeover_modes`).
+    ModeNotAllowed {
+        /// Its mode.
+        mode: Px4Mode,
+    },
+    /// The vehicle is landing.
+    Landing,
+    /// The take-off did not reach the hold altitude in `takeoff_timeout_s`.
+    TakeoffTimedOut {
+        /// The height reached, centimetres above the local origin.
+        reached_cm: i32,
+    },
+    /// The autopilot's clock went back while we were engaged: it rebooted.
+    Rebooted,
+}
+
+/// A MAV_RESULT code in words.
+fn mav_result_name(code: u8) -> &'static str {
+    match code {
+        0 => "accepted",
+        1 => "temporarily rejected",
+        2 => "denied",
+        3 => "unsupported",
+        4 => "failed",
+        5 => "in progress",
+        6 => "cancelled",
+        _ => "an unknown result",
+    }
+}
+
+impl fmt::Display for AbortReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Refused {
+                request,
+                mav_result,
+            } => write!(
+                f,
+                "the autopilot refused {request}: {} (MAV_RESULT {mav_result})",
+                mav_result_name(mav_result)
+            ),
+            Self::NoAnswer { request } => {
+                write!(f, "the autopilot answered no request for {request}")
+            }
+            Self::NotConfirmed { request } => write!(
+                f,
+                "the autopilot accepted {request} but its heartbeat never showed it"
+            ),
+            Self::OnGround { armed } => write!(
+                f,
+                "the vehicle is on the ground ({}); the graph does not allow a take-off \
+                 (config.mavlink.takeoff: false), so it is not armed: take off first, or set takeoff: true",
+                if armed { "armed" } else { "disarmed" }
+            ),
+            Self::NotArmed => f.write_str(
+                "the vehicle reports that it is flying but not armed: nothing to take over",
+            ),
+            Self::ModeNotAllowed { mode } => write!(
+                f,
+                "the vehicle is in {mode}, a mode config.mavlink.takeover_modes does not allow to be taken over"
+            ),
+            Self::Landing => f.write_str("the vehicle is landing"),
+            Self::TakeoffTimedOut { reached_cm } => write!(
+                f,
+                "the take-off did not reach the hold altitude in time (reached {:.2} m)",
+                f64::from(reached_cm) / 100.0
+            ),
+            Self::Rebooted => f.write_str(
+                "the autopilot rebooted (its clock went back): not flying again without a new mission start",
+            ),
+        }
+    }
 }
 
 /// Where the link stands: every change is logged and kept ([`crate::OffboardMachine::take_transitions`]).
@@ -33,14 +144,18 @@ pub enum AbortReason {
 pub enum State {
     /// No autopilot heartbeat yet, or the autopilot went quiet before we flew.
     WaitingForAutopilot,
-    /// Autopilot heard, not flying: waiting for [`crate::OffboardMachine::engage`] and fresh setpoints.
+    /// Autopilot heard, not flying: waiting for [`crate::OffboardMachine::engage`], fresh
+    /// setpoints, and enough of the vehicle's state (armed, mode, position, landed state) to
+    /// decide whether it may be flown.
     Standby,
-    /// Streaming (zero) setpoints before requesting OFFBOARD, as PX4 requires.
+    /// Take-off (`takeoff: true`, vehicle on the ground): arming requested.
+    Arming,
+    /// Take-off: PX4's own take-off (MAV_CMD_NAV_TAKEOFF) requested or climbing.
+    TakingOff,
+    /// Streaming setpoints before requesting OFFBOARD, as PX4 requires.
     Prestream,
     /// OFFBOARD requested.
     SwitchingToOffboard,
-    /// Arming requested (in OFFBOARD).
-    Arming,
     /// Flying the planner's setpoints in OFFBOARD.
     Flying,
     /// Failsafe: the planner's setpoints are stale, zero velocity is streamed.
@@ -55,7 +170,8 @@ pub enum State {
         /// Whether it reported armed.
         armed: bool,
     },
-    /// A request failed: [`crate::OffboardMachine::engage`] tries again.
+    /// A request failed, or the vehicle may not be flown: [`crate::OffboardMachine::engage`]
+    /// tries again.
     Aborted(AbortReason),
 }
 
@@ -66,11 +182,32 @@ impl State {
             self,
             Self::Prestream
                 | Self::SwitchingToOffboard
-                | Self::Arming
                 | Self::Flying
                 | Self::Hover
                 | Self::Hold(_)
         )
+    }
+}
+
+impl fmt::Display for State {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::WaitingForAutopilot => f.write_str("waiting for the autopilot"),
+            Self::Standby => f.write_str("standby"),
+            Self::Arming => f.write_str("arming for the take-off"),
+            Self::TakingOff => f.write_str("taking off"),
+            Self::Prestream => f.write_str("streaming setpoints before OFFBOARD"),
+            Self::SwitchingToOffboard => f.write_str("switching to OFFBOARD"),
+            Self::Flying => f.write_str("flying"),
+            Self::Hover => f.write_str("hovering (planner setpoints stale)"),
+            Self::Hold(r) => write!(f, "hold ({r})"),
+            Self::Preempted { mode, armed } => write!(
+                f,
+                "preempted: the autopilot is in {mode}, {}",
+                if *armed { "armed" } else { "disarmed" }
+            ),
+            Self::Aborted(r) => write!(f, "aborted: {r}"),
+        }
     }
 }
 
@@ -102,6 +239,8 @@ pub struct AutopilotStatus {
     pub last_heartbeat_s: f64,
     /// Heartbeats received.
     pub heartbeats: u64,
+    /// The last landed state (EXTENDED_SYS_STATE) and when it came, seconds.
+    pub landed: Option<(LandedState, f64)>,
 }
 
 /// The vehicle's pose and velocity in Scoutflow's frames, from LOCAL_POSITION_NED and ATTITUDE.
@@ -130,6 +269,8 @@ pub struct MachineCounters {
     pub setpoints_sent: u64,
     /// COMMAND_LONGs sent (retries included).
     pub commands_sent: u64,
+    /// Arming requests sent (retries included).
+    pub arm_requests: u64,
     /// Messages from the autopilot handled.
     pub handled: u64,
     /// Messages ignored: other systems, other types, non-finite numbers.

@@ -143,6 +143,8 @@ fn a_search_pattern_through_a_pymavlink_autopilot() {
                 "-3",
                 "--yaw",
                 "0.3",
+                "--start",
+                "airborne",
                 "--garbage",
             ])
             .stdin(Stdio::null())
@@ -150,23 +152,27 @@ fn a_search_pattern_through_a_pymavlink_autopilot() {
             .unwrap(),
     );
 
-    // 1. The autopilot is heard: PX4, disarmed, POSCTL; its first pose is the start pose.
+    // 1. The autopilot is heard: PX4, armed, holding at 1.5 m in the air; its first pose is
+    // the start pose.
     assert!(
         link.wait_for(Duration::from_secs(30), |l| l.state() == State::Standby
-            && l.estimate().is_some())
+            && l.estimate().is_some()
+            && l.autopilot().is_some_and(|a| a.landed.is_some()))
             .unwrap(),
         "no autopilot: {:?}",
         link.stats()
     );
     let ap = *link.autopilot().unwrap();
-    assert!(
-        ap.is_px4 && !ap.armed && ap.mode == Px4Mode { main: 3, sub: 0 },
-        "{ap:?}"
+    assert!(ap.is_px4 && ap.armed && ap.mode == Px4Mode::HOLD, "{ap:?}");
+    assert_eq!(
+        ap.landed.map(|l| l.0),
+        Some(scoutflow_mavlink::LandedState::InAir)
     );
+    assert!((link.estimate().unwrap().altitude_m - 1.5).abs() < 1e-3);
     assert_eq!((ap.system_id, ap.component_id), (1, 1));
     assert_pose_near(pose_now(&link), start, "first pose");
 
-    // 2. Engage: prestream, OFFBOARD, arm.
+    // 2. Engage: prestream, OFFBOARD (taken over, never armed).
     link.engage();
     let t_engage = Instant::now();
     while link.state() != State::Flying {
@@ -285,16 +291,25 @@ fn a_search_pattern_through_a_pymavlink_autopilot() {
     let setpoints = of("setpoint");
     assert!(setpoints.len() > 80, "{} setpoints", setpoints.len());
     for s in &setpoints {
-        assert_eq!(s["frame"].as_u64(), Some(8), "MAV_FRAME_BODY_NED: {s}");
+        assert_eq!(s["frame"].as_u64(), Some(1), "MAV_FRAME_LOCAL_NED: {s}");
         assert_eq!(
             s["type_mask"].as_u64(),
-            Some(0x05C7),
-            "velocity + yaw rate: {s}"
+            Some(0x05E3),
+            "x/y velocity, z position, yaw rate: {s}"
         );
         assert_eq!(s["target"], serde_json::json!([1, 1]));
         assert_eq!(s["v2"], true);
         assert_eq!(f(s, "vz"), 0.0);
+        assert!((f(s, "z") + 1.5).abs() < 1e-6, "the height held: {s}");
     }
+    // The body-frame setpoints back from north/east with the heading the stand-in had when
+    // each arrived (the link turned them with the heading of its latest ATTITUDE).
+    let body = |s: &Value| {
+        let (sin, cos) = f(s, "heading").sin_cos();
+        let (n, e) = (f(s, "vx"), f(s, "vy"));
+        (cos * n + sin * e, -sin * n + cos * e, f(s, "yaw_rate"))
+    };
+    let near = |a: f64, b: f64| (a - b).abs() < 0.02;
     let commands = of("command");
     let is_cmd = |c: &Value, id: u64, p2: f64| {
         c["command"].as_u64() == Some(id) && c["params"][1].as_f64() == Some(p2)
@@ -308,13 +323,9 @@ fn a_search_pattern_through_a_pymavlink_autopilot() {
         Some(1.0),
         "custom mode enabled"
     );
-    let arm = commands
-        .iter()
-        .find(|c| c["command"].as_u64() == Some(400))
-        .expect("arm");
-    assert_eq!(
-        (arm["params"][0].as_f64(), arm["result"].as_u64()),
-        (Some(1.0), Some(0))
+    assert!(
+        !commands.iter().any(|c| c["command"].as_u64() == Some(400)),
+        "an armed vehicle is never asked to arm"
     );
     let hold_cmd = commands
         .iter()
@@ -327,7 +338,7 @@ fn a_search_pattern_through_a_pymavlink_autopilot() {
     let hold_requests = commands.iter().filter(|c| is_cmd(c, 176, 4.0)).count();
     assert_eq!(hold_requests, 1, "accepted at once: asked once");
     let t = |e: &Value| f(e, "t");
-    assert!(t(offboard) < t(arm) && t(arm) < t(hold_cmd));
+    assert!(t(offboard) < t(hold_cmd));
     // PX4's order: setpoints streaming (at 10 Hz, all zero) before OFFBOARD.
     let before: Vec<&&Value> = setpoints.iter().filter(|s| t(s) < t(offboard)).collect();
     assert!(
@@ -340,24 +351,29 @@ fn a_search_pattern_through_a_pymavlink_autopilot() {
             .iter()
             .all(|s| f(s, "vx") == 0.0 && f(s, "vy") == 0.0 && f(s, "yaw_rate") == 0.0)
     );
-    // The pattern in FRD: forward +vx, left turn = negative (clockwise) yaw rate, left = -vy.
-    let has = |vx: f64, vy: f64, r: f64| {
-        setpoints
-            .iter()
-            .any(|s| f(s, "vx") == vx && f(s, "vy") == vy && f(s, "yaw_rate") == r)
+    // The pattern in FRD: forward +x, left turn = negative (clockwise) yaw rate, left = -y.
+    let has = |fwd: f64, right: f64, r: f64| {
+        setpoints.iter().any(|s| {
+            let (a, b, c) = body(s);
+            near(a, fwd) && near(b, right) && c == r
+        })
     };
     assert!(has(0.5, 0.0, 0.0), "forward");
     assert!(has(0.0, 0.0, -0.5), "left turn");
     assert!(has(0.0, -0.5, 0.0), "sideways left");
     assert!(
-        !setpoints
-            .iter()
-            .any(|s| f(s, "vy") > 0.0 || f(s, "yaw_rate") > 0.0),
+        !setpoints.iter().any(|s| {
+            let (_, right, r) = body(s);
+            right > 0.02 || r > 0.0
+        }),
         "no sign flips"
     );
     // The failsafe: zero setpoints keep coming after the last moving one, for about a second,
     // then the hold request; and the autopilot never lost its offboard signal.
-    let last_moving = setpoints.iter().rposition(|s| f(s, "vy") != 0.0).unwrap();
+    let last_moving = setpoints
+        .iter()
+        .rposition(|s| f(s, "vx") != 0.0 || f(s, "vy") != 0.0)
+        .unwrap();
     let hover: Vec<&&Value> = setpoints[last_moving + 1..]
         .iter()
         .filter(|s| t(s) < t(hold_cmd))

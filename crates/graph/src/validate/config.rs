@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use serde::de::DeserializeOwned;
 
 use super::Checker;
-use crate::model::NodeConfig;
+use crate::model::{MavlinkAnchor, NodeConfig};
 use crate::operator::Operator;
 use crate::raw::{
     GlobalPlannerConfig, GroundStationConfig, LocalPlannerConfig, LowLevelConfig, MapManagerConfig,
@@ -18,10 +18,173 @@ pub const PLANNERS: [&str; 3] = ["exact", "greedy", "policy"];
 /// The low-level-control backends `config.backend` may name.
 pub const BACKENDS: [&str; 2] = ["simulator", "mavlink"];
 
-/// The anchors `config.mavlink.anchor` may name.
+/// The anchors `config.mavlink.anchor` may name (besides a `local_frame_at` or `first_pose`
+/// mapping).
 pub const ANCHORS: [&str; 2] = ["start", "identity"];
 
+/// The keys of `config.mavlink` the graph reads itself; the others are
+/// [`scoutflow_mavlink::LinkConfig`]'s.
+pub const MAVLINK_GRAPH_KEYS: [&str; 2] = ["address", "anchor"];
+
+/// The keys of [`scoutflow_mavlink::LinkConfig`] a graph may not set: its `limits` are the
+/// mission's (the low-level control's), its `anchor` is the graph's own `anchor`.
+const MAVLINK_NOT_FROM_GRAPH: [&str; 1] = ["limits"];
+
+/// Every key `config.mavlink` takes: `address`, `anchor`, and the link's fields.
+pub fn mavlink_keys() -> Vec<String> {
+    let mut keys: Vec<String> = MAVLINK_GRAPH_KEYS.iter().map(|k| k.to_string()).collect();
+    if let Ok(serde_yaml_ng::Value::Mapping(m)) =
+        serde_yaml_ng::to_value(scoutflow_mavlink::LinkConfig::default())
+    {
+        for k in m.keys().filter_map(|k| k.as_str()) {
+            if !keys.iter().any(|x| x == k) && !MAVLINK_NOT_FROM_GRAPH.contains(&k) {
+                keys.push(k.to_string());
+            }
+        }
+    }
+    keys
+}
+
 impl Checker<'_> {
+    /// `config.mavlink` at `at` (a key path): the address, the anchor, and the rest read as the
+    /// link's configuration and checked; every problem at its key's line.
+    fn mavlink(
+        &mut self,
+        at: &str,
+        id: &str,
+        value: &serde_yaml_ng::Value,
+    ) -> Option<(String, MavlinkAnchor, scoutflow_mavlink::LinkConfig)> {
+        use serde_yaml_ng::Value;
+        let Value::Mapping(map) = value else {
+            self.at(
+                at,
+                format!(
+                    "node {id}: config.mavlink must be a mapping (address: udpin:0.0.0.0:14540, ...)"
+                ),
+            );
+            return None;
+        };
+        let mut rest = map.clone();
+        let address = match rest.remove("address") {
+            Some(Value::String(a)) if !a.trim().is_empty() => Some(a),
+            Some(Value::String(_)) => {
+                self.at(
+                    &format!("{at}.address"),
+                    format!(
+                        "node {id}: config.mavlink.address is empty (udpin:0.0.0.0:14540, udpout:HOST:PORT or serial:/dev/ttyACM0:57600)"
+                    ),
+                );
+                None
+            }
+            Some(_) => {
+                self.at(
+                    &format!("{at}.address"),
+                    format!(
+                        "node {id}: config.mavlink.address must be a string (udpin:0.0.0.0:14540, udpout:HOST:PORT or serial:/dev/ttyACM0:57600)"
+                    ),
+                );
+                None
+            }
+            None => {
+                self.at(
+                    at,
+                    format!(
+                        "node {id}: config.mavlink needs an address (for example udpin:0.0.0.0:14540 for PX4 SITL)"
+                    ),
+                );
+                None
+            }
+        };
+        let anchor = match rest.remove("anchor") {
+            None => Some(MavlinkAnchor::Start),
+            Some(Value::String(a)) if a == "start" => Some(MavlinkAnchor::Start),
+            Some(Value::String(a)) if a == "identity" => Some(MavlinkAnchor::Fixed(
+                scoutflow_mavlink::WorldAnchor::default(),
+            )),
+            // Through JSON: serde_yaml_ng reads an enum from a `Value` only with a YAML tag.
+            Some(v) => match serde_json::to_value(&v)
+                .map_err(|e| e.to_string())
+                .and_then(|j| {
+                    serde_json::from_value::<scoutflow_mavlink::WorldAnchor>(j)
+                        .map_err(|e| e.to_string())
+                }) {
+                Ok(a) => Some(MavlinkAnchor::Fixed(a)),
+                Err(e) => {
+                    let shown = match &v {
+                        Value::String(s) => format!("\"{s}\""),
+                        _ => "this mapping".to_string(),
+                    };
+                    self.at(
+                        &format!("{at}.anchor"),
+                        format!(
+                            "node {id}: config.mavlink.anchor {shown} is not one of {} or a mapping local_frame_at: {{x_m, y_m, yaw_rad}} / first_pose: {{x_m, y_m, yaw_rad}} ({e})",
+                            ANCHORS.join(", ")
+                        ),
+                    );
+                    None
+                }
+            },
+        };
+        for key in MAVLINK_NOT_FROM_GRAPH {
+            if rest.remove(key).is_some() {
+                self.at(
+                    &format!("{at}.{key}"),
+                    format!(
+                        "node {id}: config.mavlink.{key} is not set in the graph: the setpoint limits are the mission's (the low-level control's)"
+                    ),
+                );
+            }
+        }
+        let link = match serde_yaml_ng::from_value::<scoutflow_mavlink::LinkConfig>(Value::Mapping(
+            rest.clone(),
+        )) {
+            Ok(link) => Some(link),
+            Err(e) => {
+                let message = e.to_string();
+                let unknown = message
+                    .strip_prefix("unknown field `")
+                    .and_then(|r| r.split_once('`'))
+                    .map(|(f, _)| f.to_string());
+                let culprit = unknown.clone().or_else(|| {
+                    rest.keys().find_map(|key| {
+                        let mut without = rest.clone();
+                        without.remove(key);
+                        serde_yaml_ng::from_value::<scoutflow_mavlink::LinkConfig>(Value::Mapping(
+                            without,
+                        ))
+                        .ok()
+                        .and(key.as_str().map(str::to_string))
+                    })
+                });
+                let line = match &culprit {
+                    Some(f) => self.line(&format!("{at}.{f}")),
+                    None => self.line(at),
+                };
+                let message = match (unknown, culprit) {
+                    (Some(f), _) => format!(
+                        "node {id}: config.mavlink: unknown field `{f}`; config.mavlink takes {} (docs/mavlink.md)",
+                        mavlink_keys().join(", ")
+                    ),
+                    (None, Some(f)) => format!("node {id}: config.mavlink.{f}: {message}"),
+                    (None, None) => format!("node {id}: config.mavlink: {message}"),
+                };
+                self.at_line(line, message);
+                None
+            }
+        };
+        let link = link?;
+        if let Err(e) = link.check() {
+            let field = e.field();
+            let key = field.split('.').next().unwrap_or(field);
+            let line = self
+                .line(&format!("{at}.{field}"))
+                .or_else(|| self.line(&format!("{at}.{key}")));
+            self.at_line(line, format!("node {id}: config.mavlink: {e}"));
+            return None;
+        }
+        Some((address?, anchor?, link))
+    }
+
     /// Read `value` as `T`; a problem (at the offending key where it can be found) if it does
     /// not fit.
     fn typed<T: DeserializeOwned>(
@@ -220,30 +383,14 @@ impl Checker<'_> {
                     );
                 }
                 let backend = match (c.backend.as_str(), c.mavlink) {
-                    ("mavlink", Some(m)) => {
-                        let anchor = m.anchor.unwrap_or_else(|| "start".to_string());
-                        if !ANCHORS.contains(&anchor.as_str()) {
-                            self.at(
-                                &format!("{at}.mavlink.anchor"),
-                                format!(
-                                    "node {id}: config.mavlink.anchor \"{anchor}\" is not one of {}",
-                                    ANCHORS.join(", ")
-                                ),
-                            );
-                        }
-                        if m.address.trim().is_empty() {
-                            self.at(
-                                &format!("{at}.mavlink.address"),
-                                format!(
-                                    "node {id}: config.mavlink.address is empty (udpin:0.0.0.0:14540, udpout:HOST:PORT or serial:/dev/ttyACM0:57600)"
-                                ),
-                            );
-                        }
-                        crate::model::Backend::Mavlink {
-                            address: m.address,
+                    ("mavlink", Some(m)) => self.mavlink(&format!("{at}.mavlink"), id, &m).map_or(
+                        crate::model::Backend::Simulator,
+                        |(address, anchor, link)| crate::model::Backend::Mavlink {
+                            address,
                             anchor,
-                        }
-                    }
+                            link: Box::new(link),
+                        },
+                    ),
                     ("mavlink", None) => {
                         self.at(
                             &format!("{at}.backend"),
