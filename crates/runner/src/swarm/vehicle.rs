@@ -556,7 +556,7 @@ impl SwarmVehicle {
                 let rem = need - belief.explored_count(r) as f64;
                 let on_it = s.board.claimants(r).iter().filter(|&&v| v != me).count();
                 let eta = eta_m(world, est.position(), r);
-                let value = (rem - CELLS_PER_TRANSIT_M * eta) / ((on_it + 1) as f64);
+                let value = (rem - CELLS_PER_TRANSIT_M * eta) / (on_it.max(1) as f64);
                 if value >= MIN_HELP_CELLS && best.is_none_or(|(b, _)| value > b) {
                     best = Some((value, r));
                 }
@@ -630,9 +630,12 @@ const IDLE_RETRY_TICKS: u64 = 10;
 const CELLS_PER_TRANSIT_M: f64 = 8.0;
 
 /// The least share of a room's remaining work (cells) worth flying over to help with: the
-/// remaining cells less what the vehicles on it explore while the helper flies there, split
-/// between them and the helper (each searches its own part: `update_share`).
-const MIN_HELP_CELLS: f64 = 5.0;
+/// remaining cells less what the vehicles on it explore while the helper flies there, per
+/// vehicle on it (each then searches its own part: `update_share`). A lower bar (5 cells, the
+/// share split with the helper too) sent more helpers and gained 2.5 % in time on the held-out
+/// buildings, but with 8 vehicles the crowding brought 2 wall contacts in the 700 runs of
+/// `eval swarm` (none before); it was dropped.
+const MIN_HELP_CELLS: f64 = 30.0;
 
 /// The transit distance from `p` to room `r`: 0 inside it, `INFINITY` with no path.
 fn eta_m(world: &World, p: Vec2, r: usize) -> f64 {
