@@ -41,9 +41,15 @@ fn mission(tag: &str) -> String {
 
 /// A launch of the default graph with its own mission name and port; `extra` appended.
 fn launch(mission: &str, port: u16, extra: &[&str]) -> Command {
+    launch_graph("dataflow.yaml", mission, port, extra)
+}
+
+/// A launch of `graph` (relative to the repository) with its own mission name and port;
+/// `extra` appended.
+fn launch_graph(graph: &str, mission: &str, port: u16, extra: &[&str]) -> Command {
     let mut c = Command::new(exe());
     c.current_dir(root())
-        .args(["launch", "dataflow.yaml", "--mission", mission, "--listen"])
+        .args(["launch", graph, "--mission", mission, "--listen"])
         .arg(format!("tcp/127.0.0.1:{port}"))
         .args(["--health-every", "0"])
         .args(extra);
@@ -480,17 +486,7 @@ fn a_mission_that_runs_out_of_time_exits_2_and_says_so() {
 #[test]
 fn learned_policies_fly_the_launched_graph() {
     let m = mission("learned");
-    let out = Command::new(exe())
-        .current_dir(root())
-        .args([
-            "launch",
-            "tests/graphs/learned.yaml",
-            "--mission",
-            &m,
-            "--json",
-        ])
-        .args(["--health-every", "0", "--listen"])
-        .arg(format!("tcp/127.0.0.1:{}", free_port()))
+    let out = launch_graph("tests/graphs/learned.yaml", &m, free_port(), &["--json"])
         .output()
         .unwrap();
     let all = text(&out);
@@ -538,22 +534,12 @@ fn the_learned_global_planner_flies_the_reachable_rooms_and_the_mission_ends_par
     std::fs::write(&path, map).unwrap();
     let m = mission("partial");
     let trace = tmp("partial-trace.jsonl");
-    let out = Command::new(exe())
-        .current_dir(root())
-        .args([
-            "launch",
-            "tests/graphs/learned.yaml",
-            "--mission",
-            &m,
-            "--json",
-        ])
+    let out = launch_graph("tests/graphs/learned.yaml", &m, free_port(), &["--json"])
         .arg("--map")
         .arg(&path)
         .arg("--allow-unreachable")
         .arg("--trace")
         .arg(&trace)
-        .args(["--health-every", "0", "--listen"])
-        .arg(format!("tcp/127.0.0.1:{}", free_port()))
         .output()
         .unwrap();
     let all = text(&out);

@@ -81,7 +81,7 @@ fn transit_paths_keep_the_clearance_through_every_door() {
             let map = door_map(w, place).unwrap();
             let target = map.rooms.len() - 1;
             let world = World::new(map, WorldConfig::default());
-            let need = world.config().body_radius_m + world.config().transit_margin_m;
+            let need = world.config().transit_clearance_m();
             for from in [[3.0, 3.0], [1.0, 5.0], [5.0, 0.8], [5.0, 5.2], [1.0, 1.0]] {
                 let r = world.transit_route(from, target).unwrap();
                 assert!(

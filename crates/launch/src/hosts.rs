@@ -365,7 +365,7 @@ fn simulator(
     )?;
     let vehicle = io.vehicle().unwrap_or(0);
     let lockstep = graph.clock.mode == ClockMode::Lockstep;
-    let clearance_m = cfg.world.body_radius_m + cfg.world.transit_margin_m;
+    let clearance_m = cfg.world.transit_clearance_m();
     let dt = Duration::from_secs_f64(cfg.dt_s);
     let start = Instant::now();
     let mut status = MapStatusSample::default();

@@ -94,7 +94,7 @@ fn start_of(cfg: &MissionConfig) -> Result<(Pose2, usize), RunnerError> {
 /// room's centre (free: clearance of body radius plus transit margin).
 fn anchors(world: &World) -> Vec<Vec2> {
     let cfg = world.config();
-    let need = cfg.body_radius_m + cfg.transit_margin_m;
+    let need = cfg.transit_clearance_m();
     (0..world.map().rooms.len())
         .map(|r| {
             let c = world.map().rooms[r].center();
@@ -297,11 +297,6 @@ impl MapSide {
         }
         // Each pass either takes an action, waits, or gives one more room up.
         for _ in 0..=truth.searched.len() {
-            let open = |g: &GiveUps, searched: &[bool]| {
-                (0..searched.len())
-                    .filter(|&r| !searched[r] && !g.is_left(r))
-                    .collect::<Vec<usize>>()
-            };
             let obs = self.mm.global_observation();
             let unsearched: Vec<bool> = obs.searched.iter().map(|s| !s).collect();
             self.give_ups.retry_when_nothing_else(&unsearched);
@@ -323,8 +318,9 @@ impl MapSide {
                 if self.goal == Goal::SearchAll && obs.searched.iter().all(|&s| s) {
                     return Ok(Some(MapAction::Done));
                 }
-                // Rooms still open that the planner did not choose: given up too.
-                for r in open(&self.give_ups, &obs.searched) {
+                // Rooms still open that the planner did not choose: given up too (a room given up
+                // before keeps its first reason).
+                for r in (0..obs.searched.len()).filter(|&r| !obs.searched[r]) {
                     self.give_ups.give_up(r, StuckReason::PlannerGaveUp);
                 }
                 return Ok(Some(MapAction::Partial));

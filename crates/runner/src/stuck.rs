@@ -282,7 +282,7 @@ impl GiveUps {
         if self.reach_checked {
             return;
         }
-        let clearance_m = world.config().body_radius_m + world.config().transit_margin_m;
+        let clearance_m = world.config().transit_clearance_m();
         let mut unreachable = Vec::new();
         for r in (0..self.left.len()).filter(|&r| r != location && !searched[r]) {
             match world.transit_reaches(from, r) {

@@ -78,6 +78,11 @@ fn stuck_events(records: &[TraceRecord]) -> Vec<(f64, usize, String)> {
         .collect()
 }
 
+/// The rooms a mission left, in order: (id, reason).
+fn reasons(s: &MissionSummary) -> Vec<(&str, StuckReason)> {
+    s.left.iter().map(|l| (l.id.as_str(), l.reason)).collect()
+}
+
 /// When the mission knew it could do nothing more: the last declaration or give-up.
 fn knew_at(s: &MissionSummary) -> f64 {
     s.rooms
@@ -95,8 +100,7 @@ fn an_unreachable_room_is_named_at_once_and_exact_and_greedy_fly_the_rest() {
         let (s, records) = fly(&cfg, LocalPlanner::scripted(cfg.limits));
         assert_eq!(s.outcome, Outcome::Partial, "{kind:?}: {}", s.line());
         assert!(s.rooms[0].searched && s.rooms[1].searched, "{}", s.line());
-        assert_eq!(s.left.len(), 1);
-        assert_eq!((s.left[0].id.as_str(), s.left[0].reason), ("r4", CLEARANCE));
+        assert_eq!(reasons(&s), vec![("r4", CLEARANCE)]);
         assert_eq!(
             stuck_events(&records),
             vec![(
@@ -128,13 +132,11 @@ fn a_search_that_gains_nothing_gives_its_room_up_and_the_mission_goes_on() {
     );
     let (s, records) = fly(&cfg, lp);
     assert_eq!(s.outcome, Outcome::Partial, "{}", s.line());
-    let reasons: Vec<(&str, StuckReason)> =
-        s.left.iter().map(|l| (l.id.as_str(), l.reason)).collect();
     // r0 stalls STALL_S after its last new cell and is set aside; the vehicle flies to r1 (the
     // scripted transit works), which stalls too; with nothing else left both are tried again,
     // r1 (where it is) first, and each is given up at its second stall.
     assert_eq!(
-        reasons,
+        reasons(&s),
         vec![
             ("r4", CLEARANCE),
             ("r1", StuckReason::SearchStalled),
@@ -171,10 +173,8 @@ fn a_transit_that_comes_no_nearer_gives_its_room_up() {
     assert!(s.rooms[0].searched);
     // The move to r1 stalls and r1 is set aside; the planner tries r4, whose transit (through
     // r1) stalls as well; both are tried again and given up at their second stall.
-    let reasons: Vec<(&str, StuckReason)> =
-        s.left.iter().map(|l| (l.id.as_str(), l.reason)).collect();
     assert_eq!(
-        reasons,
+        reasons(&s),
         vec![
             ("r1", StuckReason::TransitStalled),
             ("r4", StuckReason::TransitStalled)

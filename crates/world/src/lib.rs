@@ -71,6 +71,14 @@ impl Default for WorldConfig {
     }
 }
 
+impl WorldConfig {
+    /// The clearance a transit path keeps from every wall and obstacle: body radius plus
+    /// transit margin, metres.
+    pub fn transit_clearance_m(&self) -> f64 {
+        self.body_radius_m + self.transit_margin_m
+    }
+}
+
 /// One 0.5 m cell of a room.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Cell {
@@ -266,7 +274,7 @@ impl World {
             Arc::new(Planner::new(
                 &self.map,
                 &self.solids,
-                self.config.body_radius_m + self.config.transit_margin_m,
+                self.config.transit_clearance_m(),
                 self.config.view_radius_m,
             ))
         })

@@ -510,13 +510,14 @@ impl SwarmVehicle {
         let others = s.board.held_by_others(s.id);
         let unheld: Vec<bool> = (0..rooms).map(|r| !searched[r] && !others[r]).collect();
         s.give_ups.retry_when_nothing_else(&unheld);
-        let left: Vec<bool> = (0..rooms).map(|r| !s.give_ups.may_take(r)).collect();
+        // Given up, or set aside after a stall.
+        let barred: Vec<bool> = (0..rooms).map(|r| !s.give_ups.may_take(r)).collect();
         let open: Vec<usize> = (0..rooms)
-            .filter(|&r| !searched[r] && !others[r] && !left[r])
+            .filter(|&r| !searched[r] && !others[r] && !barred[r])
             .collect();
         let me = s.id;
         let mut helping = false;
-        let held = s.board.held_by(me).filter(|&r| !searched[r] && !left[r]);
+        let held = s.board.held_by(me).filter(|&r| !searched[r] && !barred[r]);
         let free_pick = if let Some(r) = held {
             // Its own room (it arrived there, or its transit was laid again): keep it.
             Some(r)
@@ -551,7 +552,7 @@ impl SwarmVehicle {
             let thr = s.mm.config().search_threshold;
             let belief = s.mm.belief();
             let mut best: Option<(f64, usize)> = None;
-            for r in (0..rooms).filter(|&r| !searched[r] && others[r] && !left[r]) {
+            for r in (0..rooms).filter(|&r| !searched[r] && others[r] && !barred[r]) {
                 let need = (thr * world.explorable_count(r) as f64).ceil();
                 let rem = need - belief.explored_count(r) as f64;
                 let on_it = s.board.claimants(r).iter().filter(|&&v| v != me).count();
