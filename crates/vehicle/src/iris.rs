@@ -173,9 +173,10 @@ impl IrisModel {
         let mut pose = state.pose;
         let mut v_w = pose.rotate_to_world([state.vel.vx_mps, state.vel.vy_mps]);
         let mut rate = state.vel.yaw_rate_radps;
+        let k = SubstepConsts::new(&self.params, h);
         for _ in 0..n {
-            let v_new = self.substep_xy(v_w, sp_w, h);
-            let rate_new = self.substep_yaw(rate, sp.yaw_rate_radps, h);
+            let v_new = self.substep_xy(v_w, sp_w, &k);
+            let rate_new = self.substep_yaw(rate, sp.yaw_rate_radps, &k);
             pose.x_m += 0.5 * (v_w[0] + v_new[0]) * h;
             pose.y_m += 0.5 * (v_w[1] + v_new[1]) * h;
             pose.yaw_rad += 0.5 * (rate + rate_new) * h;
@@ -189,8 +190,9 @@ impl IrisModel {
     }
 
     /// One horizontal substep; returns the new world-frame velocity.
-    fn substep_xy(&mut self, v_w: [f64; 2], sp_w: [f64; 2], h: f64) -> [f64; 2] {
-        let p = self.params;
+    fn substep_xy(&mut self, v_w: [f64; 2], sp_w: [f64; 2], k: &SubstepConsts) -> [f64; 2] {
+        let p = &self.params;
+        let h = k.h;
         let err = [sp_w[0] - v_w[0], sp_w[1] - v_w[1]];
         let a_cmd = [
             p.vel_p * err[0] + p.vel_i * self.vel_err_int_m[0],
@@ -198,7 +200,7 @@ impl IrisModel {
         ];
         let a_norm = a_cmd[0].hypot(a_cmd[1]);
         let tilt_cmd_norm = (a_norm / G_MPS2).atan();
-        let tilt_max = p.effective_tilt_max_rad();
+        let tilt_max = k.tilt_max_rad;
         let saturated = tilt_cmd_norm > tilt_max;
         let scale = if a_norm > 0.0 {
             tilt_cmd_norm.min(tilt_max) / a_norm
@@ -210,7 +212,7 @@ impl IrisModel {
             self.vel_err_int_m[0] += err[0] * h;
             self.vel_err_int_m[1] += err[1] * h;
         }
-        let lag = (h / p.attitude_tau_s.max(h)).min(1.0);
+        let lag = k.attitude_lag;
         for (tilt, a) in self.tilt_rad.iter_mut().zip(a_cmd) {
             *tilt += (a * scale - *tilt) * lag;
         }
@@ -227,17 +229,47 @@ impl IrisModel {
     }
 
     /// One yaw substep; returns the new yaw rate.
-    fn substep_yaw(&mut self, rate: f64, sp_rate: f64, h: f64) -> f64 {
-        let p = self.params;
+    fn substep_yaw(&mut self, rate: f64, sp_rate: f64, k: &SubstepConsts) -> f64 {
+        let p = &self.params;
+        let h = k.h;
         let err = sp_rate - rate;
         let cmd = p.yaw_rate_p * err + p.yaw_rate_i * self.yaw_err_int_rad;
-        let limit = p.yaw_accel_max_radps2.max(0.0);
+        let limit = k.yaw_accel_limit;
         if cmd.abs() <= limit {
             self.yaw_err_int_rad += err * h;
         }
         let cmd = cmd.clamp(-limit, limit);
-        let lag = (h / p.yaw_tau_s.max(h)).min(1.0);
+        let lag = k.yaw_lag;
         self.yaw_accel_radps2 += (cmd - self.yaw_accel_radps2) * lag;
         rate + (self.yaw_accel_radps2 - p.yaw_drag_per_s * rate) * h
+    }
+}
+
+/// What every substep of one [`IrisModel::step`] shares: the substep and the quantities of the
+/// parameters and the substep alone, worked out once per step instead of once per substep (the
+/// thrust-limited tilt's `acos` was a fifth of the model's time). The same expressions, so the
+/// same bits.
+struct SubstepConsts {
+    /// Substep, seconds.
+    h: f64,
+    /// [`IrisParams::effective_tilt_max_rad`].
+    tilt_max_rad: f64,
+    /// The attitude lag's share per substep, `h / max(tau, h)` at most 1.
+    attitude_lag: f64,
+    /// The yaw torque lag's share per substep.
+    yaw_lag: f64,
+    /// The yaw-acceleration limit (not negative).
+    yaw_accel_limit: f64,
+}
+
+impl SubstepConsts {
+    fn new(p: &IrisParams, h: f64) -> Self {
+        Self {
+            h,
+            tilt_max_rad: p.effective_tilt_max_rad(),
+            attitude_lag: (h / p.attitude_tau_s.max(h)).min(1.0),
+            yaw_lag: (h / p.yaw_tau_s.max(h)).min(1.0),
+            yaw_accel_limit: p.yaw_accel_max_radps2.max(0.0),
+        }
     }
 }
