@@ -1,4 +1,5 @@
-//! Per-room explored flags and R-trees of the unexplored explorable cells.
+//! Per-room explored flags, R-trees of the unexplored explorable cells, and the same cells as
+//! flat coordinate lists for the sector scan.
 
 use crate::World;
 use crate::geometry::Solids;
@@ -15,6 +16,37 @@ pub(crate) struct RoomExploration {
     pub explored_count: usize,
     pub explorable: usize,
     pub unexplored: RTree<CellPoint>,
+    /// The cells of `unexplored` again, as flat lists in cell order: what the search
+    /// observation's sectors scan ([`crate::sectors::fill_sectors_scan`]).
+    pub open: OpenCells,
+}
+
+/// The centres of a room's unexplored explorable cells, in cell order (row-major from the
+/// room's lower-left corner), as two coordinate lists and their cell indices.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct OpenCells {
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    cell: Vec<usize>,
+}
+
+impl OpenCells {
+    /// Drops the cells flagged explored, keeping the order of the others.
+    fn retain_unexplored(&mut self, explored: &[bool]) {
+        let mut k = 0;
+        for i in 0..self.cell.len() {
+            let c = self.cell[i];
+            if !explored.get(c).copied().unwrap_or(true) {
+                self.x[k] = self.x[i];
+                self.y[k] = self.y[i];
+                self.cell[k] = c;
+                k += 1;
+            }
+        }
+        self.x.truncate(k);
+        self.y.truncate(k);
+        self.cell.truncate(k);
+    }
 }
 
 impl RoomExploration {
@@ -26,13 +58,24 @@ impl RoomExploration {
             .filter(|(_, c)| c.explorable)
             .map(|(i, c)| CellPoint::new(c.center, i))
             .collect::<Vec<_>>();
+        let open = OpenCells {
+            x: points.iter().map(|p| p.geom()[0]).collect(),
+            y: points.iter().map(|p| p.geom()[1]).collect(),
+            cell: points.iter().map(|p| p.data).collect(),
+        };
         Self {
             explored: vec![false; cells.len()],
             centres: cells.iter().map(|c| c.center).collect(),
             explored_count: 0,
             explorable: points.len(),
             unexplored: RTree::bulk_load(points),
+            open,
         }
+    }
+
+    /// Takes cells just flagged explored out of the flat lists.
+    pub fn forget_explored(&mut self) {
+        self.open.retain_unexplored(&self.explored);
     }
 }
 
@@ -113,5 +156,8 @@ pub(crate) fn mark_seen_room(
         }
     }
     state.explored_count += newly;
+    if newly > 0 {
+        state.forget_explored();
+    }
     newly
 }

@@ -417,6 +417,7 @@ impl Exploration {
         if found {
             *flag = true;
             state.explored_count += 1;
+            state.forget_explored();
         }
         found
     }
@@ -463,7 +464,14 @@ impl Exploration {
             out.fill(0.0);
             return;
         };
-        sectors::fill_sectors(&state.unexplored, pose, r.diagonal_m() as f32, out);
+        sectors::fill_sectors_scan(
+            &state.open.x,
+            &state.open.y,
+            None,
+            pose,
+            r.diagonal_m() as f32,
+            out,
+        );
     }
 
     /// [`Exploration::sector_distances`] over the unexplored cells of room `room` whose centres
@@ -480,8 +488,9 @@ impl Exploration {
             out.fill(0.0);
             return;
         };
-        sectors::fill_sectors_in(
-            &state.unexplored,
+        sectors::fill_sectors_scan(
+            &state.open.x,
+            &state.open.y,
             Some((region.lo, region.hi)),
             pose,
             r.diagonal_m() as f32,

@@ -128,6 +128,55 @@ impl Ord for Entry<'_> {
     }
 }
 
+/// Fills `out` with, per sector, the distance from `pose` to the nearest of the points `(xs[i],
+/// ys[i])` in it (only those inside the box `region`, edges included, if one is given), or
+/// `empty_m` where the sector has none.
+///
+/// The same numbers as [`fill_sectors_in`] over an R-tree of these points, bit for bit: each
+/// point's sector and squared distance are the same expressions, and the nearest is the least
+/// squared distance whichever order the points come in. A scan of every point instead of the
+/// tree's best-first walk: for a room's few hundred cells the walk's heap cost 4 times more
+/// (callgrind, iris search env: 67 k of the step's 153 k instructions were the two walks).
+pub(crate) fn fill_sectors_scan(
+    xs: &[f64],
+    ys: &[f64],
+    region: Option<(Vec2, Vec2)>,
+    pose: &Pose2,
+    empty_m: f32,
+    out: &mut [f32; SECTORS],
+) {
+    out.fill(empty_m);
+    let p = pose.position();
+    if xs.is_empty() || !(p[0].is_finite() && p[1].is_finite() && pose.yaw_rad.is_finite()) {
+        return;
+    }
+    let exact = rot(HALF_SECTOR_RAD - pose.yaw_rad);
+    let mut best = [f64::INFINITY; SECTORS];
+    let mut found = 0u8;
+    let mut visit = |x: f64, y: f64| {
+        let d = [x - p[0], y - p[1]];
+        let k = sector_of(exact, d);
+        let d2 = d[0] * d[0] + d[1] * d[1];
+        found |= 1 << k;
+        if d2 < best[k] {
+            best[k] = d2;
+        }
+    };
+    match region {
+        None => xs.iter().zip(ys).for_each(|(&x, &y)| visit(x, y)),
+        Some((lo, hi)) => xs
+            .iter()
+            .zip(ys)
+            .filter(|&(&x, &y)| x >= lo[0] && x <= hi[0] && y >= lo[1] && y <= hi[1])
+            .for_each(|(&x, &y)| visit(x, y)),
+    }
+    for (k, (o, d2)) in out.iter_mut().zip(best).enumerate() {
+        if found & (1 << k) != 0 {
+            *o = d2.sqrt() as f32;
+        }
+    }
+}
+
 /// Fills `out` with, per sector, the distance from `pose` to the nearest point of `tree` in it,
 /// or `empty_m` where the sector has none; returns the nearest point overall, if any.
 ///
