@@ -4,6 +4,7 @@
 use crate::World;
 use crate::geometry::Solids;
 use crate::sectors::CellPoint;
+use crate::tiles::OpenTiles;
 use rstar::{AABB, RTree, SelectionFunction};
 use scoutflow_map::Vec2;
 
@@ -16,37 +17,9 @@ pub(crate) struct RoomExploration {
     pub explored_count: usize,
     pub explorable: usize,
     pub unexplored: RTree<CellPoint>,
-    /// The cells of `unexplored` again, as flat lists in cell order: what the search
-    /// observation's sectors scan ([`crate::sectors::fill_sectors_scan`]).
-    pub open: OpenCells,
-}
-
-/// The centres of a room's unexplored explorable cells, in cell order (row-major from the
-/// room's lower-left corner), as two coordinate lists and their cell indices.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct OpenCells {
-    pub x: Vec<f64>,
-    pub y: Vec<f64>,
-    cell: Vec<usize>,
-}
-
-impl OpenCells {
-    /// Drops the cells flagged explored, keeping the order of the others.
-    fn retain_unexplored(&mut self, explored: &[bool]) {
-        let mut k = 0;
-        for i in 0..self.cell.len() {
-            let c = self.cell[i];
-            if !explored.get(c).copied().unwrap_or(true) {
-                self.x[k] = self.x[i];
-                self.y[k] = self.y[i];
-                self.cell[k] = c;
-                k += 1;
-            }
-        }
-        self.x.truncate(k);
-        self.y.truncate(k);
-        self.cell.truncate(k);
-    }
+    /// The cells of `unexplored` again, tile by tile: what the search observation's sectors
+    /// scan, and what tells the marking whether the R-tree holds a cell within reach at all.
+    pub open: OpenTiles,
 }
 
 impl RoomExploration {
@@ -58,11 +31,8 @@ impl RoomExploration {
             .filter(|(_, c)| c.explorable)
             .map(|(i, c)| CellPoint::new(c.center, i))
             .collect::<Vec<_>>();
-        let open = OpenCells {
-            x: points.iter().map(|p| p.geom()[0]).collect(),
-            y: points.iter().map(|p| p.geom()[1]).collect(),
-            cell: points.iter().map(|p| p.data).collect(),
-        };
+        let (nx, ny) = world.grid_size(room);
+        let open = OpenTiles::new(cells, nx, ny);
         Self {
             explored: vec![false; cells.len()],
             centres: cells.iter().map(|c| c.center).collect(),
@@ -73,9 +43,10 @@ impl RoomExploration {
         }
     }
 
-    /// Takes cells just flagged explored out of the flat lists.
-    pub fn forget_explored(&mut self) {
-        self.open.retain_unexplored(&self.explored);
+    /// Takes cells just flagged explored out of the tiles marked in `dirty`
+    /// ([`OpenTiles::dirty_bit`]).
+    pub fn forget_explored(&mut self, dirty: u64) {
+        self.open.forget(&self.explored, dirty);
     }
 }
 
@@ -139,6 +110,11 @@ pub(crate) fn mark_seen_room(
     } else {
         None
     };
+    // Most ticks see no new cell; the tiles say so for far less than the R-tree's drain (which,
+    // removing nothing, leaves the tree exactly as it was).
+    if !state.open.any_within(position, r2) {
+        return 0;
+    }
     let selection = Seen {
         center: position,
         r2,
@@ -146,18 +122,20 @@ pub(crate) fn mark_seen_room(
         walls,
     };
     let mut newly = 0;
+    let mut dirty = 0;
     for point in state.unexplored.drain_with_selection_function(selection) {
         if let Some(flag) = state.explored.get_mut(point.data)
             && !*flag
         {
             *flag = true;
             newly += 1;
+            dirty |= state.open.dirty_bit(point.data);
             on_new(point.data);
         }
     }
     state.explored_count += newly;
     if newly > 0 {
-        state.forget_explored();
+        state.forget_explored(dirty);
     }
     newly
 }

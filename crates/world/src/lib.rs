@@ -28,6 +28,7 @@ mod geometry;
 mod observation;
 pub mod reach;
 mod sectors;
+mod tiles;
 mod transit;
 
 pub use observation::{search_observation, search_observation_in, transit_observation};
@@ -417,7 +418,8 @@ impl Exploration {
         if found {
             *flag = true;
             state.explored_count += 1;
-            state.forget_explored();
+            let dirty = state.open.dirty_bit(cell);
+            state.forget_explored(dirty);
         }
         found
     }
@@ -464,14 +466,9 @@ impl Exploration {
             out.fill(0.0);
             return;
         };
-        sectors::fill_sectors_scan(
-            &state.open.x,
-            &state.open.y,
-            None,
-            pose,
-            r.diagonal_m() as f32,
-            out,
-        );
+        state
+            .open
+            .fill_sectors(None, pose, r.diagonal_m() as f32, out);
     }
 
     /// [`Exploration::sector_distances`] over the unexplored cells of room `room` whose centres
@@ -488,9 +485,7 @@ impl Exploration {
             out.fill(0.0);
             return;
         };
-        sectors::fill_sectors_scan(
-            &state.open.x,
-            &state.open.y,
+        state.open.fill_sectors(
             Some((region.lo, region.hi)),
             pose,
             r.diagonal_m() as f32,

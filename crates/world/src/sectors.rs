@@ -18,7 +18,7 @@ use std::collections::BinaryHeap;
 /// A cell centre in an R-tree with its index (room-local cell index or path index).
 pub(crate) type CellPoint = GeomWithData<[f64; 2], usize>;
 
-const HALF_SECTOR_RAD: f64 = std::f64::consts::PI / 8.0;
+pub(crate) const HALF_SECTOR_RAD: f64 = std::f64::consts::PI / 8.0;
 
 /// The octant [45k, 45k + 45) degrees holding the direction (x, y); the zero vector gives 0.
 pub(crate) fn octant(x: f64, y: f64) -> usize {
@@ -43,7 +43,7 @@ pub(crate) fn octant(x: f64, y: f64) -> usize {
 
 /// The sector of a world-frame offset `d` seen from heading `(cos, sin)` of (22.5 deg - yaw).
 #[inline]
-fn sector_of(rot: (f64, f64), d: Vec2) -> usize {
+pub(crate) fn sector_of(rot: (f64, f64), d: Vec2) -> usize {
     let (c, s) = rot;
     octant(c * d[0] - s * d[1], s * d[0] + c * d[1])
 }
@@ -55,19 +55,19 @@ pub fn sector_index(pose: &Pose2, p: Vec2) -> usize {
 }
 
 /// A rotation (cos, sin) by `a` radians.
-fn rot(a: f64) -> (f64, f64) {
+pub(crate) fn rot(a: f64) -> (f64, f64) {
     let (s, c) = a.sin_cos();
     (c, s)
 }
 
 /// Rotation slack when bounding the sectors a box can reach (keeps the pruning conservative
 /// against rounding at sector edges).
-const SLACK_RAD: f64 = 1e-9;
+pub(crate) const SLACK_RAD: f64 = 1e-9;
 
 /// The sectors (bit k for sector k) that the box `[lo, hi]` can reach from `p`: all of them
 /// when `p` lies in the box, else the shortest cyclic run covering its corners' sectors (seen
 /// from outside, a box spans less than 180 degrees, its extreme directions at corners).
-fn box_mask(lo: Vec2, hi: Vec2, p: Vec2, rots: &[(f64, f64); 2]) -> u8 {
+pub(crate) fn box_mask(lo: Vec2, hi: Vec2, p: Vec2, rots: &[(f64, f64); 2]) -> u8 {
     if p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1] {
         return 0xFF;
     }
@@ -125,55 +125,6 @@ impl Ord for Entry<'_> {
     /// Reversed, so that `BinaryHeap` pops the nearest first.
     fn cmp(&self, other: &Self) -> Ordering {
         other.d2.total_cmp(&self.d2).then(other.seq.cmp(&self.seq))
-    }
-}
-
-/// Fills `out` with, per sector, the distance from `pose` to the nearest of the points `(xs[i],
-/// ys[i])` in it (only those inside the box `region`, edges included, if one is given), or
-/// `empty_m` where the sector has none.
-///
-/// The same numbers as [`fill_sectors_in`] over an R-tree of these points, bit for bit: each
-/// point's sector and squared distance are the same expressions, and the nearest is the least
-/// squared distance whichever order the points come in. A scan of every point instead of the
-/// tree's best-first walk: for a room's few hundred cells the walk's heap cost 4 times more
-/// (callgrind, iris search env: 67 k of the step's 153 k instructions were the two walks).
-pub(crate) fn fill_sectors_scan(
-    xs: &[f64],
-    ys: &[f64],
-    region: Option<(Vec2, Vec2)>,
-    pose: &Pose2,
-    empty_m: f32,
-    out: &mut [f32; SECTORS],
-) {
-    out.fill(empty_m);
-    let p = pose.position();
-    if xs.is_empty() || !(p[0].is_finite() && p[1].is_finite() && pose.yaw_rad.is_finite()) {
-        return;
-    }
-    let exact = rot(HALF_SECTOR_RAD - pose.yaw_rad);
-    let mut best = [f64::INFINITY; SECTORS];
-    let mut found = 0u8;
-    let mut visit = |x: f64, y: f64| {
-        let d = [x - p[0], y - p[1]];
-        let k = sector_of(exact, d);
-        let d2 = d[0] * d[0] + d[1] * d[1];
-        found |= 1 << k;
-        if d2 < best[k] {
-            best[k] = d2;
-        }
-    };
-    match region {
-        None => xs.iter().zip(ys).for_each(|(&x, &y)| visit(x, y)),
-        Some((lo, hi)) => xs
-            .iter()
-            .zip(ys)
-            .filter(|&(&x, &y)| x >= lo[0] && x <= hi[0] && y >= lo[1] && y <= hi[1])
-            .for_each(|(&x, &y)| visit(x, y)),
-    }
-    for (k, (o, d2)) in out.iter_mut().zip(best).enumerate() {
-        if found & (1 << k) != 0 {
-            *o = d2.sqrt() as f32;
-        }
     }
 }
 
