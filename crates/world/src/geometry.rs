@@ -58,6 +58,8 @@ pub(crate) struct WallSolid {
     /// Centre line extended by half the thickness at each end (the line-of-sight test).
     pub from: Vec2,
     pub to: Vec2,
+    /// The rectangle's corners (for [`Outline::misses`]).
+    pub corners: [Vec2; 4],
 }
 
 /// An obstacle: a convex polygon (counter-clockwise) with its outward edge normals.
@@ -97,21 +99,19 @@ impl WallSolid {
         let cuboid = Cuboid::new(Vector::new(half_len, half_t));
         let pose = Pose::new(v(center), angle);
         let n = [-u[1], u[0]];
-        let corners: Vec<Vec2> = [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
-            .iter()
-            .map(|(a, b)| {
-                [
-                    center[0] + a * half_len * u[0] + b * half_t * n[0],
-                    center[1] + a * half_len * u[1] + b * half_t * n[1],
-                ]
-            })
-            .collect();
+        let corners = [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)].map(|(a, b)| {
+            [
+                center[0] + a * half_len * u[0] + b * half_t * n[0],
+                center[1] + a * half_len * u[1] + b * half_t * n[1],
+            ]
+        });
         Self {
             pose,
             cuboid,
             aabb: Aabb2::of_points(&corners),
             from: [from[0] - half_t * u[0], from[1] - half_t * u[1]],
             to: [to[0] + half_t * u[0], to[1] + half_t * u[1]],
+            corners,
         }
     }
 }
@@ -324,9 +324,13 @@ impl Solids {
             .iter()
             .filter(|w| w.aabb.distance_2(origin) <= max2)
         {
+            let outline = Outline::new(&w.corners, origin);
             // The ray in the cuboid's frame, rotated once per ray below.
             let local_o = w.pose.inverse_transform_point(o);
             for (d, best) in dirs.iter().zip(out.iter_mut()) {
+                if outline.as_ref().is_some_and(|s| s.misses(*d)) {
+                    continue;
+                }
                 let local_d = w.pose.inverse_transform_vector(v(*d));
                 let ray = Ray::new(local_o, local_d);
                 if let Some(t) = w.cuboid.cast_local_ray(&ray, *best, true) {
@@ -339,7 +343,11 @@ impl Solids {
             .iter()
             .filter(|ob| ob.aabb.distance_2(origin) <= max2)
         {
+            let outline = Outline::new(&ob.vertices, origin);
             for (d, best) in dirs.iter().zip(out.iter_mut()) {
+                if outline.as_ref().is_some_and(|s| s.misses(*d)) {
+                    continue;
+                }
                 if let Some(t) = ob.ray(origin, *d, *best) {
                     *best = best.min(t);
                 }
@@ -372,6 +380,60 @@ impl Solids {
             .filter_map(|i| self.walls.get(i))
             .filter(|w| w.aabb.overlaps(&seg))
             .any(|w| segments_intersect(a, b, w.from, w.to))
+    }
+}
+
+/// Most vertices an [`Outline`] takes (the generated obstacles have at most 7).
+const OUTLINE_MAX: usize = 8;
+
+/// The vertices of a convex solid seen from a ray origin, each with a rounding margin: a quick
+/// test that a ray from there cannot reach the solid, so that the exact cast (parry's slab test
+/// for a wall, the Cyrus-Beck clip for an obstacle) is left out only where it would find
+/// nothing.
+///
+/// A ray misses a convex solid whose vertices all lie on one side of its line, or all behind
+/// its origin. The test asks that by more than a margin of 1e-9 (1 + |offset|) m, some million
+/// times the rounding of either computation, so a ray the exact cast could hit is never left
+/// out: the hazard rays are the same, bit for bit. Cast from every wall of a room, most rays
+/// meet one or two walls' outlines (callgrind: the casts were 24 k of the iris search step's
+/// 88 k instructions).
+struct Outline {
+    offsets: [Vec2; OUTLINE_MAX],
+    margins: [f64; OUTLINE_MAX],
+    n: usize,
+}
+
+impl Outline {
+    /// The outline of `vertices` from `origin` (finite); `None` for more than
+    /// [`OUTLINE_MAX`] vertices (every ray is cast then).
+    fn new(vertices: &[Vec2], origin: Vec2) -> Option<Self> {
+        if vertices.len() > OUTLINE_MAX {
+            return None;
+        }
+        let mut s = Self {
+            offsets: [[0.0; 2]; OUTLINE_MAX],
+            margins: [0.0; OUTLINE_MAX],
+            n: vertices.len(),
+        };
+        for (k, q) in vertices.iter().enumerate() {
+            let d = [q[0] - origin[0], q[1] - origin[1]];
+            s.offsets[k] = d;
+            s.margins[k] = 1e-9 * (1.0 + d[0].abs() + d[1].abs());
+        }
+        Some(s)
+    }
+
+    /// Whether the unit ray along `dir` surely misses the solid.
+    fn misses(&self, dir: Vec2) -> bool {
+        let (mut left, mut right, mut ahead) = (false, false, false);
+        for (q, e) in self.offsets[..self.n].iter().zip(&self.margins[..self.n]) {
+            let side = dir[0] * q[1] - dir[1] * q[0];
+            let along = dir[0] * q[0] + dir[1] * q[1];
+            left |= side > -e;
+            right |= side < *e;
+            ahead |= along > -e;
+        }
+        !(left && right && ahead)
     }
 }
 
@@ -428,6 +490,87 @@ mod tests {
                 other => panic!("ray {k}: {other:?}"),
             }
         }
+    }
+
+    /// Wherever the outline test leaves a ray out, the exact cast finds nothing: origins
+    /// inside, on and around walls of any angle and obstacles, at random, rays every 1 degree
+    /// and along the edges and through the vertices themselves.
+    #[test]
+    fn a_ray_the_outline_leaves_out_hits_nothing() {
+        let mut seed = 11u64;
+        let mut unit = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let walls = [
+            WallSolid::new([0.0, 0.0], [10.0, 0.0], 0.1),
+            WallSolid::new([10.0, 0.0], [10.0, 10.0], 0.1),
+            WallSolid::new([1.0, 2.0], [4.0, 6.5], 0.1),
+            WallSolid::new([3.0, 3.0], [3.0, 3.0], 0.1),
+        ];
+        let obstacles = [
+            ObstacleSolid::new(&[[4.0, 4.0], [6.0, 4.0], [6.0, 6.0], [4.0, 6.0]]),
+            ObstacleSolid::new(&[[7.0, 1.0], [8.5, 1.4], [8.9, 2.9], [7.6, 3.3], [6.8, 2.2]]),
+        ];
+        let (mut left_out, mut cast) = (0, 0);
+        for k in 0..4000 {
+            let origin = if k % 4 == 0 {
+                // On a vertex or an edge, exactly.
+                let w = &walls[k / 4 % walls.len()];
+                let (a, b) = (w.corners[k % 3], w.corners[(k + 1) % 4]);
+                let t = [0.0, 0.5, 1.0][k / 16 % 3];
+                [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+            } else {
+                [unit() * 12.0 - 1.0, unit() * 12.0 - 1.0]
+            };
+            let mut dirs: Vec<Vec2> = (0..360)
+                .map(|a| {
+                    let (s, c) = (f64::from(a) + unit()).to_radians().sin_cos();
+                    [c, s]
+                })
+                .collect();
+            for q in walls
+                .iter()
+                .flat_map(|w| w.corners)
+                .chain(obstacles.iter().flat_map(|o| o.vertices.clone()))
+            {
+                let d = [q[0] - origin[0], q[1] - origin[1]];
+                let n = d[0].hypot(d[1]);
+                if n > 0.0 {
+                    dirs.push([d[0] / n, d[1] / n]);
+                }
+            }
+            for w in &walls {
+                let outline = Outline::new(&w.corners, origin).expect("4 corners");
+                let local_o = w.pose.inverse_transform_point(v(origin));
+                for d in &dirs {
+                    let ray = Ray::new(local_o, w.pose.inverse_transform_vector(v(*d)));
+                    let hit = w.cuboid.cast_local_ray(&ray, 20.0, true);
+                    cast += 1;
+                    if outline.misses(*d) {
+                        left_out += 1;
+                        assert_eq!(
+                            hit, None,
+                            "wall {:?} from {origin:?} along {d:?}",
+                            w.corners
+                        );
+                    }
+                }
+            }
+            for o in &obstacles {
+                let outline = Outline::new(&o.vertices, origin).expect("few vertices");
+                for d in &dirs {
+                    cast += 1;
+                    if outline.misses(*d) {
+                        left_out += 1;
+                        assert_eq!(o.ray(origin, *d, 20.0), None, "{origin:?} along {d:?}");
+                    }
+                }
+            }
+        }
+        assert!(left_out > cast / 2, "{left_out} of {cast} left out");
     }
 
     #[test]
