@@ -476,3 +476,87 @@ fn a_threaded_vec_env_steps_exactly_as_a_single_threaded_one() {
         assert!(run(venv) == one, "{threads} threads gave another result");
     }
 }
+
+#[test]
+fn a_vec_env_keeps_its_result_through_thread_changes_and_pauses() {
+    let mut cfg = search_cfg(ModelKind::Iris, RoomGen::General);
+    cfg.local.max_steps = 25;
+    let n = 5;
+    let run = |plan: &dyn Fn(usize, &mut VecEnv<SearchEnv>)| {
+        let mut venv = VecEnv::new((0..n).map(|_| SearchEnv::new(cfg).unwrap()).collect()).unwrap();
+        let mut obs = vec![0.0; n * 47];
+        venv.reset_into(Some(70), &mut obs).unwrap();
+        let (mut r, mut te, mut tr) = (vec![0.0; n], vec![false; n], vec![false; n]);
+        let mut trace = Vec::new();
+        for k in 0..60 {
+            plan(k, &mut venv);
+            let actions: Vec<f32> = (0..n * 3)
+                .map(|j| ((k + j) % 5) as f32 / 10.0 - 0.2)
+                .collect();
+            venv.step_into(&actions, &mut obs, &mut r, &mut te, &mut tr)
+                .unwrap();
+            trace.extend_from_slice(&obs);
+            trace.extend_from_slice(&r);
+            trace.extend(te.iter().chain(&tr).map(|&b| f32::from(u8::from(b))));
+        }
+        trace
+    };
+    let one = run(&|_, _| {});
+    let changing = run(&|k, v| match k {
+        10 => v.set_threads(2),
+        25 => v.set_threads(4),
+        40 => v.set_threads(1),
+        50 => v.set_threads(3),
+        // Pauses past the crew's spin: its threads sleep and must wake for the next batch.
+        k if k % 7 == 0 => std::thread::sleep(std::time::Duration::from_millis(3)),
+        _ => {}
+    });
+    assert!(one == changing);
+    let cloned = VecEnv::new((0..n).map(|_| SearchEnv::new(cfg).unwrap()).collect())
+        .unwrap()
+        .with_threads(2)
+        .clone();
+    assert_eq!(cloned.threads(), 2);
+}
+
+/// An env whose step panics, to see a panic in a thread of the crew reach the caller.
+#[derive(Debug, Clone)]
+struct Boom(usize);
+
+impl Env for Boom {
+    fn obs_len(&self) -> usize {
+        1
+    }
+    fn action_len(&self) -> usize {
+        1
+    }
+    fn reset_into(&mut self, _: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
+        obs.fill(0.0);
+        Ok(())
+    }
+    fn step_into(&mut self, action: &[f32], obs: &mut [f32]) -> Result<StepOut, EnvError> {
+        if action[0] > 0.0 && self.0 == 3 {
+            panic!("boom in copy 3");
+        }
+        obs.fill(action[0]);
+        Ok(StepOut::default())
+    }
+    fn observation(&self) -> &[f32] {
+        &[]
+    }
+}
+
+#[test]
+#[should_panic(expected = "boom in copy 3")]
+fn a_panic_in_a_thread_of_the_crew_reaches_the_caller() {
+    let mut venv = VecEnv::new((0..4).map(Boom).collect())
+        .unwrap()
+        .with_threads(2);
+    let mut obs = vec![0.0; 4];
+    let (mut r, mut te, mut tr) = (vec![0.0; 4], vec![false; 4], vec![false; 4]);
+    venv.step_into(&[0.0; 4], &mut obs, &mut r, &mut te, &mut tr)
+        .unwrap();
+    // Copy 3 is in the crew's share (copies 2 and 3).
+    venv.step_into(&[1.0; 4], &mut obs, &mut r, &mut te, &mut tr)
+        .unwrap();
+}

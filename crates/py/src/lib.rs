@@ -215,7 +215,7 @@ impl PyVecEnv {
     /// Discrete actions of one copy (global), 0 for local envs.
     #[getter]
     fn n_actions(&self) -> usize {
-        self.inner.envs().first().map_or(0, Env::discrete_actions)
+        self.inner.discrete_actions()
     }
 
     /// OS threads `step_into` steps the copies on (1: the caller's thread only). The result
