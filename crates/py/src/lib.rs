@@ -19,6 +19,7 @@ use numpy::{
     PyUntypedArrayMethods,
 };
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
+use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use scoutflow_env::{AnyEnv, Env, EnvError, StepInfo, VecEnv};
@@ -33,14 +34,15 @@ pub(crate) fn env_err(e: EnvError) -> PyErr {
     }
 }
 
+/// The info dict of a step (its keys interned: made once, not on every step).
 fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("steps", info.steps)?;
-    d.set_item("time_s", info.time_s)?;
-    d.set_item("new_cells", info.new_cells)?;
-    d.set_item("collision", info.collision)?;
-    d.set_item("is_success", info.success)?;
-    d.set_item("progress", info.progress)?;
+    d.set_item(intern!(py, "steps"), info.steps)?;
+    d.set_item(intern!(py, "time_s"), info.time_s)?;
+    d.set_item(intern!(py, "new_cells"), info.new_cells)?;
+    d.set_item(intern!(py, "collision"), info.collision)?;
+    d.set_item(intern!(py, "is_success"), info.success)?;
+    d.set_item(intern!(py, "progress"), info.progress)?;
     Ok(d)
 }
 
@@ -108,12 +110,16 @@ impl PyEnv {
     }
 
     /// One step with a float32 action (local: 3 values in [-0.25, 0.25]; global: one room
-    /// index); returns `(obs, reward, terminated, truncated, info)`.
+    /// index), each value first multiplied by `scale` in float32 (the Gymnasium classes pass
+    /// `ACTION_SCALE`: the same product numpy's `action * np.float32(scale)` gives, without a
+    /// numpy call per step); returns `(obs, reward, terminated, truncated, info)`.
     #[allow(clippy::type_complexity)]
+    #[pyo3(signature = (action, scale=1.0))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         action: PyReadonlyArray1<'py, f32>,
+        scale: f32,
     ) -> PyResult<(
         Bound<'py, PyArray1<f32>>,
         f32,
@@ -121,9 +127,16 @@ impl PyEnv {
         bool,
         Bound<'py, PyDict>,
     )> {
-        let a = contiguous("action", &action)?;
-        if a.len() != self.inner.action_len() {
-            return Err(shape_err("action", &[a.len()], &[self.inner.action_len()]));
+        let given = contiguous("action", &action)?;
+        let n = self.inner.action_len();
+        if given.len() != n {
+            return Err(shape_err("action", &[given.len()], &[n]));
+        }
+        // Local envs take 3 values, the global env 1.
+        let mut a = [0.0f32; 3];
+        let a = &mut a[..n.min(3)];
+        for (o, v) in a.iter_mut().zip(given) {
+            *o = if scale == 1.0 { *v } else { *v * scale };
         }
         let out = self.inner.step(a).map_err(env_err)?;
         let obs = PyArray1::from_slice(py, self.inner.observation());

@@ -66,12 +66,12 @@ class _LocalEnv(gym.Env):
         return obs, {}
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float32)
+        a = np.ascontiguousarray(action, dtype=np.float32)
         if a.shape != (3,):
             raise ValueError(f"action has shape {a.shape}, expected (3,)")
-        a = np.ascontiguousarray(a * np.float32(ACTION_SCALE))
-        obs, reward, terminated, truncated, info = self._env.step(a)
-        return obs, float(reward), bool(terminated), bool(truncated), info
+        # The native step multiplies by ACTION_SCALE in float32 (as `a * np.float32(0.25)`
+        # would) and returns (obs, float, bool, bool, dict).
+        return self._env.step(a, ACTION_SCALE)
 
 
 class SearchEnv(_LocalEnv):
