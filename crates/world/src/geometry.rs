@@ -58,7 +58,7 @@ pub(crate) struct WallSolid {
     /// Centre line extended by half the thickness at each end (the line-of-sight test).
     pub from: Vec2,
     pub to: Vec2,
-    /// The rectangle's corners (for [`Outline::misses`]).
+    /// The rectangle's corners (for [`Cone`]).
     pub corners: [Vec2; 4],
 }
 
@@ -324,11 +324,11 @@ impl Solids {
             .iter()
             .filter(|w| w.aabb.distance_2(origin) <= max2)
         {
-            let outline = Outline::new(&w.corners, origin);
+            let cone = Cone::new(&w.corners, &w.aabb, origin);
             // The ray in the cuboid's frame, rotated once per ray below.
             let local_o = w.pose.inverse_transform_point(o);
             for (d, best) in dirs.iter().zip(out.iter_mut()) {
-                if outline.as_ref().is_some_and(|s| s.misses(*d)) {
+                if cone.as_ref().is_some_and(|c| c.misses(*d)) {
                     continue;
                 }
                 let local_d = w.pose.inverse_transform_vector(v(*d));
@@ -343,9 +343,9 @@ impl Solids {
             .iter()
             .filter(|ob| ob.aabb.distance_2(origin) <= max2)
         {
-            let outline = Outline::new(&ob.vertices, origin);
+            let cone = Cone::new(&ob.vertices, &ob.aabb, origin);
             for (d, best) in dirs.iter().zip(out.iter_mut()) {
-                if outline.as_ref().is_some_and(|s| s.misses(*d)) {
+                if cone.as_ref().is_some_and(|c| c.misses(*d)) {
                     continue;
                 }
                 if let Some(t) = ob.ray(origin, *d, *best) {
@@ -383,57 +383,62 @@ impl Solids {
     }
 }
 
-/// Most vertices an [`Outline`] takes (the generated obstacles have at most 7).
-const OUTLINE_MAX: usize = 8;
+/// Most vertices a [`Cone`] takes (the generated obstacles have at most 7).
+const CONE_MAX: usize = 8;
 
-/// The vertices of a convex solid seen from a ray origin, each with a rounding margin: a quick
-/// test that a ray from there cannot reach the solid, so that the exact cast (parry's slab test
-/// for a wall, the Cyrus-Beck clip for an obstacle) is left out only where it would find
-/// nothing.
+/// The directions from a ray origin in which a convex solid lies: the wedge between its two
+/// extreme vertices, widened by a margin, so that the exact cast (parry's slab test for a wall,
+/// the Cyrus-Beck clip for an obstacle) is left out only for rays that cannot meet the solid.
 ///
-/// A ray misses a convex solid whose vertices all lie on one side of its line, or all behind
-/// its origin. The test asks that by more than a margin of 1e-9 (1 + |offset|) m, some million
-/// times the rounding of either computation, so a ray the exact cast could hit is never left
-/// out: the hazard rays are the same, bit for bit. Cast from every wall of a room, most rays
-/// meet one or two walls' outlines (callgrind: the casts were 24 k of the iris search step's
-/// 88 k instructions).
-struct Outline {
-    offsets: [Vec2; OUTLINE_MAX],
-    margins: [f64; OUTLINE_MAX],
-    n: usize,
+/// From an origin at least 1 mm outside the solid's box, the solid subtends less than 180
+/// degrees and a ray meets it only between its extreme vertices `a` and `b` (`a x d >= 0` and
+/// `d x b >= 0`). Both tests allow a margin of 1e-9 |offset| (1e-9 rad), some million times the
+/// rounding of either computation, so a ray the exact cast could hit is never left out: the
+/// hazard rays are the same, bit for bit. Nearer, every ray is cast. Cast from a room's walls,
+/// most rays meet one or two walls' wedges (callgrind: the casts were 24 k of the iris search
+/// step's 88 k instructions).
+struct Cone {
+    a: Vec2,
+    b: Vec2,
+    margin_a: f64,
+    margin_b: f64,
 }
 
-impl Outline {
-    /// The outline of `vertices` from `origin` (finite); `None` for more than
-    /// [`OUTLINE_MAX`] vertices (every ray is cast then).
-    fn new(vertices: &[Vec2], origin: Vec2) -> Option<Self> {
-        if vertices.len() > OUTLINE_MAX {
+impl Cone {
+    /// The wedge of `vertices` (inside the box `aabb`) from `origin` (finite); `None` (cast
+    /// every ray) from within 1 mm of the box, or for more than [`CONE_MAX`] vertices.
+    fn new(vertices: &[Vec2], aabb: &Aabb2, origin: Vec2) -> Option<Self> {
+        if vertices.is_empty() || vertices.len() > CONE_MAX || aabb.distance_2(origin) < 1e-6 {
             return None;
         }
-        let mut s = Self {
-            offsets: [[0.0; 2]; OUTLINE_MAX],
-            margins: [0.0; OUTLINE_MAX],
-            n: vertices.len(),
-        };
-        for (k, q) in vertices.iter().enumerate() {
-            let d = [q[0] - origin[0], q[1] - origin[1]];
-            s.offsets[k] = d;
-            s.margins[k] = 1e-9 * (1.0 + d[0].abs() + d[1].abs());
+        let mut v = [[0.0; 2]; CONE_MAX];
+        for (o, q) in v.iter_mut().zip(vertices) {
+            *o = [q[0] - origin[0], q[1] - origin[1]];
         }
-        Some(s)
+        let v = &v[..vertices.len()];
+        let cross = |p: Vec2, q: Vec2| p[0] * q[1] - p[1] * q[0];
+        let norm1 = |p: Vec2| p[0].abs() + p[1].abs();
+        // The extreme vertices: every other vertex counter-clockwise of `a`, clockwise of `b`
+        // (up to a rounding-sized tolerance; the wedge's margin is a thousand times wider).
+        let tol = |p: Vec2, q: Vec2| 1e-12 * norm1(p) * norm1(q);
+        let a = *v
+            .iter()
+            .find(|&&p| v.iter().all(|&q| cross(p, q) >= -tol(p, q)))?;
+        let b = *v
+            .iter()
+            .find(|&&p| v.iter().all(|&q| cross(q, p) >= -tol(p, q)))?;
+        Some(Self {
+            a,
+            b,
+            margin_a: 1e-9 * norm1(a),
+            margin_b: 1e-9 * norm1(b),
+        })
     }
 
     /// Whether the unit ray along `dir` surely misses the solid.
     fn misses(&self, dir: Vec2) -> bool {
-        let (mut left, mut right, mut ahead) = (false, false, false);
-        for (q, e) in self.offsets[..self.n].iter().zip(&self.margins[..self.n]) {
-            let side = dir[0] * q[1] - dir[1] * q[0];
-            let along = dir[0] * q[0] + dir[1] * q[1];
-            left |= side > -e;
-            right |= side < *e;
-            ahead |= along > -e;
-        }
-        !(left && right && ahead)
+        self.a[0] * dir[1] - self.a[1] * dir[0] < -self.margin_a
+            || dir[0] * self.b[1] - dir[1] * self.b[0] < -self.margin_b
     }
 }
 
@@ -492,11 +497,11 @@ mod tests {
         }
     }
 
-    /// Wherever the outline test leaves a ray out, the exact cast finds nothing: origins
-    /// inside, on and around walls of any angle and obstacles, at random, rays every 1 degree
-    /// and along the edges and through the vertices themselves.
+    /// Wherever the wedge test leaves a ray out, the exact cast finds nothing: origins
+    /// inside, on, just off (1 mm to 5 cm) and around walls of any angle and obstacles, rays
+    /// every 1 degree and through the vertices themselves.
     #[test]
-    fn a_ray_the_outline_leaves_out_hits_nothing() {
+    fn a_ray_the_wedge_leaves_out_hits_nothing() {
         let mut seed = 11u64;
         let mut unit = move || {
             seed = seed
@@ -522,6 +527,18 @@ mod tests {
                 let (a, b) = (w.corners[k % 3], w.corners[(k + 1) % 4]);
                 let t = [0.0, 0.5, 1.0][k / 16 % 3];
                 [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+            } else if k % 4 == 1 {
+                // Just off a vertex or an edge: 1 mm to 5 cm, where a wedge opens to almost
+                // 180 degrees.
+                let w = &walls[k / 4 % walls.len()];
+                let (a, b) = (w.corners[k % 3], w.corners[(k + 1) % 4]);
+                let t = unit();
+                let (s, c) = (unit() * std::f64::consts::TAU).sin_cos();
+                let r = 1e-3 + unit() * 0.05;
+                [
+                    a[0] + t * (b[0] - a[0]) + r * c,
+                    a[1] + t * (b[1] - a[1]) + r * s,
+                ]
             } else {
                 [unit() * 12.0 - 1.0, unit() * 12.0 - 1.0]
             };
@@ -543,13 +560,13 @@ mod tests {
                 }
             }
             for w in &walls {
-                let outline = Outline::new(&w.corners, origin).expect("4 corners");
+                let cone = Cone::new(&w.corners, &w.aabb, origin);
                 let local_o = w.pose.inverse_transform_point(v(origin));
                 for d in &dirs {
                     let ray = Ray::new(local_o, w.pose.inverse_transform_vector(v(*d)));
                     let hit = w.cuboid.cast_local_ray(&ray, 20.0, true);
                     cast += 1;
-                    if outline.misses(*d) {
+                    if cone.as_ref().is_some_and(|c| c.misses(*d)) {
                         left_out += 1;
                         assert_eq!(
                             hit, None,
@@ -560,10 +577,10 @@ mod tests {
                 }
             }
             for o in &obstacles {
-                let outline = Outline::new(&o.vertices, origin).expect("few vertices");
+                let cone = Cone::new(&o.vertices, &o.aabb, origin);
                 for d in &dirs {
                     cast += 1;
-                    if outline.misses(*d) {
+                    if cone.as_ref().is_some_and(|c| c.misses(*d)) {
                         left_out += 1;
                         assert_eq!(o.ray(origin, *d, 20.0), None, "{origin:?} along {d:?}");
                     }
