@@ -5,6 +5,8 @@
 //!   numpy buffers, auto-resetting finished copies.
 //! - `render_chart(path, title, x_label, y_label, series)`: a line chart PNG by
 //!   `scoutflow-render`.
+//! - `bench_native(seconds, num_envs, threads, **options)`: steps per second of the search env
+//!   stepped by Rust alone (the native rows of `python -m scoutflow.bench`).
 //!
 //! Every array is checked for dtype (by pyo3/numpy), contiguity and shape here; bad input raises
 //! `TypeError` or `ValueError`, never a panic. The gymnasium classes live in the Python package.
@@ -355,12 +357,61 @@ fn render_chart(
     std::fs::write(path, png).map_err(|e| PyOSError::new_err(format!("{path}: {e}")))
 }
 
+/// Steps per second of the search env (`**options` as for `Env("search", ...)`) stepped by
+/// Rust alone for about `seconds`, with the criterion bench's action (0.05, 0, 0.03), finished
+/// episodes reset: one env (`num_envs` 0) or a VecEnv of `num_envs` on `threads` threads. The
+/// native rows of `python -m scoutflow.bench`, measured in the same run as its Python rows.
+#[pyfunction]
+#[pyo3(signature = (seconds, num_envs=0, threads=1, **options))]
+fn bench_native(
+    seconds: f64,
+    num_envs: usize,
+    threads: usize,
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<f64> {
+    const ACTION: [f32; 3] = [0.05, 0.0, 0.03];
+    let budget = std::time::Duration::from_secs_f64(seconds.clamp(0.01, 600.0));
+    let mut steps = 0usize;
+    let t = std::time::Instant::now();
+    if num_envs == 0 {
+        let mut env = options::build("search", options)?;
+        let mut obs = vec![0.0; env.obs_len()];
+        env.reset_into(Some(1), &mut obs).map_err(env_err)?;
+        while t.elapsed() < budget {
+            for _ in 0..100 {
+                let out = env.step_into(&ACTION, &mut obs).map_err(env_err)?;
+                if out.terminated || out.truncated {
+                    env.reset_into(None, &mut obs).map_err(env_err)?;
+                }
+            }
+            steps += 100;
+        }
+    } else {
+        let envs = (0..num_envs)
+            .map(|_| options::build("search", options))
+            .collect::<PyResult<Vec<_>>>()?;
+        let mut v = VecEnv::new(envs).map_err(env_err)?.with_threads(threads);
+        let n = v.len();
+        let mut obs = vec![0.0; n * v.obs_len()];
+        v.reset_into(Some(1), &mut obs).map_err(env_err)?;
+        let actions: Vec<f32> = (0..n).flat_map(|_| ACTION).collect();
+        let (mut r, mut te, mut tr) = (vec![0.0; n], vec![false; n], vec![false; n]);
+        while t.elapsed() < budget {
+            v.step_into(&actions, &mut obs, &mut r, &mut te, &mut tr)
+                .map_err(env_err)?;
+            steps += n;
+        }
+    }
+    Ok(steps as f64 / t.elapsed().as_secs_f64())
+}
+
 /// The native module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEnv>()?;
     m.add_class::<PyVecEnv>()?;
     m.add_function(wrap_pyfunction!(render_chart, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_native, m)?)?;
     m.add("SEARCH_OBS_LEN", 47)?;
     m.add("TRANSIT_OBS_LEN", 48)?;
     Ok(())

@@ -1,10 +1,13 @@
-"""Env steps per second from Python, beside the peers' published rates (issue 20, item 4).
+"""Env steps per second, native and from Python, beside the peers' published rates (issue 20,
+item 4).
 
     python -m scoutflow.bench [--model iris] [--seconds 5] [--envs 16]
 
-Rows: one Gymnasium env made by ``gym.make("scoutflow/Search-v0")`` (its wrappers included, what a
-user gets), the same env class without ``gym.make``, and the SB3 ``VecEnv`` of ``make_vec_env`` on
-one and two threads (the training path; infos and terminal observations built as SB3 wants them).
+Rows: the search env stepped by Rust alone (``_native.bench_native``: one env, and a ``VecEnv`` on
+one and two threads), then from Python: one Gymnasium env made by
+``gym.make("scoutflow/Search-v0")`` (its wrappers included, what a user gets), the same env class
+without ``gym.make``, and the SB3 ``VecEnv`` of ``make_vec_env`` on one and two threads (the
+training path; infos and terminal observations built as SB3 wants them).
 Each row steps a fixed, gently turning action and resets finished episodes, for ``--seconds`` of
 wall time after a short warm-up. The peers' figures are gym-pybullet-drones' ``HoverAviary`` and
 PyFlyt's ``QuadX-Hover``, stepped from Python the same way on this dev machine earlier (issue 20).
@@ -76,13 +79,22 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=16, help="copies of the VecEnv rows")
     args = ap.parse_args()
     m, n, s = args.model, args.envs, args.seconds
-    rows = [
-        (f'gym.make("scoutflow/Search-v0", model="{m}")', single(gym.make("scoutflow/Search-v0", model=m), s)),
-        (f'scoutflow.SearchEnv(model="{m}")', single(SearchEnv(model=m), s)),
-        (f'make_vec_env("search", {n}, model="{m}"), 1 thread', vec(m, n, 1, s)),
-        (f'make_vec_env("search", {n}, model="{m}"), 2 threads', vec(m, n, 2, s)),
+    native = getattr(scoutflow._native, "bench_native", None)
+    rows = []
+    if native is not None:
+        rows += [
+            (f"Rust alone: one env ({m})", native(s, model=m)),
+            (f"Rust alone: VecEnv of {n}, 1 thread", native(s, n, 1, model=m)),
+            (f"Rust alone: VecEnv of {n}, 2 threads", native(s, n, 2, model=m)),
+        ]
+    rows += [
+        (f'Python: gym.make("scoutflow/Search-v0", model="{m}")',
+         single(gym.make("scoutflow/Search-v0", model=m), s)),
+        (f'Python: scoutflow.SearchEnv(model="{m}")', single(SearchEnv(model=m), s)),
+        (f'Python: make_vec_env("search", {n}, model="{m}"), 1 thread', vec(m, n, 1, s)),
+        (f'Python: make_vec_env("search", {n}, model="{m}"), 2 threads', vec(m, n, 2, s)),
     ]
-    print(f"scoutflow {m} search env from Python ({platform.python_version()}, "
+    print(f"scoutflow {m} search env, 10 m x 10 m room ({platform.python_version()}, "
           f"{os.cpu_count()} CPUs, {s:g} s a row)\n")
     head = " | ".join(f"x {name.split()[-1]}" for name, _ in PEERS)
     print(f"| env | steps/s | {head} |")
