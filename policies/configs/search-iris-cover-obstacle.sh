@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reproduces policies/search-iris-cover-obstacle: DART of the privileged coverage teacher
-# (scoutflow_runner::cover, reading the true pose and the belief) at the default 1 m camera in
+# (scoutflow_imitation::cover, reading the true pose and the belief) at the default 1 m camera in
 # random rooms, 85 % with a box, then DAgger rounds in which the policy of the round before flies
 # and the teacher labels every step (docs/imitation.md, "a teacher that sees what the learner
 # sees").
@@ -17,7 +17,7 @@ here=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$here"
 py=${PYTHON:-python}
 target=${CARGO_TARGET_DIR:-$here/target}
-cargo build -q -p scoutflow-runner --example dart_collect_cover
+cargo build -q -p scoutflow-imitation --example dart_collect_cover
 cargo build -q -p scoutflow-eval --example case1_cover
 collect="$target/debug/examples/dart_collect_cover"
 check() { "$target/debug/examples/case1_cover" --rooms one-obstacle --view-radius 1 --policy "$1" | tail -2; }

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reproduces policies/search-iris-cover: DART of the privileged coverage teacher
-# (scoutflow_runner::cover) at a 0.5 m view radius, then DAgger rounds in which the policy of the
+# (scoutflow_imitation::cover) at a 0.5 m view radius, then DAgger rounds in which the policy of the
 # round before flies and the teacher labels every step (docs/imitation.md, "a privileged teacher
 # for DAgger" and "a teacher that sees what the learner sees"). About 30 minutes on 2 cores with
 # nothing else running.
@@ -23,7 +23,7 @@ here=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$here"
 py=${PYTHON:-python}
 target=${CARGO_TARGET_DIR:-$here/target}
-cargo build -q -p scoutflow-runner --example dart_collect_cover
+cargo build -q -p scoutflow-imitation --example dart_collect_cover
 cargo build -q -p scoutflow-eval --example case1_cover
 collect="$target/debug/examples/dart_collect_cover"
 check="$target/debug/examples/case1_cover"

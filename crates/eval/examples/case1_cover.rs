@@ -1,4 +1,4 @@
-//! The privileged coverage expert (`scoutflow_runner::cover`, the DAgger teacher of the
+//! The privileged coverage expert (`scoutflow_imitation::cover`, the DAgger teacher of the
 //! small-camera search policy) on the case 1 trials: the same seeded starts as `scoutflow eval
 //! case1` (seeds FIRST.., 1 m clear, any heading), clean and noisy pose, true area. Not a
 //! contender of the case 1 table: it reads the explored-cell belief and the pose estimate, not
@@ -22,12 +22,12 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 use scoutflow_eval::{Case1Options, trial_config};
+use scoutflow_imitation::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
+use scoutflow_imitation::dataset::expert_next_setpoint;
 use scoutflow_local_planner::scripted::ScriptedTransit;
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
 use scoutflow_policy::OnnxLocalPolicy;
-use scoutflow_runner::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
-use scoutflow_runner::dataset::expert_next_setpoint;
 use scoutflow_runner::run_mission_watched;
 
 fn arg(args: &[String], name: &str) -> Option<String> {

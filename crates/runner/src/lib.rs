@@ -6,8 +6,6 @@
 //! simulated, so a mission runs as fast as the machine allows, and one seed gives one result:
 //! the trace it writes is the same byte for byte on every run.
 
-pub mod cover;
-pub mod dataset;
 mod mission;
 pub mod parts;
 pub mod seeds;

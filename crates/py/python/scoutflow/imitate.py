@@ -2,7 +2,7 @@
 
 DART (Laskey et al. 2017): the expert flies with Gaussian noise injected into its actions, every
 visited observation is labelled with the expert's clean action, and an MLP learns the labels by
-regression. The data set is made in Rust (``crates/runner/examples/dart_collect.rs``: rows of
+regression. The data set is made in Rust (``crates/imitation/examples/dart_collect.rs``: rows of
 47 + 3 little-endian f32 and a JSON header); this script trains the MLP (obs 47 -> 64 -> 64 -> 3,
 tanh; fixed input normalisation from the data baked into the graph; target = action / 0.25;
 MSE; Adam), then writes, with the training pipeline's own code (``scoutflow.export``,

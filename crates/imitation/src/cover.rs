@@ -33,7 +33,7 @@
 //!   The command then passes the hazard avoidance of the scripted search
 //!   (on rays cast from the pose it reads), and the yaw is held at 45 degrees to the walls.
 //!
-//! The view it reads is filled by [`watch`], given to [`crate::run_mission_watched`].
+//! The view it reads is filled by [`watch`], given to [`scoutflow_runner::run_mission_watched`].
 
 use std::f64::consts::FRAC_PI_4;
 use std::sync::{Arc, Mutex};
@@ -44,7 +44,7 @@ use scoutflow_map_manager::Task;
 use scoutflow_msg::{BodyVelocity, HAZARD_RAYS, LocalAction, Pose2, SEARCH_OBS_LEN};
 use scoutflow_vehicle::Limits;
 
-use crate::Watched;
+use scoutflow_runner::Watched;
 
 /// A room cell is 0.5 m.
 const CELL_M: f64 = 0.5;
@@ -104,7 +104,7 @@ impl CoverSource {
     }
 }
 
-/// Fills `view` from one tick of the mission (the watcher of [`crate::run_mission_watched`]),
+/// Fills `view` from one tick of the mission (the watcher of [`scoutflow_runner::run_mission_watched`]),
 /// reading the state `source` names. The room is the map manager's search task in hand.
 pub fn watch(view: &Mutex<CoverView>, source: CoverSource, w: &Watched<'_>) {
     let mut v = match view.lock() {

@@ -1,7 +1,7 @@
 //! Collects a DART imitation data set from the scripted transit expert on the iris model.
 //!
 //! ```text
-//! cargo run -p scoutflow-runner --example dart_transit_collect -- \
+//! cargo run -p scoutflow-imitation --example dart_transit_collect -- \
 //!     OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [MAP] [LABEL]
 //! ```
 //!
@@ -12,12 +12,12 @@
 
 use std::path::PathBuf;
 
-use scoutflow_map::load_map;
-use scoutflow_runner::Goal;
-use scoutflow_runner::dataset::{
+use scoutflow_imitation::dataset::{
     Label, START_CLEARANCE_M, collect_labelled, collect_parallel, draw_transit_episodes,
     write_and_report,
 };
+use scoutflow_map::load_map;
+use scoutflow_runner::Goal;
 
 const TIME_LIMIT_S: f64 = 120.0;
 
@@ -82,7 +82,7 @@ fn main() -> Result<(), String> {
         sigmas,
         "scripted-transit".into(),
         format!(
-            "cargo run -p scoutflow-runner --example dart_transit_collect -- {}",
+            "cargo run -p scoutflow-imitation --example dart_transit_collect -- {}",
             args[1..].join(" ")
         ),
     );

@@ -1,9 +1,9 @@
-//! Imitation data from the privileged coverage expert (`scoutflow_runner::cover`), on the iris
+//! Imitation data from the privileged coverage expert (`scoutflow_imitation::cover`), on the iris
 //! model with a small camera: DART (the expert flies, with noise on its actions) or DAgger (a
 //! learned policy flies, the expert labels every step).
 //!
 //! ```text
-//! cargo run -p scoutflow-runner --example dart_collect_cover -- \
+//! cargo run -p scoutflow-imitation --example dart_collect_cover -- \
 //!     [--wall M] [--end-wall M] [--d-safe M] [--brake MPS2] OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [VIEW_RADIUS] [SOURCE] [LEARNER.onnx] [BETA]
 //! ```
 //!
@@ -25,16 +25,16 @@
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
+use scoutflow_imitation::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
+use scoutflow_imitation::dataset::{
+    DaggerRecorder, Label, TargetRecorder, collect_parallel, draw_episodes_with, episode_config,
+    write_and_report,
+};
 use scoutflow_local_planner::recording::{ActionNoise, RecordBuffer};
 use scoutflow_local_planner::scripted::ScriptedTransit;
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
 use scoutflow_policy::OnnxLocalPolicy;
-use scoutflow_runner::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
-use scoutflow_runner::dataset::{
-    DaggerRecorder, Label, TargetRecorder, collect_parallel, draw_episodes_with, episode_config,
-    write_and_report,
-};
 use scoutflow_runner::{Goal, run_mission_watched};
 
 const TIME_LIMIT_S: f64 = 180.0;
@@ -202,7 +202,7 @@ fn main() -> Result<(), String> {
         if learner.is_some() { [0.0; 3] } else { sigmas },
         expert,
         format!(
-            "cargo run -p scoutflow-runner --example dart_collect_cover -- {}",
+            "cargo run -p scoutflow-imitation --example dart_collect_cover -- {}",
             all[1..].join(" ")
         ),
     );

@@ -22,7 +22,7 @@ use scoutflow_vehicle::{ModelKind, PoseNoise};
 use scoutflow_world::{World, WorldConfig};
 use serde::Serialize;
 
-use crate::{Goal, MissionConfig, MissionSummary, RunnerError, run_mission_with};
+use scoutflow_runner::{Goal, MissionConfig, MissionSummary, RunnerError, run_mission_with};
 
 /// The scripted transit's hazard distance when `policies/transit-dart` was collected (0.5 m; the
 /// planner's default is now [`scoutflow_local_planner::scripted::TRANSIT_D_SAFE_M`]). Transit
@@ -888,7 +888,7 @@ pub fn write_dataset(
 /// held-out sets"): a draw that lands in it (about one in 2^44) is moved out by its top bit,
 /// so data sets drawn before the blocks existed come out the same.
 fn tuning_episode_seed(drawn: u64) -> u64 {
-    if crate::seeds::is_evaluation_seed(drawn) {
+    if scoutflow_runner::seeds::is_evaluation_seed(drawn) {
         drawn ^ (1 << 63)
     } else {
         drawn

@@ -1,7 +1,7 @@
 //! Collects a DART imitation data set from the scripted search expert on the iris model.
 //!
 //! ```text
-//! cargo run --release -p scoutflow-runner --example dart_collect -- \
+//! cargo run --release -p scoutflow-imitation --example dart_collect -- \
 //!     OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS]
 //! ```
 //!
@@ -12,10 +12,10 @@
 
 use std::path::PathBuf;
 
-use scoutflow_map::load_map;
-use scoutflow_runner::dataset::{
+use scoutflow_imitation::dataset::{
     Label, collect_episode, collect_parallel, draw_episodes, write_and_report,
 };
+use scoutflow_map::load_map;
 
 const TIME_LIMIT_S: f64 = 180.0;
 
@@ -58,7 +58,7 @@ fn main() -> Result<(), String> {
         sigmas,
         "scripted-search".into(),
         format!(
-            "cargo run --release -p scoutflow-runner --example dart_collect -- {}",
+            "cargo run --release -p scoutflow-imitation --example dart_collect -- {}",
             args[1..].join(" ")
         ),
     );

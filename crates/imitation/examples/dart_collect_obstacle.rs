@@ -2,7 +2,7 @@
 //! one-obstacle rooms weighted up (the sibling of `dart_collect`).
 //!
 //! ```text
-//! cargo run -p scoutflow-runner --example dart_collect_obstacle -- \
+//! cargo run -p scoutflow-imitation --example dart_collect_obstacle -- \
 //!     OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [LABEL]
 //! ```
 //!
@@ -14,11 +14,11 @@
 
 use std::path::PathBuf;
 
-use scoutflow_map::load_map;
-use scoutflow_runner::Goal;
-use scoutflow_runner::dataset::{
+use scoutflow_imitation::dataset::{
     Label, collect_labelled, collect_parallel, draw_episodes_with, write_and_report,
 };
+use scoutflow_map::load_map;
+use scoutflow_runner::Goal;
 
 const TIME_LIMIT_S: f64 = 180.0;
 
@@ -77,7 +77,7 @@ fn main() -> Result<(), String> {
         sigmas,
         "scripted-search".into(),
         format!(
-            "cargo run -p scoutflow-runner --example dart_collect_obstacle -- {}",
+            "cargo run -p scoutflow-imitation --example dart_collect_obstacle -- {}",
             args[1..].join(" ")
         ),
     );

@@ -3,7 +3,7 @@
 //! (the sibling of `dart_collect_obstacle`, for small cameras).
 //!
 //! ```text
-//! cargo run -p scoutflow-runner --example dart_collect_lanes -- \
+//! cargo run -p scoutflow-imitation --example dart_collect_lanes -- \
 //!     OUT_PREFIX [EPISODES] [SEED] [SIGMA] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [LABEL] [VIEW_RADIUS] [AXIS]
 //! ```
 //!
@@ -18,12 +18,12 @@
 
 use std::path::PathBuf;
 
-use scoutflow_map::load_map;
-use scoutflow_runner::Goal;
-use scoutflow_runner::dataset::{
+use scoutflow_imitation::dataset::{
     Label, SearchExpert, collect_labelled_with, collect_parallel, draw_episodes_with,
     write_and_report,
 };
+use scoutflow_map::load_map;
+use scoutflow_runner::Goal;
 
 const TIME_LIMIT_S: f64 = 180.0;
 
@@ -103,7 +103,7 @@ fn main() -> Result<(), String> {
         sigmas,
         format!("{}, {} labels", expert.name(), label.as_str()),
         format!(
-            "cargo run -p scoutflow-runner --example dart_collect_lanes -- {}",
+            "cargo run -p scoutflow-imitation --example dart_collect_lanes -- {}",
             args[1..].join(" ")
         ),
     );

@@ -1,15 +1,15 @@
-//! The privileged coverage expert (`scoutflow_runner::cover`): a function of what it reads, a
+//! The privileged coverage expert (`scoutflow_imitation::cover`): a function of what it reads, a
 //! search that covers the small-camera room, and a watcher that reads the state it is told to.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
+use scoutflow_imitation::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
 use scoutflow_local_planner::scripted::ScriptedTransit;
 use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
 use scoutflow_msg::{BodyVelocity, Pose2, SEARCH_OBS_LEN};
-use scoutflow_runner::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
 use scoutflow_runner::{MissionConfig, run_mission_watched};
 use scoutflow_vehicle::{Limits, PoseNoise};
 

@@ -6,7 +6,7 @@
 //! `Label::Target`) is recorded.
 //!
 //! ```text
-//! cargo run -p scoutflow-runner --example dart_collect_dagger -- \
+//! cargo run -p scoutflow-imitation --example dart_collect_dagger -- \
 //!     WEIGHTS.json|LEARNER.onnx OUT_PREFIX [EPISODES] [SEED] [THREADS] [P_OBSTACLE] [SHIPPED_EVERY] [BETA] [VIEW_RADIUS]
 //! ```
 //!
@@ -24,6 +24,9 @@
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
+use scoutflow_imitation::dataset::{
+    DaggerRecorder, Label, collect_parallel, draw_episodes_with, episode_config, write_and_report,
+};
 use scoutflow_local_planner::lanes::LaneSearch;
 use scoutflow_local_planner::recording::RecordBuffer;
 use scoutflow_local_planner::scripted::{ScriptedSearch, ScriptedTransit};
@@ -31,9 +34,6 @@ use scoutflow_local_planner::{LocalPlanner, LocalPolicy};
 use scoutflow_map::load_map;
 use scoutflow_msg::{BodyVelocity, LocalAction};
 use scoutflow_policy::OnnxLocalPolicy;
-use scoutflow_runner::dataset::{
-    DaggerRecorder, Label, collect_parallel, draw_episodes_with, episode_config, write_and_report,
-};
 use scoutflow_runner::{Goal, run_mission_with};
 use serde::Deserialize;
 
@@ -242,7 +242,7 @@ fn main() -> Result<(), String> {
             None => "scripted-search (dagger: learner flies)".into(),
         },
         format!(
-            "cargo run -p scoutflow-runner --example dart_collect_dagger -- {}",
+            "cargo run -p scoutflow-imitation --example dart_collect_dagger -- {}",
             args[1..].join(" ")
         ),
     );
