@@ -19,11 +19,9 @@
 //! run one at a time (each launches six processes and times things).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::{Receiver, channel};
-use std::sync::{Arc, Mutex};
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
@@ -33,7 +31,7 @@ mod python;
 use python::python_with_pymavlink;
 
 mod common;
-use common::{Killed, free_port, free_udp_port};
+use common::{Killed, Running, children_of, free_port, free_udp_port, runs};
 
 /// One launch at a time.
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -185,106 +183,6 @@ fn modes(lines: &[Value]) -> Vec<(i64, i64, bool, String)> {
             )
         })
         .collect()
-}
-
-/// A running launch whose output is collected; `lines` gets each line of its stdout.
-struct Running {
-    child: Child,
-    lines: Receiver<String>,
-    output: Arc<Mutex<String>>,
-}
-
-impl Running {
-    fn spawn(mut cmd: Command) -> Self {
-        let mut child = cmd
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let output = Arc::new(Mutex::new(String::new()));
-        let (tx, lines) = channel();
-        let out = child.stdout.take().unwrap();
-        let err = child.stderr.take().unwrap();
-        let o = Arc::clone(&output);
-        std::thread::spawn(move || {
-            for line in BufReader::new(out).lines().map_while(Result::ok) {
-                o.lock().unwrap().push_str(&format!("{line}\n"));
-                let _ = tx.send(line);
-            }
-        });
-        let o = Arc::clone(&output);
-        std::thread::spawn(move || {
-            for line in BufReader::new(err).lines().map_while(Result::ok) {
-                o.lock().unwrap().push_str(&format!("{line}\n"));
-            }
-        });
-        Self {
-            child,
-            lines,
-            output,
-        }
-    }
-
-    /// Waits for a line of stdout containing `what`.
-    fn wait_for(&self, what: &str, timeout: Duration) {
-        let end = Instant::now() + timeout;
-        while Instant::now() < end {
-            if let Ok(line) = self.lines.recv_timeout(Duration::from_millis(100))
-                && line.contains(what)
-            {
-                return;
-            }
-        }
-        panic!("no {what:?} within {timeout:?}:\n{}", self.text());
-    }
-
-    fn text(&self) -> String {
-        self.output.lock().unwrap().clone()
-    }
-}
-
-impl Drop for Running {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-/// The processes whose parent is `pid` (from /proc).
-fn children_of(pid: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Some(p) = entry
-            .file_name()
-            .to_str()
-            .and_then(|s| s.parse::<u32>().ok())
-        else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
-            continue;
-        };
-        // pid (comm) state ppid ...: the comm may hold spaces, so read after its last ')'.
-        let ppid = stat
-            .rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
-            .and_then(|s| s.parse::<u32>().ok());
-        if ppid == Some(pid) {
-            out.push(p);
-        }
-    }
-    out
-}
-
-/// Whether a process runs (a zombie waiting for its reaper does not).
-fn runs(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .ok()
-        .and_then(|s| {
-            s.rsplit_once(')')
-                .and_then(|(_, rest)| rest.split_whitespace().next().map(str::to_string))
-        })
-        .is_some_and(|state| state != "Z" && state != "X")
 }
 
 #[test]
@@ -440,6 +338,67 @@ fn an_airborne_vehicle_in_hold_is_taken_over_flown_at_its_height_and_handed_back
         setpoints.len(),
         f(band, "min_m"),
         f(band, "max_m")
+    );
+}
+
+#[test]
+fn a_drifting_height_estimate_is_corrected_by_the_downward_rangefinder() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(python) = python() else { return };
+    let mut flight = Flight::new("range", |t| t);
+    // The estimate climbs away from the truth at 0.1 m/s (PX4's in SIH did about that): held
+    // on the estimate the vehicle would sink 1.2 m in 12 s. The rangefinder sees the truth.
+    flight.start_autopilot(
+        &python,
+        &[
+            "--start",
+            "airborne",
+            "--estimate-drift",
+            "0.1",
+            "--rangefinder",
+        ],
+    );
+    let out = flight.launch(&["--time-limit", "12"]).output().unwrap();
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(out.status.code(), Some(2), "{text}");
+    let m = flight.mavlink_json();
+    assert_eq!(m["height_reference"], "rangefinder", "{text}");
+    let band = &m["altitude"];
+    assert!(f(band, "max_error_m") <= 0.3, "the height held: {band}");
+    let ranged = m["poses"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|p| p["range_m"].is_number())
+        .count();
+    assert!(ranged >= 100, "{ranged} poses with a range");
+    std::thread::sleep(Duration::from_millis(300));
+    let lines = flight.autopilot_record();
+    let t_offboard = events(&lines, "mode")
+        .iter()
+        .find(|l| l["main"] == 6)
+        .map(|l| f(l, "t"))
+        .unwrap();
+    let states: Vec<(f64, f64)> = events(&lines, "state")
+        .iter()
+        .filter(|s| s["main"] == 6 && f(s, "t") > t_offboard + 2.0)
+        .map(|s| (-f(s, "down"), f(s, "bias")))
+        .collect();
+    assert!(states.len() >= 10, "{states:?}");
+    assert!(
+        states.iter().all(|(h, _)| (h - 1.5).abs() <= 0.3),
+        "the true height held at 1.5 m: {states:?}"
+    );
+    let drift = states.last().unwrap().1;
+    assert!(drift > 0.8, "the estimate drifted {drift:.2} m");
+    eprintln!(
+        "mavlink rangefinder: estimate drifted {drift:.2} m, true height {:.2}-{:.2} m",
+        states.iter().map(|s| s.0).fold(f64::INFINITY, f64::min),
+        states.iter().map(|s| s.0).fold(f64::NEG_INFINITY, f64::max)
     );
 }
 

@@ -55,7 +55,8 @@ nodes:
       mavlink:
         address: udpin:0.0.0.0:14540   # where PX4 sends (SITL: 14540); serial:/dev/ttyACM0:57600 on a vehicle
         anchor: start                  # the autopilot's first pose is the map's start pose
-        hold_altitude_m: 1.5           # the height flown (every setpoint's z), above PX4's local origin
+        hold_altitude_m: 1.5           # the height flown (every setpoint's z)
+        height_reference: auto         # above the floor from PX4's downward rangefinder when it reports one, else above PX4's local origin; estimate: always the latter
         takeover_modes: [hold, position]  # an airborne, armed vehicle in these modes is taken over
         takeoff: false                 # true: arm a landed vehicle, PX4's own take-off, then OFFBOARD
   - id: global-planner

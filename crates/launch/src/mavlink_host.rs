@@ -136,9 +136,14 @@ pub struct PoseRecord {
     pub vy_mps: f64,
     /// Yaw rate, counter-clockwise, radians per second.
     pub yaw_rate_radps: f64,
-    /// Height above the autopilot's local origin, metres.
+    /// The estimate's height above the autopilot's local origin, metres.
     pub altitude_m: f64,
-    /// The height target of the setpoints then, metres.
+    /// The height held: above the floor once the downward rangefinder placed it (see
+    /// [`MavlinkRecord::height_reference`]), else `altitude_m`, metres.
+    pub height_m: f64,
+    /// The downward rangefinder's latest height above the floor, if a fresh one, metres.
+    pub range_m: Option<f64>,
+    /// The height target of the setpoints then (above the same reference), metres.
     pub altitude_target_m: Option<f64>,
 }
 
@@ -161,7 +166,7 @@ pub struct CommandRecord {
 /// to it left out).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AltitudeBand {
-    /// The hold altitude, metres above the local origin.
+    /// The hold altitude, metres above the reference (the floor or the local origin).
     pub target_m: f64,
     /// Lowest height, metres.
     pub min_m: f64,
@@ -190,8 +195,11 @@ pub struct MavlinkRecord {
     pub completed: bool,
     /// Mission time at the end (wall seconds since OFFBOARD), seconds.
     pub time_s: f64,
-    /// The hold altitude, metres above the local origin.
+    /// The hold altitude, metres above the reference.
     pub hold_altitude_m: f64,
+    /// What heights are measured from at the end: `rangefinder` (the floor, placed by the
+    /// autopilot's downward rangefinder) or `estimate` (the autopilot's local origin).
+    pub height_reference: String,
     /// The height flown at the hold altitude, if the vehicle got there.
     pub altitude: Option<AltitudeBand>,
     /// Poses sent to the graph.
@@ -242,6 +250,7 @@ impl MavlinkRecord {
             completed: false,
             time_s: 0.0,
             hold_altitude_m: backend.link.hold_altitude_m,
+            height_reference: "estimate".to_string(),
             altitude: None,
             poses_sent: 0,
             commands_received: 0,
@@ -718,7 +727,7 @@ fn fly(
     rec.started = true;
     say(&format!(
         "vehicle {vehicle}: autopilot at {address} in OFFBOARD and armed at {:.2} m; the mission starts",
-        link.estimate().map_or(f64::NAN, |e| e.altitude_m)
+        link.machine().height_m().unwrap_or(f64::NAN)
     ));
     let dt = Duration::from_secs_f64(cfg.dt_s);
     let start = Instant::now();
@@ -746,6 +755,10 @@ fn fly(
         {
             pose_out.send(&PoseSample::new(t, vehicle, k, e.pose, e.vel))?;
             let target = link.machine().altitude_target_m();
+            let height = link.machine().height_m().unwrap_or(e.altitude_m);
+            if link.machine().floor_m().is_some() {
+                "rangefinder".clone_into(&mut rec.height_reference);
+            }
             rec.pose(PoseRecord {
                 t,
                 seq: k,
@@ -756,12 +769,14 @@ fn fly(
                 vy_mps: e.vel.vy_mps,
                 yaw_rate_radps: e.vel.yaw_rate_radps,
                 altitude_m: e.altitude_m,
+                height_m: height,
+                range_m: link.machine().range_m(link.time_s()),
                 altitude_target_m: target,
             });
             if matches!(link.state(), State::Flying | State::Hover)
                 && target.is_some_and(|h| (h - hold_altitude).abs() < 1e-6)
             {
-                rec.altitude(hold_altitude, e.altitude_m);
+                rec.altitude(hold_altitude, height);
             }
             if let Some(tr) = tracer.as_mut() {
                 let pose = [e.pose.x_m, e.pose.y_m, e.pose.yaw_rad];
@@ -859,6 +874,8 @@ mod tests {
             vy_mps: 0.0,
             yaw_rate_radps: 0.0,
             altitude_m: 1.4,
+            height_m: 1.4,
+            range_m: None,
             altitude_target_m: Some(1.5),
         };
         for _ in 0..(MAX_RECORDED + 3) {

@@ -6,7 +6,7 @@ offboard port, and behaves as much like PX4 as Scoutflow's backend needs:
 
 - HEARTBEAT at 1 Hz: MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, the armed flag and PX4's custom
   mode (main mode in byte 2, sub mode in byte 3) reflecting the requests it accepted;
-- EXTENDED_SYS_STATE at 5 Hz (the landed state: on the ground, taking off, in the air,
+- EXTENDED_SYS_STATE at 10 Hz (the landed state: on the ground, taking off, in the air,
   landing) unless --no-landed-state, and GLOBAL_POSITION_INT (its local origin at --origin-amsl
   metres above sea level) unless --no-global-position;
 - --start landed (the default: on the ground, disarmed, in Position) or --start airborne
@@ -22,7 +22,11 @@ offboard port, and behaves as much like PX4 as Scoutflow's backend needs:
   per axis as PX4 does: x/y velocity (MAV_FRAME_LOCAL_NED as given, MAV_FRAME_BODY_NED rotated
   by its heading), the yaw rate, and the height either from a z position (a proportional loop,
   1.5/s, at most 1 m/s: PX4's position controller) or from vz; --sink adds a downward drift in
-  OFFBOARD (a vehicle whose height is only commanded in velocity sinks with it); in any other
+  OFFBOARD (a vehicle whose height is only commanded in velocity sinks with it); --estimate-drift
+  makes its height estimate (what LOCAL_POSITION_NED and GLOBAL_POSITION_INT report, and what
+  its z loop holds, as PX4's does) climb away from the truth at that rate once airborne, as
+  PX4's estimate did in SIH; --rangefinder sends a downward DISTANCE_SENSOR (10 Hz) of the true
+  height; in any other
   mode it holds still; without a setpoint for --offboard-loss seconds in OFFBOARD it takes its
   offboard-loss action by itself (--offboard-loss-action: hold, or land as PX4 does by default
   without RC: AUTO.LAND at 0.7 m/s, disarmed on the ground);
@@ -98,6 +102,7 @@ class StandIn:
             self.d = 0.0
             self.landed = LANDED_ON_GROUND
         self.n, self.e = args.north, args.east
+        self.bias = 0.0  # the height estimate less the truth, m
         self.yaw = wrap(args.yaw)
         self.takeoff_to = None  # height of an accepted take-off, m
         self.armed_on_ground_since = self.now() if self.armed and not self.airborne else None
@@ -240,7 +245,8 @@ class StandIn:
                     self.vn, self.ve = vx, vy
             if mask & MASK_Z == 0 and frame == FRAME_LOCAL_NED:
                 # PX4 reads a position only in the local frame (NaN in BODY_NED).
-                self.vd = max(-Z_SPEED_MAX, min(Z_SPEED_MAX, Z_GAIN * (z - self.d)))
+                # The loop holds the estimate (down = d - bias), as PX4's does.
+                self.vd = max(-Z_SPEED_MAX, min(Z_SPEED_MAX, Z_GAIN * (z - (self.d - self.bias))))
             elif mask & MASK_VZ == 0:
                 self.vd = vz
             self.vd += self.args.sink
@@ -255,6 +261,8 @@ class StandIn:
         elif self.main == MAIN_AUTO and self.sub == AUTO_LAND and self.armed:
             self.vd = LAND_SPEED
             self.landed = LANDED_LANDING
+        if self.landed != LANDED_ON_GROUND:
+            self.bias += self.args.estimate_drift * dt
         self.n += self.vn * dt
         self.e += self.ve * dt
         self.d = min(0.0, self.d + self.vd * dt)
@@ -274,7 +282,7 @@ class StandIn:
 
     def send_state(self):
         ms = int(self.now() * 1000) & 0xFFFFFFFF
-        self.mav.local_position_ned_send(ms, self.n, self.e, self.d, self.vn, self.ve, self.vd)
+        self.mav.local_position_ned_send(ms, self.n, self.e, self.d - self.bias, self.vn, self.ve, self.vd)
         self.mav.attitude_send(ms, 0.0, 0.0, self.yaw, 0.0, 0.0, self.yaw_rate)
 
     def send_slow_state(self, k):
@@ -282,11 +290,17 @@ class StandIn:
         if not self.args.no_landed_state:
             self.mav.extended_sys_state_send(0, self.landed)
         if not self.args.no_global_position:
-            alt_mm = int(round((self.args.origin_amsl - self.d) * 1000.0))
-            rel_mm = int(round(-self.d * 1000.0))
+            alt_mm = int(round((self.args.origin_amsl - self.d + self.bias) * 1000.0))
+            rel_mm = int(round((-self.d + self.bias) * 1000.0))
             self.mav.global_position_int_send(ms, 473977000, 85456000, alt_mm, rel_mm, 0, 0, 0, 65535)
-        if k % 2 == 0:
-            self.log("state", north=self.n, east=self.e, down=self.d, yaw=self.yaw, main=self.main,
+        if self.args.rangefinder:
+            m = self.m
+            self.mav.distance_sensor_send(
+                ms, 10, 10000, int(round(-self.d * 100.0)), m.MAV_DISTANCE_SENSOR_LASER, 0,
+                m.MAV_SENSOR_ROTATION_PITCH_270, 0,
+            )
+        if k % 5 == 0:
+            self.log("state", north=self.n, east=self.e, down=self.d, bias=self.bias, yaw=self.yaw, main=self.main,
                      sub=self.sub, armed=self.armed, landed=self.landed)
 
     def send_heartbeat(self):
@@ -348,7 +362,7 @@ class StandIn:
             if t >= next_slow:
                 self.send_slow_state(slow)
                 slow += 1
-                next_slow = t + 0.2
+                next_slow = t + 0.1
             if t >= next_state:
                 self.step(t - last_step)
                 last_step = t
@@ -386,6 +400,9 @@ def main():
     p.add_argument("--armed", action="store_true", help="landed but armed")
     p.add_argument("--refuse-arming", action="store_true", help="deny every arming request")
     p.add_argument("--sink", type=float, default=0.0, help="downward drift in OFFBOARD, m/s")
+    p.add_argument("--estimate-drift", type=float, default=0.0,
+                   help="the height estimate climbs away from the truth at this rate in the air, m/s")
+    p.add_argument("--rangefinder", action="store_true", help="send a downward DISTANCE_SENSOR of the true height")
     p.add_argument("--origin-amsl", type=float, default=488.0, help="local origin above sea level, m")
     p.add_argument("--no-landed-state", action="store_true", help="send no EXTENDED_SYS_STATE")
     p.add_argument("--no-global-position", action="store_true", help="send no GLOBAL_POSITION_INT")

@@ -51,6 +51,30 @@ impl TakeoverMode {
     }
 }
 
+/// What the height is held on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeightReference {
+    /// The height above the floor from the autopilot's downward rangefinder (DISTANCE_SENSOR
+    /// facing down) while it reports one, else the autopilot's height estimate: the floor's
+    /// level in the estimate's frame is learned from the rangefinder, so that a drifting
+    /// estimate no longer carries the vehicle to the floor or the ceiling.
+    #[default]
+    Auto,
+    /// The autopilot's height estimate only (above its local origin).
+    Estimate,
+}
+
+impl HeightReference {
+    /// Its name in a configuration.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Estimate => "estimate",
+        }
+    }
+}
+
 fn default_takeover_modes() -> Vec<TakeoverMode> {
     vec![TakeoverMode::Hold, TakeoverMode::Position]
 }
@@ -85,9 +109,12 @@ pub struct LinkConfig {
     pub anchor: WorldAnchor,
     /// Limits every setpoint is clamped to (the low-level-control operator's).
     pub limits: Limits,
-    /// The height flown, metres above the autopilot's local origin (where its estimator
+    /// The height flown, metres above the floor (the autopilot's downward rangefinder, with
+    /// `height_reference: auto`) or above the autopilot's local origin (where its estimator
     /// started, normally the take-off point): sent as the position-z target of every setpoint.
     pub hold_altitude_m: f64,
+    /// What the height is held on.
+    pub height_reference: HeightReference,
     /// The fastest the height target moves from the height at take-over to `hold_altitude_m`,
     /// metres per second.
     pub vertical_speed_mps: f64,
@@ -120,6 +147,7 @@ impl Default for LinkConfig {
             anchor: WorldAnchor::default(),
             limits: Limits::default(),
             hold_altitude_m: DEFAULT_HOLD_ALTITUDE_M,
+            height_reference: HeightReference::Auto,
             vertical_speed_mps: 0.5,
             takeover_modes: default_takeover_modes(),
             takeoff: false,
@@ -158,7 +186,7 @@ pub enum ConfigError {
     NoAttempts,
     /// The hold altitude is not a finite number in range.
     #[error(
-        "MAVLink config: hold_altitude_m = {0} must be a height from {MIN_HOLD_ALTITUDE_M} to {MAX_HOLD_ALTITUDE_M} m above the autopilot's local origin"
+        "MAVLink config: hold_altitude_m = {0} must be a height from {MIN_HOLD_ALTITUDE_M} to {MAX_HOLD_ALTITUDE_M} m (above the floor or the autopilot's local origin)"
     )]
     BadAltitude(f64),
     /// The vertical speed is not a positive finite number.

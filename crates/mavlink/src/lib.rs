@@ -103,15 +103,17 @@ mod state;
 pub use address::{AddressError, LinkAddress};
 pub use command::Request;
 pub use config::{
-    ConfigError, DEFAULT_HOLD_ALTITUDE_M, LinkConfig, MAX_HOLD_ALTITUDE_M, MIN_HOLD_ALTITUDE_M,
-    TakeoverMode,
+    ConfigError, DEFAULT_HOLD_ALTITUDE_M, HeightReference, LinkConfig, MAX_HOLD_ALTITUDE_M,
+    MIN_HOLD_ALTITUDE_M, TakeoverMode,
 };
 pub use failsafe::{Failsafe, FailsafeConfig, FailsafeStage, HoldReason};
 pub use frames::{BodyNedVelocity, NedState, WorldAnchor};
 pub use link::{LinkError, LinkStats, MAX_MESSAGES_PER_UPDATE, MavlinkLink, OpenError};
 pub use machine::{
-    AIRBORNE_MIN_ALTITUDE_M, LANDED_STATE_WAIT_S, LOCAL_NED, OffboardMachine, TAKEOFF_TOLERANCE_M,
-    TRANSITION_LOG_CAPACITY, VELOCITY_ALTITUDE_MASK,
+    AIRBORNE_MIN_ALTITUDE_M, FLOOR_JUMP_M, FLOOR_OUTLIERS_ACCEPTED, FLOOR_TAU_S, HEIGHT_GAIN_PER_S,
+    HEIGHT_INTEGRAL_GAIN, HEIGHT_INTEGRAL_MAX_MPS, LANDED_STATE_WAIT_S, LOCAL_NED, OffboardMachine,
+    RANGE_FRESH_S, TAKEOFF_TOLERANCE_M, TRANSITION_LOG_CAPACITY, VELOCITY_ALTITUDE_MASK,
+    VELOCITY_CLIMB_MASK,
 };
 /// The `mavlink` crate this backend is built on (common dialect).
 pub use mavlink;

@@ -3,7 +3,7 @@
 //! connection, and the tests drive it tick by tick.
 
 use crate::command::{Outcome, Pending, Request};
-use crate::config::LinkConfig;
+use crate::config::{HeightReference, LinkConfig};
 use crate::failsafe::{Failsafe, FailsafeStage, HoldReason};
 use crate::frames::{NedState, body_ned_from_flu, world_pose};
 use crate::px4::Px4Mode;
@@ -12,8 +12,9 @@ use crate::state::{
 };
 use mavlink::MavHeader;
 use mavlink::dialects::common::{
-    HEARTBEAT_DATA, MavAutopilot, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavState,
-    MavType, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    DISTANCE_SENSOR_DATA, HEARTBEAT_DATA, MavAutopilot, MavFrame, MavLandedState, MavMessage,
+    MavModeFlag, MavSensorOrientation, MavState, MavType, PositionTargetTypemask,
+    SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use scoutflow_msg::{BodyVelocity, Pose2};
 use std::collections::VecDeque;
@@ -23,6 +24,22 @@ use std::collections::VecDeque;
 /// with the vehicle's heading), vz ignored, acceleration and yaw ignored, yaw rate used
 /// (bits 0, 1, 5, 6, 7, 8, 10 set). 0x05E3 = 1507.
 pub const VELOCITY_ALTITUDE_MASK: u16 = 0x05E3;
+
+/// The type mask while a downward rangefinder reads the height above the floor: x, y and z
+/// ignored, vx, vy and vz used (the height held by our own loop on the rangefinder's height,
+/// as a climb rate), acceleration and yaw ignored, yaw rate used (bits 0, 1, 2, 6, 7, 8, 10
+/// set). 0x05C7 = 1479. PX4 then tracks a vertical speed on its velocity estimate, which in
+/// SIH stays true while its height estimate wanders; on a z target it follows the wandering.
+pub const VELOCITY_CLIMB_MASK: u16 = 0x05C7;
+
+/// The height loop on the rangefinder, a PI controller of the climb rate: metres per second
+/// per metre of height error, 1/s...
+pub const HEIGHT_GAIN_PER_S: f64 = 1.5;
+/// ...plus its integral (PX4's vertical velocity estimate is biased by up to 0.2 m/s in SIH,
+/// which a proportional loop alone leaves as a height error), 1/s^2...
+pub const HEIGHT_INTEGRAL_GAIN: f64 = 0.5;
+/// ...whose share is at most this, metres per second.
+pub const HEIGHT_INTEGRAL_MAX_MPS: f64 = 0.3;
 
 /// `MAV_FRAME_LOCAL_NED` (1): the frame of every setpoint. PX4 reads a position only in the
 /// local frame (in `MAV_FRAME_BODY_NED` it sets the position target to NaN), so the height
@@ -58,6 +75,31 @@ const REBOOT_CLOCK_JUMP_MS: u32 = 1000;
 
 /// The heading is advanced by the yaw rate for at most this long, seconds.
 const YAW_PREDICT_MAX_S: f64 = 0.2;
+
+/// A downward rangefinder reading older than this does not move the floor, seconds.
+pub const RANGE_FRESH_S: f64 = 0.5;
+/// The time constant of the floor's filtered level, seconds.
+pub const FLOOR_TAU_S: f64 = 0.3;
+/// A reading that puts the floor farther than this from its level is set aside, metres (a
+/// glitch, or something under the vehicle)...
+pub const FLOOR_JUMP_M: f64 = 0.5;
+/// ...unless this many in a row do (then the floor has moved: the estimate was reset, or the
+/// vehicle flies over a table), and the level follows them.
+pub const FLOOR_OUTLIERS_ACCEPTED: u32 = 10;
+/// An estimate older than this is not paired with a rangefinder reading, seconds.
+const RANGE_ESTIMATE_AGE_S: f64 = 0.2;
+
+/// The floor under the vehicle as its downward rangefinder places it in the autopilot's local
+/// frame: the estimate's height less the measured height above the floor, filtered.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Floor {
+    /// Metres above the autopilot's local origin.
+    level_m: f64,
+    /// When a reading last moved it.
+    time_s: f64,
+    /// Readings in a row set aside.
+    outliers: u32,
+}
 
 /// Whether the vehicle is flying, as far as the machine can tell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -104,8 +146,18 @@ pub struct OffboardMachine {
     amsl_m: Option<f64>,
     /// The autopilot's clock at its last timestamped message, milliseconds since its boot.
     last_boot_ms: Option<u32>,
-    /// The height target now (metres above the local origin) and when it was moved.
+    /// The height target now (metres above the reference: the floor where the rangefinder
+    /// placed it, else the local origin) and when it was moved.
     altitude_target: Option<(f64, f64)>,
+    /// cos(roll) cos(pitch) from ATTITUDE: a slanted range to a height.
+    tilt_cos: f64,
+    /// The floor, once a downward rangefinder reported it (`height_reference: auto`).
+    floor: Option<Floor>,
+    /// The latest valid rangefinder height above the floor and its arrival time.
+    range: Option<(f64, f64)>,
+    /// The height loop's integral share of the climb rate, metres per second, and when it was
+    /// last moved (`None` while the loop is not running).
+    climb_integral: (f64, Option<f64>),
     /// When the take-off was accepted.
     takeoff_since_s: Option<f64>,
     epoch_s: Option<f64>,
@@ -139,6 +191,10 @@ impl OffboardMachine {
             amsl_m: None,
             last_boot_ms: None,
             altitude_target: None,
+            tilt_cos: 1.0,
+            floor: None,
+            range: None,
+            climb_integral: (0.0, None),
             takeoff_since_s: None,
             epoch_s: None,
             transitions: VecDeque::new(),
@@ -187,10 +243,94 @@ impl OffboardMachine {
         self.failsafe.link_quiet(time_s)
     }
 
-    /// The height target of the setpoints now, metres above the local origin (`None` while
-    /// nothing streams).
+    /// The height target of the setpoints now, metres above the reference (the floor once the
+    /// rangefinder placed it, else the local origin; `None` while nothing streams).
     pub fn altitude_target_m(&self) -> Option<f64> {
         self.altitude_target.map(|(h, _)| h)
+    }
+
+    /// The height held: the estimate's height above the floor once a downward rangefinder
+    /// placed it, else above the local origin.
+    pub fn height_m(&self) -> Option<f64> {
+        let e = self.estimate?;
+        Some(
+            self.fresh_range(e.time_s)
+                .unwrap_or_else(|| self.height_of(&e)),
+        )
+    }
+
+    /// The rangefinder's height, if its reading is no older than [`RANGE_FRESH_S`] at
+    /// `time_s`.
+    fn fresh_range(&self, time_s: f64) -> Option<f64> {
+        self.range
+            .filter(|&(_, t)| time_s - t <= RANGE_FRESH_S)
+            .map(|(h, _)| h)
+    }
+
+    /// The floor's level in the autopilot's local frame, metres above its origin, once a
+    /// downward rangefinder placed it.
+    pub fn floor_m(&self) -> Option<f64> {
+        self.floor.map(|f| f.level_m)
+    }
+
+    /// The latest rangefinder height above the floor no older than [`RANGE_FRESH_S`] at
+    /// `time_s`.
+    pub fn range_m(&self, time_s: f64) -> Option<f64> {
+        self.fresh_range(time_s)
+    }
+
+    fn height_of(&self, e: &Estimate) -> f64 {
+        e.altitude_m - self.reference_m()
+    }
+
+    /// Where heights are measured from, metres above the local origin.
+    fn reference_m(&self) -> f64 {
+        self.floor.map_or(0.0, |f| f.level_m)
+    }
+
+    /// A DISTANCE_SENSOR: a downward one's valid reading, paired with a fresh estimate, moves
+    /// the floor.
+    fn on_distance_sensor(&mut self, time_s: f64, d: &DISTANCE_SENSOR_DATA) {
+        let usable = self.config.height_reference == HeightReference::Auto
+            && d.orientation == MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270
+            && d.current_distance >= d.min_distance
+            && d.current_distance < d.max_distance
+            && d.current_distance != u16::MAX;
+        let Some(e) = self
+            .estimate
+            .filter(|e| usable && time_s - e.time_s <= RANGE_ESTIMATE_AGE_S)
+        else {
+            self.counters.ignored += 1;
+            return;
+        };
+        self.counters.handled += 1;
+        let h = f64::from(d.current_distance) / 100.0 * self.tilt_cos;
+        self.range = Some((h, time_s));
+        let sample = e.altitude_m - h;
+        let Some(f) = self.floor.as_mut() else {
+            self.floor = Some(Floor {
+                level_m: sample,
+                time_s,
+                outliers: 0,
+            });
+            // The target was above the local origin: it starts again from the height above
+            // the floor.
+            self.altitude_target = None;
+            tracing::info!(
+                time_s,
+                floor_m = sample,
+                "the downward rangefinder places the floor"
+            );
+            return;
+        };
+        if (sample - f.level_m).abs() > FLOOR_JUMP_M && f.outliers + 1 < FLOOR_OUTLIERS_ACCEPTED {
+            f.outliers += 1;
+            return;
+        }
+        let dt = (time_s - f.time_s).clamp(0.0, 1.0);
+        f.level_m += (sample - f.level_m) * dt / (FLOOR_TAU_S + dt);
+        f.time_s = time_s;
+        f.outliers = 0;
     }
 
     /// Whether the machine is in hold and the autopilot accepted the request or shows the mode.
@@ -261,6 +401,12 @@ impl OffboardMachine {
                 if yaw.is_finite() && rate.is_finite() {
                     self.counters.handled += 1;
                     self.yaw = Some((yaw, rate, time_s));
+                    let tilt = f64::from(att.roll).cos() * f64::from(att.pitch).cos();
+                    self.tilt_cos = if tilt.is_finite() {
+                        tilt.clamp(0.5, 1.0)
+                    } else {
+                        1.0
+                    };
                     self.check_clock(time_s, att.time_boot_ms);
                 } else {
                     self.counters.ignored += 1;
@@ -314,6 +460,7 @@ impl OffboardMachine {
                     a.landed = Some((landed, time_s));
                 }
             }
+            MavMessage::DISTANCE_SENSOR(d) if from_target => self.on_distance_sensor(time_s, d),
             MavMessage::GLOBAL_POSITION_INT(gp) if from_target => {
                 self.counters.handled += 1;
                 self.amsl_m = Some(f64::from(gp.alt) / 1000.0);
@@ -630,7 +777,7 @@ impl OffboardMachine {
     /// flag and height.
     fn situation(&self, time_s: f64, a: &AutopilotStatus, e: &Estimate) -> Situation {
         let fallback = || {
-            if a.armed && e.altitude_m >= AIRBORNE_MIN_ALTITUDE_M {
+            if a.armed && self.height_of(e) >= AIRBORNE_MIN_ALTITUDE_M {
                 Situation::Airborne
             } else {
                 Situation::OnGround
@@ -673,7 +820,7 @@ impl OffboardMachine {
                 tracing::info!(
                     time_s,
                     mode = %a.mode,
-                    altitude_m = e.altitude_m,
+                    height_m = self.height_of(&e),
                     "airborne and armed in an allowed mode: taking over"
                 );
                 self.set_state(time_s, State::Prestream);
@@ -702,7 +849,9 @@ impl OffboardMachine {
     /// global position; otherwise NaN, and PX4 climbs to its MIS_TAKEOFF_ALT).
     fn start_takeoff(&mut self, time_s: f64) {
         let altitude = match (self.amsl_m, self.estimate) {
-            (Some(amsl), Some(e)) => (amsl - e.altitude_m + self.config.hold_altitude_m) as f32,
+            (Some(amsl), Some(e)) => {
+                (amsl - self.height_of(&e) + self.config.hold_altitude_m) as f32
+            }
             _ => {
                 tracing::warn!(
                     "no GLOBAL_POSITION_INT from the autopilot: the take-off climbs to PX4's MIS_TAKEOFF_ALT, then OFFBOARD flies to hold_altitude_m"
@@ -810,8 +959,9 @@ impl OffboardMachine {
         }
     }
 
-    /// Taking off: at the hold altitude (less [`TAKEOFF_TOLERANCE_M`]) and airborne, stream and
-    /// switch to OFFBOARD; past `takeoff_timeout_s`, give up.
+    /// Taking off: at the hold altitude (less [`TAKEOFF_TOLERANCE_M`]), or in PX4's Hold after
+    /// its take-off at least halfway up, and airborne: stream and switch to OFFBOARD; past
+    /// `takeoff_timeout_s`, give up.
     fn step_takeoff(&mut self, time_s: f64) {
         let Some(since) = self.takeoff_since_s else {
             return;
@@ -819,17 +969,23 @@ impl OffboardMachine {
         let (Some(a), Some(e)) = (self.autopilot, self.estimate) else {
             return;
         };
-        let high = e.altitude_m >= self.config.hold_altitude_m - TAKEOFF_TOLERANCE_M;
+        let height = self.height_m().unwrap_or_else(|| self.height_of(&e));
+        let hold = self.config.hold_altitude_m;
+        // At the height; or PX4 ended its take-off in Hold at least halfway up (it climbs on its
+        // own estimate, which may stop short of the height a rangefinder reads: OFFBOARD
+        // then climbs the rest).
+        let high = height >= hold - TAKEOFF_TOLERANCE_M
+            || (a.mode.is_hold() && height >= (0.5 * hold).max(AIRBORNE_MIN_ALTITUDE_M));
         if high && a.armed && self.situation(time_s, &a, &e) == Situation::Airborne {
             tracing::info!(
                 time_s,
-                altitude_m = e.altitude_m,
+                height_m = height,
                 "take-off done: streaming setpoints, then OFFBOARD"
             );
             self.pending = None;
             self.set_state(time_s, State::Prestream);
         } else if time_s - since > self.config.takeoff_timeout_s {
-            let reached_cm = (e.altitude_m * 100.0).round().clamp(-1e9, 1e9) as i32;
+            let reached_cm = (height * 100.0).round().clamp(-1e9, 1e9) as i32;
             self.abort(time_s, AbortReason::TakeoffTimedOut { reached_cm });
         }
     }
@@ -858,11 +1014,36 @@ impl OffboardMachine {
             return;
         }
         let goal = self.config.hold_altitude_m;
+        // Until PX4 flies our setpoints (streaming first, then switching to OFFBOARD) the
+        // target is where the vehicle is: its own Hold may move it meanwhile, and the ramp to
+        // the hold altitude starts from there.
+        if matches!(self.state, State::Prestream | State::SwitchingToOffboard) {
+            self.altitude_target = None;
+        }
         let (from, since) = self
             .altitude_target
-            .unwrap_or_else(|| (self.estimate.map_or(goal, |e| e.altitude_m), time_s));
+            .unwrap_or_else(|| (self.height_m().unwrap_or(goal), time_s));
         let step = self.config.vertical_speed_mps * (time_s - since).max(0.0);
-        self.altitude_target = Some((from + (goal - from).clamp(-step, step), time_s));
+        let target = from + (goal - from).clamp(-step, step);
+        self.altitude_target = Some((target, time_s));
+        // The height loop's integral, while it runs.
+        match self.climb_height(time_s) {
+            Some(h) => {
+                let (i, last) = self.climb_integral;
+                let dt = last.map_or(0.0, |t| (time_s - t).clamp(0.0, 0.2));
+                let i = (i + HEIGHT_INTEGRAL_GAIN * (target - h) * dt)
+                    .clamp(-HEIGHT_INTEGRAL_MAX_MPS, HEIGHT_INTEGRAL_MAX_MPS);
+                self.climb_integral = (i, Some(time_s));
+            }
+            None => self.climb_integral = (0.0, None),
+        }
+    }
+
+    /// The rangefinder's height above the floor while its readings are fresh: then the height
+    /// is held by our climb-rate loop on it (the estimate, which may jump or wander, plays no
+    /// part).
+    fn climb_height(&self, time_s: f64) -> Option<f64> {
+        self.floor.and(self.fresh_range(time_s))
     }
 
     /// The heading at `time_s` (NED, clockwise from north): ATTITUDE's, advanced by its yaw
@@ -890,9 +1071,23 @@ impl OffboardMachine {
         let (s, c) = heading.unwrap_or(0.0).sin_cos();
         let north = c * b.forward_mps - s * b.right_mps;
         let east = s * b.forward_mps + c * b.right_mps;
-        let altitude = self
+        let altitude = self.reference_m()
+            + self
+                .altitude_target_m()
+                .unwrap_or(self.config.hold_altitude_m);
+        // While the rangefinder is fresh the height is ours, a climb rate towards the target;
+        // otherwise a z target (above the floor where it was last placed).
+        let target_height = self
             .altitude_target_m()
             .unwrap_or(self.config.hold_altitude_m);
+        let (mask, climb) = match self.climb_height(time_s) {
+            Some(h) => {
+                let v = self.config.vertical_speed_mps;
+                let pi = HEIGHT_GAIN_PER_S * (target_height - h) + self.climb_integral.0;
+                (VELOCITY_CLIMB_MASK, pi.clamp(-v, v))
+            }
+            None => (VELOCITY_ALTITUDE_MASK, 0.0),
+        };
         // `+ 0.0` turns the -0.0 of a negated zero into 0.0.
         let f = |x: f64| x as f32 + 0.0;
         SET_POSITION_TARGET_LOCAL_NED_DATA {
@@ -902,13 +1097,13 @@ impl OffboardMachine {
             z: f(-altitude),
             vx: f(north),
             vy: f(east),
-            vz: 0.0,
+            vz: f(-climb),
             afx: 0.0,
             afy: 0.0,
             afz: 0.0,
             yaw: 0.0,
             yaw_rate: f(b.yaw_rate_cw_radps),
-            type_mask: PositionTargetTypemask::from_bits_truncate(VELOCITY_ALTITUDE_MASK),
+            type_mask: PositionTargetTypemask::from_bits_truncate(mask),
             target_system: target.0,
             target_component: target.1,
             coordinate_frame: LOCAL_NED,

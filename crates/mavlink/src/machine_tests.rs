@@ -7,7 +7,8 @@ use crate::config::TakeoverMode;
 use crate::frames::WorldAnchor;
 use mavlink::dialects::common::{
     ATTITUDE_DATA, COMMAND_ACK_DATA, COMMAND_LONG_DATA, EXTENDED_SYS_STATE_DATA,
-    GLOBAL_POSITION_INT_DATA, LOCAL_POSITION_NED_DATA, MavCmd, MavResult, MavVtolState,
+    GLOBAL_POSITION_INT_DATA, LOCAL_POSITION_NED_DATA, MavCmd, MavDistanceSensor, MavResult,
+    MavVtolState,
 };
 
 const AP: MavHeader = MavHeader {
@@ -1008,14 +1009,30 @@ fn a_requested_hold_stops_flying_until_engaged() {
 fn the_height_target_moves_from_the_takeover_height_to_the_hold_altitude() {
     let mut m = OffboardMachine::new(LinkConfig::default());
     m.engage();
-    // Taken over at 2.0 m: the target starts there and comes down at 0.5 m/s to 1.5 m.
+    // Taken over at 2.0 m: until OFFBOARD is confirmed the target is where the vehicle is,
+    // then it comes down at 0.5 m/s to 1.5 m.
     let high = Ap {
         alt: 2.0,
         ..ap(Px4Mode::HOLD, true)
     };
-    let sent = run(&mut m, 0.0, 2.0, Some(BodyVelocity::default()), Some(high));
+    let before = run(&mut m, 0.0, 1.5, Some(BodyVelocity::default()), Some(high));
+    assert_eq!(m.state(), State::SwitchingToOffboard);
+    let z: Vec<f32> = setpoints(&msgs(&before)).iter().map(|s| s.z).collect();
+    assert!(
+        z.iter().all(|z| (z + 2.0).abs() < 1e-6),
+        "held where it is before OFFBOARD: {z:?}"
+    );
+    m.on_message(
+        1.5,
+        &AP,
+        &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
+    );
+    let flying = Ap {
+        mode: Px4Mode::OFFBOARD,
+        ..high
+    };
+    let sent = run(&mut m, 1.5, 3.5, Some(BodyVelocity::default()), Some(flying));
     let z: Vec<f32> = setpoints(&msgs(&sent)).iter().map(|s| s.z).collect();
-    assert!((z[0] + 2.0).abs() < 1e-6, "{z:?}");
     assert!(z.windows(2).all(|w| w[1] >= w[0] - 1e-6), "never up: {z:?}");
     assert!(
         z.windows(2)
@@ -1042,6 +1059,189 @@ fn the_height_target_moves_from_the_takeover_height_to_the_hold_altitude() {
     );
     let last = setpoints(&msgs(&sent)).pop().unwrap();
     assert!((last.z + 2.4).abs() < 1e-6 && last.vz == 0.0, "{last:?}");
+}
+
+/// A downward rangefinder reading of `h` metres (SIH's: 0 to 100 m).
+fn range_down(h: f64) -> MavMessage {
+    MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
+        time_boot_ms: 0,
+        min_distance: 0,
+        max_distance: 10_000,
+        current_distance: (h * 100.0).round() as u16,
+        mavtype: MavDistanceSensor::MAV_DISTANCE_SENSOR_LASER,
+        id: 0,
+        orientation: MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
+        covariance: 0,
+    })
+}
+
+/// Flies `m` from `t0` to `t1` over a floor at 0 while the estimate is `bias(t)` off the truth:
+/// the vehicle (a first-order height loop, as PX4's on its estimate) follows each setpoint's
+/// z from its estimate, the rangefinder (10 Hz) measures the truth. Returns the true heights.
+fn fly_over_floor(
+    m: &mut OffboardMachine,
+    t0: f64,
+    t1: f64,
+    truth0: f64,
+    bias: impl Fn(f64) -> f64,
+) -> Vec<(f64, f64)> {
+    fly_over_floor_with(m, t0, t1, truth0, bias, 0.0)
+}
+
+/// [`fly_over_floor`] with the autopilot's velocity estimate `vel_bias` m/s off (up): a climb
+/// rate is flown that much short.
+fn fly_over_floor_with(
+    m: &mut OffboardMachine,
+    t0: f64,
+    t1: f64,
+    truth0: f64,
+    bias: impl Fn(f64) -> f64,
+    vel_bias: f64,
+) -> Vec<(f64, f64)> {
+    let mut truth = truth0;
+    let mut out = Vec::new();
+    let mut k = 0u32;
+    loop {
+        let t = t0 + f64::from(k) * 0.05;
+        if t >= t1 - 1e-9 {
+            break;
+        }
+        let a = Ap {
+            alt: truth + bias(t),
+            ..ap(Px4Mode::OFFBOARD, true)
+        };
+        if k.is_multiple_of(20) {
+            m.on_message(t, &AP, &heartbeat(a.mode, a.armed));
+        }
+        for msg in state_messages(t, &a) {
+            m.on_message(t, &AP, &msg);
+        }
+        if k.is_multiple_of(2) {
+            m.on_message(t, &AP, &range_down(truth));
+            m.set_setpoint(t, BodyVelocity::default());
+        }
+        if let Some(sp) = setpoints(&m.poll(t)).pop() {
+            if sp.type_mask.bits() & 0x4 == 0 {
+                // PX4 holds a z target on its estimate: the estimate goes to -z, the truth with
+                // it.
+                let est = truth + bias(t);
+                truth += (f64::from(-sp.z) - est) * 0.05 * 2.0;
+            } else {
+                // A climb rate (vz down), flown on the velocity estimate.
+                truth -= (f64::from(sp.vz) + vel_bias) * 0.05;
+            }
+        }
+        out.push((t, truth));
+        k += 1;
+    }
+    out
+}
+
+#[test]
+fn a_downward_rangefinder_holds_the_height_above_the_floor_while_the_estimate_drifts() {
+    let (mut m, t) = flying();
+    // The estimate drifts up 0.1 m/s from the truth (1 m after 10 s): PX4, holding its
+    // estimate at 1.5 m, would put the vehicle on the floor (issue 19's flights in SIH).
+    let drift = |t: f64| 0.1 * (t - 1.5).max(0.0);
+    let heights = fly_over_floor(&mut m, t, t + 15.0, 1.5, drift);
+    let settled: Vec<f64> = heights
+        .iter()
+        .filter(|(t, _)| *t > 3.0)
+        .map(|(_, h)| *h)
+        .collect();
+    let worst = settled.iter().map(|h| (h - 1.5).abs()).fold(0.0, f64::max);
+    assert!(
+        worst < 0.1,
+        "the true height within 0.1 m of 1.5 m: off by {worst:.3} m"
+    );
+    // The floor is where the estimate places it: 1.5 m of drift by the end.
+    let floor = m.floor_m().unwrap();
+    assert!(
+        (floor - 1.5).abs() < 0.1,
+        "floor at {floor:.3} m in the estimate's frame"
+    );
+    assert!(m.height_m().is_some_and(|h| (h - 1.5).abs() < 0.1));
+    assert!(m.range_m(t + 15.0).is_some_and(|h| (h - 1.5).abs() < 0.1));
+    // With a fresh range the height is a climb rate of ours: z ignored, vz towards 1.5 m.
+    let sp = setpoints(&m.poll(t + 15.0)).pop().unwrap();
+    assert_eq!(sp.type_mask.bits(), VELOCITY_CLIMB_MASK);
+    assert!(f64::from(sp.vz).abs() < 0.1, "{sp:?}");
+
+    // A velocity estimate 0.15 m/s off (PX4's in SIH): the loop's integral takes it out.
+    let (mut m, t) = flying();
+    let heights = fly_over_floor_with(&mut m, t, t + 20.0, 1.5, drift, 0.15);
+    let late: Vec<f64> = heights
+        .iter()
+        .filter(|(s, _)| *s > t + 12.0)
+        .map(|(_, h)| *h)
+        .collect();
+    let worst = late.iter().map(|h| (h - 1.5).abs()).fold(0.0, f64::max);
+    // A proportional loop alone would leave 0.15 / HEIGHT_GAIN_PER_S = 0.1 m.
+    assert!(
+        worst < 0.05,
+        "the integral takes the bias out: off by {worst:.3} m"
+    );
+
+    // On the estimate only, the same drift takes it to the floor.
+    let (mut m, t) = flying_with(LinkConfig {
+        height_reference: HeightReference::Estimate,
+        ..LinkConfig::default()
+    });
+    let heights = fly_over_floor(&mut m, t, t + 15.0, 1.5, drift);
+    let last = heights.last().unwrap().1;
+    assert!(last < 0.3, "on its estimate the vehicle sinks: {last:.2} m");
+    assert!(m.floor_m().is_none() && m.range_m(t + 15.0).is_none());
+}
+
+#[test]
+fn rangefinder_glitches_are_set_aside_and_out_of_range_readings_ignored() {
+    let (mut m, t) = flying();
+    let a = ap(Px4Mode::OFFBOARD, true);
+    let feed = |m: &mut OffboardMachine, t: f64, range: MavMessage| {
+        for msg in state_messages(t, &a) {
+            m.on_message(t, &AP, &msg);
+        }
+        m.on_message(t, &AP, &range);
+    };
+    feed(&mut m, t, range_down(1.5));
+    assert!(m.floor_m().is_some_and(|f| f.abs() < 1e-9));
+    // The height target starts again above the floor: 1.5 m.
+    m.poll(t);
+    assert!(
+        m.altitude_target_m()
+            .is_some_and(|h| (h - 1.5).abs() < 1e-9)
+    );
+    // One reading 1 m short (a glitch, a box under it) does not move the floor...
+    feed(&mut m, t + 0.1, range_down(0.5));
+    assert!(
+        m.floor_m().is_some_and(|f| f.abs() < 1e-9),
+        "{:?}",
+        m.floor_m()
+    );
+    // ...ten in a row do: the floor follows them.
+    for k in 2..14 {
+        feed(&mut m, t + 0.1 * f64::from(k), range_down(0.5));
+    }
+    assert!(m.floor_m().is_some_and(|f| f > 0.5), "{:?}", m.floor_m());
+    // Out of range (PX4 sends UINT16_MAX) and upward sensors are not heights above the floor.
+    let before = m.floor_m();
+    let mut up = range_down(3.0);
+    if let MavMessage::DISTANCE_SENSOR(d) = &mut up {
+        d.orientation = MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_90;
+    }
+    feed(&mut m, t + 2.0, up);
+    let mut far = range_down(0.0);
+    if let MavMessage::DISTANCE_SENSOR(d) = &mut far {
+        d.current_distance = u16::MAX;
+    }
+    feed(&mut m, t + 2.1, far);
+    assert_eq!(m.floor_m(), before);
+    // The z target is the floor plus the hold altitude.
+    let sp = setpoints(&m.poll(t + 2.2)).pop().unwrap();
+    assert!(
+        (f64::from(-sp.z) - (before.unwrap() + 1.5)).abs() < 1e-4,
+        "{sp:?}"
+    );
 }
 
 #[test]

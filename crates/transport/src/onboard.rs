@@ -17,6 +17,9 @@ use iceoryx2::prelude::*;
 
 use crate::payload::OnboardPayload;
 
+/// The shortest wait handed to iceoryx2's timed wait (see [`OnboardSubscriber::recv_timeout`]).
+const MIN_EVENT_WAIT: Duration = Duration::from_micros(1);
+
 /// Most publishers (and notifiers) per service: several nodes answer the clock on one service.
 pub const MAX_PUBLISHERS: usize = 16;
 /// Most subscribers (and listeners) per service.
@@ -383,7 +386,12 @@ impl<T: OnboardPayload> OnboardSubscriber<T> {
             if left.is_zero() {
                 return Ok(None);
             }
-            match self.listener.timed_wait(|_| {}, left) {
+            // iceoryx2 0.10 waits on a Unix datagram socket with SO_RCVTIMEO set from the
+            // timeout truncated to whole microseconds, and a zero SO_RCVTIMEO waits for ever:
+            // a wait of under 1 us would block until the next event (found against PX4 SITL,
+            // where a MAVLink node so blocked stopped its setpoint stream and PX4 landed).
+            let wait = left.max(MIN_EVENT_WAIT);
+            match self.listener.timed_wait(|_| {}, wait) {
                 // A signal (SIGTERM to stop the node) woke the wait: look again; the caller
                 // sees its stop flag on return.
                 Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}

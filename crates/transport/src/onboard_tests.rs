@@ -66,6 +66,32 @@ fn samples_arrive_in_order_and_timeouts_are_bounded() {
 }
 
 #[test]
+fn a_wait_shorter_than_a_microsecond_still_ends() {
+    // iceoryx2 0.10 turns a timeout into SO_RCVTIMEO truncated to microseconds, and zero
+    // means "for ever": recv_timeout of 0.5 us once blocked until the next sample (a MAVLink
+    // node so stalled in PX4 SITL). Each wait here must end at once, with nothing sent.
+    let scope = scope("tiny");
+    let (tx, rx) = std::sync::mpsc::channel();
+    let s = scope.clone();
+    let waiter = std::thread::spawn(move || {
+        let node = OnboardNode::create(&s, "t").unwrap();
+        let sub = node.subscriber::<PoseSample>().unwrap();
+        for ns in [1, 500, 999, 1000, 1500] {
+            let got = sub.recv_timeout(Duration::from_nanos(ns)).unwrap();
+            tx.send((ns, got)).unwrap();
+        }
+    });
+    for ns in [1, 500, 999, 1000, 1500] {
+        let got = rx
+            .recv_timeout(Duration::from_secs(5))
+            .unwrap_or_else(|_| panic!("recv_timeout({ns} ns) did not return in 5 s"));
+        assert_eq!(got, (ns, None));
+    }
+    waiter.join().unwrap();
+    clean(&scope);
+}
+
+#[test]
 fn waitset_wakes_on_the_input_that_arrived() {
     let scope = scope("waitset");
     waitset_body(&scope);
