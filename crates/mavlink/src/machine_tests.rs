@@ -1031,7 +1031,13 @@ fn the_height_target_moves_from_the_takeover_height_to_the_hold_altitude() {
         mode: Px4Mode::OFFBOARD,
         ..high
     };
-    let sent = run(&mut m, 1.5, 3.5, Some(BodyVelocity::default()), Some(flying));
+    let sent = run(
+        &mut m,
+        1.5,
+        3.5,
+        Some(BodyVelocity::default()),
+        Some(flying),
+    );
     let z: Vec<f32> = setpoints(&msgs(&sent)).iter().map(|s| s.z).collect();
     assert!(z.windows(2).all(|w| w[1] >= w[0] - 1e-6), "never up: {z:?}");
     assert!(
