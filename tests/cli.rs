@@ -401,3 +401,89 @@ fn lanes_search_a_room_for_a_small_camera() {
         area(&scripted)
     );
 }
+
+#[test]
+fn collect_writes_the_same_data_set_on_1_and_2_threads_and_refuses_bad_flags() {
+    let mut bins = Vec::new();
+    for threads in ["1", "2"] {
+        let prefix = tmp(&format!("collect/search-obstacle-t{threads}"));
+        let p = prefix.to_str().unwrap();
+        let out = scoutflow(&[
+            "collect",
+            "search-obstacle",
+            "--out",
+            p,
+            "--episodes",
+            "4",
+            "--seed",
+            "1",
+            "--noise",
+            "0.06",
+            "--threads",
+            threads,
+            "--p-obstacle",
+            "0.85",
+            "--shipped-every",
+            "3",
+            "--label",
+            "target",
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{err}");
+        assert!(err.contains("collect: 4/4 episodes, elapsed"), "{err}");
+        let header: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(prefix.with_extension("json")).unwrap())
+                .unwrap();
+        assert_eq!(header["format"], "scoutflow-dart-target/1");
+        assert_eq!(header["episodes"], 4);
+        assert!(
+            header["command"]
+                .as_str()
+                .unwrap()
+                .starts_with("scoutflow collect search-obstacle --out"),
+            "{header}"
+        );
+        bins.push(std::fs::read(prefix.with_extension("bin")).unwrap());
+    }
+    assert!(
+        !bins[0].is_empty() && bins[0] == bins[1],
+        "1 and 2 threads differ"
+    );
+    let prefix = tmp("collect/bad");
+    let p = prefix.to_str().unwrap();
+    for (args, words) in [
+        (
+            &["collect", "search", "--out", p, "--episodes", "0"][..],
+            "--episodes",
+        ),
+        (
+            &["collect", "search", "--out", p, "--noise", "-1"][..],
+            "--noise",
+        ),
+        (
+            &["collect", "cover", "--out", p, "--beta", "0.5"][..],
+            "--learner",
+        ),
+        (
+            &["collect", "dagger", "--out", p, "--learner", "no-such.json"][..],
+            "no-such.json",
+        ),
+        (
+            &["collect", "search", "--out", p, "--maps", "no-such-dir"][..],
+            "--maps",
+        ),
+        (
+            &["collect", "search-lanes", "--out", p, "--axis", "diagonal"][..],
+            "--axis",
+        ),
+        (&["collect", "walk", "--out", p][..], "walk"),
+    ] {
+        let out = scoutflow(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} was accepted");
+        assert!(
+            err.contains(words) && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+    }
+}

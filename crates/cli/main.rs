@@ -3,6 +3,7 @@
 //! Every subcommand is a thin layer over the library crates; `--help` on each explains it.
 
 mod check_map;
+mod collect;
 mod eval;
 mod identify;
 mod launch;
@@ -73,6 +74,31 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Train a policy from its config (policies/configs/*.toml): ONNX, sidecar, learning curve.
     Train(train::TrainArgs),
+    /// Collect an imitation data set (DART or DAgger rows) for the learned local planners.
+    ///
+    /// An expert flies seeded missions in random single rooms (and the shipped case 1 rooms),
+    /// or a learner flies and the expert labels every step; each step's observation and the
+    /// expert's label become a row of PREFIX.bin, and PREFIX.json says what made it
+    /// (docs/imitation.md). `python -m scoutflow.imitate` / `imitate2` train on the result. The
+    /// kinds:
+    ///
+    ///   search           DART of the scripted search (search-iris-dart)
+    ///   search-obstacle  the same, one-obstacle rooms weighted up (search-iris-dart-obstacle)
+    ///   search-lanes     DART of the lane search, for small cameras (search-iris-lanes)
+    ///   transit          DART of the scripted transit (transit-dart)
+    ///   cover            the privileged coverage teacher: DART, or DAgger with --learner
+    ///                    (search-iris-cover, search-iris-cover-obstacle)
+    ///   dagger           a DAgger round of the scripted or lane search (search-iris-dart-obstacle)
+    ///
+    /// One seed gives the same bytes whatever --threads. A progress line (episodes done,
+    /// elapsed, time left) goes to stderr. `scoutflow collect KIND --help` gives each kind's
+    /// flags and an example, e.g.:
+    ///
+    ///   scoutflow collect search --out target/dart/search-iris-dart --episodes 1500 --seed 0 --noise 0.08
+    ///   scoutflow collect search-obstacle --out /tmp/dart/tgt-s1 --episodes 1200 --seed 1 --noise 0.06 --p-obstacle 0.85 --shipped-every 3 --label target
+    ///   scoutflow collect dagger --learner /tmp/dart/c2/w.json --out /tmp/dart/b05-r1 --episodes 1000 --seed 100 --beta 0.5
+    #[command(verbatim_doc_comment)]
+    Collect(collect::CollectArgs),
     /// Launch a dataflow graph (dataflow.yaml): every node a process, supervised.
     Launch(launch::LaunchArgs),
     /// Follow a mission over the network: vehicles coming and going, per-room progress.
@@ -131,6 +157,7 @@ fn main() -> std::process::ExitCode {
         Command::Map(args) => map_cmd::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Train(args) => train::run(args),
+        Command::Collect(args) => collect::run(args),
         Command::Run(args) => run::run(args),
         Command::Render(args) => render::run(args),
         Command::Identify(args) => identify::run(args).map(|()| std::process::ExitCode::SUCCESS),

@@ -17,13 +17,13 @@ here=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$here"
 py=${PYTHON:-python}
 target=${CARGO_TARGET_DIR:-$here/target}
-cargo build -q -p scoutflow-imitation --example dart_collect_cover
+cargo build -q --bin scoutflow
 cargo build -q -p scoutflow-eval --example case1_cover
-collect="$target/debug/examples/dart_collect_cover"
+collect=("$target/debug/scoutflow" collect cover)
 check() { "$target/debug/examples/case1_cover" --rooms one-obstacle --view-radius 1 --policy "$1" | tail -2; }
 mkdir -p "$out" /tmp/dart
 for s in 1 2; do
-  [ -f /tmp/dart/co-s$s.bin ] || "$collect" /tmp/dart/co-s$s 600 $s 0.06 2 0.85 2 1.0 belief-map
+  [ -f /tmp/dart/co-s$s.bin ] || "${collect[@]}" --out /tmp/dart/co-s$s --episodes 600 --seed $s --noise 0.06 --threads 2 --p-obstacle 0.85 --shipped-every 2 --view-radius 1.0 --source belief-map
 done
 base=policies/configs/search-iris-cover-obstacle.toml
 extra='"/tmp/dart/co-s2"'
@@ -37,7 +37,8 @@ check "$out/r0/search-iris-cover-obstacle.onnx"
 betas=(0 0.5 0.3 0.2 0.1 0.1 0.1)
 for k in $(seq 1 "$rounds"); do
   prev="$out/r$((k - 1))/search-iris-cover-obstacle.onnx"
-  [ -f /tmp/dart/co-r$k.bin ] || "$collect" /tmp/dart/co-r$k 600 $((100 + k)) 0 2 0.85 2 1.0 belief-map "$prev" "${betas[$k]:-0.1}"
+  [ -f /tmp/dart/co-r$k.bin ] || "${collect[@]}" --out /tmp/dart/co-r$k --episodes 600 --seed $((100 + k)) --threads 2 \
+    --p-obstacle 0.85 --shipped-every 2 --view-radius 1.0 --source belief-map --learner "$prev" --beta "${betas[$k]:-0.1}"
   extra="$extra, \"/tmp/dart/co-r$k\""
   config "$extra" 4 0.001 > "$out/r$k.toml"
   "$py" -m scoutflow.imitate2 "$out/r$k.toml" --out-dir "$out/r$k" --init "$prev"

@@ -23,15 +23,15 @@ here=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$here"
 py=${PYTHON:-python}
 target=${CARGO_TARGET_DIR:-$here/target}
-cargo build -q -p scoutflow-imitation --example dart_collect_cover
+cargo build -q --bin scoutflow
 cargo build -q -p scoutflow-eval --example case1_cover
-collect="$target/debug/examples/dart_collect_cover"
+collect=("$target/debug/scoutflow" collect cover)
 check="$target/debug/examples/case1_cover"
 teacher=(--wall 0.55 --end-wall 0.55 --d-safe 0.45)
 mkdir -p "$out" /tmp/dart
 # Round 0: DART (the teacher flies, N(0, 0.06) on its actions), two data sets, 10 epochs.
 for s in 1 2; do
-  [ -f /tmp/dart/cv-s$s.bin ] || "$collect" "${teacher[@]}" /tmp/dart/cv-s$s 600 $s 0.06 2 0 2 0.5 belief-map
+  [ -f /tmp/dart/cv-s$s.bin ] || "${collect[@]}" "${teacher[@]}" --out /tmp/dart/cv-s$s --episodes 600 --seed $s --noise 0.06 --threads 2 --p-obstacle 0 --shipped-every 2 --view-radius 0.5 --source belief-map
 done
 base=policies/configs/search-iris-cover.toml
 extra='"/tmp/dart/cv-s2"'
@@ -47,7 +47,8 @@ config "$extra" 10 0.002 > "$out/r0.toml"
 betas=(0 0.5 0.3 0.2 0.1 0.1 0.1)
 for k in $(seq 1 "$rounds"); do
   prev="$out/r$((k - 1))/search-iris-cover.onnx"
-  [ -f /tmp/dart/cv-r$k.bin ] || "$collect" "${teacher[@]}" /tmp/dart/cv-r$k 600 $((100 + k)) 0 2 0 2 0.5 belief-map "$prev" "${betas[$k]:-0.1}"
+  [ -f /tmp/dart/cv-r$k.bin ] || "${collect[@]}" "${teacher[@]}" --out /tmp/dart/cv-r$k --episodes 600 --seed $((100 + k)) --threads 2 \
+    --p-obstacle 0 --shipped-every 2 --view-radius 0.5 --source belief-map --learner "$prev" --beta "${betas[$k]:-0.1}"
   extra="$extra, \"/tmp/dart/cv-r$k\""
   config "$extra" 4 0.001 > "$out/r$k.toml"
   "$py" -m scoutflow.imitate2 "$out/r$k.toml" --out-dir "$out/r$k" --init "$prev"

@@ -749,10 +749,48 @@ impl Collected {
     }
 }
 
+/// Seconds between two progress lines of [`collect_parallel`] (the last one is always printed).
+const PROGRESS_EVERY_S: f64 = 2.0;
+
+/// `m:ss` (or `h:mm:ss`) of `s` seconds.
+fn clock(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    if s >= 3600 {
+        format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
+    } else {
+        format!("{}:{:02}", s / 60, s % 60)
+    }
+}
+
+/// The progress line: episodes done of `count`, elapsed, and the time left at the rate so far.
+pub fn progress_line(done: usize, count: usize, elapsed_s: f64) -> String {
+    let eta = if done == 0 {
+        "?".to_string()
+    } else {
+        clock(elapsed_s * (count - done.min(count)) as f64 / done as f64)
+    };
+    format!(
+        "collect: {done}/{count} episodes, elapsed {}, eta {eta}",
+        clock(elapsed_s)
+    )
+}
+
+/// Prints [`progress_line`] to stderr: on a terminal over the last one, else as a new line.
+fn print_progress(done: usize, count: usize, elapsed_s: f64) {
+    use std::io::IsTerminal;
+    let line = progress_line(done, count, elapsed_s);
+    if std::io::stderr().is_terminal() {
+        let end = if done == count { "\n" } else { "" };
+        eprint!("\r{line}\x1b[K{end}");
+    } else {
+        eprintln!("{line}");
+    }
+}
+
 /// Flies episodes `0..count` on `threads` worker threads (`fly(i)` flies episode `i`) and
 /// joins their rows in episode order, so one seed gives one file whatever the thread count.
-/// With `progress`, prints a line to stderr every 20 episodes. The data set examples
-/// (`dart_collect*`, `dart_transit_collect`) share it.
+/// With `progress`, prints [`progress_line`] to stderr every 2 s and at the end.
+/// `scoutflow collect` ([`crate::collect`]) runs every kind through it.
 pub fn collect_parallel<F>(
     count: usize,
     threads: usize,
@@ -763,6 +801,7 @@ where
     F: Fn(usize) -> Result<EpisodeRows, String> + Sync,
 {
     let t0 = std::time::Instant::now();
+    let last_line = Mutex::new(t0);
     let next = Mutex::new(0usize);
     let results: Mutex<Vec<Option<EpisodeRows>>> = Mutex::new(vec![None; count]);
     let work = || -> Result<(), String> {
@@ -779,11 +818,12 @@ where
             let mut res = results.lock().map_err(|e| e.to_string())?;
             res[i] = Some(episode);
             let done = res.iter().filter(|r| r.is_some()).count();
-            if progress && (done % 20 == 0 || done == count) {
-                eprintln!(
-                    "{done}/{count} episodes, {:.0} s",
-                    t0.elapsed().as_secs_f64()
-                );
+            if progress {
+                let mut last = last_line.lock().map_err(|e| e.to_string())?;
+                if done == count || last.elapsed().as_secs_f64() >= PROGRESS_EVERY_S {
+                    *last = std::time::Instant::now();
+                    print_progress(done, count, t0.elapsed().as_secs_f64());
+                }
             }
         }
     };
@@ -898,6 +938,22 @@ fn tuning_episode_seed(drawn: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn progress_line_gives_done_elapsed_and_time_left() {
+        assert_eq!(
+            progress_line(100, 400, 30.0),
+            "collect: 100/400 episodes, elapsed 0:30, eta 1:30"
+        );
+        assert_eq!(
+            progress_line(0, 400, 0.2),
+            "collect: 0/400 episodes, elapsed 0:00, eta ?"
+        );
+        assert_eq!(
+            progress_line(1, 2, 3700.0),
+            "collect: 1/2 episodes, elapsed 1:01:40, eta 1:01:40"
+        );
+    }
 
     #[test]
     fn rooms_and_starts_are_valid_and_deterministic() {

@@ -10,6 +10,11 @@
 //! - [`cover`]: the privileged coverage teacher of the DAgger rounds, a stateless boustrophedon
 //!   that reads, through `scoutflow_runner::run_mission_watched`, the true pose and the true
 //!   coverage or the belief, and goes round obstacles on a grid path.
+//! - [`collect`]: one collection of any of the six kinds of data set, as `scoutflow collect`
+//!   runs it (checked settings, the episodes drawn, flown and written).
+//! - [`learner`]: the policy a DAgger round flies (an MLP weights JSON or an ONNX policy).
 
+pub mod collect;
 pub mod cover;
 pub mod dataset;
+pub mod learner;

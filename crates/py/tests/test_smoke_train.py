@@ -144,7 +144,7 @@ def test_smoke_key_must_be_a_bool(tmp_path):
 
 def write_dart_dataset(prefix: str, episodes: int = 3, steps: int = 400, seed: int = 0,
                        target: bool = False) -> int:
-    """A small data set in ``dart_collect``'s format (docs/imitation.md): real observations of
+    """A small data set in ``scoutflow collect``'s format (docs/imitation.md): real observations of
     ``scoutflow.SearchEnv`` flown by a noisy wall-avoiding rule, labelled with its clean action
     (``target``: with the velocity it steers toward, the target-label format, and the rows of
     each episode). (The expert itself is Rust; CI's smoke step collects with it. Here the

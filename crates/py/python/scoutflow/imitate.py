@@ -2,7 +2,7 @@
 
 DART (Laskey et al. 2017): the expert flies with Gaussian noise injected into its actions, every
 visited observation is labelled with the expert's clean action, and an MLP learns the labels by
-regression. The data set is made in Rust (``crates/imitation/examples/dart_collect.rs``: rows of
+regression. The data set is made in Rust (``scoutflow collect search``: rows of
 47 + 3 little-endian f32 and a JSON header); this script trains the MLP (obs 47 -> 64 -> 64 -> 3,
 tanh; fixed input normalisation from the data baked into the graph; target = action / 0.25;
 MSE; Adam), then writes, with the training pipeline's own code (``scoutflow.export``,
@@ -48,7 +48,7 @@ class ImitateError(ValueError):
 
 
 def load_dataset(prefix: str):
-    """(obs [n, 47], actions [n, 3], header) of a ``dart_collect`` data set."""
+    """(obs [n, 47], actions [n, 3], header) of a ``scoutflow collect`` data set."""
     import numpy as np
 
     try:
