@@ -86,16 +86,22 @@ impl LocalCore {
         self.setpoint = apply_action(&self.opts.limits, &self.setpoint, &a);
         let mut collided = false;
         let mut out = None;
-        for _ in 0..TICKS_PER_STEP {
+        for tick in 0..TICKS_PER_STEP {
             collided = !self.sim.step(&[self.setpoint]).is_empty();
             if let Some(m) = self.sim.measure(0) {
                 self.last = m;
             }
             on_tick(&self.last.pose_estimate);
-            let o = self.observe();
-            let completed = o.completed.is_some();
-            out = Some(o);
-            if collided || completed {
+            let (pose, vel) = (self.last.pose_estimate, self.last.vel);
+            let (completed, newly_explored) = self.mm.advance(&pose, &vel);
+            // Only the step's last tick is observed (the observation only reads: skipping it
+            // on the others changes nothing but the time, 23 % of an iris step).
+            if collided || completed.is_some() || tick + 1 == TICKS_PER_STEP {
+                out = Some(MapManagerOutput {
+                    local: self.mm.local_observation(&pose, &vel, &[]),
+                    completed,
+                    newly_explored,
+                });
                 break;
             }
         }

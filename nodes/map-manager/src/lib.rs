@@ -522,6 +522,19 @@ impl MapManager {
         vel: &BodyVelocity,
         others: &[Vec2],
     ) -> MapManagerOutput {
+        let (completed, newly_explored) = self.advance(pose, vel);
+        MapManagerOutput {
+            local: self.local_observation(pose, vel, others),
+            completed,
+            newly_explored,
+        }
+    }
+
+    /// The state half of [`on_pose`](Self::on_pose): the belief marked from the pose, the task
+    /// moved on; the macro action completed this tick and the cells newly explored. A caller
+    /// that needs no observation this tick (a learning env's first tick of its step) skips
+    /// [`local_observation`](Self::local_observation), which only reads.
+    pub fn advance(&mut self, pose: &Pose2, vel: &BodyVelocity) -> (Option<Completed>, usize) {
         let p = pose.position();
         let (mark_at, mark_radius_m) = self.belief_pose.update(
             &self.config.belief,
@@ -593,7 +606,17 @@ impl MapManager {
                 }
             }
         }
-        let local = match &self.task {
+        (completed, newly_explored)
+    }
+
+    /// The local planner's observation for the current task at `pose` (reads only).
+    pub fn local_observation(
+        &self,
+        pose: &Pose2,
+        vel: &BodyVelocity,
+        others: &[Vec2],
+    ) -> LocalObservation {
+        match &self.task {
             Task::Idle => LocalObservation::Hover,
             Task::Search { room } => LocalObservation::Search {
                 kind: self.world.map().rooms[*room].kind,
@@ -613,11 +636,6 @@ impl MapManager {
             Task::Transit { cells } => LocalObservation::Transit {
                 obs: transit_observation(&self.world, cells, pose, vel, others),
             },
-        };
-        MapManagerOutput {
-            local,
-            completed,
-            newly_explored,
         }
     }
 }
