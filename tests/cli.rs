@@ -263,6 +263,70 @@ fn eval_cases_print_their_json_rows() {
 }
 
 #[test]
+fn eval_one_policy_prints_its_table_and_writes_its_figures() {
+    // What the retired case1_policy example did: one shipped policy, one room kind, tuning seeds.
+    let figures = tmp("eval-case1-policy.json");
+    let _ = std::fs::remove_file(&figures);
+    let out = scoutflow(&[
+        "eval",
+        "case1",
+        "--policy",
+        "policies/search-iris-dart-obstacle.onnx",
+        "--rooms",
+        "one-obstacle",
+        "--trials",
+        "1",
+        "--seed",
+        "1000",
+        "--figures",
+        figures.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("| search-iris-dart-obstacle | one-obstacle |"))
+        .collect();
+    assert_eq!(rows.len(), 2, "a clean and a noisy row only: {stdout}");
+    assert!(
+        !stdout.contains("| scripted |"),
+        "no baseline rows: {stdout}"
+    );
+    assert!(stdout.contains("search-iris-dart-obstacle: collisions in all cells:"));
+    let text = std::fs::read_to_string(&figures).expect("--figures writes its file");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("--figures is JSON");
+    assert_eq!(v["case"], "case1");
+    assert_eq!(v["seed"], 1000);
+    assert_eq!(v["trials_per_cell"], 1);
+    assert_eq!(v["rows"].as_array().unwrap().len(), 2);
+    for r in v["rows"].as_array().unwrap() {
+        assert_eq!(r["environment"], "one-obstacle");
+        assert!(r["mean_area_pct"].as_f64().unwrap() > 0.0, "{r}");
+    }
+    // Bad input is refused by name, never with a panic.
+    for (bad, names) in [
+        (vec!["eval", "case1", "--rooms", "attic"], "--rooms"),
+        (vec!["eval", "case2", "--rooms", "empty"], "--rooms"),
+        (vec!["eval", "case1", "--wall", "0.5"], "--wall"),
+        (
+            vec!["eval", "case1", "--policy", "policies/transit-dart.onnx"],
+            "--policy",
+        ),
+        (vec!["eval", "cover", "--wall=0", "--trials", "1"], "--wall"),
+    ] {
+        let out = scoutflow(&bad);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{bad:?} was accepted");
+        assert!(stderr.contains(names), "{bad:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{bad:?}: {stderr}");
+    }
+}
+
+#[test]
 fn shipped_policies_fly_and_a_broken_one_is_refused() {
     // A shipped learned policy runs a mission through the ONNX runtime.
     let out = scoutflow(&[

@@ -61,8 +61,8 @@ impl From<LabelArg> for Label {
 }
 
 /// What the coverage teacher reads.
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum SourceArg {
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum SourceArg {
     /// The true pose and the true coverage.
     Truth,
     /// The pose estimate and the map manager's belief.

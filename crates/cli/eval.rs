@@ -13,6 +13,8 @@ use scoutflow_local_planner::LocalPlanner;
 use scoutflow_map::RoomKind;
 use scoutflow_vehicle::{Limits, ModelKind};
 
+use crate::collect::SourceArg;
+
 /// Run an evaluation case (SPEC.md "Evaluation cases") and print its table beside the paper's.
 ///
 /// case1: every search planner in the 10 m x 10 m room, empty and with one central obstacle,
@@ -30,6 +32,13 @@ use scoutflow_vehicle::{Limits, ModelKind};
 /// distance-aware cost or `--paper-cost` (docs/eval/global.md). swarm: 1, 2, 4 and 8 vehicles
 /// (`--vehicles`) on the Case 3 worlds and the larger maps (`--worlds`), `--trials` noisy runs
 /// each, and each run again with vehicle 1 killed at 40 % of its time (docs/eval/swarm.md).
+/// cover: the privileged coverage teacher (or a learner, `--policy`) on the case 1 trials.
+///
+/// One policy at a time (a selection check on tuning seeds; figures as JSON with `--figures`):
+///   scoutflow eval case1 --policy policies/search-iris-dart-obstacle.onnx --rooms one-obstacle
+///     --seed 1000 --trials 20 --figures eval-case1.json
+///   scoutflow eval case2 --policy policies/transit-dart.onnx --seed 2000 --trials 20
+///   scoutflow eval cover --rooms one-obstacle --view-radius 1 --seed 1000 --trials 20
 ///
 /// Examples:
 ///   scoutflow eval case1 --trials 20 --out docs/eval
@@ -37,7 +46,7 @@ use scoutflow_vehicle::{Limits, ModelKind};
 ///   scoutflow eval swarm --json > swarm.json
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
-    /// Which case: case1, case2, case3, global or swarm.
+    /// Which case: case1, case2, cover, case3, global, swarm, generalise or all.
     pub case: Case,
     /// Trials per cell (case1, default 50), in all (case2, default 100: half clean, half
     /// noisy), or runs per row (swarm, default 20).
@@ -131,12 +140,74 @@ pub struct EvalArgs {
     /// (`scoutflow check-map`); the reasons are printed as warnings.
     #[arg(long)]
     pub allow_unreachable: bool,
+    /// case1, case2: fly only this policy file (a search policy in case1, a transit policy in
+    /// case2), without the baseline rows; cover: this learner flies instead of the teacher.
+    #[arg(long, value_name = "FILE")]
+    pub policy: Option<PathBuf>,
+    /// case1, cover: the room kinds flown, comma-separated. Default: in case1 each planner's own
+    /// (a policy's from its sidecar), in cover both.
+    #[arg(long, value_enum, value_delimiter = ',', value_name = "KIND,KIND")]
+    pub rooms: Vec<RoomArg>,
+    /// case1, case2: also write the figures as JSON into FILE (protocol, command, seed, totals
+    /// and the table's rows; the totals pool every row, so give --policy for one policy's).
+    #[arg(long, value_name = "FILE")]
+    pub figures: Option<PathBuf>,
+    /// case1, case2: print every trial (seed, time, area, start) after the table; cover: every
+    /// trial's true and believed area as it ends.
+    #[arg(long)]
+    pub per_trial: bool,
+    /// cover: what the teacher reads.
+    #[arg(long, value_enum, default_value_t = SourceArg::Truth)]
+    pub source: SourceArg,
+    /// cover: the teacher's least distance from a lane to a side wall, metres [default: 0.6].
+    #[arg(long, value_name = "M")]
+    pub wall: Option<f64>,
+    /// cover: how near a lane's end comes to the wall ahead, metres [default: 0.6].
+    #[arg(long, value_name = "M")]
+    pub end_wall: Option<f64>,
+    /// cover: the teacher's hazard avoidance safe distance, metres [default: 0.5].
+    #[arg(long, value_name = "M")]
+    pub d_safe: Option<f64>,
+    /// cover: the braking the teacher assumes, m/s^2 [default: 0.5].
+    #[arg(long, value_name = "MPS2")]
+    pub brake: Option<f64>,
+    /// cover: write every trial's true path as JSON into DIR (ROOM-POSE-SEED.json).
+    #[arg(long, value_name = "DIR")]
+    pub paths: Option<PathBuf>,
+    /// cover, with --policy: in that seed's trials the teacher labels every step the learner
+    /// flies, and twice a second a line on stderr gives the pose, the measured velocity, the
+    /// learner's and the teacher's next setpoints (body x, y, yaw rate) and the eight sector
+    /// distances: a label the learner cannot see the reason for, or one it fails to fit.
+    #[arg(long, value_name = "SEED", requires = "policy")]
+    pub diag: Option<u64>,
+}
+
+/// A case 1 room kind (`--rooms`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RoomArg {
+    /// maps/case1-empty.yaml.
+    Empty,
+    /// maps/case1-one-obstacle.yaml.
+    OneObstacle,
+}
+
+impl RoomArg {
+    /// The kind's name in map files (and case1-NAME.yaml).
+    pub fn name(self) -> &'static str {
+        self.kind().as_str()
+    }
+    fn kind(self) -> RoomKind {
+        match self {
+            RoomArg::Empty => RoomKind::Empty,
+            RoomArg::OneObstacle => RoomKind::OneObstacle,
+        }
+    }
 }
 
 /// The map files a case flies (the reachability check before flight).
 fn case_maps(args: &EvalArgs) -> Vec<PathBuf> {
     let names: Vec<String> = match args.case {
-        Case::Case1 => vec!["case1-empty".into(), "case1-one-obstacle".into()],
+        Case::Case1 | Case::Cover => vec!["case1-empty".into(), "case1-one-obstacle".into()],
         Case::Case2 => vec!["case2-transit".into()],
         Case::Case3 => scoutflow_eval::CASE3_WORLDS
             .iter()
@@ -206,6 +277,10 @@ fn learned_contender(stack: LearnedStack, name: &str, guard: bool) -> Contender 
 pub enum Case {
     /// Search policies in one room.
     Case1,
+    /// The privileged coverage teacher (the DAgger teacher of the cover search policies) on the
+    /// case 1 trials, or a learner (`--policy`) on the same table; not a case 1 contender (it
+    /// reads the belief and the pose estimate, not the observation).
+    Cover,
     /// Transit between rooms.
     Case2,
     /// The whole framework on three multi-room worlds, in process and launched.
@@ -334,35 +409,196 @@ fn scripted() -> Contender {
 }
 
 /// The policies of `--policies` the case takes (search policies for case1, transit for case2),
-/// none with `--scripted-only`. Refused files are reported once, here.
-fn case_policies(args: &EvalArgs) -> Vec<scoutflow_policy::Policy> {
+/// none with `--scripted-only`, only `--policy` when given. Refused files in `--policies` are
+/// reported once, here; a refused `--policy` is an error.
+fn case_policies(args: &EvalArgs) -> anyhow::Result<Vec<scoutflow_policy::Policy>> {
     let kind = match args.case {
         Case::Case1 => scoutflow_policy::PolicyKind::Search,
         Case::Case2 => scoutflow_policy::PolicyKind::Transit,
-        Case::Case3 | Case::Global | Case::Swarm | Case::Generalise | Case::All => {
-            return Vec::new();
+        Case::Case3 | Case::Global | Case::Swarm | Case::Generalise | Case::All | Case::Cover => {
+            return Ok(Vec::new());
         }
     };
-    if args.scripted_only {
-        return Vec::new();
+    if let Some(file) = &args.policy {
+        let p = scoutflow_policy::Policy::load(file)
+            .map_err(|e| anyhow::anyhow!("--policy {}: {e}", file.display()))?;
+        anyhow::ensure!(
+            p.kind() == kind,
+            "--policy {}: a {:?} policy; {} flies a {kind:?} policy",
+            file.display(),
+            p.kind(),
+            if kind == scoutflow_policy::PolicyKind::Search {
+                "case1"
+            } else {
+                "case2"
+            }
+        );
+        return Ok(vec![p]);
     }
-    crate::policies::discover(&args.policies, kind)
+    if args.scripted_only {
+        return Ok(Vec::new());
+    }
+    Ok(crate::policies::discover(&args.policies, kind))
 }
 
 /// The scripted planner (and, for case 1, the lane search for the view radius) and a contender
-/// for each of `policies` (fresh factories each call).
+/// for each of `policies` (fresh factories each call); only the policies with `--policy`. With
+/// `--rooms`, every contender flies those room kinds.
 fn contenders_for(args: &EvalArgs, policies: &[scoutflow_policy::Policy]) -> Vec<Contender> {
-    let mut contenders = vec![scripted()];
-    if args.case == Case::Case1 {
-        contenders.push(scoutflow_eval::lanes_contender(
-            Limits::default(),
-            args.view_radius,
-        ));
+    let mut contenders = Vec::new();
+    if args.policy.is_none() {
+        contenders.push(scripted());
+        if args.case == Case::Case1 {
+            contenders.push(scoutflow_eval::lanes_contender(
+                Limits::default(),
+                args.view_radius,
+            ));
+        }
     }
     for p in policies {
         contenders.push(crate::policies::contender(p.clone(), Limits::default()));
     }
+    if !args.rooms.is_empty() {
+        let kinds: Vec<RoomKind> = args.rooms.iter().map(|r| r.kind()).collect();
+        for c in &mut contenders {
+            c.room_kinds = kinds.clone();
+        }
+    }
     contenders
+}
+
+/// Refuses the flags the case does not take, naming them.
+fn check_case_flags(args: &EvalArgs) -> anyhow::Result<()> {
+    let case = args.case;
+    let is = |cases: &[Case]| cases.contains(&case);
+    let mut given: Vec<(&str, bool, &[Case])> = vec![
+        (
+            "--policy",
+            args.policy.is_some(),
+            &[Case::Case1, Case::Case2, Case::Cover],
+        ),
+        (
+            "--rooms",
+            !args.rooms.is_empty(),
+            &[Case::Case1, Case::Cover],
+        ),
+        (
+            "--figures",
+            args.figures.is_some(),
+            &[Case::Case1, Case::Case2],
+        ),
+        (
+            "--per-trial",
+            args.per_trial,
+            &[Case::Case1, Case::Case2, Case::Cover],
+        ),
+        ("--wall", args.wall.is_some(), &[Case::Cover]),
+        ("--end-wall", args.end_wall.is_some(), &[Case::Cover]),
+        ("--d-safe", args.d_safe.is_some(), &[Case::Cover]),
+        ("--brake", args.brake.is_some(), &[Case::Cover]),
+        ("--paths", args.paths.is_some(), &[Case::Cover]),
+        ("--diag", args.diag.is_some(), &[Case::Cover]),
+        ("--source", args.source != SourceArg::Truth, &[Case::Cover]),
+    ];
+    if case == Case::Cover {
+        given.push(("--guard", args.guard, &[]));
+        given.push(("--write-sidecars", args.write_sidecars, &[]));
+    }
+    for (flag, set, cases) in given {
+        if set && !is(cases) {
+            let names: Vec<String> = cases
+                .iter()
+                .filter_map(|c| {
+                    clap::ValueEnum::to_possible_value(c).map(|v| v.get_name().to_string())
+                })
+                .collect();
+            anyhow::bail!(
+                "{flag} is not an option of eval {} ({})",
+                clap::ValueEnum::to_possible_value(&case)
+                    .map(|v| v.get_name().to_string())
+                    .unwrap_or_default(),
+                if names.is_empty() {
+                    "no case takes it there".to_string()
+                } else {
+                    format!("it is for {}", names.join(", "))
+                }
+            );
+        }
+    }
+    anyhow::ensure!(
+        !(args.policy.is_some() && args.scripted_only),
+        "--policy and --scripted-only: give one (--policy flies only that policy)"
+    );
+    Ok(())
+}
+
+/// The command line, for the figures' `command`.
+fn command_line() -> String {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    format!("scoutflow {}", args.join(" "))
+}
+
+/// Every trial of case 1 or 2 that reached sub-map-2 (case 2): its policy, its time over the
+/// path at 0.5 m/s (the shortest transit route from its start), and its seed.
+fn case2_ratios(
+    report: &scoutflow_eval::Case2Report,
+    maps: &std::path::Path,
+) -> anyhow::Result<Vec<(String, f64, u64)>> {
+    let file = maps.join("case2-transit.yaml");
+    let map =
+        scoutflow_map::load_map(&file).with_context(|| format!("loading {}", file.display()))?;
+    let world = scoutflow_world::World::new(map.clone(), scoutflow_world::WorldConfig::default());
+    let to = map
+        .room_index("sub-map-2")
+        .context("case2-transit.yaml has no room sub-map-2")?;
+    Ok(report
+        .trials
+        .iter()
+        .filter(|t| t.completed)
+        .map(|t| {
+            let path_m = world
+                .transit_route([t.start[0], t.start[1]], to)
+                .map_or(f64::NAN, |r| r.length_m);
+            (t.policy.clone(), t.time_s / (path_m / 0.5), t.seed)
+        })
+        .collect())
+}
+
+/// The policies of the rows, in the rows' order, once each.
+fn row_policies<'a>(names: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut out: Vec<&str> = Vec::new();
+    for n in names {
+        if !out.contains(&n) {
+            out.push(n);
+        }
+    }
+    out
+}
+
+/// Every trial, one line each (`--per-trial`).
+fn per_trial_lines(trials: &[scoutflow_eval::Trial]) -> String {
+    let mut s = String::new();
+    for t in trials {
+        s.push_str(&format!(
+            "{} {} {} seed {}: {:.1} s, {:.1} %, start [{:.2}, {:.2}, {:.2}]{}\n",
+            t.policy,
+            t.environment,
+            t.pose,
+            t.seed,
+            t.time_s,
+            t.area_pct,
+            t.start[0],
+            t.start[1],
+            t.start[2],
+            if t.collided { ", collided" } else { "" }
+        ));
+    }
+    s
+}
+
+fn write_figures(file: &std::path::Path, doc: &serde_json::Value) -> anyhow::Result<()> {
+    std::fs::write(file, serde_json::to_string_pretty(doc)? + "\n")
+        .with_context(|| format!("--figures: writing {}", file.display()))
 }
 
 /// Runs the subcommand.
@@ -371,6 +607,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         return run_all(args);
     }
     anyhow::ensure!(args.trials != Some(0), "--trials must be at least 1");
+    check_case_flags(args)?;
     for file in case_maps(args) {
         // A missing map is the case's own error to report.
         if let Ok(map) = scoutflow_map::load_map(&file) {
@@ -407,7 +644,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
             None
         }
     };
-    let policies = case_policies(args);
+    let policies = case_policies(args)?;
     let mut contenders = contenders_for(args, &policies);
     if args.guard {
         // Each contender's factory makes fresh planners; the guarded twins get their own.
@@ -423,7 +660,13 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let quiet = args.json;
+    // Printed after the table (not with --json): per-policy totals and --per-trial's lines.
+    let mut extra = String::new();
     let (markdown, json, pictures) = match args.case {
+        Case::Cover => {
+            let (md, json) = crate::eval_cover::run(args, quiet)?;
+            (md, json, None)
+        }
         Case::Case1 => {
             let opts = Case1Options {
                 trials: args.trials.unwrap_or(Case1Options::default().trials),
@@ -441,6 +684,33 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                     );
                 }
             })?;
+            let mut total = 0;
+            for name in row_policies(report.rows.iter().map(|r| r.policy.as_str())) {
+                let n: usize = report
+                    .rows
+                    .iter()
+                    .filter(|r| r.policy == name)
+                    .map(|r| r.collisions)
+                    .sum();
+                total += n;
+                extra.push_str(&format!("{name}: collisions in all cells: {n}\n"));
+            }
+            if args.per_trial {
+                extra.push_str(&per_trial_lines(&report.trials));
+            }
+            if let Some(file) = &args.figures {
+                let doc = serde_json::json!({
+                    "case": "case1",
+                    "protocol": "SPEC.md case 1: maps/case1-*.yaml, iris, 180 s, clean and noisy pose",
+                    "command": command_line(),
+                    "seed": opts.seed,
+                    "view_radius_m": opts.view_radius_m,
+                    "trials_per_cell": opts.trials,
+                    "collisions": total,
+                    "rows": report.rows,
+                });
+                write_figures(file, &doc)?;
+            }
             if args.write_sidecars {
                 let n = crate::sidecars::write_case1(&report, &policies)?;
                 if !quiet {
@@ -473,6 +743,56 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                     );
                 }
             })?;
+            let ratios = case2_ratios(&report, &args.maps)?;
+            for name in row_policies(report.rows.iter().map(|r| r.policy.as_str())) {
+                let rows = report.rows.iter().filter(|r| r.policy == name);
+                let (reached, trials, collisions) = rows.fold((0, 0, 0), |(a, b, c), r| {
+                    (a + r.reached, b + r.trials, c + r.collisions)
+                });
+                extra.push_str(&format!(
+                    "{name}: reached {reached} of {trials}, collisions {collisions}"
+                ));
+                let mine: Vec<(f64, u64)> = ratios
+                    .iter()
+                    .filter(|(p, _, _)| p == name)
+                    .map(|&(_, r, seed)| (r, seed))
+                    .collect();
+                if !mine.is_empty() {
+                    let mean = mine.iter().map(|(r, _)| r).sum::<f64>() / mine.len() as f64;
+                    // The first of equal worst ratios, in the trials' order.
+                    let (worst, seed) = mine.iter().copied().fold((f64::NAN, 0), |w, x| {
+                        if x.0 > w.0 || w.0.is_nan() { x } else { w }
+                    });
+                    extra.push_str(&format!(
+                        "; time / (path / 0.5 m/s): mean {mean:.2}, worst {worst:.2} (seed {seed})"
+                    ));
+                }
+                extra.push('\n');
+            }
+            if args.per_trial {
+                extra.push_str(&per_trial_lines(&report.trials));
+            }
+            if let Some(file) = &args.figures {
+                let reached: usize = report.rows.iter().map(|r| r.reached).sum();
+                let trials: usize = report.rows.iter().map(|r| r.trials).sum();
+                let collisions: usize = report.rows.iter().map(|r| r.collisions).sum();
+                let mean = ratios.iter().map(|r| r.1).sum::<f64>() / ratios.len().max(1) as f64;
+                let worst = ratios.iter().map(|r| r.1).fold(f64::NAN, f64::max);
+                let round = |x: f64| (!ratios.is_empty()).then_some((x * 1000.0).round() / 1000.0);
+                let doc = serde_json::json!({
+                    "case": "case2",
+                    "protocol": "SPEC.md case 2: maps/case2-transit.yaml, sub-map-1 to sub-map-2, iris, half clean, half noisy",
+                    "command": command_line(),
+                    "seed": opts.seed,
+                    "trials": trials,
+                    "reached": reached,
+                    "collisions": collisions,
+                    "mean_ratio": round(mean),
+                    "worst_ratio": round(worst),
+                    "rows": report.rows,
+                });
+                write_figures(file, &doc)?;
+            }
             if args.write_sidecars {
                 let n = crate::sidecars::write_case2(&report, &policies, opts.seed)?;
                 if !quiet {
@@ -691,6 +1011,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let name = match args.case {
             Case::Case1 => "case1",
+            Case::Cover => "cover",
             Case::Case2 => "case2",
             Case::Case3 => "case3",
             Case::Global => "global",
@@ -711,6 +1032,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         println!("{json}");
     } else {
         print!("{markdown}");
+        print!("{extra}");
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -5,6 +5,7 @@
 mod check_map;
 mod collect;
 mod eval;
+mod eval_cover;
 mod identify;
 mod launch;
 mod map_cmd;
@@ -71,7 +72,7 @@ enum Command {
     /// Identify the approximate model's response table from the iris model's step responses.
     Identify(identify::IdentifyArgs),
     /// Run an evaluation case (case1, case2, case3, global, swarm, or all) on the evaluation seeds, beside the paper's figures.
-    Eval(eval::EvalArgs),
+    Eval(Box<eval::EvalArgs>),
     /// Train a policy from its config (policies/configs/*.toml): ONNX, sidecar, learning curve.
     Train(train::TrainArgs),
     /// Collect an imitation data set (DART or DAgger rows) for the learned local planners.

@@ -18,9 +18,8 @@ cd "$here"
 py=${PYTHON:-python}
 target=${CARGO_TARGET_DIR:-$here/target}
 cargo build -q --bin scoutflow
-cargo build -q -p scoutflow-eval --example case1_cover
 collect=("$target/debug/scoutflow" collect cover)
-check() { "$target/debug/examples/case1_cover" --rooms one-obstacle --view-radius 1 --policy "$1" | tail -2; }
+check() { "$target/debug/scoutflow" eval cover --rooms one-obstacle --view-radius 1 --seed 1000 --trials 20 --policy "$1" | tail -2; }
 mkdir -p "$out" /tmp/dart
 for s in 1 2; do
   [ -f /tmp/dart/co-s$s.bin ] || "${collect[@]}" --out /tmp/dart/co-s$s --episodes 600 --seed $s --noise 0.06 --threads 2 --p-obstacle 0.85 --shipped-every 2 --view-radius 1.0 --source belief-map

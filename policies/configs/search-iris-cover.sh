@@ -24,9 +24,8 @@ cd "$here"
 py=${PYTHON:-python}
 target=${CARGO_TARGET_DIR:-$here/target}
 cargo build -q --bin scoutflow
-cargo build -q -p scoutflow-eval --example case1_cover
 collect=("$target/debug/scoutflow" collect cover)
-check="$target/debug/examples/case1_cover"
+check=("$target/debug/scoutflow" eval cover --rooms empty --view-radius 0.5 --seed 1000 --trials 20)
 teacher=(--wall 0.55 --end-wall 0.55 --d-safe 0.45)
 mkdir -p "$out" /tmp/dart
 # Round 0: DART (the teacher flies, N(0, 0.06) on its actions), two data sets, 10 epochs.
@@ -41,7 +40,7 @@ config() { # extra epochs learning_rate -> a config of round K
 }
 config "$extra" 10 0.002 > "$out/r0.toml"
 "$py" -m scoutflow.imitate2 "$out/r0.toml" --out-dir "$out/r0"
-"$check" --policy "$out/r0/search-iris-cover.onnx" | tail -2
+"${check[@]}" --policy "$out/r0/search-iris-cover.onnx" | tail -2
 # Rounds 1..: the last round's policy flies, the teacher flies a share beta of the steps; the
 # net is fine-tuned from the last round's on all the data so far, 4 epochs at lr 0.001.
 betas=(0 0.5 0.3 0.2 0.1 0.1 0.1)
@@ -52,5 +51,5 @@ for k in $(seq 1 "$rounds"); do
   extra="$extra, \"/tmp/dart/cv-r$k\""
   config "$extra" 4 0.001 > "$out/r$k.toml"
   "$py" -m scoutflow.imitate2 "$out/r$k.toml" --out-dir "$out/r$k" --init "$prev"
-  "$check" --policy "$out/r$k/search-iris-cover.onnx" | tail -2
+  "${check[@]}" --policy "$out/r$k/search-iris-cover.onnx" | tail -2
 done

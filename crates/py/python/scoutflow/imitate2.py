@@ -19,8 +19,8 @@ additions (docs/imitation.md, "One-obstacle and transit DART of the new expert")
   (``[train] step_gain``, default 1). The action label depends on the setpoint in force, which
   the observation lacks; the target does not (docs/imitation.md, fix 1).
 
-No closed-loop check here: evaluate with ``cargo run -p scoutflow-eval --example case1_policy`` /
-``case2_policy`` (the SPEC.md protocol in Rust) ``--json EVAL.json``, then
+No closed-loop check here: evaluate with ``scoutflow eval case1 --policy X.onnx`` /
+``scoutflow eval case2 --policy X.onnx`` (the SPEC.md protocol in Rust) ``--figures EVAL.json``, then
 ``python -m scoutflow.imitate2 attach NAME.json EVAL.json`` puts those figures into the sidecar's
 ``training.closed_loop_check`` (where ``scoutflow.imitate`` puts its Python check).
 """
