@@ -31,7 +31,7 @@ mod python;
 use python::python_with_pymavlink;
 
 mod common;
-use common::{Killed, Running, children_of, free_port, free_udp_port, runs};
+use common::{Killed, Running, children_of, free_port, free_udp_port};
 
 /// One launch at a time.
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -551,17 +551,7 @@ fn a_lost_autopilot_ends_the_launch_with_its_own_exit_and_a_record() {
     // The autopilot dies (SIGKILL): no goodbye.
     drop(flight.autopilot.take());
     let killed = Instant::now();
-    let status = loop {
-        if let Some(s) = launch.child.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            killed.elapsed() < Duration::from_secs(15),
-            "the launch did not end after the autopilot died:\n{}",
-            launch.text()
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let status = launch.ended_within(killed, Duration::from_secs(15), "the autopilot died");
     let took = killed.elapsed();
     std::thread::sleep(Duration::from_millis(200));
     let text = launch.text();
@@ -602,18 +592,7 @@ fn a_killed_launcher_leaves_no_node_running_and_the_vehicle_holds() {
     std::thread::sleep(Duration::from_secs(2));
     let nodes = children_of(launch.child.id());
     assert_eq!(nodes.len(), 6, "six nodes: {nodes:?}");
-    // SIGKILL: the launcher cannot stop its nodes.
-    launch.child.kill().unwrap();
-    let killed = Instant::now();
-    launch.child.wait().unwrap();
-    while nodes.iter().any(|&p| runs(p)) && killed.elapsed() < Duration::from_secs(5) {
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let took = killed.elapsed();
-    let left: Vec<u32> = nodes.iter().copied().filter(|&p| runs(p)).collect();
-    for &p in &left {
-        let _ = Command::new("kill").args(["-9", &p.to_string()]).status();
-    }
+    let (took, left) = launch.kill_launcher(&nodes);
     assert!(
         left.is_empty(),
         "nodes still running {took:?} after the launcher: {left:?}"

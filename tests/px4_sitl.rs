@@ -37,7 +37,7 @@ mod python;
 use python::python_with_pymavlink;
 
 mod common;
-use common::{Killed, Running, children_of, free_port, runs};
+use common::{Killed, Running, children_of, free_port};
 
 /// One PX4 at a time.
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -370,17 +370,7 @@ impl Graph {
 fn run(cmd: Command, limit: Duration) -> (Option<i32>, String, Duration) {
     let start = Instant::now();
     let mut launch = Running::spawn(cmd);
-    let status = loop {
-        if let Some(s) = launch.child.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            start.elapsed() < limit,
-            "the launch did not end in {limit:?}:\n{}",
-            launch.text()
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let status = launch.ended_within(start, limit, "a whole mission");
     std::thread::sleep(Duration::from_millis(200));
     (status.code(), launch.text(), start.elapsed())
 }
@@ -626,17 +616,7 @@ fn px4_killed_in_flight_ends_the_launch_and_px4_booted_again_is_never_armed() {
     let killed = Instant::now();
     // PX4 boots again at once, on the ground: a new autopilot, never to be armed by us.
     px4.start_px4();
-    let status = loop {
-        if let Some(s) = launch.child.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            killed.elapsed() < Duration::from_secs(20),
-            "the launch did not end after PX4 died:\n{}",
-            launch.text()
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = launch.ended_within(killed, Duration::from_secs(20), "PX4 died");
     let took = killed.elapsed();
     // Give the new PX4 time to be ready to arm, had anything asked it to.
     std::thread::sleep(Duration::from_secs(15));
@@ -683,17 +663,8 @@ fn px4_the_launcher_killed_leaves_no_node_and_px4_holds_in_the_air() {
     std::thread::sleep(Duration::from_secs(5));
     let nodes = children_of(launch.child.id());
     assert_eq!(nodes.len(), 6, "six nodes: {nodes:?}");
-    launch.child.kill().unwrap();
     let killed = Instant::now();
-    launch.child.wait().unwrap();
-    while nodes.iter().any(|&p| runs(p)) && killed.elapsed() < Duration::from_secs(5) {
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let took = killed.elapsed();
-    let left: Vec<u32> = nodes.iter().copied().filter(|&p| runs(p)).collect();
-    for &p in &left {
-        let _ = Command::new("kill").args(["-9", &p.to_string()]).status();
-    }
+    let (took, left) = launch.kill_launcher(&nodes);
     // PX4's own offboard loss would fire 1 s after the stream stops (and land, without RC).
     std::thread::sleep(Duration::from_secs(10));
     let seen = Seen { lines: px4.lines() };

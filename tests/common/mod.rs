@@ -2,7 +2,7 @@
 #![allow(dead_code)] // each test file uses a part
 
 use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc::{Receiver, channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -110,6 +110,39 @@ impl Running {
 
     pub fn text(&self) -> String {
         self.output.lock().unwrap().clone()
+    }
+
+    /// Waits for the launch to end, failing the test (with `what` and its output) if it has
+    /// not by `limit` after `since`.
+    pub fn ended_within(&mut self, since: Instant, limit: Duration, what: &str) -> ExitStatus {
+        loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return s;
+            }
+            assert!(
+                since.elapsed() < limit,
+                "{what}: the launch did not end in {limit:?}:\n{}",
+                self.text()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Kills the launcher with SIGKILL (it cannot stop its nodes) and waits up to 5 s for its
+    /// `nodes` to stop; kills what is left. How long they took, and those that were left.
+    pub fn kill_launcher(&mut self, nodes: &[u32]) -> (Duration, Vec<u32>) {
+        self.child.kill().unwrap();
+        let killed = Instant::now();
+        self.child.wait().unwrap();
+        while nodes.iter().any(|&p| runs(p)) && killed.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let took = killed.elapsed();
+        let left: Vec<u32> = nodes.iter().copied().filter(|&p| runs(p)).collect();
+        for &p in &left {
+            let _ = Command::new("kill").args(["-9", &p.to_string()]).status();
+        }
+        (took, left)
     }
 }
 

@@ -249,22 +249,12 @@ impl OffboardMachine {
         self.altitude_target.map(|(h, _)| h)
     }
 
-    /// The height held: the estimate's height above the floor once a downward rangefinder
-    /// placed it, else above the local origin.
+    /// The height held: the rangefinder's while its reading is fresh, else the estimate's
+    /// height above the floor where the rangefinder last placed it (or above the local
+    /// origin).
     pub fn height_m(&self) -> Option<f64> {
         let e = self.estimate?;
-        Some(
-            self.fresh_range(e.time_s)
-                .unwrap_or_else(|| self.height_of(&e)),
-        )
-    }
-
-    /// The rangefinder's height, if its reading is no older than [`RANGE_FRESH_S`] at
-    /// `time_s`.
-    fn fresh_range(&self, time_s: f64) -> Option<f64> {
-        self.range
-            .filter(|&(_, t)| time_s - t <= RANGE_FRESH_S)
-            .map(|(h, _)| h)
+        Some(self.range_m(e.time_s).unwrap_or_else(|| self.height_of(&e)))
     }
 
     /// The floor's level in the autopilot's local frame, metres above its origin, once a
@@ -276,7 +266,9 @@ impl OffboardMachine {
     /// The latest rangefinder height above the floor no older than [`RANGE_FRESH_S`] at
     /// `time_s`.
     pub fn range_m(&self, time_s: f64) -> Option<f64> {
-        self.fresh_range(time_s)
+        self.range
+            .filter(|&(_, t)| time_s - t <= RANGE_FRESH_S)
+            .map(|(h, _)| h)
     }
 
     fn height_of(&self, e: &Estimate) -> f64 {
@@ -1043,7 +1035,7 @@ impl OffboardMachine {
     /// is held by our climb-rate loop on it (the estimate, which may jump or wander, plays no
     /// part).
     fn climb_height(&self, time_s: f64) -> Option<f64> {
-        self.floor.and(self.fresh_range(time_s))
+        self.floor.and(self.range_m(time_s))
     }
 
     /// The heading at `time_s` (NED, clockwise from north): ATTITUDE's, advanced by its yaw
