@@ -551,3 +551,114 @@ fn collect_writes_the_same_data_set_on_1_and_2_threads_and_refuses_bad_flags() {
         );
     }
 }
+
+#[test]
+fn eval_rooms_flies_held_out_generated_rooms_and_draws_the_worst_trial() {
+    let dir = tmp("eval-rooms");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = scoutflow(&[
+        "eval",
+        "rooms",
+        "--trials",
+        "4",
+        "--scripted-only",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Rooms of the held-out block, each flown clean and noisy by both classical planners.
+    assert!(stdout.contains("from map seed 1000000 (held-out block"), "{stdout}");
+    for row in ["| scripted | clean | 4 |", "| lanes | noisy | 4 |"] {
+        assert!(stdout.contains(row), "no {row:?}: {stdout}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("rooms.json")).unwrap()).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    // The lane search is compared with the scripted planner room by room; the scripted rows
+    // are not compared with themselves.
+    assert!(rows[0]["vs_scripted"].is_null());
+    assert_eq!(rows[2]["vs_scripted"]["n"], 4);
+    let kinds: u64 = v["rooms_by_kind"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k.as_u64().unwrap())
+        .sum();
+    assert_eq!(kinds, 4);
+    for name in [
+        "worst-scripted-clean.png",
+        "worst-scripted-noisy.png",
+        "worst-lanes-clean.png",
+        "worst-lanes-noisy.png",
+    ] {
+        let png = std::fs::read(dir.join("rooms").join(name)).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{name}");
+    }
+    // --map-seed is the rooms case's alone.
+    let out = scoutflow(&["eval", "case1", "--map-seed", "7"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("--map-seed"), "{stderr}");
+}
+
+#[test]
+fn train_refuses_a_broken_chain_config_by_name_before_any_work() {
+    let dir = tmp("train-chain");
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = std::fs::read_to_string("policies/configs/search-iris-world.toml").unwrap();
+    for (edit, words) in [
+        (
+            good.replace("--seed 1 --noise", "--out /tmp/x --seed 1 --noise"),
+            &["[[collect]] 1 args", "`--out` is set by scoutflow train"][..],
+        ),
+        (
+            good.replace("first_seed = 101", "first_seed = 101\nbetas = [1]"),
+            &["unknown field `betas`"][..],
+        ),
+        (
+            good.replace("args = \"rooms --map-seed", "args = \"swarm --map-seed"),
+            &["[check] args", "`swarm`"][..],
+        ),
+        (
+            good.replace("beta = [0.5, 0.3, 0.2, 0.1]", "beta = [0.5, 3.0]"),
+            &["[dagger] beta: each in [0, 1]"][..],
+        ),
+    ] {
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, edit).unwrap();
+        let out = scoutflow(&[
+            "train",
+            path.to_str().unwrap(),
+            "--python",
+            "/nonexistent/python",
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{words:?} accepted");
+        for w in words {
+            assert!(stderr.contains(w), "{w:?} not in {stderr}");
+        }
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    // The good config gets as far as the interpreter, which is named.
+    let out = scoutflow(&[
+        "train",
+        "policies/configs/search-iris-world.toml",
+        "--python",
+        "/nonexistent/python",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("/nonexistent/python"), "{stderr}");
+    let out = scoutflow(&[
+        "train",
+        "policies/configs/search-iris-world.toml",
+        "--steps",
+        "10",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("--steps and --seed are for the RL configs"), "{stderr}");
+}

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use clap::{Args, Subcommand, ValueEnum};
 use scoutflow_imitation::collect::{Collection, Kind};
 use scoutflow_imitation::cover::{CoverParams, CoverSource};
-use scoutflow_imitation::dataset::Label;
+use scoutflow_imitation::dataset::{Label, RoomSet};
 
 /// Collect an imitation data set: PREFIX.bin (rows of little-endian f32: the observation, then
 /// the label's 3 values) and PREFIX.json (counts, seed, noise, expert, figures, wall time, the
@@ -37,6 +37,21 @@ struct Common {
     /// No progress line and no report on stderr.
     #[arg(long)]
     quiet: bool,
+    /// Where the random rooms come from: `boxes` (a 4-10 m rectangle, a box in it with
+    /// probability --p-obstacle) or `generated` (`scoutflow map generate --kind room` rooms of
+    /// the training block: 3-10 m, 0-4 obstacles of five shapes; --p-obstacle plays no part).
+    /// The search kinds only.
+    #[arg(long, value_enum, default_value_t = RoomsArg::Boxes)]
+    rooms: RoomsArg,
+}
+
+/// `--rooms`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum RoomsArg {
+    /// Rectangles with at most one box.
+    Boxes,
+    /// The map generator's single rooms (training block).
+    Generated,
 }
 
 /// What a row's last 3 values are.
@@ -255,6 +270,11 @@ struct CoverArgs {
     /// The braking the teacher assumes, m/s^2 [default: 0.5].
     #[arg(long, value_name = "MPS2")]
     brake: Option<f64>,
+    /// The least clearance from every obstacle of a point the teacher flies to, metres (a
+    /// lane point against furniture moves across the lane, or the cell is left alone)
+    /// [default: no check, the teacher of the policies before issue 20].
+    #[arg(long, value_name = "M")]
+    aim_clear: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -291,6 +311,10 @@ fn collection(common: &Common, seed: u64, kind: Kind) -> Collection {
         maps_dir: common.maps.clone(),
         command: format!("scoutflow {}", args.join(" ")),
         progress: !common.quiet,
+        rooms: match common.rooms {
+            RoomsArg::Boxes => RoomSet::Boxes,
+            RoomsArg::Generated => RoomSet::Generated,
+        },
         kind,
     }
 }
@@ -339,6 +363,7 @@ fn plan(args: &CollectArgs) -> Collection {
                 (&mut params.end_wall_m, a.end_wall),
                 (&mut params.d_safe_m, a.d_safe),
                 (&mut params.brake_mps2, a.brake),
+                (&mut params.aim_clear_m, a.aim_clear),
             ] {
                 if let Some(v) = v {
                     *field = v;

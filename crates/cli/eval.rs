@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use anyhow::Context;
 use scoutflow_eval::{
     Case1Options, Case2Options, Case3Options, Case3Row, Contender, GeneraliseOptions,
-    GlobalOptions, PaperReference, StateOptions, SwarmOptions, eval_case1, eval_case2, eval_case3,
-    eval_generalise, eval_global, eval_swarm,
+    GlobalOptions, PaperReference, RoomsOptions, StateOptions, SwarmOptions, eval_case1,
+    eval_case2, eval_case3, eval_generalise, eval_global, eval_rooms, eval_swarm,
 };
 use scoutflow_local_planner::LocalPlanner;
 use scoutflow_map::RoomKind;
@@ -46,10 +46,11 @@ use crate::collect::SourceArg;
 ///   scoutflow eval swarm --json > swarm.json
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
-    /// Which case: case1, case2, cover, case3, global, swarm, generalise or all.
+    /// Which case: case1, rooms, case2, cover, case3, global, swarm, generalise or all.
     pub case: Case,
     /// Trials per cell (case1, default 50), in all (case2, default 100: half clean, half
-    /// noisy), or runs per row (swarm, default 20).
+    /// noisy), rooms (rooms, default 200, each flown clean and noisy), or runs per row (swarm,
+    /// default 20).
     #[arg(long)]
     pub trials: Option<usize>,
     /// Seed of the first trial (trial i uses seed + i). Default: each case's own seeds in the
@@ -132,6 +133,10 @@ pub struct EvalArgs {
     /// generalise: generated buildings in the held-out set (single rooms: --trials, default 50).
     #[arg(long)]
     pub buildings: Option<usize>,
+    /// rooms: map seed of the first generated room (default: the held-out block's first,
+    /// 1000000; a seed below it picks rooms of the training block, for checks while tuning).
+    #[arg(long, value_name = "SEED")]
+    pub map_seed: Option<u64>,
     /// case1, case2: write each policy's figures (with the command, seeds, CPU and engine)
     /// into the `evaluation` of its sidecar in --policies.
     #[arg(long)]
@@ -171,7 +176,12 @@ pub struct EvalArgs {
     /// cover: the braking the teacher assumes, m/s^2 [default: 0.5].
     #[arg(long, value_name = "MPS2")]
     pub brake: Option<f64>,
-    /// cover: write every trial's true path as JSON into DIR (ROOM-POSE-SEED.json).
+    /// cover: the least obstacle clearance of a point the teacher flies to, metres [default:
+    /// no check].
+    #[arg(long, value_name = "M")]
+    pub aim_clear: Option<f64>,
+    /// cover: write every trial's true path as JSON into DIR (ROOM-POSE-SEED.json) and its
+    /// picture (ROOM-POSE-SEED.png).
     #[arg(long, value_name = "DIR")]
     pub paths: Option<PathBuf>,
     /// cover, with --policy: in that seed's trials the teacher labels every step the learner
@@ -223,7 +233,7 @@ fn case_maps(args: &EvalArgs) -> Vec<PathBuf> {
             .map(|w| w.to_string())
             .collect(),
         // Generated in memory (crates/eval/tests/generalise.rs checks that each is reachable).
-        Case::Generalise | Case::All => Vec::new(),
+        Case::Generalise | Case::Rooms | Case::All => Vec::new(),
     };
     names
         .iter()
@@ -277,6 +287,10 @@ fn learned_contender(stack: LearnedStack, name: &str, guard: bool) -> Contender 
 pub enum Case {
     /// Search policies in one room.
     Case1,
+    /// The case 1 protocol on generated single rooms of the held-out block (200 by default,
+    /// every room kind), clean and noisy, each row beside the scripted planner's, the worst
+    /// trial of each row drawn.
+    Rooms,
     /// The privileged coverage teacher (the DAgger teacher of the cover search policies) on the
     /// case 1 trials, or a learner (`--policy`) on the same table; not a case 1 contender (it
     /// reads the belief and the pose estimate, not the observation).
@@ -413,7 +427,7 @@ fn scripted() -> Contender {
 /// reported once, here; a refused `--policy` is an error.
 fn case_policies(args: &EvalArgs) -> anyhow::Result<Vec<scoutflow_policy::Policy>> {
     let kind = match args.case {
-        Case::Case1 => scoutflow_policy::PolicyKind::Search,
+        Case::Case1 | Case::Rooms => scoutflow_policy::PolicyKind::Search,
         Case::Case2 => scoutflow_policy::PolicyKind::Transit,
         Case::Case3 | Case::Global | Case::Swarm | Case::Generalise | Case::All | Case::Cover => {
             return Ok(Vec::new());
@@ -428,7 +442,7 @@ fn case_policies(args: &EvalArgs) -> anyhow::Result<Vec<scoutflow_policy::Policy
             file.display(),
             p.kind(),
             if kind == scoutflow_policy::PolicyKind::Search {
-                "case1"
+                "case1 and rooms"
             } else {
                 "case2"
             }
@@ -448,7 +462,7 @@ fn contenders_for(args: &EvalArgs, policies: &[scoutflow_policy::Policy]) -> Vec
     let mut contenders = Vec::new();
     if args.policy.is_none() {
         contenders.push(scripted());
-        if args.case == Case::Case1 {
+        if matches!(args.case, Case::Case1 | Case::Rooms) {
             contenders.push(scoutflow_eval::lanes_contender(
                 Limits::default(),
                 args.view_radius,
@@ -475,8 +489,9 @@ fn check_case_flags(args: &EvalArgs) -> anyhow::Result<()> {
         (
             "--policy",
             args.policy.is_some(),
-            &[Case::Case1, Case::Case2, Case::Cover],
+            &[Case::Case1, Case::Rooms, Case::Case2, Case::Cover],
         ),
+        ("--map-seed", args.map_seed.is_some(), &[Case::Rooms]),
         (
             "--rooms",
             !args.rooms.is_empty(),
@@ -485,17 +500,18 @@ fn check_case_flags(args: &EvalArgs) -> anyhow::Result<()> {
         (
             "--figures",
             args.figures.is_some(),
-            &[Case::Case1, Case::Case2],
+            &[Case::Case1, Case::Rooms, Case::Case2],
         ),
         (
             "--per-trial",
             args.per_trial,
-            &[Case::Case1, Case::Case2, Case::Cover],
+            &[Case::Case1, Case::Rooms, Case::Case2, Case::Cover],
         ),
         ("--wall", args.wall.is_some(), &[Case::Cover]),
         ("--end-wall", args.end_wall.is_some(), &[Case::Cover]),
         ("--d-safe", args.d_safe.is_some(), &[Case::Cover]),
         ("--brake", args.brake.is_some(), &[Case::Cover]),
+        ("--aim-clear", args.aim_clear.is_some(), &[Case::Cover]),
         ("--paths", args.paths.is_some(), &[Case::Cover]),
         ("--diag", args.diag.is_some(), &[Case::Cover]),
         ("--source", args.source != SourceArg::Truth, &[Case::Cover]),
@@ -634,8 +650,8 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         "--view-radius must be positive"
     );
     anyhow::ensure!(
-        !args.guard || matches!(args.case, Case::Case1 | Case::Case2),
-        "--guard is for case1 and case2 (the local planners in one room or one transit)"
+        !args.guard || matches!(args.case, Case::Case1 | Case::Rooms | Case::Case2),
+        "--guard is for case1, rooms and case2 (the local planners in one room or one transit)"
     );
     let paper = match PaperReference::load(&args.paper) {
         Ok(p) => Some(p),
@@ -726,6 +742,59 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                 serde_json::to_string(&report)?,
                 pics,
             )
+        }
+        Case::Rooms => {
+            let defaults = RoomsOptions::default();
+            let opts = RoomsOptions {
+                rooms: args.trials.unwrap_or(defaults.rooms),
+                first_map_seed: args.map_seed.unwrap_or(defaults.first_map_seed),
+                seed: args.seed.unwrap_or(defaults.seed),
+                view_radius_m: args.view_radius,
+                model: args.model,
+                ..defaults
+            };
+            if !scoutflow_mapgen::HELD_OUT_SEEDS.contains(&opts.first_map_seed) && !quiet {
+                eprintln!(
+                    "note: --map-seed {} is outside the held-out block of generated maps \
+                     (1,000,000 to 1,999,999): rooms a tuning step may have seen",
+                    opts.first_map_seed
+                );
+            }
+            let started = std::time::Instant::now();
+            let report = eval_rooms(&contenders, &opts, &mut |r| {
+                if !quiet {
+                    eprintln!(
+                        "  {:<30} {:<5} {:>3} rooms: area {:5.1} %, {} collided ({:.0} s)",
+                        r.policy,
+                        r.pose,
+                        r.trials,
+                        r.area.mean,
+                        r.collided.k,
+                        started.elapsed().as_secs_f64()
+                    );
+                }
+            })?;
+            if args.per_trial {
+                extra.push_str(&per_trial_lines(&report.trials));
+            }
+            if let Some(file) = &args.figures {
+                let doc = serde_json::json!({
+                    "case": "rooms",
+                    "protocol": "case 1 protocol on generated single rooms (scoutflow map generate --kind room), iris, 180 s, clean and noisy pose",
+                    "command": command_line(),
+                    "first_map_seed": opts.first_map_seed,
+                    "seed": opts.seed,
+                    "view_radius_m": opts.view_radius_m,
+                    "rooms": opts.rooms,
+                    "rows": report.rows,
+                });
+                write_figures(file, &doc)?;
+            }
+            let pics = args
+                .out
+                .as_ref()
+                .map(|d| report.write_pictures(&d.join("rooms")));
+            (report.markdown(), serde_json::to_string(&report)?, pics)
         }
         Case::Case2 => {
             let opts = Case2Options {
@@ -1011,6 +1080,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let name = match args.case {
             Case::Case1 => "case1",
+            Case::Rooms => "rooms",
             Case::Cover => "cover",
             Case::Case2 => "case2",
             Case::Case3 => "case3",

@@ -33,11 +33,13 @@ struct CoverRow {
 /// The teacher's parameters for the camera of `--view-radius` and the options given.
 fn params(args: &EvalArgs) -> anyhow::Result<CoverParams> {
     let mut params = CoverParams::for_view_radius(args.view_radius);
-    for (name, v) in
-        CoverParams::OPTIONS
-            .iter()
-            .zip([args.wall, args.end_wall, args.d_safe, args.brake])
-    {
+    for (name, v) in CoverParams::OPTIONS.iter().zip([
+        args.wall,
+        args.end_wall,
+        args.d_safe,
+        args.brake,
+        args.aim_clear,
+    ]) {
         if let Some(v) = v {
             params
                 .set_option(name, &v.to_string())
@@ -111,6 +113,37 @@ pub fn run(args: &EvalArgs, quiet: bool) -> anyhow::Result<(String, String)> {
                 if let Some(dir) = &args.paths {
                     let f = dir.join(format!("{room}-{pose}-{seed}.json"));
                     std::fs::write(&f, serde_json::to_string(&s.path)?)
+                        .with_context(|| format!("--paths: writing {}", f.display()))?;
+                    // And the picture of the trial (the cells its true path saw).
+                    let trial = scoutflow_eval::Trial {
+                        policy: if learner.is_some() {
+                            "learner"
+                        } else {
+                            "teacher"
+                        }
+                        .into(),
+                        environment: map.name.clone(),
+                        pose: pose.into(),
+                        seed,
+                        start: cfg
+                            .start_pose
+                            .map_or([0.0; 3], |p| [p.x_m, p.y_m, p.yaw_rad]),
+                        view_radius_m: args.view_radius,
+                        time_s: s.sim_time_s,
+                        area_pct: a,
+                        collided: s.collisions > 0,
+                        completed: s.completed,
+                        time_to_90_s: s.rooms[0].time_to_90_s,
+                        bound_s: 0.0,
+                        bound_90_s: None,
+                        failed: false,
+                        timeline: Vec::new(),
+                        path: s.path.clone(),
+                    };
+                    let png = scoutflow_eval::trajectory_picture(&map, &trial)
+                        .map_err(anyhow::Error::msg)?;
+                    let f = f.with_extension("png");
+                    std::fs::write(&f, png)
                         .with_context(|| format!("--paths: writing {}", f.display()))?;
                 }
                 if args.per_trial && !quiet {

@@ -15,6 +15,7 @@ mod run;
 mod sidecars;
 mod swarm;
 mod train;
+mod train_chain;
 
 use clap::{Parser, Subcommand};
 

@@ -32,14 +32,25 @@ const REQUIRED_MODULES: &[&str] = &[
 const INSTALL_HINT: &str = "-m pip install './crates/py[train]'";
 
 /// Train one policy from its config (policies/configs/NAME.toml) and write NAME.onnx, NAME.json
-/// and the learning curve (training/NAME-curve.png, .csv).
+/// and the learning curve (training/NAME-*.png, .csv). Any method, by the config's `[train]
+/// algorithm`:
 ///
-/// Runs `python -m scoutflow.train` (the Python package built from crates/py with its `train`
-/// extras: torch, stable-baselines3, sb3-contrib, onnx, onnxruntime). One progress line per
-/// iteration: steps, steps/s, mean episode return, elapsed time, ETA.
+/// - trpo, ppo, maskable_ppo (deep RL on the Rust environments): runs `python -m
+///   scoutflow.train`; one progress line per iteration (steps, steps/s, mean episode return,
+///   elapsed, time left).
+/// - dart, dagger (imitation of an expert): collects each `[[collect]]` data set (`scoutflow
+///   collect ...`), fits the net (`python -m scoutflow.imitate`), then for each of `[dagger]
+///   rounds` lets the round before's policy fly while the expert labels every step, aggregates
+///   and fine-tunes; after every fit `[check]` flies the policy on tuning rooms. Progress: round,
+///   step, elapsed, time left; at the end the check by round (NAME-rounds.png) and the loss of
+///   every epoch (NAME-loss.png).
+///
+/// The Python package is built from crates/py with its `train` extras (torch, stable-baselines3,
+/// sb3-contrib, onnx, onnxruntime).
 ///
 ///   scoutflow train policies/configs/search-basic-general.toml
 ///   scoutflow train policies/configs/transit.toml --smoke
+///   scoutflow train policies/configs/search-iris-world.toml --out-dir /tmp/w --data /tmp/w/data
 #[derive(clap::Args, Debug)]
 #[command(verbatim_doc_comment)]
 pub struct TrainArgs {
@@ -61,6 +72,17 @@ pub struct TrainArgs {
     /// (default: $SCOUTFLOW_PYTHON, else python3).
     #[arg(long)]
     pub python: Option<PathBuf>,
+    /// DART and DAgger configs: the folder for the data sets and every round's policy
+    /// (default: target/train/NAME).
+    #[arg(long, value_name = "DIR")]
+    pub data: Option<PathBuf>,
+    /// DART and DAgger configs: threads of each collection (the rows do not depend on it).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// DART and DAgger configs: reuse the DART data sets in --data made by the same command
+    /// (the DAgger rounds' data are always collected afresh).
+    #[arg(long)]
+    pub reuse_data: bool,
 }
 
 /// Runs the subcommand: checks the interpreter, then trains with its output streamed.
@@ -72,7 +94,10 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let python = python_path(args.python.as_deref(), std::env::var_os(PYTHON_ENV));
-    check_python(&python)?;
+    if let Some(chain) = crate::train_chain::ChainConfig::read(&args.config)? {
+        return run_chain(args, &chain, python);
+    }
+    check_python(&python, REQUIRED_MODULES)?;
     let status = Command::new(&python)
         .args(python_args(args))
         .env("PYTHONUNBUFFERED", "1")
@@ -93,6 +118,53 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
+/// The modules the imitation trainer imports.
+const IMITATION_MODULES: &[&str] = &["scoutflow.imitate", "torch", "onnx", "onnxruntime"];
+
+/// An imitation chain (`[train] algorithm = "dart"` or `"dagger"`).
+fn run_chain(
+    args: &TrainArgs,
+    chain: &crate::train_chain::ChainConfig,
+    python: PathBuf,
+) -> anyhow::Result<ExitCode> {
+    if args.steps.is_some() || args.seed.is_some() {
+        bail!(
+            "{}: --steps and --seed are for the RL configs; an imitation chain's episodes and seeds are in its [[collect]] and [dagger] tables",
+            args.config.display()
+        );
+    }
+    if args.threads == 0 {
+        bail!("--threads 0: at least one thread");
+    }
+    check_python(&python, IMITATION_MODULES)?;
+    let smoke = args.smoke || chain.smoke;
+    let out_dir = match &args.out_dir {
+        Some(d) => d.clone(),
+        None if smoke => std::env::temp_dir().join(format!(
+            "scoutflow-smoke-{}-{}",
+            chain.name,
+            std::process::id()
+        )),
+        None => PathBuf::from("policies"),
+    };
+    let data_dir = args
+        .data
+        .clone()
+        .unwrap_or_else(|| Path::new("target").join("train").join(&chain.name));
+    let run = crate::train_chain::ChainRun {
+        config: args.config.clone(),
+        out_dir,
+        data_dir,
+        threads: args.threads,
+        python,
+        smoke: args.smoke,
+        reuse_data: args.reuse_data,
+        command: recorded_command(args),
+    };
+    crate::train_chain::run(chain, &run)?;
+    Ok(ExitCode::SUCCESS)
+}
+
 /// The interpreter: `--python`, else `$SCOUTFLOW_PYTHON` (when not empty), else `python3`.
 pub fn python_path(flag: Option<&Path>, env: Option<OsString>) -> PathBuf {
     match (flag, env) {
@@ -104,11 +176,11 @@ pub fn python_path(flag: Option<&Path>, env: Option<OsString>) -> PathBuf {
 
 /// Checks that `python` runs and can import every module the trainer needs; the error names
 /// the missing ones and the install command.
-fn check_python(python: &Path) -> anyhow::Result<()> {
+fn check_python(python: &Path, required: &[&str]) -> anyhow::Result<()> {
     let probe = format!(
         "import importlib, importlib.util\n\
          missing = []\n\
-         for m in {REQUIRED_MODULES:?}:\n\
+         for m in {required:?}:\n\
          \x20   try:\n\
          \x20       ok = importlib.util.find_spec(m) is not None\n\
          \x20   except ImportError:\n\
@@ -147,7 +219,7 @@ fn missing_message(python: &Path, missing: &str) -> String {
     let names: Vec<&str> = missing
         .split_whitespace()
         .map(|m| {
-            if m == "scoutflow.train" {
+            if m.starts_with("scoutflow.") {
                 "scoutflow"
             } else {
                 m
@@ -231,6 +303,9 @@ mod tests {
             out_dir: None,
             seed: None,
             python: None,
+            data: None,
+            threads: 2,
+            reuse_data: false,
         }
     }
 
@@ -316,10 +391,13 @@ mod tests {
 
     #[test]
     fn missing_interpreter_is_a_clear_error() {
-        let err = check_python(Path::new("/nonexistent/python-for-scoutflow"))
-            .err()
-            .map(|e| format!("{e:#}"))
-            .unwrap_or_default();
+        let err = check_python(
+            Path::new("/nonexistent/python-for-scoutflow"),
+            REQUIRED_MODULES,
+        )
+        .err()
+        .map(|e| format!("{e:#}"))
+        .unwrap_or_default();
         assert!(
             err.contains("cannot run the Python interpreter `/nonexistent/python-for-scoutflow`"),
             "{err}"

@@ -166,57 +166,19 @@ pub fn eval_case1(
     let mut trials = Vec::new();
     for (kind, file) in ENVIRONMENTS {
         let map = load_map(&opts.maps_dir.join(file))?;
-        let world = scoutflow_world::World::new(
-            map.clone(),
-            scoutflow_world::WorldConfig {
-                view_radius_m: opts.view_radius_m,
-                ..Default::default()
-            },
-        );
-        let limits = Limits::default();
-        let bound_s = mission_bound(&world, 1.0, opts.model, &limits, 1).bound_s;
-        let bound_90_s = mission_bound(&world, 0.9, opts.model, &limits, 1).bound_s;
+        let Bounds {
+            all_s: bound_s,
+            to_90_s: bound_90_s,
+        } = Bounds::of(&map, opts);
         for c in contenders.iter().filter(|c| c.room_kinds.contains(&kind)) {
             for noisy in [false, true] {
-                let one = |i: usize| -> Result<(Trial, String), EvalError> {
+                let one = |i: usize| {
                     let seed = opts.seed + i as u64;
-                    let cfg = trial_config(&map, seed, noisy, opts)?;
-                    let start = cfg.start_pose.unwrap_or_default();
-                    let planner = (c.make)().map_err(|reason| EvalError::Planner {
-                        name: c.name.clone(),
-                        reason,
-                    })?;
-                    let s = run_mission_with(&cfg, planner, &c.name, None).map_err(|error| {
-                        EvalError::Trial {
-                            name: c.name.clone(),
-                            seed,
-                            error,
-                        }
-                    })?;
-                    let room = &s.rooms[0];
-                    let inference_failed = s.inference_errors > 0;
-                    Ok((
-                        Trial {
-                            policy: c.name.clone(),
-                            environment: kind.as_str().to_string(),
-                            pose: pose_name(noisy).to_string(),
-                            seed,
-                            start: [start.x_m, start.y_m, start.yaw_rad],
-                            view_radius_m: opts.view_radius_m,
-                            time_s: s.sim_time_s,
-                            // A trial with an inference error failed: it counts 0 %.
-                            area_pct: if inference_failed { 0.0 } else { room.area_pct },
-                            collided: s.collisions > 0,
-                            completed: s.completed,
-                            time_to_90_s: room.time_to_90_s,
-                            bound_s,
-                            bound_90_s: Some(bound_90_s),
-                            timeline: s.area_timeline,
-                            path: s.path,
-                            failed: inference_failed,
-                        },
-                        s.stack,
-                    ))
+                    let bounds = Bounds {
+                        all_s: bound_s,
+                        to_90_s: bound_90_s,
+                    };
+                    fly_search_trial(&map, kind.as_str(), c, seed, noisy, opts, bounds)
                 };
                 let mut cell = Vec::with_capacity(opts.trials);
                 let mut stack = String::new();
@@ -275,6 +237,80 @@ pub fn eval_case1(
         rows,
         trials,
     })
+}
+
+/// A room's kinematic lower bounds (SPEC.md): every cell, and 90 % of its true area.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Bounds {
+    /// Every cell, seconds.
+    pub all_s: f64,
+    /// 90 % true area, seconds.
+    pub to_90_s: f64,
+}
+
+impl Bounds {
+    /// The bounds of searching room 0 of `map` with the options' model and view radius.
+    pub(crate) fn of(map: &scoutflow_map::Map, opts: &Case1Options) -> Self {
+        let world = scoutflow_world::World::new(
+            map.clone(),
+            scoutflow_world::WorldConfig {
+                view_radius_m: opts.view_radius_m,
+                ..Default::default()
+            },
+        );
+        let limits = Limits::default();
+        Self {
+            all_s: mission_bound(&world, 1.0, opts.model, &limits, 1).bound_s,
+            to_90_s: mission_bound(&world, 0.9, opts.model, &limits, 1).bound_s,
+        }
+    }
+}
+
+/// One case 1 trial of contender `c` in room 0 of `map` (named `environment` in the trial):
+/// the outcome and the stack as flown. A trial whose policy failed to infer counts 0 %.
+pub(crate) fn fly_search_trial(
+    map: &scoutflow_map::Map,
+    environment: &str,
+    c: &Contender,
+    seed: u64,
+    noisy: bool,
+    opts: &Case1Options,
+    bounds: Bounds,
+) -> Result<(Trial, String), EvalError> {
+    let cfg = trial_config(map, seed, noisy, opts)?;
+    let start = cfg.start_pose.unwrap_or_default();
+    let planner = (c.make)().map_err(|reason| EvalError::Planner {
+        name: c.name.clone(),
+        reason,
+    })?;
+    let s = run_mission_with(&cfg, planner, &c.name, None).map_err(|error| EvalError::Trial {
+        name: c.name.clone(),
+        seed,
+        error,
+    })?;
+    let room = &s.rooms[0];
+    let inference_failed = s.inference_errors > 0;
+    Ok((
+        Trial {
+            policy: c.name.clone(),
+            environment: environment.to_string(),
+            pose: pose_name(noisy).to_string(),
+            seed,
+            start: [start.x_m, start.y_m, start.yaw_rad],
+            view_radius_m: opts.view_radius_m,
+            time_s: s.sim_time_s,
+            area_pct: if inference_failed { 0.0 } else { room.area_pct },
+            collided: s.collisions > 0,
+            completed: s.completed,
+            time_to_90_s: room.time_to_90_s,
+            bound_s: bounds.all_s,
+            bound_90_s: Some(bounds.to_90_s),
+            timeline: s.area_timeline,
+            path: s.path,
+            failed: inference_failed,
+        },
+        s.stack,
+    ))
 }
 
 pub(crate) fn pose_name(noisy: bool) -> &'static str {

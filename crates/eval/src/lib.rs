@@ -15,6 +15,7 @@ mod generalise;
 mod global;
 mod paper;
 mod pictures;
+mod rooms;
 pub mod stats;
 mod swarm;
 
@@ -37,6 +38,7 @@ pub use global::{
 };
 pub use paper::{PaperCase1, PaperCase2, PaperCase3, PaperReference};
 pub use pictures::{coverage_chart, trajectory_picture};
+pub use rooms::{GenRoom, RoomsOptions, RoomsReport, RoomsRow, eval_rooms, generated_rooms};
 pub use swarm::{
     KILL_AT_FRACTION, KILLED_VEHICLE, SWARM_WORLDS, SwarmOptions, SwarmReport, SwarmRow,
     eval_swarm, swarm_picture,

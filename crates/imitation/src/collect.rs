@@ -27,9 +27,10 @@ use scoutflow_runner::{Goal, run_mission_watched, run_mission_with};
 
 use crate::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
 use crate::dataset::{
-    Collected, DaggerRecorder, DatasetHeader, EpisodeRows, Label, START_CLEARANCE_M, SearchExpert,
-    TargetRecorder, collect_episode, collect_labelled, collect_labelled_with, collect_parallel,
-    draw_episodes, draw_episodes_with, draw_transit_episodes, episode_config, write_and_report,
+    Collected, DaggerRecorder, DatasetHeader, Episode, EpisodeRows, Label, RoomSet,
+    START_CLEARANCE_M, SearchExpert, TargetRecorder, collect_episode, collect_labelled,
+    collect_labelled_with, collect_parallel, draw_episodes_in, draw_transit_episodes,
+    episode_config, write_and_report,
 };
 use crate::learner::Learner;
 
@@ -56,6 +57,8 @@ pub struct Collection {
     pub command: String,
     /// A progress line on stderr (episodes done, elapsed, time left) and a last report line.
     pub progress: bool,
+    /// Where the random rooms come from (the search kinds; transit flies its map).
+    pub rooms: RoomSet,
     /// The kind and its own settings.
     pub kind: Kind,
 }
@@ -232,6 +235,12 @@ impl Collection {
                 check_radius(*view_radius_m)
             }
             Kind::Transit { noise, label, .. } => {
+                if self.rooms != RoomSet::Boxes {
+                    return Err(format!(
+                        "--rooms {}: transit flies its --map, not random rooms",
+                        self.rooms.as_str()
+                    ));
+                }
                 check_noise(*noise)?;
                 check_label(*label, &[Label::Action, Label::Target], kind)
             }
@@ -255,6 +264,12 @@ impl Collection {
                     if !(v.is_finite() && v > 0.0) {
                         return Err(format!("{flag} {v}: must be a positive number"));
                     }
+                }
+                if !(params.aim_clear_m.is_finite() && params.aim_clear_m >= 0.0) {
+                    return Err(format!(
+                        "--aim-clear {}: must be a positive number of metres",
+                        params.aim_clear_m
+                    ));
                 }
                 match (learner, noise, beta) {
                     (None, _, Some(_)) => Err(
@@ -281,6 +296,19 @@ impl Collection {
                 view_radius_m.map_or(Ok(()), check_radius)
             }
         }
+    }
+
+    /// The episodes: every `shipped_every`-th in a shipped room, the others in the collection's
+    /// random rooms.
+    fn draw(&self, shipped: &[Map], shipped_every: usize, p_obstacle: f64) -> Vec<Episode> {
+        draw_episodes_in(
+            self.seed,
+            self.episodes,
+            shipped,
+            shipped_every,
+            p_obstacle,
+            self.rooms,
+        )
     }
 
     fn shipped(&self, names: &[&str]) -> Result<Vec<Map>, String> {
@@ -357,7 +385,7 @@ impl Collection {
 
     fn search(&self, noise: f32) -> Result<(Collected, DatasetHeader, &'static str), String> {
         let shipped = self.shipped(&["case1-empty.yaml", "case1-one-obstacle.yaml"])?;
-        let eps = draw_episodes(self.seed, self.episodes, &shipped, 5);
+        let eps = self.draw(&shipped, 5, 0.5);
         let sigmas = [noise; 3];
         let collected = self.fly(eps.len(), |i| {
             let (summary, buf) =
@@ -383,13 +411,7 @@ impl Collection {
         label: Label,
     ) -> Result<(Collected, DatasetHeader, &'static str), String> {
         let shipped = self.shipped(&["case1-one-obstacle.yaml"])?;
-        let eps = draw_episodes_with(
-            self.seed,
-            self.episodes,
-            &shipped,
-            shipped_every,
-            p_obstacle,
-        );
+        let eps = self.draw(&shipped, shipped_every, p_obstacle);
         let sigmas = [noise; 3];
         let collected = self.fly(eps.len(), |i| {
             let ep = &eps[i];
@@ -426,13 +448,7 @@ impl Collection {
         expert: SearchExpert,
     ) -> Result<(Collected, DatasetHeader, &'static str), String> {
         let shipped = self.shipped(&["case1-empty.yaml", "case1-one-obstacle.yaml"])?;
-        let eps = draw_episodes_with(
-            self.seed,
-            self.episodes,
-            &shipped,
-            shipped_every,
-            p_obstacle,
-        );
+        let eps = self.draw(&shipped, shipped_every, p_obstacle);
         let sigmas = [noise; 3];
         let collected = self.fly(eps.len(), |i| {
             let ep = &eps[i];
@@ -528,13 +544,7 @@ impl Collection {
             &["case1-empty.yaml"]
         };
         let shipped = self.shipped(names)?;
-        let eps = draw_episodes_with(
-            self.seed,
-            self.episodes,
-            &shipped,
-            *shipped_every,
-            p_obstacle,
-        );
+        let eps = self.draw(&shipped, *shipped_every, p_obstacle);
         let sigmas = [noise.unwrap_or(0.0); 3];
         let collected = self.fly(eps.len(), |i| {
             let ep = &eps[i];
@@ -599,10 +609,15 @@ impl Collection {
             Ok((area, s.collisions, buf))
         })?;
         let expert = format!(
-            "cover-search(r={view_radius_m}, {}, wall {} m, d_safe {} m), goal labels{}",
+            "cover-search(r={view_radius_m}, {}, wall {} m, d_safe {} m{}), goal labels{}",
             source.as_str(),
             params.wall_m,
             params.d_safe_m,
+            if params.aim_clear_m > 0.0 {
+                format!(", aims {} m clear", params.aim_clear_m)
+            } else {
+                String::new()
+            },
             match &learner {
                 None => String::new(),
                 Some(_) => format!(" (dagger: learner flies, beta {beta})"),
@@ -634,13 +649,7 @@ impl Collection {
             &["case1-one-obstacle.yaml"]
         };
         let shipped = self.shipped(names)?;
-        let eps = draw_episodes_with(
-            self.seed,
-            self.episodes,
-            &shipped,
-            shipped_every,
-            p_obstacle,
-        );
+        let eps = self.draw(&shipped, shipped_every, p_obstacle);
         let collected = self.fly(eps.len(), |i| {
             let ep = &eps[i];
             let mut cfg = episode_config(

@@ -183,12 +183,20 @@ pub struct CoverParams {
     /// The hazard avoidance's safe distance, metres: below `wall_m`, so that the lanes along
     /// the walls are not pushed off by it.
     pub d_safe_m: f64,
+    /// The least clearance from every obstacle of a point the teacher flies to, metres; 0: no
+    /// check (the teacher of the policies before issue 20). With it, a lane point inside or
+    /// against an obstacle (furniture along a wall, a cluster) moves across the lane, up to
+    /// where the cell is still in view, to a clear point; a cell with none is left alone,
+    /// where the teacher without the check flew at it and hovered beside the obstacle for good.
+    pub aim_clear_m: f64,
 }
 
 impl CoverParams {
-    /// The command-line options that tune the expert: `--wall`, `--end-wall`, `--d-safe` and
-    /// `--brake`, each taking a positive number (metres; m/s^2 for `--brake`).
-    pub const OPTIONS: [&'static str; 4] = ["--wall", "--end-wall", "--d-safe", "--brake"];
+    /// The command-line options that tune the expert: `--wall`, `--end-wall`, `--d-safe`,
+    /// `--brake` and `--aim-clear`, each taking a positive number (metres; m/s^2 for
+    /// `--brake`).
+    pub const OPTIONS: [&'static str; 5] =
+        ["--wall", "--end-wall", "--d-safe", "--brake", "--aim-clear"];
 
     /// Sets the field that option `name` ([`Self::OPTIONS`]) names from `value`; an error names
     /// the option and the value when the option is unknown or the value not a positive number.
@@ -198,6 +206,7 @@ impl CoverParams {
             "--end-wall" => &mut self.end_wall_m,
             "--d-safe" => &mut self.d_safe_m,
             "--brake" => &mut self.brake_mps2,
+            "--aim-clear" => &mut self.aim_clear_m,
             _ => {
                 return Err(format!(
                     "{name}: not an option of the expert (those are {})",
@@ -226,6 +235,7 @@ impl CoverParams {
             step_band_m: 0.3,
             d_safe_m: 0.5,
             lag_s: 0.4,
+            aim_clear_m: 0.0,
         }
     }
 }
@@ -473,12 +483,30 @@ impl CoverSearch {
             }
             let k = nearest(&lane_set, nc);
             let j = (((tc - t0) / CELL_M).floor().max(0.0) as usize).min(slots - 1);
-            grid[k * slots + j] = true;
             // Where across the lanes to be to see it: on its lane, unless the lane's point
             // beside it is too far (a cell between lanes at a lane's end), then nearer it.
             let lane = lane_n(k);
-            if (tc - slot_t(j)).hypot(nc - lane) > r - REACH_SLACK_M {
-                aim[k * slots + j] = nc.clamp(n_lo, n_hi);
+            let far = (tc - slot_t(j)).hypot(nc - lane) > r - REACH_SLACK_M;
+            let idx = k * slots + j;
+            if p.aim_clear_m > 0.0 {
+                let want = if far { nc.clamp(n_lo, n_hi) } else { aim[idx] };
+                let in_view = |n: f64| (tc - slot_t(j)).hypot(nc - n) <= r - REACH_SLACK_M;
+                let clear = |n: f64| {
+                    obstacle_clearance(&view.obstacles, join(slot_t(j), n)) >= p.aim_clear_m
+                };
+                // The clear point across the lane nearest the wanted one, the cell in view.
+                let found = std::iter::once(0.0)
+                    .chain((1..=8).flat_map(|i| [-0.25 * i as f64, 0.25 * i as f64]))
+                    .map(|d| (want + d).clamp(n_lo, n_hi))
+                    .find(|&n| in_view(n) && clear(n));
+                let Some(n) = found else { continue };
+                grid[idx] = true;
+                aim[idx] = n;
+                continue;
+            }
+            grid[idx] = true;
+            if far {
+                aim[idx] = nc.clamp(n_lo, n_hi);
             }
         }
         let occupied = |k: usize| (0..slots).any(|j| grid[k * slots + j]);
@@ -695,13 +723,19 @@ mod tests {
         let mut p = CoverParams::for_view_radius(0.5);
         for (name, v) in CoverParams::OPTIONS
             .iter()
-            .zip(["0.55", "0.5", "0.45", "0.7"])
+            .zip(["0.55", "0.5", "0.45", "0.7", "0.6"])
         {
             p.set_option(name, v).unwrap();
         }
         assert_eq!(
-            (p.wall_m, p.end_wall_m, p.d_safe_m, p.brake_mps2),
-            (0.55, 0.5, 0.45, 0.7)
+            (
+                p.wall_m,
+                p.end_wall_m,
+                p.d_safe_m,
+                p.brake_mps2,
+                p.aim_clear_m
+            ),
+            (0.55, 0.5, 0.45, 0.7, 0.6)
         );
         let e = p.set_option("--walls", "0.5").unwrap_err();
         assert!(e.contains("--walls") && e.contains("--end-wall"), "{e}");

@@ -141,6 +141,58 @@ pub fn draw_episodes_with(
     shipped_every: usize,
     p_obstacle: f64,
 ) -> Vec<Episode> {
+    draw_episodes_in(
+        seed,
+        count,
+        shipped,
+        shipped_every,
+        p_obstacle,
+        RoomSet::Boxes,
+    )
+}
+
+/// Where the random rooms of a collection come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RoomSet {
+    /// [`random_room_with`]: a rectangle of 4 to 10 m, a box in it with the collection's
+    /// obstacle probability (the rooms of every policy trained before issue 20).
+    #[default]
+    Boxes,
+    /// [`generated_room`]: `scoutflow_mapgen`'s single rooms from its training block (3 to 10 m,
+    /// 0 to 4 obstacles of five shapes: boxes, rotated boxes, convex polygons, clusters,
+    /// furniture along walls); the obstacle probability plays no part.
+    Generated,
+}
+
+impl RoomSet {
+    /// The name on the command line (`--rooms`) and in data set headers.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RoomSet::Boxes => "boxes",
+            RoomSet::Generated => "generated",
+        }
+    }
+}
+
+/// A single room of `scoutflow_mapgen` whose map seed is drawn from its training block
+/// ([`scoutflow_mapgen::TRAINING_SEEDS`]; never a held-out room). `None` when the generator
+/// refuses the seed.
+pub fn generated_room(rng: &mut ChaCha8Rng) -> Option<Map> {
+    let seed = rng.random_range(scoutflow_mapgen::TRAINING_SEEDS);
+    let cfg = scoutflow_mapgen::GenConfig::new(seed, scoutflow_mapgen::Kind::Room).with_starts(1);
+    scoutflow_mapgen::generate_map(&cfg).ok()
+}
+
+/// [`draw_episodes_with`] whose random rooms come from `rooms`; [`RoomSet::Boxes`] gives exactly
+/// [`draw_episodes_with`]'s episodes.
+pub fn draw_episodes_in(
+    seed: u64,
+    count: usize,
+    shipped: &[Map],
+    shipped_every: usize,
+    p_obstacle: f64,
+    rooms: RoomSet,
+) -> Vec<Episode> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Vec::with_capacity(count);
     let mut tries = 0usize;
@@ -151,7 +203,10 @@ pub fn draw_episodes_with(
         let map = if use_shipped {
             Some(shipped[(i / shipped_every) % shipped.len()].clone())
         } else {
-            random_room_with(&mut rng, p_obstacle)
+            match rooms {
+                RoomSet::Boxes => random_room_with(&mut rng, p_obstacle),
+                RoomSet::Generated => generated_room(&mut rng),
+            }
         };
         let Some(map) = map else { continue };
         let Some(start) = random_start(&mut rng, &map) else {
@@ -713,6 +768,10 @@ pub struct Collected {
     /// Rows of each episode, in episode order (they sum to the rows' length): where one
     /// episode ends and the next begins, for learners with memory.
     pub episode_rows: Vec<usize>,
+    /// Each episode's figure (true area, or 100 for a transit that arrived), in episode order.
+    pub episode_figures: Vec<f64>,
+    /// Each episode's collisions, in episode order.
+    pub episode_collisions: Vec<u32>,
 }
 
 impl Collected {
@@ -745,6 +804,12 @@ impl Collected {
             wall_time_s: self.wall_time_s,
             command,
             episode_rows: self.episode_rows.clone(),
+            episode_figures: self
+                .episode_figures
+                .iter()
+                .map(|f| (f * 100.0).round() / 100.0)
+                .collect(),
+            episode_collisions: self.episode_collisions.clone(),
         }
     }
 }
@@ -842,6 +907,8 @@ where
     {
         out.figure_sum += figure;
         out.collisions += collisions;
+        out.episode_figures.push(figure);
+        out.episode_collisions.push(collisions);
         out.episode_rows.push(rows.len());
         out.rows.append(&mut rows);
     }
@@ -884,6 +951,13 @@ pub struct DatasetHeader {
     /// needs to know where each episode starts.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub episode_rows: Vec<usize>,
+    /// Each episode's figure, rounded to 0.01 (true area in percent; a transit: 100 if it
+    /// arrived, else 0): which episodes the expert did badly, for a look at them.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub episode_figures: Vec<f64>,
+    /// Each episode's collisions.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub episode_collisions: Vec<u32>,
 }
 
 /// Writes a collector's data set ([`write_dataset`]) and reports it on stderr: rows, episodes,
@@ -1181,6 +1255,8 @@ mod tests {
             wall_time_s: 0.0,
             command: "test".into(),
             episode_rows: vec![buf.len()],
+            episode_figures: vec![0.0],
+            episode_collisions: vec![0],
         };
         write_dataset(&dir.join("d"), &buf, &header).unwrap();
         let bytes = std::fs::read(dir.join("d.bin")).unwrap();

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use scoutflow_imitation::collect::{Collection, Kind};
 use scoutflow_imitation::cover::{CoverParams, CoverSource};
-use scoutflow_imitation::dataset::Label;
+use scoutflow_imitation::dataset::{Label, RoomSet, draw_episodes_in};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -27,6 +27,7 @@ fn collection(name: &str, threads: usize, kind: Kind) -> Collection {
         maps_dir: root().join("maps"),
         command: format!("test {name}"),
         progress: false,
+        rooms: RoomSet::Boxes,
         kind,
     }
 }
@@ -105,6 +106,52 @@ fn cover_dart_and_dagger_collections_are_deterministic() {
 }
 
 #[test]
+fn generated_room_collection_is_deterministic_and_flies_generated_training_rooms() {
+    let kind = Kind::Cover {
+        noise: Some(0.06),
+        p_obstacle: 0.0,
+        shipped_every: 0,
+        view_radius_m: 1.0,
+        source: CoverSource::BeliefMap,
+        params: CoverParams::for_view_radius(0.5),
+        learner: None,
+        beta: None,
+    };
+    let runs: Vec<_> = [(1, "a"), (2, "b")]
+        .into_iter()
+        .map(|(threads, tag)| {
+            let mut c = collection(&format!("cover-generated-{tag}"), threads, kind.clone());
+            c.rooms = RoomSet::Generated;
+            c.run().unwrap();
+            read(&c.out)
+        })
+        .collect();
+    assert!(runs[0] == runs[1], "1 and 2 threads differ");
+    // The rooms are the generator's (named gen-room-SEED), from its training block only, and
+    // not the box rooms of the same draw.
+    let eps = draw_episodes_in(7, 40, &[], 0, 0.0, RoomSet::Generated);
+    let boxes = draw_episodes_in(7, 40, &[], 0, 0.0, RoomSet::Boxes);
+    assert_eq!(eps.len(), 40);
+    let mut with_obstacles = 0;
+    for ep in &eps {
+        let seed: u64 = ep
+            .map
+            .name
+            .strip_prefix("gen-room-")
+            .unwrap_or_else(|| panic!("{}: not a generated room", ep.map.name))
+            .parse()
+            .unwrap();
+        assert!(scoutflow_mapgen::TRAINING_SEEDS.contains(&seed), "{seed}");
+        with_obstacles += usize::from(!ep.map.obstacles.is_empty());
+    }
+    assert!(
+        with_obstacles > 10,
+        "{with_obstacles} of 40 rooms with obstacles"
+    );
+    assert!(boxes.iter().all(|ep| ep.map.name.starts_with("dart-")));
+}
+
+#[test]
 fn transit_collection_is_deterministic() {
     same_bytes_twice_and_on_two_threads(
         "transit",
@@ -163,6 +210,17 @@ fn bad_settings_are_refused_by_name() {
         ),
         &["--label goal", "action or target"],
     );
+    let mut c = collection(
+        "bad",
+        1,
+        Kind::Transit {
+            noise: 0.06,
+            map: root().join("maps/case2-transit.yaml"),
+            label: Label::Action,
+        },
+    );
+    c.rooms = RoomSet::Generated;
+    refused(c, &["--rooms generated", "--map"]);
     let cover = |learner: Option<PathBuf>, noise, beta| Kind::Cover {
         noise,
         p_obstacle: 0.0,

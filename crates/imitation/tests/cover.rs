@@ -270,3 +270,39 @@ fn the_expert_goes_around_the_box() {
         assert!(s.rooms[0].area_pct >= 99.0, "{start:?}: {}", s.line());
     }
 }
+
+#[test]
+fn a_teacher_with_clear_aims_does_not_hover_beside_furniture() {
+    // A generated room of the training block (6.5 m x 8.5 m, furniture along a wall, two more
+    // obstacles) from the start of a DART episode where the teacher with no aim check flew at a
+    // lane point against the furniture and hovered there: 17 % of the room.
+    let map = scoutflow_mapgen::generate_map(
+        &scoutflow_mapgen::GenConfig::new(161_860, scoutflow_mapgen::Kind::Room).with_starts(1),
+    )
+    .unwrap();
+    let fly = |aim_clear_m: f64| {
+        let mut cfg = MissionConfig::new(map.clone());
+        cfg.start_pose = Some(Pose2::new(3.872141, 7.417413, -2.110263));
+        cfg.map_manager.search_threshold = 1.0;
+        cfg.time_limit_s = 180.0;
+        let view = Arc::new(Mutex::new(CoverView::default()));
+        let params = CoverParams {
+            aim_clear_m,
+            ..CoverParams::for_view_radius(1.0)
+        };
+        let lp = LocalPlanner::new(
+            cfg.limits,
+            Box::new(CoverSearch::with_params(cfg.limits, params, view.clone())),
+            Box::new(ScriptedTransit::new(cfg.limits)),
+        );
+        run_mission_watched(&cfg, lp, "cover", None, &mut |w| {
+            watch(&view, CoverSource::BeliefMap, w)
+        })
+        .unwrap()
+    };
+    let old = fly(0.0);
+    assert!(old.rooms[0].area_pct < 50.0, "{}", old.line());
+    let new = fly(0.5);
+    assert_eq!(new.collisions, 0, "{}", new.line());
+    assert!(new.rooms[0].area_pct >= 95.0, "{}", new.line());
+}
