@@ -37,10 +37,12 @@ struct Common {
     /// No progress line and no report on stderr.
     #[arg(long)]
     quiet: bool,
-    /// Where the random rooms come from: `boxes` (a 4-10 m rectangle, a box in it with
+    /// Where the episodes fly. The search kinds: `boxes` (a 4-10 m rectangle, a box in it with
     /// probability --p-obstacle) or `generated` (`scoutflow map generate --kind room` rooms of
     /// the training block: 3-10 m, 0-4 obstacles of five shapes; --p-obstacle plays no part).
-    /// The search kinds only.
+    /// transit: `boxes` flies --map; `generated` a generated building of the training block an
+    /// episode (house, office, hall or warehouse, 3-6 rooms, doors 1.0-2.0 m), with the scripted
+    /// transit at its default safe distance.
     #[arg(long, value_enum, default_value_t = RoomsArg::Boxes)]
     rooms: RoomsArg,
 }
@@ -138,7 +140,7 @@ enum KindCmd {
     #[command(verbatim_doc_comment, allow_negative_numbers = true)]
     Cover(CoverArgs),
     /// A DAgger round of the scripted search: the learner (--learner: the MLP weights JSON of
-    /// `python -m scoutflow.imitate2 ... --weights`, or a policy file X.onnx, recurrent too)
+    /// `python -m scoutflow.imitate ... --weights`, or a policy file X.onnx, recurrent too)
     /// flies, the expert labels every step with its target setpoint and flies a share --beta
     /// of them. Rooms as search-obstacle. With --view-radius the expert is the lane search at
     /// that radius (goal labels; both case 1 rooms). Makes the DAgger data of
@@ -275,13 +277,18 @@ struct CoverArgs {
     /// [default: no check, the teacher of the policies before issue 20].
     #[arg(long, value_name = "M")]
     aim_clear: Option<f64>,
+    /// How far the teacher takes the velocity to lag its setpoint, seconds (braking and the
+    /// avoidance count the distance flown meanwhile; a learner whose graph steps toward its
+    /// goal at a step gain below 1 lags more than the teacher) [default: 0.4].
+    #[arg(long, value_name = "S")]
+    lag: Option<f64>,
 }
 
 #[derive(Args, Debug)]
 struct DaggerArgs {
     #[command(flatten)]
     common: Common,
-    /// The learner that flies: an MLP weights JSON (imitate2 --weights) or a policy file X.onnx.
+    /// The learner that flies: an MLP weights JSON (imitate --weights) or a policy file X.onnx.
     #[arg(long, value_name = "FILE")]
     learner: PathBuf,
     /// Seed of the episode draw (a tuning seed).
@@ -364,6 +371,7 @@ fn plan(args: &CollectArgs) -> Collection {
                 (&mut params.d_safe_m, a.d_safe),
                 (&mut params.brake_mps2, a.brake),
                 (&mut params.aim_clear_m, a.aim_clear),
+                (&mut params.lag_s, a.lag),
             ] {
                 if let Some(v) = v {
                     *field = v;

@@ -180,6 +180,10 @@ pub struct EvalArgs {
     /// no check].
     #[arg(long, value_name = "M")]
     pub aim_clear: Option<f64>,
+    /// cover: how far the teacher takes the velocity to lag its setpoint, seconds [default:
+    /// 0.4].
+    #[arg(long, value_name = "S")]
+    pub lag: Option<f64>,
     /// cover: write every trial's true path as JSON into DIR (ROOM-POSE-SEED.json) and its
     /// picture (ROOM-POSE-SEED.png).
     #[arg(long, value_name = "DIR")]
@@ -512,6 +516,7 @@ fn check_case_flags(args: &EvalArgs) -> anyhow::Result<()> {
         ("--d-safe", args.d_safe.is_some(), &[Case::Cover]),
         ("--brake", args.brake.is_some(), &[Case::Cover]),
         ("--aim-clear", args.aim_clear.is_some(), &[Case::Cover]),
+        ("--lag", args.lag.is_some(), &[Case::Cover]),
         ("--paths", args.paths.is_some(), &[Case::Cover]),
         ("--diag", args.diag.is_some(), &[Case::Cover]),
         ("--source", args.source != SourceArg::Truth, &[Case::Cover]),

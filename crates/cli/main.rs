@@ -81,8 +81,8 @@ enum Command {
     /// An expert flies seeded missions in random single rooms (and the shipped case 1 rooms),
     /// or a learner flies and the expert labels every step; each step's observation and the
     /// expert's label become a row of PREFIX.bin, and PREFIX.json says what made it
-    /// (docs/imitation.md). `python -m scoutflow.imitate` / `imitate2` train on the result. The
-    /// kinds:
+    /// (docs/imitation.md). `scoutflow train` (or `python -m scoutflow.imitate`) trains on the
+    /// result. The kinds:
     ///
     ///   search           DART of the scripted search (search-iris-dart)
     ///   search-obstacle  the same, one-obstacle rooms weighted up (search-iris-dart-obstacle)

@@ -22,6 +22,7 @@ use std::process::{Command, Stdio};
 use std::time::Instant;
 
 use anyhow::{Context, bail, ensure};
+use scoutflow_imitation::dataset::prefixed;
 use serde::Deserialize;
 
 /// Flags of `scoutflow collect` that the chain sets itself.
@@ -155,8 +156,8 @@ impl ChainConfig {
             refuse_flags("[check] args", &c.args, SET_BY_CHECK)?;
             let case = c.args.split_whitespace().next().unwrap_or("");
             ensure!(
-                matches!(case, "case1" | "rooms"),
-                "[check] args: `{case}`: the check is `case1 ...` or `rooms ...` (one search policy's area and collisions)"
+                matches!(case, "case1" | "rooms" | "case2"),
+                "[check] args: `{case}`: the check is `case1 ...` or `rooms ...` (a search policy's true area and collisions) or `case2 ...` (a transit policy's arrivals and collisions)"
             );
         }
         Ok(())
@@ -434,15 +435,14 @@ fn collect_args(args: &str, prefix: &Path, run: &ChainRun, extra: &[String]) -> 
 
 /// Whether `PREFIX.json` is a data set made by `scoutflow collect ARGS` (its recorded command).
 fn same_collection(prefix: &Path, args: &[String]) -> bool {
-    let Ok(text) = std::fs::read_to_string(prefix.with_extension("json")) else {
+    let Ok(text) = std::fs::read_to_string(prefixed(prefix, "json")) else {
         return false;
     };
     let Ok(doc) = serde_json::from_str::<serde_json::Value>(&text) else {
         return false;
     };
     let want = format!("scoutflow collect {}", args.join(" "));
-    prefix.with_extension("bin").is_file()
-        && doc.get("command").and_then(|c| c.as_str()) == Some(&want)
+    prefixed(prefix, "bin").is_file() && doc.get("command").and_then(|c| c.as_str()) == Some(&want)
 }
 
 fn run_collect(me: &Path, args: &[String]) -> anyhow::Result<()> {
@@ -526,7 +526,7 @@ fn fit_and_check(
         );
         let (area, collided) = check(me, &c.args, &onnx)?;
         eprintln!(
-            "   round {k}: true area {:.1} % clean, {:.1} % noisy; {} of {} trials collided",
+            "   round {k}: {:.1} % clean, {:.1} % noisy (true area; case 2: arrived); {} of {} trials collided",
             area[0], area[1], collided[0], collided[1]
         );
         record.check_area_pct = Some(area);
@@ -559,8 +559,8 @@ fn check(me: &Path, args: &str, policy: &Path) -> anyhow::Result<([f64; 2], [u64
     check_figures(&doc)
 }
 
-/// The clean and noisy mean true area (trial-weighted) and the collided trials of an `eval
-/// case1` or `eval rooms` JSON report.
+/// The clean and noisy mean true area (trial-weighted; case 2: the share of trials that
+/// arrived) and the collided trials of an `eval case1`, `eval rooms` or `eval case2` JSON report.
 pub fn check_figures(doc: &serde_json::Value) -> anyhow::Result<([f64; 2], [u64; 2])> {
     let rows = doc
         .get("rows")
@@ -772,10 +772,10 @@ args = "rooms --map-seed 500000 --trials 10"
         .unwrap_err()
         .to_string();
         assert!(e.contains("[dagger] args: `--seed`"), "{e}");
-        let e = cfg(&CHAIN.replace("rooms --map-seed", "case2 --map-seed"))
+        let e = cfg(&CHAIN.replace("rooms --map-seed", "swarm --map-seed"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("`case2`"), "{e}");
+        assert!(e.contains("`swarm`"), "{e}");
         let e = cfg(&CHAIN.replace("beta = [0.5, 0.3]", "beta = [1.5]"))
             .unwrap_err()
             .to_string();
@@ -856,6 +856,11 @@ args = "rooms --map-seed 500000 --trials 10"
             {"pose": "noisy", "trials": 10, "area": {"mean": 60.0}, "collided": {"k": 5}},
         ]});
         assert_eq!(check_figures(&rooms).unwrap(), ([70.0, 60.0], [9, 20]));
+        let case2 = serde_json::json!({"rows": [
+            {"pose": "clean", "trials": 20, "reached": 19, "collisions": 1},
+            {"pose": "noisy", "trials": 20, "reached": 20, "collisions": 0},
+        ]});
+        assert_eq!(check_figures(&case2).unwrap(), ([95.0, 100.0], [1, 40]));
         assert!(check_figures(&serde_json::json!({"rows": []})).is_err());
     }
 }

@@ -29,8 +29,8 @@ use crate::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
 use crate::dataset::{
     Collected, DaggerRecorder, DatasetHeader, Episode, EpisodeRows, Label, RoomSet,
     START_CLEARANCE_M, SearchExpert, TargetRecorder, collect_episode, collect_labelled,
-    collect_labelled_with, collect_parallel, draw_episodes_in, draw_transit_episodes,
-    episode_config, write_and_report,
+    collect_labelled_with, collect_parallel, collect_transit_labelled, draw_episodes_in,
+    draw_generated_transit_episodes, draw_transit_episodes, episode_config, write_and_report,
 };
 use crate::learner::Learner;
 
@@ -235,12 +235,6 @@ impl Collection {
                 check_radius(*view_radius_m)
             }
             Kind::Transit { noise, label, .. } => {
-                if self.rooms != RoomSet::Boxes {
-                    return Err(format!(
-                        "--rooms {}: transit flies its --map, not random rooms",
-                        self.rooms.as_str()
-                    ));
-                }
                 check_noise(*noise)?;
                 check_label(*label, &[Label::Action, Label::Target], kind)
             }
@@ -260,6 +254,7 @@ impl Collection {
                     ("--end-wall", params.end_wall_m),
                     ("--d-safe", params.d_safe_m),
                     ("--brake", params.brake_mps2),
+                    ("--lag", params.lag_s),
                 ] {
                     if !(v.is_finite() && v > 0.0) {
                         return Err(format!("{flag} {v}: must be a positive number"));
@@ -483,6 +478,9 @@ impl Collection {
         map_path: &Path,
         label: Label,
     ) -> Result<(Collected, DatasetHeader, &'static str), String> {
+        if self.rooms == RoomSet::Generated {
+            return self.transit_generated(noise, label);
+        }
         let map = load_map(map_path).map_err(|e| e.to_string())?;
         let eps = draw_transit_episodes(&map, self.seed, self.episodes, START_CLEARANCE_M);
         if eps.is_empty() {
@@ -514,6 +512,43 @@ impl Collection {
             self.seed,
             sigmas,
             "scripted-transit".into(),
+            self.command.clone(),
+        );
+        Ok((collected, header, "reached"))
+    }
+
+    /// Transit in generated buildings of the training block, one building an episode, with the
+    /// scripted transit at its default safe distance (the one that flies 1 m doors).
+    fn transit_generated(
+        &self,
+        noise: f32,
+        label: Label,
+    ) -> Result<(Collected, DatasetHeader, &'static str), String> {
+        let eps = draw_generated_transit_episodes(self.seed, self.episodes, START_CLEARANCE_M);
+        let d_safe_m = scoutflow_local_planner::scripted::TRANSIT_D_SAFE_M;
+        let sigmas = [noise; 3];
+        let collected = self.fly(eps.len(), |i| {
+            let ep = &eps[i];
+            let (summary, buf) = collect_transit_labelled(
+                &ep.map,
+                ep.start,
+                ep.to,
+                ep.noisy_pose,
+                ep.seed,
+                sigmas,
+                TRANSIT_TIME_LIMIT_S,
+                label,
+                d_safe_m,
+            )
+            .map_err(|e| e.to_string())?;
+            let reached = if summary.completed { 100.0 } else { 0.0 };
+            Ok((reached, summary.collisions, buf))
+        })?;
+        let header = collected.header(
+            label.dataset_format(),
+            self.seed,
+            sigmas,
+            format!("scripted-transit(d_safe {d_safe_m} m), generated buildings"),
             self.command.clone(),
         );
         Ok((collected, header, "reached"))
@@ -614,7 +649,10 @@ impl Collection {
             params.wall_m,
             params.d_safe_m,
             if params.aim_clear_m > 0.0 {
-                format!(", aims {} m clear", params.aim_clear_m)
+                format!(
+                    ", aims {} m clear, lag {} s",
+                    params.aim_clear_m, params.lag_s
+                )
             } else {
                 String::new()
             },

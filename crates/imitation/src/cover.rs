@@ -193,8 +193,8 @@ pub struct CoverParams {
 
 impl CoverParams {
     /// The command-line options that tune the expert: `--wall`, `--end-wall`, `--d-safe`,
-    /// `--brake` and `--aim-clear`, each taking a positive number (metres; m/s^2 for
-    /// `--brake`).
+    /// `--brake`, `--aim-clear` and `--lag`, each taking a positive number (metres; m/s^2 for
+    /// `--brake`, seconds for `--lag`).
     pub const OPTIONS: [&'static str; 5] =
         ["--wall", "--end-wall", "--d-safe", "--brake", "--aim-clear"];
 
@@ -207,6 +207,7 @@ impl CoverParams {
             "--d-safe" => &mut self.d_safe_m,
             "--brake" => &mut self.brake_mps2,
             "--aim-clear" => &mut self.aim_clear_m,
+            "--lag" => &mut self.lag_s,
             _ => {
                 return Err(format!(
                     "{name}: not an option of the expert (those are {})",

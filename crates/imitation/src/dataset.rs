@@ -295,6 +295,46 @@ pub struct TransitEpisode {
     pub seed: u64,
 }
 
+/// Kinds of the generated buildings that [`draw_generated_transit_episodes`] draws from.
+pub const TRANSIT_BUILDING_KINDS: [scoutflow_mapgen::Kind; 4] = [
+    scoutflow_mapgen::Kind::House,
+    scoutflow_mapgen::Kind::Office,
+    scoutflow_mapgen::Kind::Hall,
+    scoutflow_mapgen::Kind::Warehouse,
+];
+
+/// Draws `count` transit episodes, each in a building of its own from the map generator's
+/// training block (a kind of [`TRANSIT_BUILDING_KINDS`], 3 to 6 rooms, doors of 1.0 to 2.0 m):
+/// one episode of [`draw_transit_episodes`] in it; pose noise on every second episode.
+pub fn draw_generated_transit_episodes(
+    seed: u64,
+    count: usize,
+    clearance_m: f64,
+) -> Vec<TransitEpisode> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::with_capacity(count);
+    let mut tries = 0usize;
+    while out.len() < count && tries < 100 * count.max(1) {
+        tries += 1;
+        let map_seed = rng.random_range(scoutflow_mapgen::TRAINING_SEEDS);
+        let kind = TRANSIT_BUILDING_KINDS[rng.random_range(0..TRANSIT_BUILDING_KINDS.len())];
+        let rooms = rng.random_range(3..=6usize);
+        let draw = rng.random_range(0..u64::MAX);
+        let cfg = scoutflow_mapgen::GenConfig::new(map_seed, kind)
+            .with_rooms(rooms)
+            .with_starts(1);
+        let Ok(map) = scoutflow_mapgen::generate_map(&cfg) else {
+            continue;
+        };
+        let Some(mut ep) = draw_transit_episodes(&map, draw, 1, clearance_m).pop() else {
+            continue;
+        };
+        ep.noisy_pose = out.len() % 2 == 1;
+        out.push(ep);
+    }
+    out
+}
+
 /// Draws `count` transit episodes in `map` from `seed`: start room and a different target room
 /// uniform, start pose uniform in the start room at least `clearance_m` from every hazard,
 /// heading uniform; pose noise on every second one. Empty when the map has fewer than two rooms
@@ -675,6 +715,63 @@ pub fn collect_labelled_with(
     label: Label,
     expert: SearchExpert,
 ) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
+    labelled(
+        map,
+        start,
+        goal,
+        noisy_pose,
+        seed,
+        sigma,
+        time_limit_s,
+        label,
+        expert,
+        DART_TRANSIT_EXPERT_D_SAFE_M,
+    )
+}
+
+/// A transit episode of [`collect_labelled`] whose scripted transit expert keeps
+/// `d_safe_m` from hazards (the planner's default,
+/// [`scoutflow_local_planner::scripted::TRANSIT_D_SAFE_M`], flies the 1 m doors of generated
+/// buildings; [`DART_TRANSIT_EXPERT_D_SAFE_M`] is the expert of `policies/transit-dart`).
+#[allow(clippy::too_many_arguments)]
+pub fn collect_transit_labelled(
+    map: &Map,
+    start: Pose2,
+    to: usize,
+    noisy_pose: bool,
+    seed: u64,
+    sigma: [f32; 3],
+    time_limit_s: f64,
+    label: Label,
+    d_safe_m: f64,
+) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
+    labelled(
+        map,
+        start,
+        Goal::TransitTo(to),
+        noisy_pose,
+        seed,
+        sigma,
+        time_limit_s,
+        label,
+        SearchExpert::Scripted,
+        d_safe_m,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn labelled(
+    map: &Map,
+    start: Pose2,
+    goal: Goal,
+    noisy_pose: bool,
+    seed: u64,
+    sigma: [f32; 3],
+    time_limit_s: f64,
+    label: Label,
+    expert: SearchExpert,
+    transit_d_safe_m: f64,
+) -> Result<(MissionSummary, RecordBuffer), RunnerError> {
     let transit = matches!(goal, Goal::TransitTo(_));
     let mut cfg = episode_config(map, start, goal, noisy_pose, seed, time_limit_s);
     if let SearchExpert::Lanes { view_radius_m, .. } = expert {
@@ -711,7 +808,7 @@ pub fn collect_labelled_with(
             limits,
             Box::new(ScriptedSearch::new(limits)),
             wrap(
-                ScriptedTransit::with_d_safe(limits, DART_TRANSIT_EXPERT_D_SAFE_M),
+                ScriptedTransit::with_d_safe(limits, transit_d_safe_m),
                 label,
                 limits,
                 &buffer,
@@ -976,13 +1073,22 @@ pub fn write_and_report(
     Ok(())
 }
 
+/// `PREFIX.EXT`: the prefix with `.EXT` appended (a dot in the prefix's name, as in
+/// `runs/noise-0.06`, stays; `Path::with_extension` would cut it).
+pub fn prefixed(prefix: &Path, ext: &str) -> std::path::PathBuf {
+    let mut s = prefix.as_os_str().to_owned();
+    s.push(".");
+    s.push(ext);
+    s.into()
+}
+
 /// Writes `buf` to `PREFIX.bin` and `header` to `PREFIX.json`.
 pub fn write_dataset(
     prefix: &Path,
     buf: &RecordBuffer,
     header: &DatasetHeader,
 ) -> std::io::Result<()> {
-    let bin = prefix.with_extension("bin");
+    let bin = prefixed(prefix, "bin");
     let mut w = std::io::BufWriter::new(std::fs::File::create(&bin)?);
     for (obs, act) in buf
         .obs
@@ -995,7 +1101,7 @@ pub fn write_dataset(
     }
     w.flush()?;
     let json = serde_json::to_string_pretty(header).map_err(std::io::Error::other)?;
-    std::fs::write(prefix.with_extension("json"), json + "\n")
+    std::fs::write(prefixed(prefix, "json"), json + "\n")
 }
 
 /// An episode seed drawn at random, kept out of the evaluation block (SPEC.md "Seeds and
@@ -1012,6 +1118,19 @@ fn tuning_episode_seed(drawn: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_dot_in_the_prefix_stays() {
+        let p = std::path::Path::new("runs/noise-0.06");
+        assert_eq!(
+            prefixed(p, "bin"),
+            std::path::Path::new("runs/noise-0.06.bin")
+        );
+        assert_eq!(
+            prefixed(p, "json"),
+            std::path::Path::new("runs/noise-0.06.json")
+        );
+    }
 
     #[test]
     fn progress_line_gives_done_elapsed_and_time_left() {

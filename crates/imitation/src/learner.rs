@@ -1,5 +1,5 @@
 //! The policy a DAgger round flies while an expert labels every step: an MLP read from the
-//! weights JSON that `python -m scoutflow.imitate2 ... --weights` writes, or a policy file
+//! weights JSON that `python -m scoutflow.imitate ... --weights` writes, or a policy file
 //! (ONNX + sidecar, recurrent or not) run by `scoutflow-policy`.
 
 use std::path::Path;
@@ -9,7 +9,7 @@ use scoutflow_msg::{BodyVelocity, LocalAction};
 use scoutflow_policy::{OnnxLocalPolicy, PolicyKind};
 use serde::Deserialize;
 
-/// The MLP as `imitate2 --weights` writes it.
+/// The MLP as `imitate --weights` writes it.
 #[derive(Debug, Clone, Deserialize)]
 pub struct Mlp {
     mean: Vec<f32>,
@@ -95,7 +95,7 @@ impl Learner {
             let text = std::fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
             let mlp: Mlp = serde_json::from_str(&text).map_err(|e| {
                 format!(
-                    "{shown}: not an MLP weights JSON (imitate2 --weights) nor an .onnx file: {e}"
+                    "{shown}: not an MLP weights JSON (imitate --weights) nor an .onnx file: {e}"
                 )
             })?;
             Ok(Learner::Mlp(mlp))

@@ -210,17 +210,6 @@ fn bad_settings_are_refused_by_name() {
         ),
         &["--label goal", "action or target"],
     );
-    let mut c = collection(
-        "bad",
-        1,
-        Kind::Transit {
-            noise: 0.06,
-            map: root().join("maps/case2-transit.yaml"),
-            label: Label::Action,
-        },
-    );
-    c.rooms = RoomSet::Generated;
-    refused(c, &["--rooms generated", "--map"]);
     let cover = |learner: Option<PathBuf>, noise, beta| Kind::Cover {
         noise,
         p_obstacle: 0.0,
@@ -268,4 +257,40 @@ fn bad_settings_are_refused_by_name() {
         ),
         &["--view-radius"],
     );
+}
+
+#[test]
+fn generated_transit_flies_a_training_building_an_episode() {
+    let eps = scoutflow_imitation::dataset::draw_generated_transit_episodes(3, 12, 0.6);
+    assert_eq!(eps.len(), 12);
+    for (i, ep) in eps.iter().enumerate() {
+        let seed: u64 = ep
+            .map
+            .name
+            .rsplit('-')
+            .next()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("{}: not a generated map", ep.map.name));
+        assert!(scoutflow_mapgen::TRAINING_SEEDS.contains(&seed), "{seed}");
+        assert!(ep.map.rooms.len() >= 2 && ep.to < ep.map.rooms.len());
+        assert_eq!(ep.noisy_pose, i % 2 == 1);
+    }
+    let mut c = collection(
+        "transit-generated",
+        2,
+        Kind::Transit {
+            noise: 0.06,
+            map: root().join("maps/case2-transit.yaml"),
+            label: Label::Target,
+        },
+    );
+    c.rooms = RoomSet::Generated;
+    let header = c.run().unwrap();
+    assert_eq!(header.episodes, 4);
+    assert!(
+        header.expert.contains("generated buildings"),
+        "{}",
+        header.expert
+    );
+    assert_eq!(header.obs_len, 48);
 }

@@ -1,5 +1,5 @@
-"""Smoke training of every kind of policy: search, transit, global (``scoutflow.train``) and DART
-imitation (``scoutflow.imitate``), each tiny, each checked for a usable file pair.
+"""Smoke training of every kind of policy: search, transit, global (``scoutflow.train``) and DART /
+DAgger imitation (``scoutflow.imitate``), each tiny, each checked for a usable file pair.
 
 For each run: the ONNX file and its sidecar exist, the sidecar validates against
 ``policies/policy.schema.json``, its sha256 is the ONNX file's, its sizes and layout agree with
@@ -203,8 +203,10 @@ def test_dart_smoke_config_makes_a_valid_policy(tmp_path, validator):
     assert rc == 0
     doc = check_policy_pair(out, "smoke-dart", "search", 47, "action", 3, validator)
     assert doc["training"]["algorithm"] == "dart"
-    assert doc["training"]["dataset"]["prefix"] == prefix
-    assert doc["training"]["dataset"]["rows"] == n
+    assert [d["prefix"] for d in doc["training"]["dataset"]] == [prefix]
+    assert doc["training"]["dataset"][0]["rows"] == n
+    assert doc["training"]["command"] == (
+        f"python -m scoutflow.imitate {path} --dataset {prefix} --out-dir {out}")
     assert doc["room_kinds"] == ["empty"]
     assert os.path.isfile(out / "training" / "smoke-dart-loss.csv")
 
@@ -216,13 +218,21 @@ def test_dart_missing_dataset_is_a_clear_error(tmp_path, capsys):
     )
     assert rc == 2
     err = capsys.readouterr().err
-    assert f"{prefix}.bin: no data set; run with --collect" in err
+    assert err.startswith(f"error: {prefix}.bin: no data set")
+    assert "Traceback" not in err
     assert not os.listdir(tmp_path)
 
 
-def test_dart_collect_command_takes_the_prefix():
-    cmd = imitate.collect_command("cargo run --example dart_collect -- {prefix} 6 0", "a b/c")
-    assert cmd == ["cargo", "run", "--example", "dart_collect", "--", "a b/c", "6", "0"]
+def test_dart_dropped_flags_are_refused(tmp_path, capsys):
+    # `scoutflow train` collects and evaluates in Rust: --collect and --eval-episodes are gone.
+    # (A config of its own, without a `collect` command: nothing could be built or run here.)
+    cfg = write_plain_config(tmp_path, dataset=f'prefix = "{tmp_path / "none"}"')
+    for flag in (["--collect"], ["--eval-episodes", "3"]):
+        with pytest.raises(SystemExit) as e:
+            imitate.main([cfg, "--out-dir", str(tmp_path / "out"), *flag])
+        assert e.value.code == 2
+        assert "unrecognized arguments" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
 
 
 def test_cli_entry_point_runs_as_a_module(tmp_path):
@@ -250,8 +260,8 @@ def test_cli_entry_point_runs_as_a_module(tmp_path):
     assert os.path.isfile(tmp_path / "smoke-search.onnx")
 
 
-def write_imitate2_config(tmp_path, prefix: str, period: str) -> str:
-    """A tiny ``scoutflow.imitate2`` config with ``[policy] ray_period_m = period``."""
+def write_imitate_config(tmp_path, prefix: str, period: str) -> str:
+    """A tiny ``scoutflow.imitate`` config with ``[policy] ray_period_m = period``."""
     path = tmp_path / "lanes.toml"
     path.write_text(
         f'''name = "tiny-lanes"
@@ -279,16 +289,14 @@ batch_size = 256
     return str(path)
 
 
-def test_imitate2_ray_period_features_live_in_the_graph(tmp_path):
-    from scoutflow import imitate2
-
+def test_imitate_ray_period_features_live_in_the_graph(tmp_path):
     prefix = str(tmp_path / "data" / "dart")
     os.makedirs(os.path.dirname(prefix))
     write_dart_dataset(prefix)
     out = tmp_path / "out"
     weights = tmp_path / "w.json"
-    cfg = write_imitate2_config(tmp_path, prefix, "[1.0, 2.0]")
-    rc = imitate2.main([cfg, "--out-dir", str(out), "--weights", str(weights)])
+    cfg = write_imitate_config(tmp_path, prefix, "[1.0, 2.0]")
+    rc = imitate.main([cfg, "--out-dir", str(out), "--weights", str(weights)])
     assert rc == 0
     with open(weights, encoding="utf-8") as f:
         w = json.load(f)
@@ -305,22 +313,20 @@ def test_imitate2_ray_period_features_live_in_the_graph(tmp_path):
     assert sess.get_inputs()[0].shape[1] == 47
 
 
-def test_imitate2_mlp_starts_from_an_earlier_policy_file(tmp_path, capsys):
+def test_imitate_mlp_starts_from_an_earlier_policy_file(tmp_path, capsys):
     # A DAgger round of a memoryless policy (search-iris-cover) fine-tunes the last round's
     # policy file: its weights and its normalisation.
     import onnx
     from onnx import numpy_helper
 
-    from scoutflow import imitate2
-
     prefix = str(tmp_path / "data" / "dart")
     os.makedirs(os.path.dirname(prefix))
     write_dart_dataset(prefix)
     first, second = tmp_path / "first", tmp_path / "second"
-    cfg = write_imitate2_config(tmp_path, prefix, "[1.0, 2.0]")
-    assert imitate2.main([cfg, "--out-dir", str(first)]) == 0
-    assert imitate2.main([cfg, "--out-dir", str(second), "--init",
-                          str(first / "tiny-lanes.onnx")]) == 0
+    cfg = write_imitate_config(tmp_path, prefix, "[1.0, 2.0]")
+    assert imitate.main([cfg, "--out-dir", str(first)]) == 0
+    assert imitate.main([cfg, "--out-dir", str(second), "--init",
+                         str(first / "tiny-lanes.onnx")]) == 0
     docs = []
     for d in (first, second):
         with open(d / "tiny-lanes.json", encoding="utf-8") as f:
@@ -338,21 +344,19 @@ def test_imitate2_mlp_starts_from_an_earlier_policy_file(tmp_path, capsys):
     # A net of another input width (one ray period, not two) is refused by name.
     other = tmp_path / "other"
     other.mkdir()
-    rc = imitate2.main([write_imitate2_config(other, prefix, "1.0"), "--out-dir",
-                        str(tmp_path / "third"), "--init", str(first / "tiny-lanes.onnx")])
+    rc = imitate.main([write_imitate_config(other, prefix, "1.0"), "--out-dir",
+                       str(tmp_path / "third"), "--init", str(first / "tiny-lanes.onnx")])
     assert rc == 2
     assert "`net.0.weight` is (8, 191), the config's net has (8, 119)" in capsys.readouterr().err
     assert not (tmp_path / "third").exists()
 
 
-def test_imitate2_refuses_a_ray_period_that_is_not_a_length(tmp_path, capsys):
-    from scoutflow import imitate2
-
+def test_imitate_refuses_a_ray_period_that_is_not_a_length(tmp_path, capsys):
     prefix = str(tmp_path / "data" / "dart")
     os.makedirs(os.path.dirname(prefix))
     write_dart_dataset(prefix)
-    cfg = write_imitate2_config(tmp_path, prefix, "-1.0")
-    rc = imitate2.main([cfg, "--out-dir", str(tmp_path / "out")])
+    cfg = write_imitate_config(tmp_path, prefix, "-1.0")
+    rc = imitate.main([cfg, "--out-dir", str(tmp_path / "out")])
     assert rc == 2
     assert "ray_period_m" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
@@ -367,7 +371,7 @@ def memory_dataset(tmp_path) -> str:
 
 
 def write_memory_config(tmp_path, prefix: str, memory: str = "8", sees: str = "all") -> str:
-    """A tiny recurrent ``scoutflow.imitate2`` config (``[policy] memory``, ``memory_sees``)."""
+    """A tiny recurrent ``scoutflow.imitate`` config (``[policy] memory``, ``memory_sees``)."""
     path = tmp_path / "memory.toml"
     path.write_text(
         f'''name = "tiny-memory"
@@ -401,12 +405,10 @@ step_gain = 0.6
     return str(path)
 
 
-def test_imitate2_memory_makes_a_recurrent_graph_whose_state_matters(tmp_path, validator):
-    from scoutflow import imitate2
-
+def test_imitate_memory_makes_a_recurrent_graph_whose_state_matters(tmp_path, validator):
     prefix = memory_dataset(tmp_path)
     out = tmp_path / "out"
-    rc = imitate2.main([write_memory_config(tmp_path, prefix), "--out-dir", str(out)])
+    rc = imitate.main([write_memory_config(tmp_path, prefix), "--out-dir", str(out)])
     assert rc == 0
     doc = check_policy_pair(out, "tiny-memory", "search", 47, "action", 3, validator,
                             state_size=8)
@@ -426,41 +428,35 @@ def test_imitate2_memory_makes_a_recurrent_graph_whose_state_matters(tmp_path, v
     assert np.max(np.abs(a1 - a0)) > 0.0
 
 
-def test_imitate2_memory_needs_the_episode_boundaries(tmp_path, capsys):
-    from scoutflow import imitate2
-
+def test_imitate_memory_needs_the_episode_boundaries(tmp_path, capsys):
     prefix = memory_dataset(tmp_path)
     with open(prefix + ".json", encoding="utf-8") as f:
         header = json.load(f)
     del header["episode_rows"]
     with open(prefix + ".json", "w", encoding="utf-8") as f:
         json.dump(header, f)
-    rc = imitate2.main([write_memory_config(tmp_path, prefix), "--out-dir", str(tmp_path / "out")])
+    rc = imitate.main([write_memory_config(tmp_path, prefix), "--out-dir", str(tmp_path / "out")])
     assert rc == 2
     assert "episode_rows" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 
-def test_imitate2_memory_refuses_a_size_that_is_not_positive(tmp_path, capsys):
-    from scoutflow import imitate2
-
+def test_imitate_memory_refuses_a_size_that_is_not_positive(tmp_path, capsys):
     prefix = memory_dataset(tmp_path)
-    rc = imitate2.main([write_memory_config(tmp_path, prefix, "0"), "--out-dir",
-                        str(tmp_path / "out")])
+    rc = imitate.main([write_memory_config(tmp_path, prefix, "0"), "--out-dir",
+                       str(tmp_path / "out")])
     assert rc == 2
     assert "[policy] memory = 0" in capsys.readouterr().err
 
 
-def test_imitate2_memory_starts_from_an_earlier_policy_file(tmp_path, capsys):
+def test_imitate_memory_starts_from_an_earlier_policy_file(tmp_path, capsys):
     # A DAgger round fine-tunes the last round's policy: --init NAME.onnx.
-    from scoutflow import imitate2
-
     prefix = memory_dataset(tmp_path)
     first, second = tmp_path / "first", tmp_path / "second"
     cfg = write_memory_config(tmp_path, prefix)
-    assert imitate2.main([cfg, "--out-dir", str(first)]) == 0
-    assert imitate2.main([cfg, "--out-dir", str(second), "--init",
-                          str(first / "tiny-memory.onnx")]) == 0
+    assert imitate.main([cfg, "--out-dir", str(first)]) == 0
+    assert imitate.main([cfg, "--out-dir", str(second), "--init",
+                         str(first / "tiny-memory.onnx")]) == 0
     with open(second / "tiny-memory.json", encoding="utf-8") as f:
         doc = json.load(f)
     assert doc["training"]["hyperparameters"]["init"] == str(first / "tiny-memory.onnx")
@@ -470,20 +466,18 @@ def test_imitate2_memory_starts_from_an_earlier_policy_file(tmp_path, capsys):
     assert doc["training"]["final_train_mse"] < before
     # A net of another size is refused by name, and nothing is written.
     bigger = write_memory_config(tmp_path, prefix, "16")
-    rc = imitate2.main([bigger, "--out-dir", str(tmp_path / "third"), "--init",
-                        str(first / "tiny-memory.onnx")])
+    rc = imitate.main([bigger, "--out-dir", str(tmp_path / "third"), "--init",
+                       str(first / "tiny-memory.onnx")])
     assert rc == 2
     assert "gru.weight_ih_l0` is (24, 8), the config's net has (48, 8)" in capsys.readouterr().err
     assert not (tmp_path / "third").exists()
 
 
-def test_imitate2_memory_that_sees_rays_and_sectors_ignores_the_velocities(tmp_path, capsys):
-    from scoutflow import imitate2
-
+def test_imitate_memory_that_sees_rays_and_sectors_ignores_the_velocities(tmp_path, capsys):
     prefix = memory_dataset(tmp_path)
     out = tmp_path / "out"
     cfg = write_memory_config(tmp_path, prefix, sees="rays-and-sectors")
-    assert imitate2.main([cfg, "--out-dir", str(out)]) == 0
+    assert imitate.main([cfg, "--out-dir", str(out)]) == 0
     import onnxruntime as ort
 
     sess = ort.InferenceSession(str(out / "tiny-memory.onnx"), providers=["CPUExecutionProvider"])
@@ -501,5 +495,231 @@ def test_imitate2_memory_that_sees_rays_and_sectors_ignores_the_velocities(tmp_p
     moved[0, 0] = 0.5  # one hazard ray nearer: the memory reads it
     assert np.max(np.abs(sess.run(None, {"obs": moved, "state": h})[1] - h_slow)) > 0.0
     bad = write_memory_config(tmp_path, prefix, sees="everything")
-    assert imitate2.main([bad, "--out-dir", str(tmp_path / "bad")]) == 2
+    assert imitate.main([bad, "--out-dir", str(tmp_path / "bad")]) == 2
     assert "memory_sees = 'everything'" in capsys.readouterr().err
+
+
+def write_plain_config(tmp_path, *, dataset: str = "", train: str = "", batch: int = 256) -> str:
+    """A tiny plain search config (action labels, one 8-wide layer, 2 epochs); ``dataset``: the
+    body of its ``[dataset]`` table (none when empty); ``train``: more ``[train]`` lines."""
+    path = tmp_path / "plain.toml"
+    table = f"[dataset]\n{dataset}\n\n" if dataset else ""
+    path.write_text(
+        f'''name = "tiny-plain"
+kind = "search"
+seed = 0
+room_kinds = ["empty"]
+
+{table}[env]
+model = "iris"
+
+[policy]
+hidden = [8]
+
+[train]
+epochs = 2
+batch_size = {batch}
+{train}
+''',
+        encoding="utf-8",
+    )
+    return str(path)
+
+
+def onnx_bytes(path) -> bytes:
+    with open(path, "rb") as f:
+        return f.read()
+
+
+def test_imitate_datasets_in_order_and_the_summary(tmp_path, validator):
+    # --dataset, repeated, is the config's [dataset] prefix + extra (the table may then be
+    # absent); --summary gives the loss per epoch for `scoutflow train`'s learning curve.
+    a, b = str(tmp_path / "a"), str(tmp_path / "b")
+    rows_a = write_dart_dataset(a, episodes=2, steps=300, seed=0)
+    rows_b = write_dart_dataset(b, episodes=1, steps=300, seed=5)
+    by_config = write_plain_config(tmp_path, dataset=f'prefix = "{a}"\nextra = ["{b}"]')
+    assert imitate.main([by_config, "--out-dir", str(tmp_path / "cfg")]) == 0
+    (tmp_path / "flags").mkdir()
+    by_flags = write_plain_config(tmp_path / "flags")
+    summary = tmp_path / "rounds" / "r0.json"
+    rc = imitate.main([by_flags, "--dataset", a, "--dataset", b, "--out-dir",
+                       str(tmp_path / "out"), "--algorithm", "dagger", "--command",
+                       "scoutflow train plain.toml --rounds 1", "--summary", str(summary)])
+    assert rc == 0
+    assert onnx_bytes(tmp_path / "cfg" / "tiny-plain.onnx") == onnx_bytes(
+        tmp_path / "out" / "tiny-plain.onnx")
+    with open(tmp_path / "out" / "tiny-plain.json", encoding="utf-8") as f:
+        doc = json.load(f)
+    errors = [e.message for e in validator.iter_errors(doc)]
+    assert not errors, errors
+    training = doc["training"]
+    assert [d["prefix"] for d in training["dataset"]] == [a, b]
+    assert [d["rows"] for d in training["dataset"]] == [rows_a, rows_b]
+    assert training["algorithm"] == "dagger"
+    assert training["command"] == "scoutflow train plain.toml --rounds 1"
+    with open(summary, encoding="utf-8") as f:
+        s = json.load(f)
+    assert s["name"] == "tiny-plain"
+    assert s["onnx"] == str(tmp_path / "out" / "tiny-plain.onnx")
+    assert s["sidecar"] == str(tmp_path / "out" / "tiny-plain.json")
+    assert s["rows"] == rows_a + rows_b
+    assert s["epochs"] == 2 and [r["epoch"] for r in s["loss"]] == [1, 2]
+    assert s["final_train_mse"] == s["loss"][-1]["train_mse"] > 0.0
+    assert s["final_val_mse"] == s["loss"][-1]["val_mse"] > 0.0
+    assert round(s["final_train_mse"], 6) == training["final_train_mse"]
+    assert s["wall_time_s"] >= 0.0
+    # The loss curve's CSV holds the same figures.
+    with open(tmp_path / "out" / "training" / "tiny-plain-loss.csv", encoding="utf-8") as f:
+        csv = f.read().splitlines()
+    assert csv[0] == "epoch,train_mse,val_mse" and len(csv) == 3
+    assert float(csv[2].split(",")[1]) == pytest.approx(s["final_train_mse"], rel=1e-5)
+
+
+def test_imitate_summary_says_null_without_held_out_rows(tmp_path):
+    prefix = str(tmp_path / "d")
+    write_dart_dataset(prefix, episodes=1, steps=60)
+    cfg = write_plain_config(tmp_path, train="val_fraction = 0.0")
+    summary = tmp_path / "s.json"
+    rc = imitate.main([cfg, "--dataset", prefix, "--out-dir", str(tmp_path / "out"),
+                       "--summary", str(summary)])
+    assert rc == 0
+    with open(summary, encoding="utf-8") as f:
+        text = f.read()
+    assert "NaN" not in text
+    s = json.loads(text)
+    assert s["final_val_mse"] is None and all(r["val_mse"] is None for r in s["loss"])
+
+
+def test_imitate_overrides_epochs_and_learning_rate(tmp_path):
+    prefix = str(tmp_path / "d")
+    write_dart_dataset(prefix, episodes=1, steps=300)
+    out = {}
+    for label, extra in (("config", []), ("same", ["--learning-rate", "0.002"]),
+                         ("other", ["--learning-rate", "0.01", "--epochs", "3"])):
+        cfg = write_plain_config(tmp_path, train="learning_rate = 0.002")
+        assert imitate.main([cfg, "--dataset", prefix, "--out-dir", str(tmp_path / label),
+                             *extra]) == 0
+        with open(tmp_path / label / "tiny-plain.json", encoding="utf-8") as f:
+            out[label] = (json.load(f)["training"]["hyperparameters"],
+                          onnx_bytes(tmp_path / label / "tiny-plain.onnx"))
+    assert out["config"][1] == out["same"][1]
+    assert out["other"][1] != out["config"][1]
+    assert out["other"][0]["learning_rate"] == 0.01 and out["other"][0]["epochs"] == 3
+    assert out["config"][0]["learning_rate"] == 0.002 and out["config"][0]["epochs"] == 2
+
+
+def test_imitate_reduction_keeps_both_trainers(tmp_path, capsys):
+    # `reduction = "elements"` (the first trainer's plain mean, policies/search-iris-dart) and the
+    # default "weighted-rows" are the same loss rounded differently: on a last batch of 25 rows
+    # (1 / 75 and (1 / 25) / 3 differ in float32) their nets differ. Both are recorded.
+    prefix = str(tmp_path / "d")
+    n = write_dart_dataset(prefix, episodes=2, steps=300)
+    train_rows = n - int(n * 0.05)
+    got = {}
+    for red in ("", 'reduction = "weighted-rows"', 'reduction = "elements"'):
+        d = tmp_path / (red.split('"')[1] if red else "default")
+        d.mkdir()
+        cfg = write_plain_config(d, train=red, batch=train_rows - 25)
+        assert imitate.main([cfg, "--dataset", prefix, "--out-dir", str(d / "out")]) == 0
+        with open(d / "out" / "tiny-plain.json", encoding="utf-8") as f:
+            doc = json.load(f)
+        assert doc["training"]["hyperparameters"]["batch_size"] == train_rows - 25
+        got[d.name] = (doc["training"]["hyperparameters"]["reduction"],
+                       onnx_bytes(d / "out" / "tiny-plain.onnx"))
+    assert got["default"] == got["weighted-rows"]
+    assert got["default"][0] == "weighted-rows" and got["elements"][0] == "elements"
+    assert got["elements"][1] != got["default"][1]
+    # The plain mean has no row weights: a hazard weight with it is refused.
+    bad = write_plain_config(tmp_path, train='reduction = "elements"\nhazard_weight = 2.0')
+    assert imitate.main([bad, "--dataset", prefix, "--out-dir", str(tmp_path / "bad")]) == 2
+    assert "hazard_weight" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize(
+    "dataset,train,message",
+    [
+        ("", "", "no data set: missing key `prefix` in [dataset]"),
+        ('prefix = 3', "", "[dataset] prefix must be a string"),
+        ('prefix = "x"\nextra = "y"', "", "[dataset] extra must be a list"),
+        ('prefix = "x"', "learning_rate = -1.0", "[train] learning_rate = -1.0"),
+        ('prefix = "x"', 'hazard_weight = "much"', "[train] hazard_weight = 'much'"),
+        ('prefix = "x"', "torch_threads = 0", "[train] torch_threads = 0"),
+        ('prefix = "x"', 'reduction = "sum"', "[train] reduction = 'sum'"),
+        ('prefix = "x"', "val_fraction = 1.0", "[train] val_fraction = 1.0"),
+    ],
+)
+def test_imitate_bad_config_is_a_clear_error(tmp_path, capsys, dataset, train, message):
+    cfg = write_plain_config(tmp_path, dataset=dataset, train=train)
+    assert imitate.main([cfg, "--out-dir", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {cfg}: ") and message in err, err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_imitate_bad_data_sets_are_clear_errors(tmp_path, capsys):
+    search, transit = str(tmp_path / "s"), str(tmp_path / "t")
+    write_dart_dataset(search, episodes=1, steps=50)
+    write_dart_dataset(transit, episodes=1, steps=50, target=True)
+    cfg = write_plain_config(tmp_path)
+    # Label formats mixed.
+    assert imitate.main([cfg, "--dataset", search, "--dataset", transit, "--out-dir",
+                         str(tmp_path / "out")]) == 2
+    assert "different label formats" in capsys.readouterr().err
+    # Rows of the wrong width for the kind.
+    with open(search + ".json", encoding="utf-8") as f:
+        header = json.load(f)
+    with open(search + ".json", "w", encoding="utf-8") as f:
+        json.dump({**header, "obs_len": 48}, f)
+    assert imitate.main([cfg, "--dataset", search, "--out-dir", str(tmp_path / "out")]) == 2
+    assert f"{search}.json: rows of 48 + 3 values, expected 47 + 3" in capsys.readouterr().err
+    # A truncated .bin.
+    with open(search + ".json", "w", encoding="utf-8") as f:
+        json.dump({**header, "rows": header["rows"] + 1}, f)
+    assert imitate.main([cfg, "--dataset", search, "--out-dir", str(tmp_path / "out")]) == 2
+    assert f"{search}.bin has" in capsys.readouterr().err
+    # A missing --evaluation file is found before any training.
+    with open(search + ".json", "w", encoding="utf-8") as f:
+        json.dump(header, f)
+    assert imitate.main([cfg, "--dataset", search, "--out-dir", str(tmp_path / "out"),
+                         "--evaluation", str(tmp_path / "nope.json")]) == 2
+    assert "nope.json: cannot read the evaluation" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_imitate_attach_and_weights_subcommands(tmp_path, capsys):
+    prefix = str(tmp_path / "d")
+    write_dart_dataset(prefix, episodes=1, steps=300)
+    cfg = write_plain_config(tmp_path)
+    out = tmp_path / "out"
+    evaluation = tmp_path / "eval.json"
+    evaluation.write_text('{"case1": {"mean_area_pct": 71.5}}', encoding="utf-8")
+    trained_w = tmp_path / "w-trained.json"
+    assert imitate.main([cfg, "--dataset", prefix, "--out-dir", str(out), "--evaluation",
+                         str(evaluation), "--weights", str(trained_w)]) == 0
+    sidecar_path = out / "tiny-plain.json"
+    with open(sidecar_path, encoding="utf-8") as f:
+        assert json.load(f)["training"]["closed_loop_check"] == {"case1": {"mean_area_pct": 71.5}}
+    evaluation.write_text('{"case1": {"mean_area_pct": 80.0}}', encoding="utf-8")
+    assert imitate.main(["attach", str(sidecar_path), str(evaluation)]) == 0
+    with open(sidecar_path, encoding="utf-8") as f:
+        assert json.load(f)["training"]["closed_loop_check"] == {"case1": {"mean_area_pct": 80.0}}
+    assert imitate.main(["attach", str(sidecar_path), str(tmp_path / "none.json")]) == 2
+    assert "none.json" in capsys.readouterr().err
+    # weights: the same MLP read back from the graph as written beside the training.
+    from_graph = tmp_path / "w-graph.json"
+    assert imitate.main(["weights", str(out / "tiny-plain.onnx"), str(from_graph)]) == 0
+    with open(trained_w, encoding="utf-8") as f:
+        a = json.load(f)
+    with open(from_graph, encoding="utf-8") as f:
+        b = json.load(f)
+    assert b["target"] is False and len(b["layers"]) == len(a["layers"]) == 2
+    for (wa, ba), (wb, bb) in zip(a["layers"], b["layers"]):
+        np.testing.assert_allclose(wa, wb, rtol=0, atol=0)
+        np.testing.assert_allclose(ba, bb, rtol=0, atol=0)
+    np.testing.assert_allclose(a["mean"], b["mean"], rtol=0, atol=0)
+    assert imitate.main(["weights", str(evaluation), str(tmp_path / "x.json")]) == 2
+    assert "error: " in capsys.readouterr().err
+    assert imitate.main(["weights", str(out / "tiny-plain.onnx")]) == 2
+    assert "usage:" in capsys.readouterr().err

@@ -1,13 +1,13 @@
-"""Recurrent (memory-carrying) imitation policies for ``scoutflow.imitate2``: ``[policy] memory``.
+"""Recurrent (memory-carrying) imitation policies for ``scoutflow.imitate``: ``[policy] memory``.
 
 A memoryless policy sees only the 47 observation values of SPEC.md. The lane search it imitates
 keeps state the observation lacks: which wall its lanes began at, which lane it flies, how far it
 has stepped (docs/imitation.md, "a small camera"). A POMDP policy may keep a belief of its own;
 this one keeps a GRU state.
 
-The net (per step): normalisation and the periodic ray features of ``imitate2`` -> ``e = tanh(W x)``
+The net (per step): normalisation and the periodic ray features of ``imitate`` -> ``e = tanh(W x)``
 -> GRU cell ``h' = GRU(e, h)`` -> ``tanh`` MLP on ``[e, h']`` -> target velocity -> action as in
-``imitate2``'s target mode. The exported ONNX graph has two inputs, ``obs`` [batch, 47] and
+``imitate``'s target mode. The exported ONNX graph has two inputs, ``obs`` [batch, 47] and
 ``state`` [batch, m], and two outputs, ``action`` [batch, 3] and ``state_out`` [batch, m]; the
 sidecar says so in ``"state"`` (docs/policy-format.md, "Recurrent policies"). The state is zero
 when the vehicle enters a room. The GRU cell is written out with MatMul / Sigmoid / Tanh in the
@@ -15,7 +15,7 @@ graph (no ONNX ``GRU`` operator), so tract and onnxruntime run the same plain op
 
 Training: truncated back-propagation through time over whole episodes (the data set header's
 ``episode_rows``), ``chunk`` steps at a time, ``batch_episodes`` episodes side by side, the state
-carried (detached) from one chunk to the next; the loss is ``imitate2``'s weighted MSE on the
+carried (detached) from one chunk to the next; the loss is ``imitate``'s weighted MSE on the
 label.
 """
 
@@ -28,7 +28,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from .imitate import ImitateError
-from .imitate2 import ray_periods
+from .imitate import ray_periods
 
 HAZARD_RAYS = 36
 ACTION_SIZE = 3
@@ -251,7 +251,7 @@ def weights_of_onnx(path: str, like: Dict[str, Any]) -> Dict[str, Any]:
     out = {}
     for name, want in like.items():
         if name not in init:
-            raise ImitateError(f"--init {path}: no `{name}`; not an imitate2 policy of "
+            raise ImitateError(f"--init {path}: no `{name}`; not an imitate policy of "
                                "this config's kind (recurrent or not)")
         if tuple(init[name].shape) != tuple(want.shape):
             raise ImitateError(f"--init {path}: `{name}` is {tuple(init[name].shape)}, the "
