@@ -271,7 +271,7 @@ fn eval_one_policy_prints_its_table_and_writes_its_figures() {
         "eval",
         "case1",
         "--policy",
-        "policies/search-iris-dart-obstacle.onnx",
+        "policies/search-iris-cover-obstacle.onnx",
         "--rooms",
         "one-obstacle",
         "--trials",
@@ -289,14 +289,14 @@ fn eval_one_policy_prints_its_table_and_writes_its_figures() {
     );
     let rows: Vec<&str> = stdout
         .lines()
-        .filter(|l| l.starts_with("| search-iris-dart-obstacle | one-obstacle |"))
+        .filter(|l| l.starts_with("| search-iris-cover-obstacle | one-obstacle |"))
         .collect();
     assert_eq!(rows.len(), 2, "a clean and a noisy row only: {stdout}");
     assert!(
         !stdout.contains("| scripted |"),
         "no baseline rows: {stdout}"
     );
-    assert!(stdout.contains("search-iris-dart-obstacle: collisions in all cells:"));
+    assert!(stdout.contains("search-iris-cover-obstacle: collisions in all cells:"));
     let text = std::fs::read_to_string(&figures).expect("--figures writes its file");
     let v: serde_json::Value = serde_json::from_str(&text).expect("--figures is JSON");
     assert_eq!(v["case"], "case1");

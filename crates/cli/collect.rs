@@ -109,14 +109,15 @@ enum KindCmd {
     Search(SearchArgs),
     /// DART of the scripted search with one-obstacle rooms weighted up: a random room holds
     /// the box with probability --p-obstacle, every --shipped-every-th episode is
-    /// maps/case1-one-obstacle.yaml. Makes the data of policies/search-iris-dart-obstacle.
+    /// maps/case1-one-obstacle.yaml. Made the data of search-iris-dart-obstacle (retired in
+    /// issue 20; its configs are in git history).
     ///
     ///   scoutflow collect search-obstacle --out /tmp/dart/tgt-s1 --episodes 1200 --seed 1 --noise 0.06 --threads 2 --p-obstacle 0.85 --shipped-every 3 --label target
     #[command(verbatim_doc_comment, allow_negative_numbers = true)]
     SearchObstacle(SearchObstacleArgs),
     /// DART of the lane search (a boustrophedon spaced for the camera), camera and lanes at
     /// --view-radius: for small cameras. Random rooms and both case 1 rooms. Makes
-    /// policies/search-iris-lanes.
+    /// search-iris-lanes (retired in issue 20).
     ///
     ///   scoutflow collect search-lanes --out /tmp/dart/lanes10-s1 --episodes 600 --seed 1 --noise 0.06 --threads 2 --p-obstacle 0.5 --shipped-every 1 --label goal --view-radius 0.5
     #[command(verbatim_doc_comment, allow_negative_numbers = true)]
@@ -132,7 +133,7 @@ enum KindCmd {
     /// the true coverage or the belief: --source), goal labels. Without --learner it is DART
     /// (the teacher flies with --noise); with --learner it is a DAgger round (the learner
     /// flies, the teacher labels every step and flies a share --beta of them). Makes
-    /// policies/search-iris-cover and search-iris-cover-obstacle (their chain scripts in
+    /// policies/search-iris-cover and search-iris-cover-obstacle (their chains in
     /// policies/configs/).
     ///
     ///   scoutflow collect cover --out /tmp/dart/cv-s1 --episodes 600 --seed 1 --noise 0.06 --threads 2 --p-obstacle 0 --shipped-every 2 --view-radius 0.5 --source belief-map --wall 0.55 --end-wall 0.55 --d-safe 0.45
@@ -144,7 +145,7 @@ enum KindCmd {
     /// flies, the expert labels every step with its target setpoint and flies a share --beta
     /// of them. Rooms as search-obstacle. With --view-radius the expert is the lane search at
     /// that radius (goal labels; both case 1 rooms). Makes the DAgger data of
-    /// policies/search-iris-dart-obstacle.
+    /// search-iris-dart-obstacle (retired in issue 20).
     ///
     ///   scoutflow collect dagger --learner /tmp/dart/c2/w.json --out /tmp/dart/b05-r1 --episodes 1000 --seed 100 --threads 2 --p-obstacle 0.85 --shipped-every 3 --beta 0.5
     #[command(verbatim_doc_comment, allow_negative_numbers = true)]
@@ -282,6 +283,10 @@ struct CoverArgs {
     /// goal at a step gain below 1 lags more than the teacher) [default: 0.4].
     #[arg(long, value_name = "S")]
     lag: Option<f64>,
+    /// How far from every obstacle the teacher's straight line to its target keeps before it
+    /// detours round the obstacle instead, metres [default: 0.4, the body radius and 0.1 m].
+    #[arg(long, value_name = "M")]
+    pass_clear: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -372,6 +377,7 @@ fn plan(args: &CollectArgs) -> Collection {
                 (&mut params.brake_mps2, a.brake),
                 (&mut params.aim_clear_m, a.aim_clear),
                 (&mut params.lag_s, a.lag),
+                (&mut params.pass_clear_m, a.pass_clear),
             ] {
                 if let Some(v) = v {
                     *field = v;

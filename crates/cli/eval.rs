@@ -35,7 +35,7 @@ use crate::collect::SourceArg;
 /// cover: the privileged coverage teacher (or a learner, `--policy`) on the case 1 trials.
 ///
 /// One policy at a time (a selection check on tuning seeds; figures as JSON with `--figures`):
-///   scoutflow eval case1 --policy policies/search-iris-dart-obstacle.onnx --rooms one-obstacle
+///   scoutflow eval case1 --policy policies/search-iris-cover-obstacle.onnx --rooms one-obstacle
 ///     --seed 1000 --trials 20 --figures eval-case1.json
 ///   scoutflow eval case2 --policy policies/transit-dart.onnx --seed 2000 --trials 20
 ///   scoutflow eval cover --rooms one-obstacle --view-radius 1 --seed 1000 --trials 20
@@ -184,6 +184,10 @@ pub struct EvalArgs {
     /// 0.4].
     #[arg(long, value_name = "S")]
     pub lag: Option<f64>,
+    /// cover: how far from every obstacle the teacher's straight line keeps before it detours,
+    /// metres [default: 0.4].
+    #[arg(long, value_name = "M")]
+    pub pass_clear: Option<f64>,
     /// cover: write every trial's true path as JSON into DIR (ROOM-POSE-SEED.json) and its
     /// picture (ROOM-POSE-SEED.png).
     #[arg(long, value_name = "DIR")]
@@ -517,6 +521,7 @@ fn check_case_flags(args: &EvalArgs) -> anyhow::Result<()> {
         ("--brake", args.brake.is_some(), &[Case::Cover]),
         ("--aim-clear", args.aim_clear.is_some(), &[Case::Cover]),
         ("--lag", args.lag.is_some(), &[Case::Cover]),
+        ("--pass-clear", args.pass_clear.is_some(), &[Case::Cover]),
         ("--paths", args.paths.is_some(), &[Case::Cover]),
         ("--diag", args.diag.is_some(), &[Case::Cover]),
         ("--source", args.source != SourceArg::Truth, &[Case::Cover]),

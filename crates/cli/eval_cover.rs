@@ -33,13 +33,17 @@ struct CoverRow {
 /// The teacher's parameters for the camera of `--view-radius` and the options given.
 fn params(args: &EvalArgs) -> anyhow::Result<CoverParams> {
     let mut params = CoverParams::for_view_radius(args.view_radius);
-    for (name, v) in CoverParams::OPTIONS.iter().zip([
+    // One value per option, in OPTIONS' order (a missing one would not compile).
+    let values: [Option<f64>; CoverParams::OPTIONS.len()] = [
         args.wall,
         args.end_wall,
         args.d_safe,
         args.brake,
         args.aim_clear,
-    ]) {
+        args.lag,
+        args.pass_clear,
+    ];
+    for (name, v) in CoverParams::OPTIONS.iter().zip(values) {
         if let Some(v) = v {
             params
                 .set_option(name, &v.to_string())

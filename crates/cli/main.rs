@@ -85,12 +85,17 @@ enum Command {
     /// result. The kinds:
     ///
     ///   search           DART of the scripted search (search-iris-dart)
-    ///   search-obstacle  the same, one-obstacle rooms weighted up (search-iris-dart-obstacle)
-    ///   search-lanes     DART of the lane search, for small cameras (search-iris-lanes)
-    ///   transit          DART of the scripted transit (transit-dart)
+    ///   search-obstacle  the same, one-obstacle rooms weighted up
+    ///   search-lanes     DART of the lane search, for small cameras
+    ///   transit          DART of the scripted transit (transit-dart; --rooms generated: transit-world)
     ///   cover            the privileged coverage teacher: DART, or DAgger with --learner
-    ///                    (search-iris-cover, search-iris-cover-obstacle)
-    ///   dagger           a DAgger round of the scripted or lane search (search-iris-dart-obstacle)
+    ///                    (search-iris-cover, search-iris-cover-obstacle; --rooms generated:
+    ///                    search-iris-world)
+    ///   dagger           a DAgger round of the scripted or lane search
+    ///
+    /// `--rooms generated` flies the map generator's rooms (buildings for transit) of its
+    /// training block instead of the 4-10 m box rooms. `scoutflow train CONFIG` runs whole
+    /// chains of these.
     ///
     /// One seed gives the same bytes whatever --threads. A progress line (episodes done,
     /// elapsed, time left) goes to stderr. `scoutflow collect KIND --help` gives each kind's

@@ -260,11 +260,13 @@ impl Collection {
                         return Err(format!("{flag} {v}: must be a positive number"));
                     }
                 }
-                if !(params.aim_clear_m.is_finite() && params.aim_clear_m >= 0.0) {
-                    return Err(format!(
-                        "--aim-clear {}: must be a positive number of metres",
-                        params.aim_clear_m
-                    ));
+                for (flag, v) in [
+                    ("--aim-clear", params.aim_clear_m),
+                    ("--pass-clear", params.pass_clear_m),
+                ] {
+                    if !(v.is_finite() && v >= 0.0) {
+                        return Err(format!("{flag} {v}: must be a positive number of metres"));
+                    }
                 }
                 match (learner, noise, beta) {
                     (None, _, Some(_)) => Err(
@@ -650,8 +652,8 @@ impl Collection {
             params.d_safe_m,
             if params.aim_clear_m > 0.0 {
                 format!(
-                    ", aims {} m clear, lag {} s",
-                    params.aim_clear_m, params.lag_s
+                    ", aims {} m clear, lag {} s, passes {} m clear",
+                    params.aim_clear_m, params.lag_s, params.pass_clear_m
                 )
             } else {
                 String::new()

@@ -189,14 +189,25 @@ pub struct CoverParams {
     /// where the cell is still in view, to a clear point; a cell with none is left alone,
     /// where the teacher without the check flew at it and hovered beside the obstacle for good.
     pub aim_clear_m: f64,
+    /// How far from every obstacle the straight line to the target must keep before the
+    /// teacher flies it instead of a detour, metres (the detour's grid keeps 0.2 m more); 0:
+    /// the teacher before issue 20 (0.4 m, 0.1 m more than the body radius).
+    pub pass_clear_m: f64,
 }
 
 impl CoverParams {
     /// The command-line options that tune the expert: `--wall`, `--end-wall`, `--d-safe`,
-    /// `--brake`, `--aim-clear` and `--lag`, each taking a positive number (metres; m/s^2 for
-    /// `--brake`, seconds for `--lag`).
-    pub const OPTIONS: [&'static str; 5] =
-        ["--wall", "--end-wall", "--d-safe", "--brake", "--aim-clear"];
+    /// `--brake`, `--aim-clear`, `--lag` and `--pass-clear`, each taking a positive number
+    /// (metres; m/s^2 for `--brake`, seconds for `--lag`).
+    pub const OPTIONS: [&'static str; 7] = [
+        "--wall",
+        "--end-wall",
+        "--d-safe",
+        "--brake",
+        "--aim-clear",
+        "--lag",
+        "--pass-clear",
+    ];
 
     /// Sets the field that option `name` ([`Self::OPTIONS`]) names from `value`; an error names
     /// the option and the value when the option is unknown or the value not a positive number.
@@ -208,6 +219,7 @@ impl CoverParams {
             "--brake" => &mut self.brake_mps2,
             "--aim-clear" => &mut self.aim_clear_m,
             "--lag" => &mut self.lag_s,
+            "--pass-clear" => &mut self.pass_clear_m,
             _ => {
                 return Err(format!(
                     "{name}: not an option of the expert (those are {})",
@@ -237,6 +249,7 @@ impl CoverParams {
             d_safe_m: 0.5,
             lag_s: 0.4,
             aim_clear_m: 0.0,
+            pass_clear_m: 0.0,
         }
     }
 }
@@ -340,6 +353,7 @@ fn detour(
     obstacles: &[Vec<[f64; 2]>],
     from: [f64; 2],
     goal: [f64; 2],
+    (line_clear_m, grid_clear_m): (f64, f64),
 ) -> Option<[f64; 2]> {
     let g = DETOUR_STEP_M;
     let nx = ((max[0] - min[0]) / g).floor() as usize;
@@ -360,7 +374,7 @@ fn detour(
                 .min(max[0] - q[0])
                 .min(q[1] - min[1])
                 .min(max[1] - q[1]);
-            wall >= DETOUR_WALL_M && obstacle_clearance(obstacles, q) >= DETOUR_CLEAR_M
+            wall >= DETOUR_WALL_M && obstacle_clearance(obstacles, q) >= grid_clear_m
         })
         .collect();
     let cell = |p: [f64; 2]| {
@@ -401,7 +415,7 @@ fn detour(
     // `path` runs from the end back to the start: the first point in sight is the farthest.
     path.iter()
         .map(|&c| centre(c))
-        .find(|&q| segment_clear(obstacles, from, q, LINE_CLEAR_M))
+        .find(|&q| segment_clear(obstacles, from, q, line_clear_m))
         .or_else(|| path.iter().rev().nth(1).map(|&c| centre(c)))
 }
 
@@ -544,8 +558,16 @@ impl CoverSearch {
         // avoidance stops the vehicle at the obstacle's face, for good).
         let target = join(slot_t(j), aim[k * slots + j]);
         let here = pose.position();
-        let around = (!segment_clear(&view.obstacles, here, target, LINE_CLEAR_M))
-            .then(|| detour((min, max), &view.obstacles, here, target))
+        let clear = if p.pass_clear_m > 0.0 {
+            (
+                p.pass_clear_m,
+                p.pass_clear_m + DETOUR_CLEAR_M - LINE_CLEAR_M,
+            )
+        } else {
+            (LINE_CLEAR_M, DETOUR_CLEAR_M)
+        };
+        let around = (!segment_clear(&view.obstacles, here, target, clear.0))
+            .then(|| detour((min, max), &view.obstacles, here, target, clear))
             .flatten();
         if let Some(w) = around {
             let d = [w[0] - here[0], w[1] - here[1]];
@@ -659,7 +681,8 @@ impl LocalPolicy for CoverSearch {
 #[cfg(test)]
 mod tests {
     use super::{
-        CoverParams, LINE_CLEAR_M, detour, lane_positions, obstacle_clearance, segment_clear,
+        CoverParams, DETOUR_CLEAR_M, LINE_CLEAR_M, detour, lane_positions, obstacle_clearance,
+        segment_clear,
     };
 
     fn close(a: &[f64], b: &[f64]) -> bool {
@@ -706,13 +729,14 @@ mod tests {
         let (from, goal) = ([5.0, 2.5], [5.0, 7.5]);
         assert!(!segment_clear(&boxed, from, goal, LINE_CLEAR_M));
         assert!(segment_clear(&[], from, goal, LINE_CLEAR_M));
-        let w = detour(room, &boxed, from, goal).expect("a way round");
+        let clear = (LINE_CLEAR_M, DETOUR_CLEAR_M);
+        let w = detour(room, &boxed, from, goal, clear).expect("a way round");
         // In sight, off the straight line, toward the goal's side of the box.
         assert!(segment_clear(&boxed, from, w, LINE_CLEAR_M), "{w:?}");
         assert!((w[0] - 5.0).abs() > 1.0, "{w:?}");
         assert!(w[1] > from[1], "{w:?}");
         // With the way in sight, the waypoint is the goal's own grid point.
-        let w = detour(room, &boxed, [8.125, 2.5], [8.125, 7.625]).unwrap();
+        let w = detour(room, &boxed, [8.125, 2.5], [8.125, 7.625], clear).unwrap();
         assert!(
             (w[0] - 8.125).abs() < 1e-9 && (w[1] - 7.625).abs() < 1e-9,
             "{w:?}"

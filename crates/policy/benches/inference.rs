@@ -30,7 +30,7 @@ const CASES: [(&str, &str, &str); 7] = [
     ("search-basic-general", "../../policies", "TRPO 47-32-32-3"),
     ("search-iris-dart", "../../policies", "DART 47-256-256-3"),
     (
-        "search-iris-lanes",
+        "search-iris-cover",
         "../../policies",
         "periodic 191-256-256-3",
     ),

@@ -179,7 +179,7 @@ impl LocalPlanner {
 
     /// The whole local stack as it flies: the search policy of each room kind that has one of
     /// its own, the search policy of every other kind, the transit policy, and the guard, e.g.
-    /// `one-obstacle=search-iris-dart-obstacle search=scripted-search transit=transit-dart
+    /// `one-obstacle=search-iris-cover-obstacle search=scripted-search transit=transit-dart
     /// guard`.
     pub fn stack_name(&self) -> String {
         let mut parts: Vec<String> = self
