@@ -572,7 +572,10 @@ fn eval_rooms_flies_held_out_generated_rooms_and_draws_the_worst_trial() {
         String::from_utf8_lossy(&out.stderr)
     );
     // Rooms of the held-out block, each flown clean and noisy by both classical planners.
-    assert!(stdout.contains("from map seed 1000000 (held-out block"), "{stdout}");
+    assert!(
+        stdout.contains("from map seed 1000000 (held-out block"),
+        "{stdout}"
+    );
     for row in ["| scripted | clean | 4 |", "| lanes | noisy | 4 |"] {
         assert!(stdout.contains(row), "no {row:?}: {stdout}");
     }
@@ -603,7 +606,10 @@ fn eval_rooms_flies_held_out_generated_rooms_and_draws_the_worst_trial() {
     // --map-seed is the rooms case's alone.
     let out = scoutflow(&["eval", "case1", "--map-seed", "7"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && stderr.contains("--map-seed"), "{stderr}");
+    assert!(
+        !out.status.success() && stderr.contains("--map-seed"),
+        "{stderr}"
+    );
 }
 
 #[test]
@@ -660,5 +666,61 @@ fn train_refuses_a_broken_chain_config_by_name_before_any_work() {
         "10",
     ]);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("--steps and --seed are for the RL configs"), "{stderr}");
+    assert!(
+        stderr.contains("--steps and --seed are for the RL configs"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn eval_case3_breaks_each_mission_down_and_writes_its_traces() {
+    let dir = tmp("case3-traces");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = scoutflow(&[
+        "eval",
+        "case3",
+        "--scripted-only",
+        "--launched-world",
+        "none",
+        "--noisy-trials",
+        "1",
+        "--breakdown",
+        "--per-trial",
+        "--traces",
+        dir.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Three worlds, a clean and a noisy mission each: a breakdown and a trace of every one.
+    let breakdowns: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("### scripted "))
+        .collect();
+    assert_eq!(breakdowns.len(), 6, "{stdout}");
+    for b in &breakdowns {
+        assert!(
+            b.contains("= idle 0.0 + search") && b.contains("+ transit"),
+            "{b}"
+        );
+    }
+    assert!(stdout.contains("| search | r"), "{stdout}");
+    let traces = std::fs::read_dir(&dir).unwrap().count();
+    assert_eq!(traces, 6);
+    let first =
+        std::fs::read_to_string(dir.join("scripted-case3-hall-clean-1030000.jsonl")).unwrap();
+    assert!(
+        first.starts_with("{\"type\":\"header\""),
+        "{}",
+        &first[..80]
+    );
+    let out = scoutflow(&["eval", "case1", "--breakdown"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("--breakdown"),
+        "{stderr}"
+    );
 }

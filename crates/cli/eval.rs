@@ -130,6 +130,15 @@ pub struct EvalArgs {
     /// radius), to measure what the conservative belief costs.
     #[arg(long)]
     pub optimistic_belief: bool,
+    /// case3: after the table, where the time of every in-process mission that misses the goal
+    /// went (every mission with --per-trial): stretches of idle, search and transit per room,
+    /// each beside its share of the bound, with the distance flown and the cells it saw.
+    #[arg(long)]
+    pub breakdown: bool,
+    /// case3: write every in-process mission's trace into DIR (STACK-WORLD-POSE-SEED.jsonl,
+    /// for `scoutflow render --trace`).
+    #[arg(long, value_name = "DIR")]
+    pub traces: Option<PathBuf>,
     /// generalise: generated buildings in the held-out set (single rooms: --trials, default 50).
     #[arg(long)]
     pub buildings: Option<usize>,
@@ -500,6 +509,8 @@ fn check_case_flags(args: &EvalArgs) -> anyhow::Result<()> {
             &[Case::Case1, Case::Rooms, Case::Case2, Case::Cover],
         ),
         ("--map-seed", args.map_seed.is_some(), &[Case::Rooms]),
+        ("--breakdown", args.breakdown, &[Case::Case3]),
+        ("--traces", args.traces.is_some(), &[Case::Case3]),
         (
             "--rooms",
             !args.rooms.is_empty(),
@@ -513,7 +524,13 @@ fn check_case_flags(args: &EvalArgs) -> anyhow::Result<()> {
         (
             "--per-trial",
             args.per_trial,
-            &[Case::Case1, Case::Rooms, Case::Case2, Case::Cover],
+            &[
+                Case::Case1,
+                Case::Rooms,
+                Case::Case2,
+                Case::Cover,
+                Case::Case3,
+            ],
         ),
         ("--wall", args.wall.is_some(), &[Case::Cover]),
         ("--end-wall", args.end_wall.is_some(), &[Case::Cover]),
@@ -907,6 +924,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
             }
             let opts = Case3Options {
                 optimistic_belief: args.optimistic_belief,
+                keep_traces: args.breakdown || args.traces.is_some(),
                 ..opts
             };
             let mut report = eval_case3(&opts, &stacks, &mut |r| {
@@ -945,6 +963,38 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
                         );
                     }
                     report.push(row);
+                }
+            }
+            if let Some(dir) = &args.traces {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("--traces: creating {}", dir.display()))?;
+                for t in &report.traces {
+                    let r = &report.rows[t.row];
+                    let file = dir.join(format!(
+                        "{}-{}-{}-{}.jsonl",
+                        r.planner, r.world, r.pose, r.seed
+                    ));
+                    std::fs::write(&file, &t.jsonl)
+                        .with_context(|| format!("--traces: writing {}", file.display()))?;
+                }
+                if !quiet {
+                    eprintln!(
+                        "wrote {} traces under {}",
+                        report.traces.len(),
+                        dir.display()
+                    );
+                }
+            }
+            if args.breakdown {
+                for t in &report.traces {
+                    let r = &report.rows[t.row];
+                    if args.per_trial || !r.meets_goal() {
+                        let name = format!("{} {} {} seed {}", r.planner, r.world, r.pose, r.seed);
+                        extra.push_str(
+                            &scoutflow_eval::breakdown(&name, &t.config, &t.jsonl)
+                                .map_err(anyhow::Error::msg)?,
+                        );
+                    }
                 }
             }
             report.attach_paper(paper.as_ref());

@@ -64,6 +64,9 @@ pub struct Case3Options {
     pub worlds: Vec<String>,
     /// Mark the belief the old, optimistic way (to measure what the conservative belief costs).
     pub optimistic_belief: bool,
+    /// Keep every in-process mission's trace (JSON Lines) in the report, for
+    /// [`Case3Report::traces`] and [`breakdown`].
+    pub keep_traces: bool,
 }
 
 impl Default for Case3Options {
@@ -78,6 +81,7 @@ impl Default for Case3Options {
             view_radius_m: 1.0,
             worlds: CASE3_WORLDS.iter().map(|w| w.to_string()).collect(),
             optimistic_belief: false,
+            keep_traces: false,
         }
     }
 }
@@ -333,6 +337,21 @@ pub struct Case3Report {
     pub view_radius_m: f64,
     /// The search threshold, percent (a room's true area must reach it at its declaration).
     pub threshold_pct: f64,
+    /// With [`Case3Options::keep_traces`]: every in-process mission's configuration and trace,
+    /// in row order.
+    #[serde(skip)]
+    pub traces: Vec<MissionTrace>,
+}
+
+/// One in-process mission's trace, with the configuration that flew it.
+#[derive(Debug, Clone)]
+pub struct MissionTrace {
+    /// Index of its row in the report.
+    pub row: usize,
+    /// The mission's configuration.
+    pub config: MissionConfig,
+    /// Its trace, JSON Lines (`scoutflow_runner::read_trace`).
+    pub jsonl: Vec<u8>,
 }
 
 /// Runs case 3 in process with each contender's local planner: per contender and world, the
@@ -345,6 +364,7 @@ pub fn eval_case3(
 ) -> Result<Case3Report, EvalError> {
     let mut rows = Vec::new();
     let mut summaries = Vec::new();
+    let mut traces = Vec::new();
     for contender in contenders {
         for world in &opts.worlds {
             let map = load_map(&opts.maps_dir.join(format!("{world}.yaml")))?;
@@ -367,8 +387,14 @@ pub fn eval_case3(
                     name: contender.name.clone(),
                     reason,
                 })?;
+                let mut jsonl = Vec::new();
+                let trace: Option<&mut dyn std::io::Write> = if opts.keep_traces {
+                    Some(&mut jsonl)
+                } else {
+                    None
+                };
                 let s =
-                    run_mission_with(&cfg, planner, &contender.name, None).map_err(|error| {
+                    run_mission_with(&cfg, planner, &contender.name, trace).map_err(|error| {
                         EvalError::Trial {
                             name: format!("{} in {world}", contender.name),
                             seed,
@@ -377,6 +403,13 @@ pub fn eval_case3(
                     })?;
                 let row = Case3Row::from_summary("in-process", &s, world);
                 progress(&row);
+                if opts.keep_traces {
+                    traces.push(MissionTrace {
+                        row: rows.len(),
+                        config: cfg,
+                        jsonl,
+                    });
+                }
                 rows.push(row);
                 summaries.push((world.clone(), s));
             }
@@ -389,7 +422,133 @@ pub fn eval_case3(
         summaries,
         view_radius_m: opts.view_radius_m,
         threshold_pct: 50.0,
+        traces,
     })
+}
+
+/// One stretch of one mode: mode, room, start and end time, new true cells, distance flown.
+struct Stretch {
+    mode: u8,
+    room: usize,
+    t0: f64,
+    t1: f64,
+    cells: usize,
+    dist_m: f64,
+    from: [f64; 2],
+    fast_s: f64,
+}
+
+/// Where a mission's time went, as markdown: its trace split into stretches of one mode
+/// (idle, search, transit) and room, each with its time beside its share of the bound, the
+/// distance flown, the time above 0.55 m/s (flying body-diagonally), the new true cells and the
+/// area seen per metre. (Was the `case3` example's `--breakdown`.)
+pub fn breakdown(name: &str, cfg: &MissionConfig, trace: &[u8]) -> Result<String, String> {
+    use scoutflow_runner::{TraceRecord, read_trace};
+    use scoutflow_world::{Exploration, World, bounds};
+    let world = World::new(cfg.map.clone(), cfg.world);
+    let mut ex = Exploration::new(&world);
+    let mut runs: Vec<Stretch> = Vec::new();
+    let mut last: Option<[f64; 2]> = None;
+    let mut bound_s = f64::NAN;
+    for rec in read_trace(trace).map_err(|e| e.to_string())? {
+        let s = match rec {
+            TraceRecord::Sample(s) => s,
+            TraceRecord::Summary(v) => {
+                bound_s = v["bound_s"].as_f64().unwrap_or(f64::NAN);
+                continue;
+            }
+            _ => continue,
+        };
+        let p = [s.pose[0], s.pose[1]];
+        let new = ex.mark_seen(&world, p);
+        let d = last.map_or(0.0, |q| (p[0] - q[0]).hypot(p[1] - q[1]));
+        last = Some(p);
+        let fast = if s.vel[0].hypot(s.vel[1]) > 0.55 {
+            cfg.dt_s
+        } else {
+            0.0
+        };
+        match runs.last_mut() {
+            Some(r) if r.mode == s.mode && r.room == s.room => {
+                r.t1 = s.t + cfg.dt_s;
+                r.cells += new;
+                r.dist_m += d;
+                r.fast_s += fast;
+            }
+            _ => runs.push(Stretch {
+                mode: s.mode,
+                room: s.room,
+                t0: s.t,
+                t1: s.t + cfg.dt_s,
+                cells: new,
+                dist_m: d,
+                from: p,
+                fast_s: fast,
+            }),
+        }
+    }
+    let r_m = cfg.world.view_radius_m;
+    let v = scoutflow_vehicle::top_ground_speed_mps(cfg.model, &cfg.limits);
+    let sweep_bound = |room: usize| {
+        let area = cfg.map_manager.search_threshold
+            * world.explorable_count(room) as f64
+            * scoutflow_map::CELL_SIZE_M
+            * scoutflow_map::CELL_SIZE_M;
+        bounds::sweep_bound_s(area, r_m, v)
+    };
+    let per_mode = |m: u8| -> f64 {
+        // 0.0 + : an empty sum is -0.0, printed "-0.0".
+        0.0 + runs
+            .iter()
+            .filter(|r| r.mode == m)
+            .map(|r| r.t1 - r.t0)
+            .sum::<f64>()
+    };
+    let sweep_total: f64 = (0..world.map().rooms.len()).map(sweep_bound).sum();
+    let transit_bound = bound_s - sweep_total;
+    let (search, transit) = (per_mode(1), per_mode(2));
+    let mut out = format!(
+        "\n### {name}: {:.1} s (bound {bound_s:.1} s) = idle {:.1} + search {search:.1} (bound {sweep_total:.1}, x{:.2}) + transit {transit:.1} (bound {transit_bound:.1}, x{:.2})\n\n",
+        per_mode(0) + search + transit,
+        per_mode(0),
+        search / sweep_total,
+        transit / transit_bound
+    );
+    out.push_str(&format!(
+        "| mode | room | from (s) | time (s) | bound (s) | time / bound | flown (m) | mean speed (m/s) | time > 0.55 m/s (s) | new true cells | area per metre (m2/m, ideal {:.1}) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        2.0 * r_m
+    ));
+    for s in &runs {
+        let dt = s.t1 - s.t0;
+        let bound = match s.mode {
+            1 => sweep_bound(s.room),
+            2 => world
+                .transit_route(s.from, s.room)
+                .map_or(f64::NAN, |r| r.length_m / v),
+            _ => 0.0,
+        };
+        let mode = ["idle", "search", "transit"]
+            .get(usize::from(s.mode))
+            .copied()
+            .unwrap_or("?");
+        let ratio = if bound > 0.0 {
+            format!("{:.2}", dt / bound)
+        } else {
+            "-".into()
+        };
+        out.push_str(&format!(
+            "| {mode} | {} | {:.1} | {dt:.1} | {bound:.1} | {ratio} | {:.1} | {:.2} | {:.1} | {} | {:.2} |\n",
+            world.map().rooms[s.room].id,
+            s.t0,
+            s.dist_m,
+            s.dist_m / dt.max(1e-9),
+            s.fast_s,
+            s.cells,
+            s.cells as f64 * scoutflow_map::CELL_SIZE_M * scoutflow_map::CELL_SIZE_M
+                / s.dist_m.max(1e-9)
+        ));
+    }
+    Ok(out)
 }
 
 /// Parses a name into whatever type the assignment wants (the global planner kind).

@@ -23,7 +23,7 @@ pub use case1::{Case1Options, Case1Report, Case1Row, eval_case1, lanes_contender
 pub use case2::{Case2Options, Case2Report, Case2Row, eval_case2};
 pub use case3::{
     CASE3_RATIO_GOAL, CASE3_SEED, CASE3_WORLDS, Case3Options, Case3Report, Case3Row,
-    case3_pictures, eval_case3, scripted_contender,
+    MissionTrace, breakdown, case3_pictures, eval_case3, scripted_contender,
 };
 pub use common::{Contender, EvalError, PlannerFactory, Trial, draw_start};
 pub use generalise::{
