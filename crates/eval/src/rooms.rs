@@ -253,7 +253,8 @@ pub fn eval_rooms(
 /// Index of the worst of `cell`: a collided trial with the lowest area, else the lowest area
 /// (the first such one).
 fn worst_trial(cell: &[Trial]) -> usize {
-    let key = |t: &Trial| (!t.collided, t.area_pct);
+    // Collided first (0 before 1), then the lowest area; ties keep the first.
+    let key = |t: &Trial| (u8::from(!t.collided), t.area_pct);
     let mut worst = 0;
     for (i, t) in cell.iter().enumerate() {
         let (a, b) = (key(t), key(&cell[worst]));

@@ -174,6 +174,7 @@ fn markdown_names_every_world_beside_the_papers_figure_and_states_the_goal() {
         summaries: Vec::new(),
         view_radius_m: 1.0,
         threshold_pct: 50.0,
+        traces: Vec::new(),
     };
     for (i, world) in CASE3_WORLDS.iter().enumerate() {
         report.push(row(world, "clean", 3000, Some(250.0 + 2.0 * i as f64), 0));
