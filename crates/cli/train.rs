@@ -83,6 +83,11 @@ pub struct TrainArgs {
     /// (the DAgger rounds' data are always collected afresh).
     #[arg(long)]
     pub reuse_data: bool,
+    /// DART and DAgger configs: go on from the rounds already in --data: every round whose
+    /// inputs (the config's tables that shape it, the round before) are unchanged is reused, up
+    /// to the first that is not (a chain stopped part way, or given more rounds).
+    #[arg(long)]
+    pub resume: bool,
 }
 
 /// Runs the subcommand: checks the interpreter, then trains with its output streamed.
@@ -159,6 +164,7 @@ fn run_chain(
         python,
         smoke: args.smoke,
         reuse_data: args.reuse_data,
+        resume: args.resume,
         command: recorded_command(args),
     };
     crate::train_chain::run(chain, &run)?;
@@ -306,6 +312,7 @@ mod tests {
             data: None,
             threads: 2,
             reuse_data: false,
+            resume: false,
         }
     }
 

@@ -49,6 +49,9 @@ pub struct ChainConfig {
     pub dagger: Option<DaggerTable>,
     /// The closed-loop check after every fit.
     pub check: Option<CheckTable>,
+    /// The whole config as read (what a round's key is made of).
+    #[serde(skip)]
+    pub table: toml::Table,
 }
 
 /// `[train]` as the chain reads it.
@@ -108,7 +111,8 @@ impl ChainConfig {
         if !matches!(algorithm, Some("dart" | "dagger")) {
             return Ok(None);
         }
-        let cfg: Self = toml::from_str(&text).with_context(|| format!("{}", path.display()))?;
+        let mut cfg: Self = toml::from_str(&text).with_context(|| format!("{}", path.display()))?;
+        cfg.table = value;
         cfg.check()
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         Ok(Some(cfg))
@@ -207,12 +211,16 @@ pub struct ChainRun {
     pub smoke: bool,
     /// Reuse DART data sets already in `data_dir` made by the same command.
     pub reuse_data: bool,
+    /// Reuse every round already in `data_dir` whose inputs (the config's tables that shape it,
+    /// its data sets' commands, the round before's key) are the same, up to the first that is
+    /// not: a chain stopped part way, or given more rounds, goes on from there.
+    pub resume: bool,
     /// The command line recorded in the sidecar.
     pub command: String,
 }
 
 /// One round's outcome: its data set, fit and check.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize, Deserialize)]
 pub struct RoundRecord {
     /// 0 for the DART fit.
     pub round: usize,
@@ -249,56 +257,71 @@ pub fn run(cfg: &ChainConfig, run: &ChainRun) -> anyhow::Result<PathBuf> {
         round_times: Vec::new(),
     };
     // Round 0: the DART data sets and the first fit.
+    let mut records: Vec<RoundRecord> = Vec::new();
+    let mut datasets: Vec<PathBuf> = (0..cfg.collect.len())
+        .map(|i| run.data_dir.join(format!("dart-{i}")))
+        .collect();
+    let round_dir = |k: usize| run.data_dir.join(format!("round-{k}"));
+    let policy_of = |k: usize| round_dir(k).join(format!("{}.onnx", cfg.name));
+    let mut key = round_key(cfg, 0, "", run.smoke);
+    let mut resuming = run.resume;
     let round_started = Instant::now();
-    let mut datasets: Vec<PathBuf> = Vec::new();
-    for (i, c) in cfg.collect.iter().enumerate() {
-        let prefix = run.data_dir.join(format!("dart-{i}"));
-        let args = collect_args(&c.args, &prefix, run, &[]);
-        if run.reuse_data && same_collection(&prefix, &args) {
+    let reused = resuming
+        .then(|| reusable(&round_dir(0), &cfg.name, &key))
+        .flatten();
+    if let Some(r) = reused {
+        progress.say(0, &format!("reusing {} (--resume)", round_dir(0).display()));
+        progress.round_times.push(r.wall_s);
+        records.push(r);
+    } else {
+        resuming = false;
+        for (i, c) in cfg.collect.iter().enumerate() {
+            let prefix = &datasets[i];
+            let args = collect_args(&c.args, prefix, run, &[]);
+            let what = if run.reuse_data && same_collection(prefix, &args) {
+                format!("reusing {}", prefix.display())
+            } else {
+                run_collect_said(&me, &args, &mut progress, &c.args, i, cfg.collect.len())?;
+                continue;
+            };
             progress.say(
                 0,
-                &format!(
-                    "data set {} of {}: reusing {}",
-                    i + 1,
-                    cfg.collect.len(),
-                    prefix.display()
-                ),
+                &format!("data set {} of {}: {what}", i + 1, cfg.collect.len()),
             );
-        } else {
-            progress.say(
-                0,
-                &format!(
-                    "data set {} of {}: scoutflow collect {}",
-                    i + 1,
-                    cfg.collect.len(),
-                    c.args
-                ),
-            );
-            run_collect(&me, &args)?;
         }
-        datasets.push(prefix);
+        let (_, record) = fit_and_check(cfg, run, &me, 0, &datasets, None, &mut progress)?;
+        let record = RoundRecord {
+            dataset: datasets.iter().map(|p| p.display().to_string()).collect(),
+            wall_s: round_started.elapsed().as_secs_f64(),
+            ..record
+        };
+        seal(&round_dir(0), &key, &record)?;
+        progress.round_times.push(record.wall_s);
+        records.push(record);
     }
-    let mut records = Vec::new();
-    let mut prev = fit_and_check(cfg, run, &me, 0, &datasets, None, &mut progress)?;
-    records.push(RoundRecord {
-        dataset: datasets.iter().map(|p| p.display().to_string()).collect(),
-        wall_s: round_started.elapsed().as_secs_f64(),
-        ..prev.1
-    });
-    progress
-        .round_times
-        .push(round_started.elapsed().as_secs_f64());
     for k in 1..=rounds {
         let Some(d) = &cfg.dagger else { break };
         let round_started = Instant::now();
         let prefix = run.data_dir.join(format!("dagger-{k}"));
+        datasets.push(prefix.clone());
+        key = round_key(cfg, k, &key, run.smoke);
+        let reused = resuming
+            .then(|| reusable(&round_dir(k), &cfg.name, &key))
+            .flatten();
+        if let Some(r) = reused {
+            progress.say(k, &format!("reusing {} (--resume)", round_dir(k).display()));
+            progress.round_times.push(r.wall_s);
+            records.push(r);
+            continue;
+        }
+        resuming = false;
         let seed = d.first_seed + k as u64 - 1;
         let beta = cfg.beta(k);
         let extra = [
             "--seed".to_string(),
             seed.to_string(),
             "--learner".to_string(),
-            prev.0.display().to_string(),
+            policy_of(k - 1).display().to_string(),
             "--beta".to_string(),
             beta.to_string(),
         ];
@@ -311,31 +334,33 @@ pub fn run(cfg: &ChainConfig, run: &ChainRun) -> anyhow::Result<PathBuf> {
             ),
         );
         run_collect(&me, &args)?;
-        datasets.push(prefix.clone());
-        prev = fit_and_check(cfg, run, &me, k, &datasets, Some(&prev.0), &mut progress)?;
-        records.push(RoundRecord {
+        let init = policy_of(k - 1);
+        let (_, record) = fit_and_check(cfg, run, &me, k, &datasets, Some(&init), &mut progress)?;
+        let record = RoundRecord {
             dataset: vec![prefix.display().to_string()],
             wall_s: round_started.elapsed().as_secs_f64(),
-            ..prev.1
-        });
-        progress
-            .round_times
-            .push(round_started.elapsed().as_secs_f64());
+            ..record
+        };
+        seal(&round_dir(k), &key, &record)?;
+        progress.round_times.push(record.wall_s);
+        records.push(record);
     }
+    let last = policy_of(records.len() - 1);
     // The result: the last round's policy, its sidecar with the whole chain's record.
     std::fs::create_dir_all(&run.out_dir)
         .with_context(|| format!("creating {}", run.out_dir.display()))?;
     let onnx = run.out_dir.join(format!("{}.onnx", cfg.name));
-    std::fs::copy(&prev.0, &onnx)
-        .with_context(|| format!("copying {} to {}", prev.0.display(), onnx.display()))?;
-    let sidecar_from = prev.0.with_extension("json");
+    std::fs::copy(&last, &onnx)
+        .with_context(|| format!("copying {} to {}", last.display(), onnx.display()))?;
+    let sidecar_from = last.with_extension("json");
     let sidecar = onnx.with_extension("json");
     let mut doc: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(&sidecar_from)
             .with_context(|| format!("reading {}", sidecar_from.display()))?,
     )
     .with_context(|| format!("{}: not JSON", sidecar_from.display()))?;
-    let wall_s = started.elapsed().as_secs_f64();
+    // The chain's time: every round's (a resumed round counts what it took when it ran).
+    let wall_s: f64 = records.iter().map(|r| r.wall_s).sum();
     if let Some(t) = doc.get_mut("training").and_then(|t| t.as_object_mut()) {
         t.insert("command".into(), run.command.clone().into());
         t.insert("config".into(), run.config.display().to_string().into());
@@ -368,6 +393,63 @@ pub fn run(cfg: &ChainConfig, run: &ChainRun) -> anyhow::Result<PathBuf> {
             .join(" ")
     );
     Ok(onnx)
+}
+
+/// The key of round `k`: sha256 of everything that shapes it (the config's name, kind, seed,
+/// room kinds, `[env]`, `[policy]` and `[train]`; round 0: the `[[collect]]` words; round k:
+/// `[dagger]`'s words, round k's seed and beta, epochs and learning rate, and round k - 1's key)
+/// and of `--smoke`. Two runs with one key fly and fit the same (the chain is deterministic).
+fn round_key(cfg: &ChainConfig, k: usize, prev_key: &str, smoke: bool) -> String {
+    let mut s = String::new();
+    for t in [
+        "name",
+        "kind",
+        "seed",
+        "room_kinds",
+        "env",
+        "policy",
+        "train",
+    ] {
+        let v = cfg.table.get(t).map(|v| v.to_string()).unwrap_or_default();
+        s.push_str(&format!("{t} = {v}\n"));
+    }
+    if k == 0 {
+        for c in &cfg.collect {
+            s.push_str(&format!("collect {}\n", c.args));
+        }
+    } else if let Some(d) = &cfg.dagger {
+        s.push_str(&format!(
+            "dagger {} | seed {} | beta {} | epochs {} | lr {} | after {prev_key}\n",
+            d.args,
+            d.first_seed + k as u64 - 1,
+            cfg.beta(k),
+            d.epochs,
+            d.learning_rate
+        ));
+    }
+    s.push_str(&format!("smoke {smoke}\n"));
+    scoutflow_policy::sha256_hex(s.as_bytes())
+}
+
+/// Round `k`'s record when `--resume` may reuse it: its key file says `key` and its policy and
+/// record are there.
+fn reusable(dir: &Path, name: &str, key: &str) -> Option<RoundRecord> {
+    let saved = std::fs::read_to_string(dir.join("key.txt")).ok()?;
+    if saved.trim() != key || !dir.join(format!("{name}.onnx")).is_file() {
+        return None;
+    }
+    serde_json::from_str(&std::fs::read_to_string(dir.join("record.json")).ok()?).ok()
+}
+
+/// Marks round `dir` done: its record and key (written last).
+fn seal(dir: &Path, key: &str, record: &RoundRecord) -> anyhow::Result<()> {
+    std::fs::write(
+        dir.join("record.json"),
+        serde_json::to_string_pretty(record)?,
+    )
+    .with_context(|| format!("writing {}", dir.join("record.json").display()))?;
+    std::fs::write(dir.join("key.txt"), key)
+        .with_context(|| format!("writing {}", dir.join("key.txt").display()))
 }
 
 struct Progress {
@@ -443,6 +525,22 @@ fn same_collection(prefix: &Path, args: &[String]) -> bool {
     };
     let want = format!("scoutflow collect {}", args.join(" "));
     prefixed(prefix, "bin").is_file() && doc.get("command").and_then(|c| c.as_str()) == Some(&want)
+}
+
+/// Says which data set is collected, then collects it.
+fn run_collect_said(
+    me: &Path,
+    args: &[String],
+    progress: &mut Progress,
+    words: &str,
+    i: usize,
+    n: usize,
+) -> anyhow::Result<()> {
+    progress.say(
+        0,
+        &format!("data set {} of {n}: scoutflow collect {words}", i + 1),
+    );
+    run_collect(me, args)
 }
 
 fn run_collect(me: &Path, args: &[String]) -> anyhow::Result<()> {
@@ -579,7 +677,11 @@ pub fn check_figures(doc: &serde_json::Value) -> anyhow::Result<([f64; 2], [u64;
                     .and_then(|a| a.get("mean"))
                     .and_then(|v| v.as_f64())
             })
-            .context("an eval row without its mean area")?;
+            .or_else(|| {
+                let reached = r.get("reached").and_then(|v| v.as_u64())?;
+                Some(100.0 * reached as f64 / trials.max(1) as f64)
+            })
+            .context("an eval row without its mean area or arrivals")?;
         let hit = r
             .get("collisions")
             .and_then(|v| v.as_u64())
@@ -651,10 +753,10 @@ fn write_curves(
             x_label: "round (0: DART)".into(),
             y_label: "percent".into(),
             series: vec![
-                series("true area, clean", &|r| {
+                series("clean: true area (transit: arrived)", &|r| {
                     r.check_area_pct.map_or(f64::NAN, |a| a[0])
                 }),
-                series("true area, noisy", &|r| {
+                series("noisy: true area (transit: arrived)", &|r| {
                     r.check_area_pct.map_or(f64::NAN, |a| a[1])
                 }),
                 series("trials collided", &|r| {
@@ -730,9 +832,35 @@ mod tests {
     use super::*;
 
     fn cfg(text: &str) -> anyhow::Result<ChainConfig> {
-        let c: ChainConfig = toml::from_str(text)?;
+        let mut c: ChainConfig = toml::from_str(text)?;
+        c.table = toml::from_str(text)?;
         c.check()?;
         Ok(c)
+    }
+
+    #[test]
+    fn a_round_key_follows_what_shapes_the_round_and_not_the_round_count() {
+        let keys = |text: &str| {
+            let c = cfg(text).unwrap();
+            let k0 = round_key(&c, 0, "", false);
+            let k1 = round_key(&c, 1, &k0, false);
+            let k2 = round_key(&c, 2, &k1, false);
+            [k0, k1, k2]
+        };
+        let base = keys(CHAIN);
+        // More rounds, or another check: the rounds so far are the same rounds.
+        assert_eq!(keys(&CHAIN.replace("rounds = 3", "rounds = 9")), base);
+        assert_eq!(keys(&CHAIN.replace("--trials 10", "--trials 20")), base);
+        // Another DART data set changes every round; another beta for round 2 only round 2.
+        let other = keys(&CHAIN.replace("--seed 1", "--seed 2"));
+        assert!(other.iter().zip(&base).all(|(a, b)| a != b));
+        let beta = keys(&CHAIN.replace("beta = [0.5, 0.3]", "beta = [0.5, 0.2]"));
+        assert_eq!(beta[..2], base[..2]);
+        assert_ne!(beta[2], base[2]);
+        let train = keys(&CHAIN.replace("[train]\n", "[train]\nepochs = 3\n"));
+        assert!(train.iter().zip(&base).all(|(a, b)| a != b));
+        let c = cfg(CHAIN).unwrap();
+        assert_ne!(round_key(&c, 0, "", true), base[0], "--smoke is another chain");
     }
 
     const CHAIN: &str = r#"
@@ -797,6 +925,7 @@ args = "rooms --map-seed 500000 --trials 10"
             python: "python3".into(),
             smoke: true,
             reuse_data: false,
+            resume: false,
             command: "scoutflow train c.toml".into(),
         };
         let w = collect_args(
