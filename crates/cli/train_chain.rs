@@ -860,7 +860,11 @@ mod tests {
         let train = keys(&CHAIN.replace("[train]\n", "[train]\nepochs = 3\n"));
         assert!(train.iter().zip(&base).all(|(a, b)| a != b));
         let c = cfg(CHAIN).unwrap();
-        assert_ne!(round_key(&c, 0, "", true), base[0], "--smoke is another chain");
+        assert_ne!(
+            round_key(&c, 0, "", true),
+            base[0],
+            "--smoke is another chain"
+        );
     }
 
     const CHAIN: &str = r#"

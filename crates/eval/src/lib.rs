@@ -22,8 +22,8 @@ mod swarm;
 pub use case1::{Case1Options, Case1Report, Case1Row, eval_case1, lanes_contender, trial_config};
 pub use case2::{Case2Options, Case2Report, Case2Row, eval_case2};
 pub use case3::{
-    CASE3_RATIO_GOAL, CASE3_SEED, CASE3_WORLDS, Case3Options, Case3Report, Case3Row,
-    MissionTrace, breakdown, case3_pictures, eval_case3, scripted_contender,
+    CASE3_RATIO_GOAL, CASE3_SEED, CASE3_WORLDS, Case3Options, Case3Report, Case3Row, MissionTrace,
+    breakdown, case3_pictures, eval_case3, scripted_contender,
 };
 pub use common::{Contender, EvalError, PlannerFactory, Trial, draw_start};
 pub use generalise::{
