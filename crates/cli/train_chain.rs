@@ -275,19 +275,18 @@ pub fn run(cfg: &ChainConfig, run: &ChainRun) -> anyhow::Result<PathBuf> {
         records.push(r);
     } else {
         resuming = false;
+        let n = cfg.collect.len();
         for (i, c) in cfg.collect.iter().enumerate() {
             let prefix = &datasets[i];
             let args = collect_args(&c.args, prefix, run, &[]);
-            let what = if run.reuse_data && same_collection(prefix, &args) {
-                format!("reusing {}", prefix.display())
+            if run.reuse_data && same_collection(prefix, &args) {
+                let what = format!("data set {} of {n}: reusing {}", i + 1, prefix.display());
+                progress.say(0, &what);
             } else {
-                run_collect_said(&me, &args, &mut progress, &c.args, i, cfg.collect.len())?;
-                continue;
-            };
-            progress.say(
-                0,
-                &format!("data set {} of {}: {what}", i + 1, cfg.collect.len()),
-            );
+                let what = format!("data set {} of {n}: scoutflow collect {}", i + 1, c.args);
+                progress.say(0, &what);
+                run_collect(&me, &args)?;
+            }
         }
         let (_, record) = fit_and_check(cfg, run, &me, 0, &datasets, None, &mut progress)?;
         let record = RoundRecord {
@@ -525,22 +524,6 @@ fn same_collection(prefix: &Path, args: &[String]) -> bool {
     };
     let want = format!("scoutflow collect {}", args.join(" "));
     prefixed(prefix, "bin").is_file() && doc.get("command").and_then(|c| c.as_str()) == Some(&want)
-}
-
-/// Says which data set is collected, then collects it.
-fn run_collect_said(
-    me: &Path,
-    args: &[String],
-    progress: &mut Progress,
-    words: &str,
-    i: usize,
-    n: usize,
-) -> anyhow::Result<()> {
-    progress.say(
-        0,
-        &format!("data set {} of {n}: scoutflow collect {words}", i + 1),
-    );
-    run_collect(me, args)
 }
 
 fn run_collect(me: &Path, args: &[String]) -> anyhow::Result<()> {
