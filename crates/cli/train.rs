@@ -103,14 +103,8 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         return run_chain(args, &chain, python);
     }
     check_python(&python, REQUIRED_MODULES)?;
-    let status = Command::new(&python)
+    let status = trainer(&python)
         .args(python_args(args))
-        .env("PYTHONUNBUFFERED", "1")
-        .env(
-            "OMP_NUM_THREADS",
-            std::env::var_os("OMP_NUM_THREADS").unwrap_or_else(|| "1".into()),
-        )
-        .stdin(Stdio::null())
         .status()
         .with_context(|| format!("cannot run the Python interpreter `{}`", python.display()))?;
     Ok(match status.code() {
@@ -121,6 +115,19 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
             ExitCode::FAILURE
         }
     })
+}
+
+/// A Python trainer process: output unbuffered (progress lines as they come), one OpenMP thread
+/// unless `OMP_NUM_THREADS` says otherwise (the configs set torch's threads), no stdin.
+pub fn trainer(python: &Path) -> Command {
+    let mut c = Command::new(python);
+    c.env("PYTHONUNBUFFERED", "1")
+        .env(
+            "OMP_NUM_THREADS",
+            std::env::var_os("OMP_NUM_THREADS").unwrap_or_else(|| "1".into()),
+        )
+        .stdin(Stdio::null());
+    c
 }
 
 /// The modules the imitation trainer imports.

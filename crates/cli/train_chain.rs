@@ -554,7 +554,7 @@ fn fit_and_check(
 ) -> anyhow::Result<(PathBuf, RoundRecord)> {
     let dir = run.data_dir.join(format!("round-{k}"));
     let summary = dir.join("summary.json");
-    let mut py = Command::new(&run.python);
+    let mut py = crate::train::trainer(&run.python);
     py.args(["-m", "scoutflow.imitate"]).arg(&run.config);
     for d in datasets {
         py.arg("--dataset").arg(d);
@@ -573,12 +573,6 @@ fn fit_and_check(
     }
     progress.say(k, &format!("fitting on {} data set(s)", datasets.len()));
     let status = py
-        .env("PYTHONUNBUFFERED", "1")
-        .env(
-            "OMP_NUM_THREADS",
-            std::env::var_os("OMP_NUM_THREADS").unwrap_or_else(|| "1".into()),
-        )
-        .stdin(Stdio::null())
         .status()
         .with_context(|| format!("cannot run `{}`", run.python.display()))?;
     ensure!(

@@ -27,10 +27,11 @@ use scoutflow_runner::{Goal, run_mission_watched, run_mission_with};
 
 use crate::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
 use crate::dataset::{
-    Collected, DaggerRecorder, DatasetHeader, Episode, EpisodeRows, Label, RoomSet,
-    START_CLEARANCE_M, SearchExpert, TargetRecorder, collect_episode, collect_labelled,
-    collect_labelled_with, collect_parallel, collect_transit_labelled, draw_episodes_in,
-    draw_generated_transit_episodes, draw_transit_episodes, episode_config, write_and_report,
+    Collected, DART_TRANSIT_EXPERT_D_SAFE_M, DaggerRecorder, DatasetHeader, Episode, EpisodeRows,
+    Label, RoomSet, START_CLEARANCE_M, SearchExpert, TargetRecorder, TransitEpisode,
+    collect_episode, collect_labelled, collect_labelled_with, collect_parallel,
+    collect_transit_labelled, draw_episodes_in, draw_generated_transit_episodes,
+    draw_transit_episodes, episode_config, write_and_report,
 };
 use crate::learner::Learner;
 
@@ -481,7 +482,12 @@ impl Collection {
         label: Label,
     ) -> Result<(Collected, DatasetHeader, &'static str), String> {
         if self.rooms == RoomSet::Generated {
-            return self.transit_generated(noise, label);
+            // A generated building of the training block an episode, with the scripted
+            // transit at its default safe distance (the one that flies 1 m doors).
+            let eps = draw_generated_transit_episodes(self.seed, self.episodes, START_CLEARANCE_M);
+            let d_safe_m = scoutflow_local_planner::scripted::TRANSIT_D_SAFE_M;
+            let expert = format!("scripted-transit(d_safe {d_safe_m} m), generated buildings");
+            return self.fly_transits(&eps, noise, label, d_safe_m, expert);
         }
         let map = load_map(map_path).map_err(|e| e.to_string())?;
         let eps = draw_transit_episodes(&map, self.seed, self.episodes, START_CLEARANCE_M);
@@ -491,43 +497,20 @@ impl Collection {
                 map_path.display()
             ));
         }
-        let sigmas = [noise; 3];
-        let collected = self.fly(eps.len(), |i| {
-            let ep = &eps[i];
-            let (summary, buf) = collect_labelled(
-                &ep.map,
-                ep.start,
-                Goal::TransitTo(ep.to),
-                ep.noisy_pose,
-                ep.seed,
-                sigmas,
-                TRANSIT_TIME_LIMIT_S,
-                label,
-            )
-            .map_err(|e| e.to_string())?;
-            // "Area" here: 100 when the target room was reached, else 0.
-            let reached = if summary.completed { 100.0 } else { 0.0 };
-            Ok((reached, summary.collisions, buf))
-        })?;
-        let header = collected.header(
-            label.dataset_format(),
-            self.seed,
-            sigmas,
-            "scripted-transit".into(),
-            self.command.clone(),
-        );
-        Ok((collected, header, "reached"))
+        let expert = "scripted-transit".to_string();
+        self.fly_transits(&eps, noise, label, DART_TRANSIT_EXPERT_D_SAFE_M, expert)
     }
 
-    /// Transit in generated buildings of the training block, one building an episode, with the
-    /// scripted transit at its default safe distance (the one that flies 1 m doors).
-    fn transit_generated(
+    /// Flies the transit episodes with the scripted transit keeping `d_safe_m` (DART: noise on
+    /// its actions); an episode's figure is 100 when it reached its target room, else 0.
+    fn fly_transits(
         &self,
+        eps: &[TransitEpisode],
         noise: f32,
         label: Label,
+        d_safe_m: f64,
+        expert: String,
     ) -> Result<(Collected, DatasetHeader, &'static str), String> {
-        let eps = draw_generated_transit_episodes(self.seed, self.episodes, START_CLEARANCE_M);
-        let d_safe_m = scoutflow_local_planner::scripted::TRANSIT_D_SAFE_M;
         let sigmas = [noise; 3];
         let collected = self.fly(eps.len(), |i| {
             let ep = &eps[i];
@@ -550,7 +533,7 @@ impl Collection {
             label.dataset_format(),
             self.seed,
             sigmas,
-            format!("scripted-transit(d_safe {d_safe_m} m), generated buildings"),
+            expert,
             self.command.clone(),
         );
         Ok((collected, header, "reached"))
