@@ -22,7 +22,7 @@ use std::process::{Command, Stdio};
 use std::time::Instant;
 
 use anyhow::{Context, bail, ensure};
-use scoutflow_imitation::dataset::prefixed;
+use scoutflow_imitation::dataset::{clock, prefixed};
 use serde::Deserialize;
 
 /// Flags of `scoutflow collect` that the chain sets itself.
@@ -475,15 +475,6 @@ impl Progress {
             self.total_rounds - 1,
             clock(elapsed)
         );
-    }
-}
-
-fn clock(s: f64) -> String {
-    let s = s.max(0.0).round() as u64;
-    if s >= 3600 {
-        format!("{}:{:02}:{:02}", s / 3600, (s / 60) % 60, s % 60)
-    } else {
-        format!("{}:{:02}", s / 60, s % 60)
     }
 }
 

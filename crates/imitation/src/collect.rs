@@ -29,9 +29,9 @@ use crate::cover::{CoverParams, CoverSearch, CoverSource, CoverView, watch};
 use crate::dataset::{
     Collected, DART_TRANSIT_EXPERT_D_SAFE_M, DaggerRecorder, DatasetHeader, Episode, EpisodeRows,
     Label, RoomSet, START_CLEARANCE_M, SearchExpert, TargetRecorder, TransitEpisode,
-    collect_episode, collect_labelled, collect_labelled_with, collect_parallel,
-    collect_transit_labelled, draw_episodes_in, draw_generated_transit_episodes,
-    draw_transit_episodes, episode_config, write_and_report,
+    collect_episode, collect_labelled_with, collect_parallel, collect_transit_labelled,
+    draw_episodes_in, draw_generated_transit_episodes, draw_transit_episodes, episode_config,
+    write_and_report,
 };
 use crate::learner::Learner;
 
@@ -409,32 +409,17 @@ impl Collection {
         label: Label,
     ) -> Result<(Collected, DatasetHeader, &'static str), String> {
         let shipped = self.shipped(&["case1-one-obstacle.yaml"])?;
-        let eps = self.draw(&shipped, shipped_every, p_obstacle);
-        let sigmas = [noise; 3];
-        let collected = self.fly(eps.len(), |i| {
-            let ep = &eps[i];
-            let (summary, buf) = collect_labelled(
-                &ep.map,
-                ep.start,
-                Goal::SearchAll,
-                ep.noisy_pose,
-                ep.seed,
-                sigmas,
-                SEARCH_TIME_LIMIT_S,
-                label,
-            )
-            .map_err(|e| e.to_string())?;
-            let area = summary.rooms.first().map_or(0.0, |r| r.area_pct);
-            Ok((area, summary.collisions, buf))
-        })?;
-        let header = collected.header(
-            label.dataset_format(),
-            self.seed,
-            sigmas,
-            "scripted-search".into(),
-            self.command.clone(),
-        );
-        Ok((collected, header, "mean area"))
+        let expert = SearchExpert::Scripted;
+        let name = "scripted-search".to_string();
+        self.labelled_search(
+            &shipped,
+            noise,
+            p_obstacle,
+            shipped_every,
+            label,
+            expert,
+            name,
+        )
     }
 
     fn search_lanes(
@@ -446,7 +431,32 @@ impl Collection {
         expert: SearchExpert,
     ) -> Result<(Collected, DatasetHeader, &'static str), String> {
         let shipped = self.shipped(&["case1-empty.yaml", "case1-one-obstacle.yaml"])?;
-        let eps = self.draw(&shipped, shipped_every, p_obstacle);
+        let name = format!("{}, {} labels", expert.name(), label.as_str());
+        self.labelled_search(
+            &shipped,
+            noise,
+            p_obstacle,
+            shipped_every,
+            label,
+            expert,
+            name,
+        )
+    }
+
+    /// DART of a search expert (noise on its actions) in the collection's rooms, every
+    /// `shipped_every`-th episode in one of `shipped`; rows labelled by `label`.
+    #[allow(clippy::too_many_arguments)]
+    fn labelled_search(
+        &self,
+        shipped: &[Map],
+        noise: f32,
+        p_obstacle: f64,
+        shipped_every: usize,
+        label: Label,
+        expert: SearchExpert,
+        expert_name: String,
+    ) -> Result<(Collected, DatasetHeader, &'static str), String> {
+        let eps = self.draw(shipped, shipped_every, p_obstacle);
         let sigmas = [noise; 3];
         let collected = self.fly(eps.len(), |i| {
             let ep = &eps[i];
@@ -469,7 +479,7 @@ impl Collection {
             label.dataset_format(),
             self.seed,
             sigmas,
-            format!("{}, {} labels", expert.name(), label.as_str()),
+            expert_name,
             self.command.clone(),
         );
         Ok((collected, header, "mean area"))

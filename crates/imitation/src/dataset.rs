@@ -915,7 +915,7 @@ impl Collected {
 const PROGRESS_EVERY_S: f64 = 2.0;
 
 /// `m:ss` (or `h:mm:ss`) of `s` seconds.
-fn clock(s: f64) -> String {
+pub fn clock(s: f64) -> String {
     let s = s.max(0.0).round() as u64;
     if s >= 3600 {
         format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)

@@ -75,11 +75,6 @@ import tempfile
 import time
 from typing import Any, Dict, List, Optional
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.9/3.10
-    import tomli as tomllib
-
 ACTION_SIZE = 3
 OBS_SIZES = {"search": 47, "transit": 48}
 #: The search observation size (the first trainer's name for it).
@@ -140,13 +135,9 @@ def load_config(path: str, dataset_required: bool = True) -> Dict[str, Any]:
     """Reads an imitation config (TOML) and checks the keys this module reads (types and
     ranges; the message names the file and the key). ``dataset_required``: ``[dataset] prefix``
     must be given (it need not when the data sets come from ``--dataset``)."""
-    try:
-        with open(path, "rb") as f:
-            cfg = tomllib.load(f)
-    except OSError as e:
-        raise ImitateError(f"{path}: cannot read: {e.strerror}") from e
-    except tomllib.TOMLDecodeError as e:
-        raise ImitateError(f"{path}: not valid TOML: {e}") from e
+    from .train import read_toml
+
+    cfg = read_toml(path, ImitateError)
     cfg.setdefault("smoke", False)
     if not isinstance(cfg["smoke"], bool):
         raise ImitateError(f"{path}: top-level key `smoke` must be true or false")

@@ -45,15 +45,21 @@ class ConfigError(ValueError):
     """A config file that cannot be trained from; the message names the file and the key."""
 
 
-def load_config(path: str) -> Dict[str, Any]:
-    """Reads and checks a training config (TOML; layout in docs/training.md)."""
+def read_toml(path: str, error: type = ValueError) -> Dict[str, Any]:
+    """The TOML file at ``path``; a file that cannot be read or parsed raises ``error`` with a
+    message that names it (the RL and the imitation trainers read their configs so)."""
     try:
         with open(path, "rb") as f:
-            cfg = tomllib.load(f)
+            return tomllib.load(f)
     except OSError as e:
-        raise ConfigError(f"{path}: cannot read: {e.strerror}") from e
+        raise error(f"{path}: cannot read: {e.strerror}") from e
     except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: not valid TOML: {e}") from e
+        raise error(f"{path}: not valid TOML: {e}") from e
+
+
+def load_config(path: str) -> Dict[str, Any]:
+    """Reads and checks a training config (TOML; layout in docs/training.md)."""
+    cfg = read_toml(path, ConfigError)
     for key in ("kind", "seed"):
         if key not in cfg:
             raise ConfigError(f"{path}: missing top-level key `{key}`")
