@@ -724,3 +724,46 @@ fn eval_case3_breaks_each_mission_down_and_writes_its_traces() {
         "{stderr}"
     );
 }
+
+#[test]
+fn graph_draws_the_demo_graph_and_refuses_a_broken_one() {
+    let png = tmp("graph.png");
+    let _ = std::fs::remove_file(&png);
+    let out = scoutflow(&["graph", "dataflow.yaml", "--png", png.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.starts_with("flowchart LR"), "{text}");
+    // One arrow per edge of the demo graph, each with its transport.
+    assert_eq!(text.matches("(shared memory)\"|").count(), 5, "{text}");
+    assert_eq!(text.matches("(zenoh)\"|").count(), 3, "{text}");
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    // A broken graph: the loader's message, with the file and line, and no picture.
+    let bad = tmp("broken-graph.yaml");
+    std::fs::write(
+        &bad,
+        std::fs::read_to_string("dataflow.yaml")
+            .unwrap()
+            .replace("pose: simulator/pose", "pose: simulator/nowhere"),
+    )
+    .unwrap();
+    let png2 = tmp("broken-graph.png");
+    let _ = std::fs::remove_file(&png2);
+    let out = scoutflow(&[
+        "graph",
+        bad.to_str().unwrap(),
+        "--png",
+        png2.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("broken-graph.yaml:") && err.contains("nowhere"),
+        "{err}"
+    );
+    assert!(!png2.exists());
+}

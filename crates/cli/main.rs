@@ -6,6 +6,7 @@ mod check_map;
 mod collect;
 mod eval;
 mod eval_cover;
+mod graph;
 mod identify;
 mod launch;
 mod map_cmd;
@@ -66,6 +67,17 @@ enum Command {
     CheckMap(check_map::CheckMapArgs),
     /// Work with maps: `map generate` writes a random floor plan (offices, houses, halls, warehouses).
     Map(map_cmd::MapArgs),
+    /// Draw a dataflow graph: mermaid text on stdout, and a PNG with --png.
+    ///
+    /// Every node in a column of its machine, every edge with its ports, type and transport
+    /// (iceoryx2 shared memory inside a vehicle, Zenoh across machines). The file is checked
+    /// first, with the messages `launch` would give.
+    ///
+    /// Examples:
+    ///   scoutflow graph dataflow.yaml --png graph.png
+    ///   scoutflow graph dataflow.yaml --mermaid docs/graph.mmd
+    #[command(verbatim_doc_comment)]
+    Graph(graph::GraphArgs),
     /// Fly one whole search mission in process (simulated time, as fast as the machine allows).
     Run(run::RunArgs),
     /// Draw the map-management view of a map, or of a run from its trace, as PNG.
@@ -165,6 +177,7 @@ fn main() -> std::process::ExitCode {
         Command::Eval(args) => eval::run(args),
         Command::Train(args) => train::run(args),
         Command::Collect(args) => collect::run(args),
+        Command::Graph(args) => graph::run(args),
         Command::Run(args) => run::run(args),
         Command::Render(args) => render::run(args),
         Command::Identify(args) => identify::run(args).map(|()| std::process::ExitCode::SUCCESS),

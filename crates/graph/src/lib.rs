@@ -67,6 +67,7 @@
 mod error;
 mod lines;
 mod load;
+mod mermaid;
 mod model;
 mod operator;
 mod raw;
@@ -74,6 +75,7 @@ mod validate;
 
 pub use error::{GraphError, GraphProblem, ParseNameError};
 pub use load::{Overrides, load_graph, parse_graph};
+pub use mermaid::program_label;
 pub use model::{
     Backend, Clock, ClockMode, Edge, Graph, Input, MODELS, Machine, MachineRole, MavlinkAnchor,
     Network, Node, NodeConfig, PoseKind, Program, RestartPolicy, Transport, WorldSpec,

@@ -13,6 +13,7 @@
 //! always gives the same bytes.
 
 mod chart;
+mod diagram;
 mod draw;
 mod legend;
 mod map_view;
@@ -21,6 +22,7 @@ mod text;
 mod ticks;
 mod vehicle;
 
+pub use diagram::{Cluster, Diagram, DiagramEdge, DiagramNode, EdgeStyle, render_diagram};
 pub use map_view::{MARGIN_PX, MAX_SIDE_PX, TITLE_BAND_PX, map_size_px};
 use scoutflow_map::{Map, Vec2};
 use scoutflow_msg::Pose2;
