@@ -1,5 +1,7 @@
 //! Env steps per second: search (basic and iris models) on one core, and a VecEnv of 16 stepped
-//! on one thread and on two (`VecEnv::with_threads`; the dev machine has 2 cores).
+//! on one thread and on two (`VecEnv::with_threads`; the dev machine has 2 cores), beside the
+//! same 16 copies stepped one after another (the VecEnv steps its copies in pairs, their vehicle
+//! models together).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use scoutflow_env::{Env, LocalOptions, SearchConfig, SearchEnv, VecEnv};
@@ -45,6 +47,27 @@ fn bench_vec(c: &mut Criterion) {
     const N: usize = 16;
     let mut g = c.benchmark_group("search_vec16_step");
     g.throughput(Throughput::Elements(N as u64));
+    // The same 16 copies stepped one after another by `step_into`, as the VecEnv did before it
+    // stepped its copies in pairs (`Env::step_many_into`): the pairs' gain, side by side.
+    for model in [ModelKind::Basic, ModelKind::Iris] {
+        let mut envs: Vec<SearchEnv> = (0..N).map(|_| search(model)).collect();
+        let mut obs = vec![0.0; envs[0].obs_len()];
+        for (i, env) in envs.iter_mut().enumerate() {
+            env.reset_into(Some(1 + i as u64), &mut obs).ok();
+        }
+        g.bench_function(format!("{}/one-after-another", model.name()), |b| {
+            b.iter(|| {
+                for env in envs.iter_mut() {
+                    match env.step_into(&ACTION, &mut obs) {
+                        Ok(out) if !(out.terminated || out.truncated) => {}
+                        _ => {
+                            env.reset_into(None, &mut obs).ok();
+                        }
+                    }
+                }
+            })
+        });
+    }
     for (model, threads) in [
         (ModelKind::Basic, 1),
         (ModelKind::Basic, 2),

@@ -56,6 +56,31 @@ impl Env for AnyEnv {
     fn step_into(&mut self, action: &[f32], obs: &mut [f32]) -> Result<StepOut, EnvError> {
         self.inner_mut().step_into(action, obs)
     }
+    /// Search envs step their vehicle models together ([`SearchEnv`]'s `step_many_into`);
+    /// any other mix steps one after another.
+    fn step_many_into(
+        envs: &mut [&mut Self],
+        actions: &[&[f32]],
+        obs: &mut [&mut [f32]],
+    ) -> Vec<Result<StepOut, EnvError>> {
+        let n = envs.len();
+        let mut search: Vec<&mut SearchEnv> = envs
+            .iter_mut()
+            .filter_map(|e| match &mut **e {
+                AnyEnv::Search(s) => Some(s.as_mut()),
+                _ => None,
+            })
+            .collect();
+        if search.len() == n {
+            return SearchEnv::step_many_into(&mut search, actions, obs);
+        }
+        drop(search);
+        envs.iter_mut()
+            .zip(actions)
+            .zip(obs.iter_mut())
+            .map(|((env, action), o)| env.step_into(action, o))
+            .collect()
+    }
     fn observation(&self) -> &[f32] {
         self.inner().observation()
     }

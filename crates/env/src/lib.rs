@@ -121,6 +121,24 @@ pub trait Env {
     fn reset_into(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError>;
     /// Takes one step.
     fn step_into(&mut self, action: &[f32], obs: &mut [f32]) -> Result<StepOut, EnvError>;
+    /// Steps several envs of this type, one action and one observation buffer each: the same
+    /// results as [`Env::step_into`] on each in turn. [`VecEnv`] steps its copies two at a
+    /// time through it; [`SearchEnv`] overrides it to step its copies' vehicle models together
+    /// (the iris model's substeps interleave: `cargo bench -p scoutflow-env --bench step`).
+    fn step_many_into(
+        envs: &mut [&mut Self],
+        actions: &[&[f32]],
+        obs: &mut [&mut [f32]],
+    ) -> Vec<Result<StepOut, EnvError>>
+    where
+        Self: Sized,
+    {
+        envs.iter_mut()
+            .zip(actions)
+            .zip(obs.iter_mut())
+            .map(|((env, action), o)| env.step_into(action, o))
+            .collect()
+    }
     /// The observation now.
     fn observation(&self) -> &[f32];
     /// Which discrete actions are useful now (all true for continuous envs).

@@ -78,35 +78,98 @@ impl LocalCore {
     /// One env step: the new setpoint, then two ticks of simulator and map manager, stopping
     /// early on a collision or when the map manager completes a macro action (an arrival). `on_tick` sees each tick's pose estimate (before the map manager).
     pub fn step(&mut self, action: &[f32; 3], mut on_tick: impl FnMut(&Pose2)) -> TickReport {
+        self.begin_step(action);
+        for tick in 0..TICKS_PER_STEP {
+            let collided = !self.sim.step(&[self.setpoint]).is_empty();
+            if let Some(report) = self.after_tick(collided, tick, &mut on_tick) {
+                return report;
+            }
+        }
+        self.unobserved()
+    }
+
+    /// [`LocalCore::step`] of several cores, one action each, with no `on_tick`: the same
+    /// bits as stepping each in turn, but every tick's vehicle models step together
+    /// ([`Simulator::step_many`]).
+    pub fn step_many(cores: &mut [&mut LocalCore], actions: &[[f32; 3]]) -> Vec<TickReport> {
+        for (core, a) in cores.iter_mut().zip(actions) {
+            core.begin_step(a);
+        }
+        let mut reports: Vec<Option<TickReport>> = (0..cores.len()).map(|_| None).collect();
+        for tick in 0..TICKS_PER_STEP {
+            let (active, setpoints): (Vec<usize>, Vec<[Option<BodyVelocity>; 1]>) = cores
+                .iter()
+                .zip(&reports)
+                .enumerate()
+                .filter(|(_, (_, r))| r.is_none())
+                .map(|(i, (c, _))| (i, [Some(c.setpoint)]))
+                .unzip();
+            if active.is_empty() {
+                break;
+            }
+            let mut sims: Vec<&mut Simulator> = cores
+                .iter_mut()
+                .zip(&reports)
+                .filter(|(_, r)| r.is_none())
+                .map(|(c, _)| &mut c.sim)
+                .collect();
+            let commands: Vec<&[Option<BodyVelocity>]> =
+                setpoints.iter().map(|c| c.as_slice()).collect();
+            let collided = Simulator::step_many(&mut sims, &commands);
+            for (i, hit) in active.into_iter().zip(collided) {
+                reports[i] = cores[i].after_tick(!hit.is_empty(), tick, &mut |_| {});
+            }
+        }
+        cores
+            .iter_mut()
+            .zip(reports)
+            .map(|(c, r)| r.unwrap_or_else(|| c.unobserved()))
+            .collect()
+    }
+
+    /// A step's start: the action applied to the setpoint.
+    fn begin_step(&mut self, action: &[f32; 3]) {
         let a = LocalAction {
             dvx_mps: action[0],
             dvy_mps: action[1],
             dyaw_rate_radps: action[2],
         };
         self.setpoint = apply_action(&self.opts.limits, &self.setpoint, &a);
-        let mut collided = false;
-        let mut out = None;
-        for tick in 0..TICKS_PER_STEP {
-            collided = !self.sim.step(&[self.setpoint]).is_empty();
-            if let Some(m) = self.sim.measure(0) {
-                self.last = m;
-            }
-            on_tick(&self.last.pose_estimate);
-            let (pose, vel) = (self.last.pose_estimate, self.last.vel);
-            let (completed, newly_explored) = self.mm.advance(&pose, &vel);
-            // Only the step's last tick is observed (the observation only reads: skipping it
-            // on the others changes nothing but the time, 23 % of an iris step).
-            if collided || completed.is_some() || tick + 1 == TICKS_PER_STEP {
-                out = Some(MapManagerOutput {
-                    local: self.mm.local_observation(&pose, &vel, &[]),
-                    completed,
-                    newly_explored,
-                });
-                break;
-            }
+    }
+
+    /// A tick's end, once the simulator stepped: the measurement, the map manager, and the
+    /// step's report if the step ends here (a collision, a completed macro action, its last
+    /// tick).
+    fn after_tick(
+        &mut self,
+        collided: bool,
+        tick: usize,
+        on_tick: &mut impl FnMut(&Pose2),
+    ) -> Option<TickReport> {
+        if let Some(m) = self.sim.measure(0) {
+            self.last = m;
         }
-        let out = out.unwrap_or_else(|| self.observe());
-        TickReport { out, collided }
+        on_tick(&self.last.pose_estimate);
+        let (pose, vel) = (self.last.pose_estimate, self.last.vel);
+        let (completed, newly_explored) = self.mm.advance(&pose, &vel);
+        // Only the step's last tick is observed (the observation only reads: skipping it
+        // on the others changes nothing but the time, 23 % of an iris step).
+        (collided || completed.is_some() || tick + 1 == TICKS_PER_STEP).then(|| TickReport {
+            out: MapManagerOutput {
+                local: self.mm.local_observation(&pose, &vel, &[]),
+                completed,
+                newly_explored,
+            },
+            collided,
+        })
+    }
+
+    /// The report of a step that ended without an observation (none: the last tick observes).
+    fn unobserved(&mut self) -> TickReport {
+        TickReport {
+            out: self.observe(),
+            collided: false,
+        }
     }
 }
 

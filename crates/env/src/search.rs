@@ -7,9 +7,10 @@ use rand_chacha::ChaCha8Rng;
 use scoutflow_map::Map;
 use scoutflow_map_manager::LocalObservation;
 use scoutflow_msg::SEARCH_OBS_LEN;
+use scoutflow_vehicle::ModelKind;
 use scoutflow_world::{World, search_observation};
 
-use crate::local::{LocalCore, TICK_S, TICKS_PER_STEP, action3};
+use crate::local::{LocalCore, TICK_S, TICKS_PER_STEP, TickReport, action3};
 use crate::{
     CELL_REWARD, COLLISION_REWARD, Env, EnvError, SearchConfig, StepInfo, StepOut, check_len,
     generate_room, sample_start,
@@ -75,6 +76,53 @@ impl SearchEnv {
             .map_or(0.0, |c| c.sim.truth().area_fraction(0))
     }
 
+    /// The checks before a step: buffer length, action, an episode under way.
+    fn ready(&self, action: &[f32], obs: &[f32]) -> Result<[f32; 3], EnvError> {
+        check_len("observation buffer", obs.len(), SEARCH_OBS_LEN)?;
+        let a = action3(action)?;
+        match (&self.core, self.done) {
+            (Some(_), false) => Ok(a),
+            _ => Err(EnvError::NeedsReset),
+        }
+    }
+
+    /// A step's end, once its ticks ran: observation, reward, termination.
+    fn finish(
+        &mut self,
+        before: usize,
+        report: &TickReport,
+        obs: &mut [f32],
+    ) -> Result<StepOut, EnvError> {
+        let Some(core) = self.core.as_ref() else {
+            return Err(EnvError::NeedsReset);
+        };
+        let new_cells = Self::explored(core).saturating_sub(before);
+        write_obs(core, &report.out.local, &mut self.obs);
+        obs.copy_from_slice(&self.obs);
+        self.steps += 1;
+        let all = core.sim.truth().unexplored_count(0) == 0;
+        let mut reward = CELL_REWARD * new_cells as f32;
+        if report.collided {
+            reward += COLLISION_REWARD;
+        }
+        let terminated = report.collided || all;
+        let truncated = !terminated && self.steps >= self.cfg.local.max_steps;
+        self.done = terminated || truncated;
+        Ok(StepOut {
+            reward,
+            terminated,
+            truncated,
+            info: StepInfo {
+                steps: self.steps,
+                time_s: core.sim.time_s(),
+                new_cells: new_cells as u32,
+                collision: report.collided,
+                success: all && !report.collided,
+                progress: core.sim.truth().area_fraction(0),
+            },
+        })
+    }
+
     fn explored(core: &LocalCore) -> usize {
         core.sim.truth().explored_count(0)
     }
@@ -113,39 +161,63 @@ impl Env for SearchEnv {
     }
 
     fn step_into(&mut self, action: &[f32], obs: &mut [f32]) -> Result<StepOut, EnvError> {
-        check_len("observation buffer", obs.len(), SEARCH_OBS_LEN)?;
-        let a = action3(action)?;
-        let core = match (&mut self.core, self.done) {
-            (Some(c), false) => c,
-            _ => return Err(EnvError::NeedsReset),
+        let a = self.ready(action, obs)?;
+        let Some(core) = self.core.as_mut() else {
+            return Err(EnvError::NeedsReset);
         };
         let before = Self::explored(core);
         let report = core.step(&a, |_| {});
-        let new_cells = Self::explored(core).saturating_sub(before);
-        write_obs(core, &report.out.local, &mut self.obs);
-        obs.copy_from_slice(&self.obs);
-        self.steps += 1;
-        let all = core.sim.truth().unexplored_count(0) == 0;
-        let mut reward = CELL_REWARD * new_cells as f32;
-        if report.collided {
-            reward += COLLISION_REWARD;
+        self.finish(before, &report, obs)
+    }
+
+    /// The copies' vehicle models step together ([`LocalCore::step_many`]): the same results
+    /// as one after another, in three quarters of the time with the iris model.
+    fn step_many_into(
+        envs: &mut [&mut Self],
+        actions: &[&[f32]],
+        obs: &mut [&mut [f32]],
+    ) -> Vec<Result<StepOut, EnvError>> {
+        // Only the iris model gains (its substeps interleave); the others lose a tenth to the
+        // bookkeeping (basic: 367 k -> 332 k steps/s for 16 copies), so they step in turn.
+        if envs.iter().any(|e| e.cfg.local.model != ModelKind::Iris) {
+            return envs
+                .iter_mut()
+                .zip(actions)
+                .zip(obs.iter_mut())
+                .map(|((env, action), o)| env.step_into(action, o))
+                .collect();
         }
-        let terminated = report.collided || all;
-        let truncated = !terminated && self.steps >= self.cfg.local.max_steps;
-        self.done = terminated || truncated;
-        Ok(StepOut {
-            reward,
-            terminated,
-            truncated,
-            info: StepInfo {
-                steps: self.steps,
-                time_s: core.sim.time_s(),
-                new_cells: new_cells as u32,
-                collision: report.collided,
-                success: all && !report.collided,
-                progress: core.sim.truth().area_fraction(0),
-            },
-        })
+        let mut results: Vec<Option<Result<StepOut, EnvError>>> =
+            (0..envs.len()).map(|_| None).collect();
+        let mut ready = Vec::with_capacity(envs.len());
+        for (i, ((env, action), o)) in envs.iter_mut().zip(actions).zip(obs.iter()).enumerate() {
+            match env.ready(action, o) {
+                Ok(a) => ready.push((i, a)),
+                Err(e) => results[i] = Some(Err(e)),
+            }
+        }
+        let mut befores = Vec::with_capacity(ready.len());
+        let mut cores = Vec::with_capacity(ready.len());
+        let mut acts = Vec::with_capacity(ready.len());
+        let mut next = ready.iter().peekable();
+        for (i, env) in envs.iter_mut().enumerate() {
+            if let Some((_, a)) = next.next_if(|(j, _)| *j == i)
+                && let Some(core) = env.core.as_mut()
+            {
+                befores.push(Self::explored(core));
+                cores.push(core);
+                acts.push(*a);
+            }
+        }
+        let reports = LocalCore::step_many(&mut cores, &acts);
+        drop(cores);
+        for (((i, _), before), report) in ready.iter().zip(befores).zip(&reports) {
+            results[*i] = Some(envs[*i].finish(before, report, obs[*i]));
+        }
+        results
+            .into_iter()
+            .map(|r| r.unwrap_or(Err(EnvError::NeedsReset)))
+            .collect()
     }
 
     fn observation(&self) -> &[f32] {

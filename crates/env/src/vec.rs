@@ -5,7 +5,7 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::{Env, EnvError, StepInfo, check_len};
+use crate::{Env, EnvError, StepInfo, StepOut, check_len};
 
 /// A vectorised env. Finished copies reset at once (Stable-Baselines3 convention): the
 /// observation written for such a copy is the first of its new episode, and the last one of the
@@ -39,11 +39,40 @@ struct Slot<E> {
     error: Option<EnvError>,
 }
 
+/// How many copies step together ([`Env::step_many_into`]). Two iris models stepped together
+/// take 0.59 of the time of one after another, four or sixteen no less (`cargo bench -p
+/// scoutflow-vehicle --bench iris`, 2-core dev machine), and a pair keeps the threads' shares
+/// fine-grained.
+const GROUP: usize = 2;
+
 impl<E: Env> Slot<E> {
-    /// Steps the copy with its action; a finished copy is reset (the VecEnv's docs).
-    fn step(&mut self) {
+    /// Steps these copies together, each with its action; a finished copy is reset (the
+    /// VecEnv's docs).
+    fn step_group(slots: &mut [MutexGuard<'_, Slot<E>>]) {
+        let mut envs = Vec::with_capacity(slots.len());
+        let mut actions = Vec::with_capacity(slots.len());
+        let mut obs = Vec::with_capacity(slots.len());
+        for slot in slots.iter_mut() {
+            let Slot {
+                env,
+                action,
+                obs: o,
+                ..
+            } = &mut **slot;
+            envs.push(env);
+            actions.push(action.as_slice());
+            obs.push(o.as_mut_slice());
+        }
+        let results = E::step_many_into(&mut envs, &actions, &mut obs);
+        for (slot, result) in slots.iter_mut().zip(results) {
+            slot.after_step(result);
+        }
+    }
+
+    /// What a step gave, kept for the caller; a finished copy is reset.
+    fn after_step(&mut self, result: Result<StepOut, EnvError>) {
         self.error = None;
-        let out = match self.env.step_into(&self.action, &mut self.obs) {
+        let out = match result {
             Ok(out) => out,
             Err(e) => {
                 self.error = Some(e);
@@ -134,16 +163,21 @@ impl<E: Env> Shared<E> {
         let t = self.cursors.len();
         for k in (0..t).map(|j| (me + j) % t) {
             loop {
-                let i = self.cursors[k].fetch_add(1, Ordering::SeqCst);
+                let i = self.cursors[k].fetch_add(GROUP, Ordering::SeqCst);
                 if i >= self.ends[k] {
                     break;
                 }
+                let group = i..(i + GROUP).min(self.ends[k]);
+                let n = group.len();
                 // A panicking step still counts as finished (the caller resumes the panic).
-                let step = std::panic::AssertUnwindSafe(|| lock(&self.slots[i]).step());
+                let step = std::panic::AssertUnwindSafe(|| {
+                    let mut slots: Vec<_> = self.slots[group].iter().map(lock).collect();
+                    Slot::step_group(&mut slots);
+                });
                 if let Err(p) = std::panic::catch_unwind(step) {
                     lock(&self.panic).get_or_insert(p);
                 }
-                self.finished.fetch_add(1, Ordering::SeqCst);
+                self.finished.fetch_add(n, Ordering::SeqCst);
             }
         }
     }
@@ -410,8 +444,9 @@ impl<E: Env> VecEnv<E> {
             lock(slot).action.copy_from_slice(a);
         }
         if self.crew.is_empty() {
-            for slot in self.shared.slots.iter() {
-                lock(slot).step();
+            for group in self.shared.slots.chunks(GROUP) {
+                let mut slots: Vec<_> = group.iter().map(lock).collect();
+                Slot::step_group(&mut slots);
             }
         } else {
             self.shared.run_batch();

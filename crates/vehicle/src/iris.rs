@@ -158,8 +158,46 @@ impl IrisModel {
     /// setpoint is turned into the world frame once, at the yaw the step starts with (as PX4 does
     /// with a body-frame offboard setpoint when it arrives).
     pub fn step(&mut self, state: &mut VehicleState, setpoint: BodyVelocity, dt_s: f64) {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
+        let Some(mut run) = self.begin(state, setpoint, dt_s) else {
             return;
+        };
+        for _ in 0..run.n {
+            self.substep(&mut run);
+        }
+        run.finish(state);
+    }
+
+    /// [`IrisModel::step`] of many models at once, each with its own state and setpoint: the
+    /// same operations on each model in the same order, so the same bits as stepping them one
+    /// after another, but the substeps of different models are interleaved. One model's substep
+    /// is a chain of dependent operations (`hypot`, `atan`, `tan`, divisions) that leaves most
+    /// of the CPU idle; the next model's chain fills it.
+    pub fn step_many(models: &mut [(&mut IrisModel, &mut VehicleState, BodyVelocity)], dt_s: f64) {
+        let mut runs: Vec<Option<Run>> = models
+            .iter_mut()
+            .map(|(m, state, sp)| m.begin(state, *sp, dt_s))
+            .collect();
+        let n = runs.iter().flatten().map(|r| r.n).max().unwrap_or(0);
+        for i in 0..n {
+            for ((m, _, _), run) in models.iter_mut().zip(&mut runs) {
+                if let Some(run) = run
+                    && i < run.n
+                {
+                    m.substep(run);
+                }
+            }
+        }
+        for ((_, state, _), run) in models.iter_mut().zip(runs) {
+            if let Some(run) = run {
+                run.finish(state);
+            }
+        }
+    }
+
+    /// What a step starts from; `None` for a `dt_s` that is not a positive number.
+    fn begin(&self, state: &VehicleState, setpoint: BodyVelocity, dt_s: f64) -> Option<Run> {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return None;
         }
         let sp = crate::model::safe_setpoint(&self.limits, setpoint);
         let sp_w = state.pose.rotate_to_world([sp.vx_mps, sp.vy_mps]);
@@ -170,26 +208,34 @@ impl IrisModel {
         };
         let n = ((dt_s / h_nominal).round() as usize).clamp(1, MAX_SUBSTEPS);
         let h = dt_s / n as f64;
-        let mut pose = state.pose;
-        let mut v_w = pose.rotate_to_world([state.vel.vx_mps, state.vel.vy_mps]);
-        let mut rate = state.vel.yaw_rate_radps;
-        let k = SubstepConsts::new(&self.params, h);
-        for _ in 0..n {
-            let v_new = self.substep_xy(v_w, sp_w, &k);
-            let rate_new = self.substep_yaw(rate, sp.yaw_rate_radps, &k);
-            pose.x_m += 0.5 * (v_w[0] + v_new[0]) * h;
-            pose.y_m += 0.5 * (v_w[1] + v_new[1]) * h;
-            pose.yaw_rad += 0.5 * (rate + rate_new) * h;
-            v_w = v_new;
-            rate = rate_new;
-        }
-        pose.yaw_rad = wrap_angle(pose.yaw_rad);
-        let v_b = pose.rotate_to_body(v_w);
-        state.pose = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad);
-        state.vel = BodyVelocity::new(v_b[0], v_b[1], rate);
+        let pose = state.pose;
+        let v_w = pose.rotate_to_world([state.vel.vx_mps, state.vel.vy_mps]);
+        Some(Run {
+            n,
+            k: SubstepConsts::new(&self.params, h),
+            sp_w,
+            sp_yaw_rate: sp.yaw_rate_radps,
+            pose,
+            v_w,
+            rate: state.vel.yaw_rate_radps,
+        })
+    }
+
+    /// One substep of a step: velocity, yaw rate and pose.
+    #[inline(always)]
+    fn substep(&mut self, run: &mut Run) {
+        let h = run.k.h;
+        let v_new = self.substep_xy(run.v_w, run.sp_w, &run.k);
+        let rate_new = self.substep_yaw(run.rate, run.sp_yaw_rate, &run.k);
+        run.pose.x_m += 0.5 * (run.v_w[0] + v_new[0]) * h;
+        run.pose.y_m += 0.5 * (run.v_w[1] + v_new[1]) * h;
+        run.pose.yaw_rad += 0.5 * (run.rate + rate_new) * h;
+        run.v_w = v_new;
+        run.rate = rate_new;
     }
 
     /// One horizontal substep; returns the new world-frame velocity.
+    #[inline(always)]
     fn substep_xy(&mut self, v_w: [f64; 2], sp_w: [f64; 2], k: &SubstepConsts) -> [f64; 2] {
         let p = &self.params;
         let h = k.h;
@@ -229,6 +275,7 @@ impl IrisModel {
     }
 
     /// One yaw substep; returns the new yaw rate.
+    #[inline(always)]
     fn substep_yaw(&mut self, rate: f64, sp_rate: f64, k: &SubstepConsts) -> f64 {
         let p = &self.params;
         let h = k.h;
@@ -242,6 +289,35 @@ impl IrisModel {
         let lag = k.yaw_lag;
         self.yaw_accel_radps2 += (cmd - self.yaw_accel_radps2) * lag;
         rate + (self.yaw_accel_radps2 - p.yaw_drag_per_s * rate) * h
+    }
+}
+
+/// One step in progress: its substeps and the state they carry.
+struct Run {
+    /// Substeps of the step.
+    n: usize,
+    /// What every substep shares.
+    k: SubstepConsts,
+    /// The setpoint's velocity, world frame.
+    sp_w: [f64; 2],
+    /// The setpoint's yaw rate.
+    sp_yaw_rate: f64,
+    /// The pose so far (yaw not yet wrapped).
+    pose: Pose2,
+    /// The velocity so far, world frame.
+    v_w: [f64; 2],
+    /// The yaw rate so far.
+    rate: f64,
+}
+
+impl Run {
+    /// Writes the step's end into `state`.
+    fn finish(self, state: &mut VehicleState) {
+        let mut pose = self.pose;
+        pose.yaw_rad = wrap_angle(pose.yaw_rad);
+        let v_b = pose.rotate_to_body(self.v_w);
+        state.pose = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad);
+        state.vel = BodyVelocity::new(v_b[0], v_b[1], self.rate);
     }
 }
 

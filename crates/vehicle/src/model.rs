@@ -76,6 +76,26 @@ impl VehicleModel {
         }
     }
 
+    /// [`VehicleModel::step`] of many models, each with its own state and setpoint, over one
+    /// `dt_s`: the same bits as stepping them one after another. The iris models among them are
+    /// stepped together by [`IrisModel::step_many`], whose interleaved substeps take 0.6 of the
+    /// time of one after another (`cargo bench -p scoutflow-vehicle --bench iris`).
+    ///
+    /// [`IrisModel::step_many`]: crate::IrisModel::step_many
+    pub fn step_many(
+        batch: &mut [(&mut VehicleModel, &mut VehicleState, BodyVelocity)],
+        dt_s: f64,
+    ) {
+        let mut iris = Vec::with_capacity(batch.len());
+        for (model, state, sp) in batch.iter_mut() {
+            match model {
+                VehicleModel::Iris(m) => iris.push((m, &mut **state, *sp)),
+                other => other.step(state, *sp, dt_s),
+            }
+        }
+        IrisModel::step_many(&mut iris, dt_s);
+    }
+
     /// Clears any internal state (the iris model's tilt and integrators); the vehicle state is the
     /// caller's and is not touched.
     pub fn reset(&mut self) {

@@ -211,3 +211,68 @@ fn iris_substeps_match_one_long_step() {
     }
     assert!(near(sa.vel.vx_mps, sb.vel.vx_mps, 1e-12) && near(sa.pose.x_m, sb.pose.x_m, 1e-12));
 }
+
+#[test]
+fn iris_step_many_gives_the_bits_of_one_step_after_another() {
+    let n = 7;
+    let mut a: Vec<(IrisModel, VehicleState)> = (0..n)
+        .map(|i| {
+            let state = VehicleState {
+                pose: Pose2::new(0.3 * i as f64, -0.2 * i as f64, 0.4 * i as f64 - 1.0),
+                vel: BodyVelocity::new(0.1 * i as f64, -0.05 * i as f64, 0.02 * i as f64),
+            };
+            let mut m = IrisModel::default();
+            m.trim(&state);
+            (m, state)
+        })
+        .collect();
+    let mut b = a.clone();
+    for step in 0..200 {
+        let sps: Vec<BodyVelocity> = (0..n)
+            .map(|i| {
+                let t = (step * (i + 1)) as f64 * 0.013;
+                BodyVelocity::new(t.sin(), (1.7 * t).cos() * 0.5, (0.3 * t).sin())
+            })
+            .collect();
+        // One model of the batch gets a step it ignores (not a positive number).
+        let dt = |i: usize| {
+            if i == 3 && step % 10 == 0 {
+                f64::NAN
+            } else {
+                0.05
+            }
+        };
+        for (i, ((m, s), sp)) in a.iter_mut().zip(&sps).enumerate() {
+            m.step(s, *sp, dt(i));
+        }
+        let mut batch: Vec<_> = b
+            .iter_mut()
+            .zip(&sps)
+            .map(|((m, s), sp)| (m, s, *sp))
+            .collect();
+        if step % 10 == 0 {
+            // step_many shares one dt; the odd model out is stepped alone here.
+            let (odd, rest): (Vec<_>, Vec<_>) =
+                batch.into_iter().enumerate().partition(|(i, _)| *i == 3);
+            let mut rest: Vec<_> = rest.into_iter().map(|(_, x)| x).collect();
+            IrisModel::step_many(&mut rest, 0.05);
+            for (_, (m, s, sp)) in odd {
+                m.step(s, sp, f64::NAN);
+            }
+        } else {
+            IrisModel::step_many(&mut batch, 0.05);
+        }
+    }
+    for ((ma, sa), (mb, sb)) in a.iter().zip(&b) {
+        assert_eq!(ma, mb);
+        assert_eq!(sa.pose.x_m.to_bits(), sb.pose.x_m.to_bits());
+        assert_eq!(sa.pose.y_m.to_bits(), sb.pose.y_m.to_bits());
+        assert_eq!(sa.pose.yaw_rad.to_bits(), sb.pose.yaw_rad.to_bits());
+        assert_eq!(sa.vel.vx_mps.to_bits(), sb.vel.vx_mps.to_bits());
+        assert_eq!(sa.vel.vy_mps.to_bits(), sb.vel.vy_mps.to_bits());
+        assert_eq!(
+            sa.vel.yaw_rate_radps.to_bits(),
+            sb.vel.yaw_rate_radps.to_bits()
+        );
+    }
+}

@@ -76,6 +76,15 @@ impl VehicleStatus {
     }
 }
 
+/// A vehicle model's part of one tick: the command it steps under, and for a vehicle that was
+/// already landing, when its landing ends.
+#[derive(Debug, Clone, Copy)]
+struct Move {
+    vehicle: usize,
+    command: BodyVelocity,
+    landing: Option<f64>,
+}
+
 /// One simulated vehicle.
 #[derive(Debug, Clone)]
 pub struct SimVehicle {
@@ -206,8 +215,58 @@ impl Simulator {
     /// autopilot not yet in offboard mode does) its autopilot lands it ([`VehicleStatus::Landing`], then
     /// [`VehicleStatus::Landed`] after [`LANDING_S`]), as PX4's offboard-loss failsafe does.
     pub fn step_with(&mut self, commands: &[Option<BodyVelocity>]) -> Vec<usize> {
+        let moves = self.begin_tick(commands);
+        let dt = self.config.dt_s;
+        for m in &moves {
+            let v = &mut self.vehicles[m.vehicle];
+            v.model.step(&mut v.state, m.command, dt);
+        }
+        self.end_tick(&moves)
+    }
+
+    /// [`Simulator::step_with`] of several simulators at once, one command list each: the same
+    /// bits as stepping each in turn, but their vehicle models step together
+    /// ([`VehicleModel::step_many`]: the iris models' substeps interleave, 0.6 of the time).
+    /// Simulators of different ticks (`dt_s`) are stepped in turn.
+    pub fn step_many(
+        sims: &mut [&mut Simulator],
+        commands: &[&[Option<BodyVelocity>]],
+    ) -> Vec<Vec<usize>> {
+        let dt = sims.first().map_or(0.0, |s| s.config.dt_s);
+        if sims.iter().any(|s| s.config.dt_s.to_bits() != dt.to_bits()) {
+            return sims
+                .iter_mut()
+                .zip(commands)
+                .map(|(s, c)| s.step_with(c))
+                .collect();
+        }
+        let moves: Vec<Vec<Move>> = sims
+            .iter_mut()
+            .zip(commands.iter().chain(std::iter::repeat(&(&[] as &[_]))))
+            .map(|(s, c)| s.begin_tick(c))
+            .collect();
+        let mut batch = Vec::new();
+        for (sim, moves) in sims.iter_mut().zip(&moves) {
+            let mut next = moves.iter().peekable();
+            for (i, v) in sim.vehicles.iter_mut().enumerate() {
+                if let Some(m) = next.next_if(|m| m.vehicle == i) {
+                    batch.push((&mut v.model, &mut v.state, m.command));
+                }
+            }
+        }
+        VehicleModel::step_many(&mut batch, dt);
+        sims.iter_mut()
+            .zip(&moves)
+            .map(|(s, m)| s.end_tick(m))
+            .collect()
+    }
+
+    /// The first part of a tick: the offboard-loss failsafe's transitions, and which vehicle
+    /// models step under which command (in vehicle order).
+    fn begin_tick(&mut self, commands: &[Option<BodyVelocity>]) -> Vec<Move> {
         let dt = self.config.dt_s;
         let now_s = (self.ticks + 1) as f64 * dt;
+        let mut moves = Vec::with_capacity(self.vehicles.len());
         for (i, v) in self.vehicles.iter_mut().enumerate() {
             let cmd = commands.get(i).copied().flatten();
             v.commanded |= cmd.is_some();
@@ -223,16 +282,34 @@ impl Simulator {
                             until_s: now_s + LANDING_S,
                         };
                     }
-                    v.model.step(&mut v.state, cmd.unwrap_or_default(), dt);
+                    moves.push(Move {
+                        vehicle: i,
+                        command: cmd.unwrap_or_default(),
+                        landing: None,
+                    });
                 }
-                VehicleStatus::Landing { until_s } => {
-                    v.model.step(&mut v.state, BodyVelocity::default(), dt);
-                    if now_s >= until_s - 1e-9 {
-                        v.status = VehicleStatus::Landed { time_s: now_s };
-                        v.state.vel = BodyVelocity::default();
-                    }
-                }
+                VehicleStatus::Landing { until_s } => moves.push(Move {
+                    vehicle: i,
+                    command: BodyVelocity::default(),
+                    landing: Some(until_s),
+                }),
                 VehicleStatus::Collided { .. } | VehicleStatus::Landed { .. } => {}
+            }
+        }
+        moves
+    }
+
+    /// The rest of a tick, once the models have stepped: landings that end, the clock, true
+    /// coverage and collisions; returns the vehicles that collided.
+    fn end_tick(&mut self, moves: &[Move]) -> Vec<usize> {
+        let now_s = (self.ticks + 1) as f64 * self.config.dt_s;
+        for m in moves {
+            let v = &mut self.vehicles[m.vehicle];
+            if let Some(until_s) = m.landing
+                && now_s >= until_s - 1e-9
+            {
+                v.status = VehicleStatus::Landed { time_s: now_s };
+                v.state.vel = BodyVelocity::default();
             }
         }
         self.ticks += 1;
@@ -400,5 +477,69 @@ mod tests {
         let (ma, mb) = (a.measure(0).unwrap(), b.measure(0).unwrap());
         assert_eq!(ma, mb);
         assert_ne!(ma.pose_estimate, start[0]);
+    }
+
+    #[test]
+    fn stepping_simulators_together_gives_the_bits_of_stepping_them_in_turn() {
+        // Three iris simulators, two vehicles each: one flies into a wall, one loses its
+        // commands (offboard loss, landing, landed), one is a basic model among them.
+        let world = room_world();
+        let make = |model| {
+            let cfg = SimConfig {
+                model,
+                ..SimConfig::default()
+            };
+            let starts = [Pose2::new(5.0, 5.0, 0.0), Pose2::new(2.0, 2.0, 1.0)];
+            vec![
+                Simulator::new(world.clone(), cfg, &starts, 7),
+                Simulator::new(world.clone(), SimConfig { ..cfg }, &starts, 8),
+                Simulator::new(
+                    world.clone(),
+                    SimConfig {
+                        model: ModelKind::Basic,
+                        ..cfg
+                    },
+                    &starts,
+                    9,
+                ),
+            ]
+        };
+        let (mut a, mut b) = (make(ModelKind::Iris), make(ModelKind::Iris));
+        for tick in 0..400u32 {
+            let t = f64::from(tick) * 0.05;
+            let cmds: Vec<Vec<Option<BodyVelocity>>> = (0..3)
+                .map(|k| {
+                    let go = BodyVelocity::new(0.5, 0.1 * t.sin(), 0.2 * (0.3 * t).cos());
+                    let silent = k == 1 && tick > 100;
+                    vec![
+                        Some(go),
+                        (!silent).then_some(BodyVelocity::new(0.2, 0.2, 0.0)),
+                    ]
+                })
+                .collect();
+            let one: Vec<Vec<usize>> = a
+                .iter_mut()
+                .zip(&cmds)
+                .map(|(s, c)| s.step_with(c))
+                .collect();
+            let mut refs: Vec<&mut Simulator> = b.iter_mut().collect();
+            let slices: Vec<&[Option<BodyVelocity>]> = cmds.iter().map(|c| c.as_slice()).collect();
+            let many = Simulator::step_many(&mut refs, &slices);
+            assert_eq!(one, many, "tick {tick}");
+        }
+        for (sa, sb) in a.iter_mut().zip(b.iter_mut()) {
+            for (va, vb) in sa.vehicles().iter().zip(sb.vehicles()) {
+                assert_eq!(format!("{:?}", va), format!("{:?}", vb));
+            }
+            assert_eq!(sa.measure(1), sb.measure(1));
+        }
+        assert!(matches!(
+            a[1].vehicles()[1].status(),
+            VehicleStatus::Landed { .. }
+        ));
+        assert!(
+            a.iter()
+                .any(|s| matches!(s.vehicles()[0].status(), VehicleStatus::Collided { .. }))
+        );
     }
 }
