@@ -767,3 +767,13 @@ fn graph_draws_the_demo_graph_and_refuses_a_broken_one() {
     );
     assert!(!png2.exists());
 }
+
+#[test]
+fn logs_of_a_folder_that_is_no_run_folder_say_so() {
+    let dir = tmp("not-a-run");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = scoutflow(&["logs", dir.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("has no logs/ folder") && err.contains("--run-dir"), "{err}");
+}

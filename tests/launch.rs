@@ -312,7 +312,13 @@ fn pid_of(m: &str, node: &str) -> u32 {
 #[test]
 fn a_killed_global_planner_is_restarted_and_the_mission_completes() {
     let m = mission("restart");
-    let (mut child, rx) = spawn_lines(&mut launch(&m, free_port(), &["--json"]));
+    let run_dir = tmp("restart-run");
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let (mut child, rx) = spawn_lines(&mut launch(
+        &m,
+        free_port(),
+        &["--json", "--run-dir", run_dir.to_str().unwrap()],
+    ));
     let pid = pid_of(&m, "global-planner");
     nix::sys::signal::kill(
         nix::unistd::Pid::from_raw(pid as i32),
@@ -341,6 +347,53 @@ fn a_killed_global_planner_is_restarted_and_the_mission_completes() {
         .find(|n| n["id"] == "global-planner")
         .unwrap();
     assert_eq!(gp["restarts"], 1);
+    // Its log holds both starts, and `scoutflow logs` reads it and the merged logs.
+    let log = Command::new(exe())
+        .args(["logs", run_dir.to_str().unwrap(), "global-planner"])
+        .output()
+        .unwrap();
+    let log = text(&log);
+    assert!(log.contains("launch started (pid"), "{log}");
+    assert!(
+        log.contains("launch restarted (pid") && log.contains("restart 1 of 3"),
+        "{log}"
+    );
+    assert!(log.contains("err ") && log.contains("plan "), "{log}");
+    let all = Command::new(exe())
+        .args(["logs", run_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let all = text(&all);
+    for node in [
+        "simulator",
+        "map-manager",
+        "global-planner",
+        "ground-station",
+    ] {
+        assert!(
+            all.contains(&format!("[{node}] launch started")),
+            "{node}: {all}"
+        );
+    }
+    let stamps: Vec<f64> = all
+        .lines()
+        .filter_map(|l| l.split_whitespace().next()?.parse().ok())
+        .collect();
+    assert!(
+        stamps.windows(2).all(|w| w[0] <= w[1]),
+        "merged in time order"
+    );
+    let last = Command::new(exe())
+        .args([
+            "logs",
+            run_dir.to_str().unwrap(),
+            "global-planner",
+            "--tail",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(String::from_utf8_lossy(&last.stdout).lines().count(), 1);
     assert_nothing_left(&m);
 }
 

@@ -9,6 +9,7 @@ mod eval_cover;
 mod graph;
 mod identify;
 mod launch;
+mod logs;
 mod map_cmd;
 mod policies;
 mod render;
@@ -67,6 +68,18 @@ enum Command {
     CheckMap(check_map::CheckMapArgs),
     /// Work with maps: `map generate` writes a random floor plan (offices, houses, halls, warehouses).
     Map(map_cmd::MapArgs),
+    /// Read a launch's per-node logs: every node merged in time order, or one node's.
+    ///
+    /// `scoutflow launch` writes each node's stdout and stderr, and each start of it, to
+    /// RUN/logs/NODE.log (seconds since the launch began, then `out`, `err` or `launch`), even
+    /// with --quiet; the launch names its run folder on its first line.
+    ///
+    /// Examples:
+    ///   scoutflow launch dataflow.yaml --run-dir /tmp/demo
+    ///   scoutflow logs /tmp/demo
+    ///   scoutflow logs /tmp/demo map-manager --tail 20
+    #[command(verbatim_doc_comment)]
+    Logs(logs::LogsArgs),
     /// Draw a dataflow graph: mermaid text on stdout, and a PNG with --png.
     ///
     /// Every node in a column of its machine, every edge with its ports, type and transport
@@ -178,6 +191,7 @@ fn main() -> std::process::ExitCode {
         Command::Train(args) => train::run(args),
         Command::Collect(args) => collect::run(args),
         Command::Graph(args) => graph::run(args),
+        Command::Logs(args) => logs::run(args),
         Command::Run(args) => run::run(args),
         Command::Render(args) => render::run(args),
         Command::Identify(args) => identify::run(args).map(|()| std::process::ExitCode::SUCCESS),

@@ -7,9 +7,10 @@
 //! clock source ends (the mission's result) or on Ctrl-C / SIGTERM: every node gets SIGTERM,
 //! then SIGKILL after a grace period, and the vehicles' shared-memory files are removed.
 
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -93,12 +94,38 @@ struct Running {
     exit_code: Option<i32>,
     peak_rss_kib: Option<u64>,
     started: Instant,
+    /// Its log file (`RUN/logs/NODE.log`).
+    log: PathBuf,
+    /// When the launch began (the logs' clock).
+    t0: Instant,
 }
 
-fn relay(id: String, stream: impl Read + Send + 'static, err: bool) {
+/// Copies a node's output, line by line, into its log (`RUN/logs/NODE.log`, each line stamped
+/// with the seconds since the launch began and its stream) and, with `echo`, to the launcher's
+/// own output behind `[NODE]`.
+fn relay(
+    id: String,
+    stream: impl Read + Send + 'static,
+    err: bool,
+    log: Option<Arc<Mutex<std::fs::File>>>,
+    t0: Instant,
+    echo: bool,
+) {
     std::thread::spawn(move || {
         for line in BufReader::new(stream).lines() {
             let Ok(line) = line else { break };
+            if let Some(log) = &log {
+                let tag = if err { "err" } else { "out" };
+                let stamp = t0.elapsed().as_secs_f64();
+                let mut f = log
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                // A full disk loses log lines, never the mission.
+                let _ = writeln!(f, "{stamp:10.3} {tag} {line}");
+            }
+            if !echo {
+                continue;
+            }
             if err {
                 eprintln!("[{id}] {line}");
             } else {
@@ -106,6 +133,11 @@ fn relay(id: String, stream: impl Read + Send + 'static, err: bool) {
             }
         }
     });
+}
+
+/// The folder of a run's per-node logs.
+pub fn logs_dir(run_dir: &Path) -> PathBuf {
+    run_dir.join("logs")
 }
 
 /// Peak resident memory of a process, kibibytes, from `/proc/PID/status`.
@@ -173,24 +205,52 @@ impl Running {
         let mut cmd = Command::new(&self.program);
         cmd.args(&self.command)
             .stdin(Stdio::null())
-            .stdout(if relay_output {
-                Stdio::piped()
-            } else {
-                Stdio::null()
-            })
-            .stderr(if relay_output {
-                Stdio::piped()
-            } else {
-                Stdio::null()
-            });
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
         let mut child = cmd
             .spawn()
             .with_context(|| format!("starting node {} ({})", self.id, self.program.display()))?;
+        // A log that cannot be opened is said once; the node runs without it.
+        let log = match std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.log)
+        {
+            Ok(mut f) => {
+                let t = self.t0.elapsed().as_secs_f64();
+                let pid = child.id();
+                let _ = if self.restarts == 0 {
+                    writeln!(f, "{t:10.3} launch started (pid {pid})")
+                } else {
+                    writeln!(
+                        f,
+                        "{t:10.3} launch restarted (pid {pid}, restart {} of {})",
+                        self.restarts, self.max_restarts
+                    )
+                };
+                Some(Arc::new(Mutex::new(f)))
+            }
+            Err(e) => {
+                eprintln!(
+                    "launch: no log for node {} ({}): {e}",
+                    self.id,
+                    self.log.display()
+                );
+                None
+            }
+        };
         if let Some(out) = child.stdout.take() {
-            relay(self.id.clone(), out, false);
+            relay(
+                self.id.clone(),
+                out,
+                false,
+                log.clone(),
+                self.t0,
+                relay_output,
+            );
         }
         if let Some(err) = child.stderr.take() {
-            relay(self.id.clone(), err, true);
+            relay(self.id.clone(), err, true, log, self.t0, relay_output);
         }
         self.child = Some(child);
         self.started = Instant::now();
@@ -235,6 +295,10 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     for stale in ["summary.json", "loop.json", "mavlink.json"] {
         let _ = std::fs::remove_file(run_dir.join(stale));
     }
+    let logs = logs_dir(&run_dir);
+    let _ = std::fs::remove_dir_all(&logs);
+    std::fs::create_dir_all(&logs)
+        .with_context(|| format!("creating the log folder {}", logs.display()))?;
     let scopes = vehicle_scopes(&graph)?;
     for scope in &scopes {
         let report = clean_domain(scope)?;
@@ -294,6 +358,8 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             exit_code: None,
             peak_rss_kib: None,
             started: Instant::now(),
+            log: logs.join(format!("{}.log", node.id)),
+            t0: wall,
         });
     }
     eprintln!(
