@@ -775,5 +775,8 @@ fn logs_of_a_folder_that_is_no_run_folder_say_so() {
     let out = scoutflow(&["logs", dir.to_str().unwrap()]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("has no logs/ folder") && err.contains("--run-dir"), "{err}");
+    assert!(
+        err.contains("has no logs/ folder") && err.contains("--run-dir"),
+        "{err}"
+    );
 }

@@ -277,6 +277,51 @@ fn sigterm_mid_mission_stops_every_node_and_a_remote_ground_station_sees_it() {
     wait_for(&gs_rx, "room 0", Duration::from_secs(30), &mut gs_seen);
     // The launcher, its six nodes, and the remote ground station.
     assert_eq!(processes_of(&m).len(), 8, "{:?}", processes_of(&m));
+    // `scoutflow topic` sees the vehicle's status key and its liveliness token, and decodes a
+    // status (its frames name their type).
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let list = Command::new(exe())
+        .args([
+            "topic",
+            "list",
+            "--mission",
+            &m,
+            "--for",
+            "2.5",
+            "--connect",
+            &endpoint,
+        ])
+        .output()
+        .unwrap();
+    let list = text(&list);
+    let status_key = format!("scoutflow/{m}/uav/0/status");
+    assert!(
+        list.lines()
+            .any(|l| l.starts_with(&status_key) && l.contains("VehicleStatus")),
+        "{list}"
+    );
+    assert!(
+        list.contains(&format!("scoutflow/{m}/uav/0/alive")),
+        "{list}"
+    );
+    let echo = Command::new(exe())
+        .args([
+            "topic",
+            "echo",
+            "uav/0/status",
+            "--mission",
+            &m,
+            "--count",
+            "1",
+        ])
+        .args(["--for", "5", "--connect", &endpoint])
+        .output()
+        .unwrap();
+    let line = String::from_utf8_lossy(&echo.stdout);
+    let v: serde_json::Value =
+        serde_json::from_str(line.trim()).unwrap_or_else(|e| panic!("{e}: {line}"));
+    assert_eq!(v["type"], "VehicleStatus");
+    assert_eq!(v["message"]["vehicle_id"], 0);
     nix::sys::signal::kill(
         nix::unistd::Pid::from_raw(child.id() as i32),
         nix::sys::signal::Signal::SIGTERM,

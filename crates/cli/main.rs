@@ -16,6 +16,7 @@ mod render;
 mod run;
 mod sidecars;
 mod swarm;
+mod topic;
 mod train;
 mod train_chain;
 
@@ -68,6 +69,18 @@ enum Command {
     CheckMap(check_map::CheckMapArgs),
     /// Work with maps: `map generate` writes a random floor plan (offices, houses, halls, warehouses).
     Map(map_cmd::MapArgs),
+    /// Look at a running mission's Zenoh traffic: keys, types, rates, messages decoded.
+    ///
+    /// Connects to the launcher's router as a Zenoh client and decodes every frame by its
+    /// kind byte (every off-board message of Scoutflow). Keys that do not start with
+    /// `scoutflow/` are taken under `scoutflow/MISSION/` (--mission, default any).
+    ///
+    /// Examples:
+    ///   scoutflow topic list --connect tcp/127.0.0.1:7447
+    ///   scoutflow topic echo uav/0/status --mission demo --count 3
+    ///   scoutflow topic hz 'node/map-manager/*' --for 10
+    #[command(verbatim_doc_comment)]
+    Topic(topic::TopicArgs),
     /// Read a launch's per-node logs: every node merged in time order, or one node's.
     ///
     /// `scoutflow launch` writes each node's stdout and stderr, and each start of it, to
@@ -192,6 +205,7 @@ fn main() -> std::process::ExitCode {
         Command::Collect(args) => collect::run(args),
         Command::Graph(args) => graph::run(args),
         Command::Logs(args) => logs::run(args),
+        Command::Topic(args) => topic::run(args),
         Command::Run(args) => run::run(args),
         Command::Render(args) => render::run(args),
         Command::Identify(args) => identify::run(args).map(|()| std::process::ExitCode::SUCCESS),

@@ -13,6 +13,7 @@
 //! Key expressions and service names, payload layouts and codec rules: `docs/transport.md`.
 
 pub mod cleanup;
+pub mod inspect;
 pub mod offboard;
 pub mod onboard;
 pub mod payload;
@@ -48,3 +49,5 @@ pub use wire::{
     CodecError, DropCounter, DropCounts, GlobalPlan, MapUpdate, MissionPhase, MissionState,
     RoomProgress, VehicleMode, VehicleStatus, WireMessage, decode, encode,
 };
+/// The Zenoh session type, for callers that open one through [`ZenohOptions::open`].
+pub use zenoh::Session as ZenohSession;

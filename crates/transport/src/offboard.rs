@@ -44,7 +44,7 @@ pub enum OffboardError {
     Poisoned,
 }
 
-fn zerr(what: impl Into<String>) -> impl FnOnce(zenoh::Error) -> OffboardError {
+pub(crate) fn zerr(what: impl Into<String>) -> impl FnOnce(zenoh::Error) -> OffboardError {
     let what = what.into();
     move |source| OffboardError::Zenoh { what, source }
 }
