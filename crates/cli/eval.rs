@@ -1195,6 +1195,8 @@ fn launched_row(args: &EvalArgs, world: &str, seed: u64, pose: &str) -> anyhow::
         health_every: None,
         relay_output: false,
         allow_unreachable: args.allow_unreachable,
+        machine: None,
+        connect: None,
     };
     let shutdown = Shutdown::on_signals().context("installing the signal handlers")?;
     let report = launch(&opts, &shutdown)?;

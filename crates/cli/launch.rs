@@ -99,6 +99,14 @@ pub struct LaunchArgs {
     /// clearance); the reasons are printed as warnings.
     #[arg(long)]
     pub allow_unreachable: bool,
+    /// Start only this machine's nodes (a machine id of the graph): one launch per host, the
+    /// ground's opening the router, each vehicle's joining it with --connect.
+    #[arg(long, value_name = "ID")]
+    pub machine: Option<String>,
+    /// Join the router of the ground host's launch (tcp/HOST:PORT, its network.listen or
+    /// --listen) instead of opening one here; needs --machine.
+    #[arg(long, value_name = "ENDPOINT", requires = "machine")]
+    pub connect: Option<String>,
 }
 
 /// Runs `launch`.
@@ -113,6 +121,8 @@ pub fn run_launch(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         health_every: (args.health_every > 0.0).then(|| Duration::from_secs_f64(args.health_every)),
         relay_output: !args.quiet,
         allow_unreachable: args.allow_unreachable,
+        machine: args.machine.clone(),
+        connect: args.connect.clone(),
     };
     let report = launch(&opts, &shutdown)?;
     let mem: Vec<String> = report

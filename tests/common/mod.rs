@@ -189,3 +189,92 @@ pub fn runs(pid: u32) -> bool {
         })
         .is_some_and(|state| state != "Z" && state != "X")
 }
+
+/// A namespace with a veth link to this host; removed on drop.
+pub struct Netns {
+    /// The namespace's name (`ip netns exec NAME ...`).
+    pub name: String,
+    host_if: String,
+}
+
+impl Netns {
+    /// A namespace `sfgs<tag>` and its link; `None` where the machine refuses namespaces.
+    /// Returns the host side's address: the namespace's own is `.2` of the same /24.
+    pub fn create(tag: u32) -> Option<(Self, String)> {
+        let name = format!("sfgs{tag}");
+        let host_if = format!("sfh{tag}");
+        let ns_if = format!("sfn{tag}");
+        let net = format!("10.77.{}", tag % 250);
+        let host_ip = format!("{net}.1");
+        let ok = sh(&["ip", "netns", "add", &name]);
+        if !ok {
+            return None;
+        }
+        let ns = Self {
+            name: name.clone(),
+            host_if: host_if.clone(),
+        };
+        let steps: Vec<Vec<String>> = vec![
+            vec![
+                "ip", "link", "add", &host_if, "type", "veth", "peer", "name", &ns_if,
+            ]
+            .into_iter()
+            .map(String::from)
+            .collect(),
+            vec!["ip", "link", "set", &ns_if, "netns", &name]
+                .into_iter()
+                .map(String::from)
+                .collect(),
+            vec![
+                "ip".into(),
+                "addr".into(),
+                "add".into(),
+                format!("{host_ip}/24"),
+                "dev".into(),
+                host_if.clone(),
+            ],
+            vec!["ip", "link", "set", &host_if, "up"]
+                .into_iter()
+                .map(String::from)
+                .collect(),
+            vec![
+                "ip".into(),
+                "netns".into(),
+                "exec".into(),
+                name.clone(),
+                "ip".into(),
+                "addr".into(),
+                "add".into(),
+                format!("{net}.2/24"),
+                "dev".into(),
+                ns_if.clone(),
+            ],
+            vec![
+                "ip", "netns", "exec", &name, "ip", "link", "set", &ns_if, "up",
+            ]
+            .into_iter()
+            .map(String::from)
+            .collect(),
+            vec![
+                "ip", "netns", "exec", &name, "ip", "link", "set", "lo", "up",
+            ]
+            .into_iter()
+            .map(String::from)
+            .collect(),
+        ];
+        for step in &steps {
+            let args: Vec<&str> = step.iter().map(String::as_str).collect();
+            if !sh(&args) {
+                return None;
+            }
+        }
+        Some((ns, host_ip))
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        sh(&["ip", "netns", "del", &self.name]);
+        sh(&["ip", "link", "del", &self.host_if]);
+    }
+}

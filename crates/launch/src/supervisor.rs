@@ -45,6 +45,99 @@ pub struct LaunchOptions {
     /// Launch even when a room cannot be reached from the graph's start
     /// (`scoutflow_world::reach::preflight`; the reasons are printed as warnings).
     pub allow_unreachable: bool,
+    /// Start only the nodes of this machine of the graph (`None`: every node, on this host).
+    pub machine: Option<String>,
+    /// Join the router of another host's launch at this endpoint instead of opening one here
+    /// (with `machine`): this host's nodes connect to it.
+    pub connect: Option<String>,
+}
+
+/// How long a launch that runs no clock source waits for the vehicles of its mission to join
+/// before it gives up.
+pub const JOIN_TIMEOUT: Duration = Duration::from_secs(300);
+
+/// A launch without the clock source: it ends when every vehicle it does not run has joined
+/// (its liveliness token) and left again, completed when each one's last status said done.
+struct Follower {
+    watcher: scoutflow_transport::VehicleWatcher,
+    statuses: scoutflow_transport::WireSubscriber<scoutflow_transport::VehicleStatus>,
+    /// Vehicle number -> (seen, gone, last mode done).
+    vehicles: std::collections::BTreeMap<u32, (bool, bool, bool)>,
+    since: Instant,
+    last_note: Instant,
+}
+
+impl Follower {
+    fn new(
+        session: &zenoh::Session,
+        mission: &str,
+        vehicles: impl IntoIterator<Item = u32>,
+    ) -> anyhow::Result<Self> {
+        let keys = scoutflow_transport::MissionKeys::new(mission)?;
+        Ok(Self {
+            watcher: scoutflow_transport::VehicleWatcher::declare(session, &keys)?,
+            statuses: scoutflow_transport::WireSubscriber::declare(
+                session,
+                &keys.every_vehicle("status"),
+            )?,
+            vehicles: vehicles
+                .into_iter()
+                .map(|v| (v, (false, false, false)))
+                .collect(),
+            since: Instant::now(),
+            last_note: Instant::now(),
+        })
+    }
+
+    /// The launch's exit code once the mission is over here.
+    fn poll(&mut self, join_hint: &str) -> anyhow::Result<Option<i32>> {
+        while let Some((_, st)) = self.statuses.recv_timeout(Duration::ZERO)? {
+            if let Some(v) = self.vehicles.get_mut(&st.vehicle_id) {
+                v.0 = true;
+                v.2 = st.mode == scoutflow_transport::VehicleMode::Done;
+            }
+        }
+        while let Some(p) = self.watcher.recv_timeout(Duration::ZERO)? {
+            if let Some(v) = self.vehicles.get_mut(&p.vehicle_id) {
+                if p.alive {
+                    v.0 = true;
+                    v.1 = false;
+                } else if v.0 {
+                    v.1 = true;
+                    eprintln!("launch: vehicle {} left the mission", p.vehicle_id);
+                }
+            }
+        }
+        let waiting: Vec<String> = self
+            .vehicles
+            .iter()
+            .filter(|(_, v)| !v.0)
+            .map(|(n, _)| format!("uav {n}"))
+            .collect();
+        if self.vehicles.values().all(|v| v.0 && v.1) {
+            let done = self.vehicles.values().all(|v| v.2);
+            eprintln!(
+                "launch: every vehicle of the mission has left ({})",
+                if done { "completed" } else { "not completed" }
+            );
+            return Ok(Some(if done { 0 } else { 2 }));
+        }
+        if !waiting.is_empty() && self.last_note.elapsed() >= Duration::from_secs(10) {
+            self.last_note = Instant::now();
+            eprintln!(
+                "launch: waiting for {} to join ({join_hint})",
+                waiting.join(", ")
+            );
+        }
+        if waiting.len() == self.vehicles.len() && self.since.elapsed() >= JOIN_TIMEOUT {
+            eprintln!(
+                "launch: no vehicle joined in {} s ({join_hint}); stopping",
+                JOIN_TIMEOUT.as_secs()
+            );
+            return Ok(Some(EXIT_NODE_FAILED));
+        }
+        Ok(None)
+    }
 }
 
 /// What became of one node.
@@ -273,6 +366,25 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     let wall = Instant::now();
     // Refused before anything starts.
     let graph = load_graph(&opts.graph, &opts.overrides)?;
+    if opts.connect.is_some() && opts.machine.is_none() {
+        anyhow::bail!(
+            "--connect joins another host's launch: name this host's machine with --machine ID"
+        );
+    }
+    if let Some(m) = &opts.machine {
+        let known: Vec<&str> = graph.machines.iter().map(|m| m.id.as_str()).collect();
+        if !known.contains(&m.as_str()) {
+            anyhow::bail!(
+                "{} has no machine {m:?} (machines: {})",
+                opts.graph.display(),
+                known.join(", ")
+            );
+        }
+        if !graph.nodes.iter().any(|n| &n.machine == m) {
+            anyhow::bail!("{} places no node on machine {m:?}", opts.graph.display());
+        }
+    }
+    let here = |machine: &str| opts.machine.as_deref().is_none_or(|m| m == machine);
     for w in scoutflow_world::reach::preflight(
         &graph.map,
         &graph.world.map.display().to_string(),
@@ -299,7 +411,15 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     let _ = std::fs::remove_dir_all(&logs);
     std::fs::create_dir_all(&logs)
         .with_context(|| format!("creating the log folder {}", logs.display()))?;
-    let scopes = vehicle_scopes(&graph)?;
+    let scopes: Vec<VehicleScope> = vehicle_scopes(&graph)?
+        .into_iter()
+        .filter(|s| {
+            graph
+                .machines
+                .iter()
+                .any(|m| m.vehicle == Some(s.vehicle_id()) && here(&m.id))
+        })
+        .collect();
     for scope in &scopes {
         let report = clean_domain(scope)?;
         if report.alive_nodes > 0 {
@@ -312,7 +432,10 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             );
         }
     }
-    let router = ZenohOptions {
+    // The router every node connects to: this host's, or another host's launch's (--connect).
+    let router = match &opts.connect {
+        Some(_) => None,
+        None => Some(ZenohOptions {
         mode: ZenohMode::Router,
         listen: vec![graph.network.listen.clone()],
         connect: Vec::new(),
@@ -325,7 +448,12 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             "the Zenoh router cannot listen on {} (is another launch using it? pass --listen)",
             graph.network.listen
         )
-    })?;
+    })?),
+    };
+    let mut node_overrides = opts.overrides.clone();
+    if let Some(c) = &opts.connect {
+        node_overrides.listen = Some(c.clone());
+    }
     let exe = std::env::current_exe().context("locating the scoutflow binary")?;
     let mut common = vec![
         "--graph".to_string(),
@@ -333,9 +461,9 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
         "--run-dir".to_string(),
         run_dir.display().to_string(),
     ];
-    common.extend(override_args(&opts.overrides));
+    common.extend(override_args(&node_overrides));
     let mut nodes: Vec<Running> = Vec::new();
-    for node in &graph.nodes {
+    for node in graph.nodes.iter().filter(|n| here(&n.machine)) {
         let (program, mut command) = match &node.program {
             Program::BuiltIn => (exe.clone(), vec!["node".to_string()]),
             Program::External(p) => (p.clone(), Vec::new()),
@@ -362,13 +490,67 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             t0: wall,
         });
     }
+    let zenoh_where = match &opts.connect {
+        Some(c) => format!("joining the Zenoh router at {c}"),
+        None => format!("Zenoh router on {}", graph.network.listen),
+    };
+    let machines_text = match &opts.machine {
+        Some(m) => format!("machine {m} of {}", graph.machines.len()),
+        None => format!("{} machine(s)", graph.machines.len()),
+    };
     eprintln!(
-        "launch: mission {} from {}: {} nodes on {} machine(s), {} clock, Zenoh router on {}",
+        "launch: mission {} from {}: {} nodes on {machines_text}, {} clock, {zenoh_where}; run folder {}",
         graph.mission,
         opts.graph.display(),
         nodes.len(),
-        graph.machines.len(),
         graph.clock.mode,
+        run_dir.display()
+    );
+    // Without the clock source here, the mission ends when its vehicles elsewhere have left.
+    let clock_here = nodes.iter().any(|n| n.id == graph.clock.source);
+    let mut follow_session = None;
+    let mut follower = if clock_here {
+        None
+    } else {
+        let elsewhere: Vec<u32> = graph
+            .nodes
+            .iter()
+            .filter(|n| n.operator == scoutflow_graph::Operator::MapManager && !here(&n.machine))
+            .filter_map(|n| graph.machines.iter().find(|m| m.id == n.machine)?.vehicle)
+            .collect();
+        if elsewhere.is_empty() {
+            anyhow::bail!(
+                "machine {} runs no clock source ({}) and no vehicle elsewhere has a map manager \
+                 to follow: nothing would end this launch",
+                opts.machine.as_deref().unwrap_or("?"),
+                graph.clock.source
+            );
+        }
+        let session = match &router {
+            Some(r) => r,
+            None => {
+                let endpoint = opts
+                    .connect
+                    .clone()
+                    .unwrap_or_else(|| graph.network.listen.clone());
+                let link = ZenohOptions {
+                    mode: ZenohMode::Client,
+                    listen: Vec::new(),
+                    connect: vec![endpoint.clone()],
+                    multicast_scouting: false,
+                    lease_ms: None,
+                };
+                follow_session.insert(
+                    link.open()
+                        .with_context(|| format!("joining the Zenoh router at {endpoint}"))?,
+                )
+            }
+        };
+        Some(Follower::new(session, &graph.mission, elsewhere)?)
+    };
+    let join_hint = format!(
+        "on each vehicle host: scoutflow launch {} --machine ID --connect {}",
+        opts.graph.display(),
         graph.network.listen
     );
     let mut exit_code = None;
@@ -388,6 +570,12 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             break;
         }
         std::thread::sleep(Duration::from_millis(20));
+        if let Some(f) = &mut follower
+            && let Some(code) = f.poll(&join_hint)?
+        {
+            exit_code = Some(code);
+            break;
+        }
         if last_rss.elapsed() >= Duration::from_millis(100) {
             last_rss = Instant::now();
             nodes.iter_mut().for_each(Running::sample_rss);
