@@ -94,6 +94,7 @@ nodes:
     inputs:
       observation: map-manager/observation # observation (trigger)
     outputs: [setpoint]                    # velocity-setpoint
+    restart: on-failure           # a restarted planner answers the tick its input is sent again for
     # config: {search_policies: [policies/search-iris-general.onnx], transit_policy: policies/transit.onnx}
     # (add guard: true for collision prevention between the policies and low-level control)
 
@@ -104,6 +105,7 @@ nodes:
     inputs:
       setpoint: local-planner/setpoint     # velocity-setpoint (trigger)
     outputs: [command]                     # velocity-setpoint
+    restart: on-failure           # as the local planner: the simulator sends a tick's pose again until it is answered
 
   # The global planner, on the ground: asked only when a macro action completes.
   - id: global-planner

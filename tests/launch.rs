@@ -446,7 +446,7 @@ fn a_killed_global_planner_is_restarted_and_the_mission_completes() {
 fn a_node_that_dies_without_a_restart_policy_fails_the_launch() {
     let m = mission("norestart");
     let (mut child, rx) = spawn_lines(&mut launch(&m, free_port(), &["--clock", "realtime"]));
-    let pid = pid_of(&m, "local-planner");
+    let pid = pid_of(&m, "map-manager");
     std::thread::sleep(Duration::from_millis(500));
     nix::sys::signal::kill(
         nix::unistd::Pid::from_raw(pid as i32),
@@ -457,7 +457,7 @@ fn a_node_that_dies_without_a_restart_policy_fails_the_launch() {
     let all = drain(&rx).join("\n");
     assert_eq!(status.code(), Some(1), "{all}");
     assert!(
-        all.contains("node local-planner ended with signal SIGKILL and is not restarted"),
+        all.contains("node map-manager ended with signal SIGKILL and is not restarted"),
         "{all}"
     );
     assert_nothing_left(&m);
@@ -672,5 +672,71 @@ fn the_learned_global_planner_flies_the_reachable_rooms_and_the_mission_ends_par
         )),
         "{text:.2000}"
     );
+    assert_nothing_left(&m);
+}
+
+#[test]
+fn killed_on_board_planner_and_control_are_restarted_in_lockstep_and_the_mission_completes() {
+    // floor-12 in lockstep lasts about 6 s of wall time: long enough to kill two nodes in it.
+    let m = mission("onboard-restart");
+    let (mut child, rx) = spawn_lines(&mut launch(
+        &m,
+        free_port(),
+        &["--map", "maps/floor-12.yaml", "--json"],
+    ));
+    let mut seen = Vec::new();
+    wait_for(
+        &rx,
+        "[ground-station] uav0 joined",
+        Duration::from_secs(60),
+        &mut seen,
+    );
+    for node in ["local-planner", "low-level-control"] {
+        let pid = pid_of(&m, node);
+        nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(pid as i32),
+            nix::sys::signal::Signal::SIGKILL,
+        )
+        .unwrap();
+        wait_for(
+            &rx,
+            &format!("node {node} ended with signal SIGKILL"),
+            Duration::from_secs(20),
+            &mut seen,
+        );
+        // The new process is up (a new pid) before the next kill.
+        let deadline = std::time::Instant::now() + Duration::from_secs(20);
+        while processes_of(&m)
+            .iter()
+            .all(|(p, c)| *p == pid || !c.contains(&format!("--node {node}")))
+        {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "{node} did not come back"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    let status = wait_exit(&mut child, Duration::from_secs(120));
+    seen.extend(drain(&rx));
+    let all = seen.join("\n");
+    assert_eq!(status.code(), Some(0), "{all}");
+    assert!(all.contains("sending its pose again"), "{all}");
+    let r: serde_json::Value = seen
+        .iter()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap();
+    assert_eq!(r["summary"]["completed"], true, "{r}");
+    assert_eq!(r["summary"]["collisions"], 0, "{r}");
+    for node in ["local-planner", "low-level-control"] {
+        let n = r["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["id"] == node)
+            .unwrap();
+        assert_eq!(n["restarts"], 1, "{node}: {r}");
+    }
     assert_nothing_left(&m);
 }

@@ -98,13 +98,13 @@ fn the_demo_graph_loads() {
                 "local-planner",
                 Operator::LocalPlanner,
                 "uav0",
-                RestartPolicy::Never
+                RestartPolicy::OnFailure
             ),
             (
                 "low-level-control",
                 Operator::LowLevelControl,
                 "uav0",
-                RestartPolicy::Never
+                RestartPolicy::OnFailure
             ),
             (
                 "global-planner",

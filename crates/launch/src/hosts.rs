@@ -38,6 +38,10 @@ use crate::{EXIT_NOT_COMPLETED, Shutdown};
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(60);
 /// How long the clock source waits for an answer to one tick in lockstep mode.
 pub const TICK_TIMEOUT: Duration = Duration::from_secs(20);
+/// In lockstep, how long the clock source waits for an answer before it sends the tick's pose
+/// again: a node restarted mid-tick missed its input, and every node answers a repeated input
+/// with the outputs it gave the first time (the restarted one computes them afresh).
+pub const TICK_RESEND: Duration = Duration::from_millis(500);
 /// How long the map manager waits for a plan before asking again.
 pub const PLAN_RETRY: Duration = Duration::from_secs(1);
 /// How long the map manager asks for a plan before it gives up.
@@ -306,6 +310,45 @@ fn observation_sample(
 }
 
 /// The simulator node: the clock source. Writes `summary.json` into `run_dir`.
+/// The answer to tick `k` on `input`, sending the tick's pose again (`resend`) each
+/// [`TICK_RESEND`] without one, until `deadline`.
+fn recv_resending<T: TickAnswer>(
+    input: &mut Input<T>,
+    deadline: Instant,
+    shutdown: &Shutdown,
+    k: u64,
+    resend: &dyn Fn() -> anyhow::Result<()>,
+) -> anyhow::Result<Option<T>> {
+    loop {
+        let slice = (Instant::now() + TICK_RESEND).min(deadline);
+        if let Some(v) = input.recv_until(slice, shutdown, |v| v.tick() == k)? {
+            return Ok(Some(v));
+        }
+        if shutdown.requested() || Instant::now() >= deadline {
+            return Ok(None);
+        }
+        resend()?;
+    }
+}
+
+/// A sample that answers one lockstep tick.
+trait TickAnswer: scoutflow_transport::PortPayload {
+    /// The tick it answers.
+    fn tick(&self) -> u64;
+}
+
+impl TickAnswer for MapStatusSample {
+    fn tick(&self) -> u64 {
+        self.pose_seq
+    }
+}
+
+impl TickAnswer for VelocitySetpoint {
+    fn tick(&self) -> u64 {
+        self.pose_seq
+    }
+}
+
 fn simulator(
     io: &NodeIo,
     cfg: &MissionConfig,
@@ -390,10 +433,19 @@ fn simulator(
         let t = sim.time_s();
         let k = rec.tick();
         let sent = Instant::now();
-        pose_out.send(&PoseSample::new(t, vehicle, k, m.pose_estimate, m.vel))?;
+        let pose_sample = PoseSample::new(t, vehicle, k, m.pose_estimate, m.vel);
+        pose_out.send(&pose_sample)?;
         if lockstep {
             let deadline = Instant::now() + TICK_TIMEOUT;
-            let Some(s) = status_in.recv_until(deadline, shutdown, |s| s.pose_seq == k)? else {
+            let resend = || -> anyhow::Result<()> {
+                tracing::warn!(
+                    "lockstep: no answer to tick {k} in {} ms; sending its pose again",
+                    TICK_RESEND.as_millis()
+                );
+                pose_out.send(&pose_sample)?;
+                Ok(())
+            };
+            let Some(s) = recv_resending(&mut status_in, deadline, shutdown, k, &resend)? else {
                 if shutdown.requested() {
                     interrupted = true;
                     break;
@@ -412,7 +464,7 @@ fn simulator(
                 break;
             }
             let deadline = Instant::now() + TICK_TIMEOUT;
-            let Some(c) = cmd_in.recv_until(deadline, shutdown, |c| c.pose_seq == k)? else {
+            let Some(c) = recv_resending(&mut cmd_in, deadline, shutdown, k, &resend)? else {
                 if shutdown.requested() {
                     interrupted = true;
                     break;
@@ -631,11 +683,20 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
     // Periodic progress: once a simulated second, and at most every PROGRESS_EVERY of wall time
     // (in lockstep a simulated second can last 1 ms; events always go out at once).
     let mut last_progress: Option<Instant> = None;
+    // The last tick's outputs: a pose sent again (a node downstream restarted) gets them again.
+    let mut answered: Option<(u64, ObservationSample, MapStatusSample)> = None;
     while !shutdown.requested() {
         let Some(pose) = pose_in.recv_timeout(POLL)? else {
             continue;
         };
         let (k, t) = (pose.seq, pose.time_s);
+        if let Some((seq, obs, status)) = &answered
+            && *seq == k
+        {
+            obs_out.send(obs)?;
+            status_out.send(status)?;
+            continue;
+        }
         let mut decide = |obs: &GlobalObservation| -> Result<Option<usize>, PlanError> {
             seq += 1;
             let req = GlobalObsSample::new(seq, t, vehicle, obs).ok_or(PlanError::TooManyRooms)?;
@@ -668,8 +729,8 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
             Err(MapSideError::Planner(PlanError::Stopped)) => break,
             Err(e) => return Err(e.into()),
         };
-        obs_out.send(&observation_sample(t, vehicle, k, &tick.local))?;
-        status_out.send(&status_sample(
+        let obs = observation_sample(t, vehicle, k, &tick.local);
+        let status = status_sample(
             t,
             vehicle,
             k,
@@ -677,7 +738,10 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
             side.map_manager(),
             n_rooms,
             side.left(),
-        ))?;
+        );
+        obs_out.send(&obs)?;
+        status_out.send(&status)?;
+        answered = Some((k, obs, status));
         if tick.action == Some(MapAction::Partial) {
             for (r, why) in side.left().iter().enumerate() {
                 if let Some(why) = why {
@@ -870,10 +934,16 @@ fn local_planner(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyho
         shutdown,
     )?;
     let mut bad = 0u64;
+    // The last answer: an observation sent again gets it again (its planner does not step twice).
+    let mut answered: Option<VelocitySetpoint> = None;
     while !shutdown.requested() {
         let Some(obs) = obs_in.recv_timeout(POLL)? else {
             continue;
         };
+        if let Some(sp) = answered.filter(|sp| sp.pose_seq == obs.pose_seq) {
+            sp_out.send(&sp)?;
+            continue;
+        }
         let view = match obs.view() {
             Ok(v) => v,
             Err(e) => {
@@ -895,6 +965,7 @@ fn local_planner(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyho
         sp.fresh = u32::from(obs.pose_seq.is_multiple_of(2));
         sp.inference_errors = u32::try_from(lp.inference_errors()).unwrap_or(u32::MAX);
         sp_out.send(&sp)?;
+        answered = Some(sp);
     }
     Ok(())
 }
@@ -931,9 +1002,16 @@ fn low_level_control(
     let dt = Duration::from_secs_f64(cfg.dt_s);
     let (mut last_t, mut last_seq, mut last_wall) = (0.0, 0u64, Instant::now());
     let mut errors = 0u32;
+    let mut answered: Option<VelocitySetpoint> = None;
     while !shutdown.requested() {
         let got = sp_in.recv_timeout(if lockstep { POLL } else { dt })?;
         match got {
+            Some(sp) if lockstep && answered.is_some_and(|c| c.pose_seq == sp.pose_seq) => {
+                // A setpoint sent again: the same command again.
+                if let Some(c) = &answered {
+                    cmd_out.send(c)?;
+                }
+            }
             Some(sp) => {
                 if sp.fresh != 0 {
                     llc.on_setpoint(sp.time_s, sp.velocity());
@@ -944,6 +1022,7 @@ fn low_level_control(
                 let mut out = VelocitySetpoint::new(sp.time_s, vehicle, sp.pose_seq, cmd.setpoint);
                 out.inference_errors = errors;
                 cmd_out.send(&out)?;
+                answered = Some(out);
             }
             None if !lockstep && wall_clock_commands => {
                 // No setpoint for a tick: command on the wall clock; the failsafe decides.
