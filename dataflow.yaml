@@ -86,6 +86,7 @@ nodes:
       pose: simulator/pose                 # pose (trigger)
       plan: global-planner/plan            # plan (reply: answers its own request, starts no tick)
     outputs: [observation, global, status, progress]
+    restart: on-failure           # a restarted map manager replays its journal (RUN/journal/) to its belief and task
 
   # The local planner: a policy per room kind plus transit; no policies = the scripted planner.
   - id: local-planner

@@ -339,6 +339,21 @@ fn sigterm_mid_mission_stops_every_node_and_a_remote_ground_station_sees_it() {
 }
 
 /// Finds the pid of node `node` of mission `m`, polling.
+/// Waits until the map manager's journal in `run_dir` holds `bytes` (it appends each tick's
+/// pose, about 63 bytes): the mission is ticking.
+fn wait_journal(run_dir: &Path, bytes: u64) {
+    let path = run_dir.join("journal").join("map-manager.bin");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::fs::metadata(&path).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            Instant::now() < deadline,
+            "the mission never ticked ({})",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
 fn pid_of(m: &str, node: &str) -> u32 {
     let deadline = Instant::now() + Duration::from_secs(30);
     let needle = format!("--node {node} ");
@@ -443,10 +458,10 @@ fn a_killed_global_planner_is_restarted_and_the_mission_completes() {
 }
 
 #[test]
-fn a_node_that_dies_without_a_restart_policy_fails_the_launch() {
+fn a_killed_clock_source_without_a_restart_policy_fails_the_launch() {
     let m = mission("norestart");
     let (mut child, rx) = spawn_lines(&mut launch(&m, free_port(), &["--clock", "realtime"]));
-    let pid = pid_of(&m, "map-manager");
+    let pid = pid_of(&m, "simulator");
     std::thread::sleep(Duration::from_millis(500));
     nix::sys::signal::kill(
         nix::unistd::Pid::from_raw(pid as i32),
@@ -457,7 +472,7 @@ fn a_node_that_dies_without_a_restart_policy_fails_the_launch() {
     let all = drain(&rx).join("\n");
     assert_eq!(status.code(), Some(1), "{all}");
     assert!(
-        all.contains("node map-manager ended with signal SIGKILL and is not restarted"),
+        all.contains("launch: simulator ended with signal SIGKILL"),
         "{all}"
     );
     assert_nothing_left(&m);
@@ -679,18 +694,21 @@ fn the_learned_global_planner_flies_the_reachable_rooms_and_the_mission_ends_par
 fn killed_on_board_planner_and_control_are_restarted_in_lockstep_and_the_mission_completes() {
     // floor-12 in lockstep lasts about 6 s of wall time: long enough to kill two nodes in it.
     let m = mission("onboard-restart");
+    let run_dir = tmp("onboard-restart-run");
+    let _ = std::fs::remove_dir_all(&run_dir);
     let (mut child, rx) = spawn_lines(&mut launch(
         &m,
         free_port(),
-        &["--map", "maps/floor-12.yaml", "--json"],
+        &[
+            "--map",
+            "maps/floor-12.yaml",
+            "--run-dir",
+            run_dir.to_str().unwrap(),
+            "--json",
+        ],
     ));
     let mut seen = Vec::new();
-    wait_for(
-        &rx,
-        "[ground-station] uav0 joined",
-        Duration::from_secs(60),
-        &mut seen,
-    );
+    wait_journal(&run_dir, 20_000);
     for node in ["local-planner", "low-level-control"] {
         let pid = pid_of(&m, node);
         nix::sys::signal::kill(
@@ -739,4 +757,87 @@ fn killed_on_board_planner_and_control_are_restarted_in_lockstep_and_the_mission
         assert_eq!(n["restarts"], 1, "{node}: {r}");
     }
     assert_nothing_left(&m);
+}
+
+#[test]
+fn a_killed_map_manager_replays_its_journal_and_the_trace_is_the_uninterrupted_one() {
+    let m = mission("mm-restart");
+    let run_dir = tmp("mm-restart-run");
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let launched = tmp("mm-restart.jsonl");
+    let inproc = tmp("mm-restart-inproc.jsonl");
+    let (mut child, rx) = spawn_lines(&mut launch(
+        &m,
+        free_port(),
+        &[
+            "--map",
+            "maps/floor-12.yaml",
+            "--pose",
+            "noisy",
+            "--seed",
+            "9",
+            "--trace",
+            launched.to_str().unwrap(),
+            "--run-dir",
+            run_dir.to_str().unwrap(),
+            "--json",
+        ],
+    ));
+    let mut seen = Vec::new();
+    // About 1000 ticks in (50 simulated seconds), mid-search.
+    wait_journal(&run_dir, 63_000);
+    let pid = pid_of(&m, "map-manager");
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap();
+    let status = wait_exit(&mut child, Duration::from_secs(120));
+    seen.extend(drain(&rx));
+    let all = seen.join("\n");
+    assert_eq!(status.code(), Some(0), "{all}");
+    assert!(
+        all.contains("node map-manager ended with signal SIGKILL"),
+        "{all}"
+    );
+    assert!(all.contains("replaying"), "{all}");
+    let r: serde_json::Value = seen
+        .iter()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap();
+    assert_eq!(r["summary"]["completed"], true, "{r}");
+    let mm = r["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["id"] == "map-manager")
+        .unwrap();
+    assert_eq!(mm["restarts"], 1, "{r}");
+    assert_nothing_left(&m);
+    let run = Command::new(exe())
+        .current_dir(root())
+        .args([
+            "run",
+            "--map",
+            "maps/floor-12.yaml",
+            "--noisy",
+            "--seed",
+            "9",
+        ])
+        .arg("--trace")
+        .arg(&inproc)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", text(&run));
+    let a = std::fs::read_to_string(&inproc).unwrap();
+    let b = std::fs::read_to_string(&launched).unwrap();
+    if a != b {
+        let first = a.lines().zip(b.lines()).position(|(x, y)| x != y);
+        panic!(
+            "traces differ first at line {first:?} of {} / {}",
+            a.lines().count(),
+            b.lines().count()
+        );
+    }
 }

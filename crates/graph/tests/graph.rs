@@ -92,7 +92,7 @@ fn the_demo_graph_loads() {
                 "map-manager",
                 Operator::MapManager,
                 "uav0",
-                RestartPolicy::Never
+                RestartPolicy::OnFailure
             ),
             (
                 "local-planner",

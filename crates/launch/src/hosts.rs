@@ -31,6 +31,7 @@ use scoutflow_transport::{
 };
 use scoutflow_vehicle::{ModelKind, PoseNoise};
 
+use crate::journal::{Entry as JournalEntry, Journal, journal_path};
 use crate::ports::{Input, NodeIo, Output, wait_connected};
 use crate::{EXIT_NOT_COMPLETED, Shutdown};
 
@@ -152,7 +153,7 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
         }
         Operator::MapManager => {
             let io = NodeIo::open(Arc::clone(&run.graph), &node.id, true)?;
-            map_manager(&io, &cfg, shutdown).map(|()| 0)
+            map_manager(&io, &cfg, &run.run_dir, shutdown).map(|()| 0)
         }
         Operator::GlobalPlanner => {
             let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
@@ -632,7 +633,12 @@ pub(crate) fn vehicle_status(
 
 /// The map manager node: pose in; observation, status and progress out; asks the global
 /// planner over its `global`/`plan` ports.
-fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow::Result<()> {
+fn map_manager(
+    io: &NodeIo,
+    cfg: &MissionConfig,
+    run_dir: &Path,
+    shutdown: &Shutdown,
+) -> anyhow::Result<()> {
     let setup = MissionSetup::new(cfg)?;
     let n_rooms = cfg.map.rooms.len();
     let vehicle = io.vehicle().unwrap_or(0);
@@ -685,20 +691,56 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
     let mut last_progress: Option<Instant> = None;
     // The last tick's outputs: a pose sent again (a node downstream restarted) gets them again.
     let mut answered: Option<(u64, ObservationSample, MapStatusSample)> = None;
+    // The journal of its inputs: a restarted map manager replays it, without sending anything,
+    // to be where it was (crate::journal); then it goes on live.
+    let (mut journal, journaled) = Journal::open(&journal_path(run_dir, &io.node().id))?;
+    let mut replay: std::collections::VecDeque<PoseSample> = journaled
+        .iter()
+        .filter_map(|e| match e {
+            JournalEntry::Pose(p) => Some(*p),
+            JournalEntry::Plan(_) => None,
+        })
+        .collect();
+    let mut plans: std::collections::VecDeque<Option<usize>> = journaled
+        .iter()
+        .filter_map(|e| match e {
+            JournalEntry::Plan(p) => Some(p.map(|r| r as usize)),
+            JournalEntry::Pose(_) => None,
+        })
+        .collect();
+    let recovering = !replay.is_empty();
+    if recovering {
+        tracing::info!(
+            "map manager: restarted; replaying {} ticks and {} plans from its journal",
+            replay.len(),
+            plans.len()
+        );
+    }
     while !shutdown.requested() {
-        let Some(pose) = pose_in.recv_timeout(POLL)? else {
-            continue;
+        let (pose, live) = match replay.pop_front() {
+            Some(p) => (p, false),
+            None => match pose_in.recv_timeout(POLL)? {
+                Some(p) => (p, true),
+                None => continue,
+            },
         };
         let (k, t) = (pose.seq, pose.time_s);
-        if let Some((seq, obs, status)) = &answered
+        if live
+            && let Some((seq, obs, status)) = &answered
             && *seq == k
         {
             obs_out.send(obs)?;
             status_out.send(status)?;
             continue;
         }
+        if live {
+            journal.append(&JournalEntry::Pose(pose))?;
+        }
         let mut decide = |obs: &GlobalObservation| -> Result<Option<usize>, PlanError> {
             seq += 1;
+            if let Some(d) = plans.pop_front() {
+                return Ok(d);
+            }
             let req = GlobalObsSample::new(seq, t, vehicle, obs).ok_or(PlanError::TooManyRooms)?;
             let give_up = Instant::now() + PLAN_GIVE_UP;
             loop {
@@ -711,9 +753,13 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
                     })
                     .map_err(|e| PlanError::Transport(e.to_string()))?;
                 if let Some(plan) = got {
-                    return plan
+                    let d = plan
                         .decision(n_rooms)
-                        .map_err(|e| PlanError::Transport(format!("bad plan: {e}")));
+                        .map_err(|e| PlanError::Transport(format!("bad plan: {e}")))?;
+                    journal
+                        .append(&JournalEntry::Plan(d.map(|r| r as u32)))
+                        .map_err(|e| PlanError::Transport(format!("journal: {e:#}")))?;
+                    return Ok(d);
                 }
                 if shutdown.requested() {
                     return Err(PlanError::Stopped);
@@ -739,9 +785,14 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
             n_rooms,
             side.left(),
         );
-        obs_out.send(&obs)?;
-        status_out.send(&status)?;
+        if live {
+            obs_out.send(&obs)?;
+            status_out.send(&status)?;
+        }
         answered = Some((k, obs, status));
+        if recovering && !live && replay.is_empty() {
+            tracing::info!("map manager: recovered to tick {k} (t = {t:.2} s)");
+        }
         if tick.action == Some(MapAction::Partial) {
             for (r, why) in side.left().iter().enumerate() {
                 if let Some(why) = why {
@@ -755,7 +806,7 @@ fn map_manager(io: &NodeIo, cfg: &MissionConfig, shutdown: &Shutdown) -> anyhow:
         let event = tick.completed.is_some() || tick.action.is_some();
         let due =
             k.is_multiple_of(20) && last_progress.is_none_or(|w| w.elapsed() >= PROGRESS_EVERY);
-        if event || due {
+        if live && (event || due) {
             last_progress = Some(Instant::now());
             if let Some(p) = &progress {
                 p.send(&vehicle_status(

@@ -33,6 +33,7 @@ pub mod ground;
 pub mod ground_map;
 pub mod hosts;
 pub mod http_status;
+pub mod journal;
 pub mod mavlink_host;
 pub mod policies;
 pub mod ports;

@@ -409,6 +409,8 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     }
     let logs = logs_dir(&run_dir);
     let _ = std::fs::remove_dir_all(&logs);
+    // The journals of the stateful nodes: a restarted node replays its own (crate::journal).
+    let _ = std::fs::remove_dir_all(run_dir.join("journal"));
     std::fs::create_dir_all(&logs)
         .with_context(|| format!("creating the log folder {}", logs.display()))?;
     let scopes: Vec<VehicleScope> = vehicle_scopes(&graph)?
