@@ -56,13 +56,19 @@ pub struct LaunchOptions {
 /// before it gives up.
 pub const JOIN_TIMEOUT: Duration = Duration::from_secs(300);
 
+/// How long a launch that follows vehicles elsewhere waits for one that left without saying it
+/// was done to come back (its map manager restarting) before it counts it gone.
+pub const REJOIN_GRACE: Duration = Duration::from_secs(10);
+
 /// A launch without the clock source: it ends when every vehicle it does not run has joined
-/// (its liveliness token) and left again, completed when each one's last status said done.
+/// (its liveliness token) and left again, completed when each one's last status said done. A
+/// vehicle that leaves without having said so may be restarting a node: it counts as gone
+/// after [`REJOIN_GRACE`].
 struct Follower {
     watcher: scoutflow_transport::VehicleWatcher,
     statuses: scoutflow_transport::WireSubscriber<scoutflow_transport::VehicleStatus>,
-    /// Vehicle number -> (seen, gone, last mode done).
-    vehicles: std::collections::BTreeMap<u32, (bool, bool, bool)>,
+    /// Vehicle number -> (seen, gone since, last mode done).
+    vehicles: std::collections::BTreeMap<u32, (bool, Option<Instant>, bool)>,
     since: Instant,
     last_note: Instant,
 }
@@ -82,7 +88,7 @@ impl Follower {
             )?,
             vehicles: vehicles
                 .into_iter()
-                .map(|v| (v, (false, false, false)))
+                .map(|v| (v, (false, None, false)))
                 .collect(),
             since: Instant::now(),
             last_note: Instant::now(),
@@ -100,10 +106,13 @@ impl Follower {
         while let Some(p) = self.watcher.recv_timeout(Duration::ZERO)? {
             if let Some(v) = self.vehicles.get_mut(&p.vehicle_id) {
                 if p.alive {
+                    if v.1.is_some() {
+                        eprintln!("launch: vehicle {} is back", p.vehicle_id);
+                    }
                     v.0 = true;
-                    v.1 = false;
+                    v.1 = None;
                 } else if v.0 {
-                    v.1 = true;
+                    v.1 = Some(Instant::now());
                     eprintln!("launch: vehicle {} left the mission", p.vehicle_id);
                 }
             }
@@ -114,7 +123,12 @@ impl Follower {
             .filter(|(_, v)| !v.0)
             .map(|(n, _)| format!("uav {n}"))
             .collect();
-        if self.vehicles.values().all(|v| v.0 && v.1) {
+        let gone = |v: &(bool, Option<Instant>, bool)| {
+            v.0 && v
+                .1
+                .is_some_and(|since| v.2 || since.elapsed() >= REJOIN_GRACE)
+        };
+        if self.vehicles.values().all(gone) {
             let done = self.vehicles.values().all(|v| v.2);
             eprintln!(
                 "launch: every vehicle of the mission has left ({})",
