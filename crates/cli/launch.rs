@@ -82,7 +82,8 @@ pub struct LaunchArgs {
     /// Write the simulator's trace here (JSON lines, as `scoutflow run --trace`).
     #[arg(long)]
     pub trace: Option<PathBuf>,
-    /// Folder for the run's files (summary.json); default a fresh folder under /tmp.
+    /// Folder for the run's files: summary.json, loop.json, logs/NODE.log (`scoutflow logs`),
+    /// journal/ (what a restarted map manager replays); default a fresh folder under /tmp.
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Seconds between health lines (0: none).
