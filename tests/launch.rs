@@ -4,22 +4,16 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::io::{BufRead, BufReader};
-use std::net::TcpListener;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use scoutflow_transport::{VehicleScope, leftover_files};
 use zenoh::Wait;
 
-fn exe() -> &'static str {
-    env!("CARGO_BIN_EXE_scoutflow")
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::{assert_trace_is_in_process, exe, free_port, report, root, text};
 
 fn tmp(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("launch");
@@ -27,12 +21,20 @@ fn tmp(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+/// `tmp(name)`, emptied: nothing of an earlier run is left in it.
+fn fresh_tmp(name: &str) -> PathBuf {
+    let dir = tmp(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// SIGKILL to a process.
+fn sigkill(pid: u32) {
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap();
 }
 
 fn mission(tag: &str) -> String {
@@ -92,23 +94,6 @@ fn assert_nothing_left(mission: &str) {
     }
     let files = leftover_files(&VehicleScope::new(mission, 0).unwrap()).unwrap();
     assert!(files.is_empty(), "shared-memory files left: {files:?}");
-}
-
-fn text(out: &Output) -> String {
-    format!(
-        "{}\n--- stderr ---\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    )
-}
-
-/// The last line of stdout that parses as JSON (`--json`).
-fn report(out: &Output) -> serde_json::Value {
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .rev()
-        .find_map(|l| serde_json::from_str(l).ok())
-        .unwrap_or_else(|| panic!("no JSON report:\n{}", text(out)))
 }
 
 /// Spawns `cmd` with its stdout and stderr merged into a channel of lines.
@@ -216,41 +201,8 @@ fn launched_lockstep_mission_matches_the_in_process_trace_and_leaves_nothing() {
     assert!(all.contains("room 3 searched"), "{all}");
     assert_nothing_left(&m);
 
-    let run = Command::new(exe())
-        .current_dir(root())
-        .args([
-            "run",
-            "--map",
-            "maps/case3-four-rooms.yaml",
-            "--noisy",
-            "--seed",
-            "5",
-        ])
-        .arg("--trace")
-        .arg(&inproc)
-        .output()
-        .unwrap();
-    assert!(run.status.success(), "{}", text(&run));
-    let a = std::fs::read_to_string(&inproc).unwrap();
-    let b = std::fs::read_to_string(&launched).unwrap();
-    assert!(
-        a.lines().count() > 2000,
-        "a short trace: {} lines",
-        a.lines().count()
-    );
-    if a != b {
-        let first = a
-            .lines()
-            .zip(b.lines())
-            .position(|(x, y)| x != y)
-            .unwrap_or(a.lines().count().min(b.lines().count()));
-        panic!(
-            "traces differ first at line {}:\nin-process: {:?}\nlaunched:   {:?}",
-            first + 1,
-            a.lines().nth(first),
-            b.lines().nth(first)
-        );
-    }
+    let lines = assert_trace_is_in_process("maps/case3-four-rooms.yaml", 5, &launched, &inproc);
+    assert!(lines > 2000, "a short trace: {lines} lines");
 }
 
 #[test]
@@ -372,19 +324,14 @@ fn pid_of(m: &str, node: &str) -> u32 {
 #[test]
 fn a_killed_global_planner_is_restarted_and_the_mission_completes() {
     let m = mission("restart");
-    let run_dir = tmp("restart-run");
-    let _ = std::fs::remove_dir_all(&run_dir);
+    let run_dir = fresh_tmp("restart-run");
     let (mut child, rx) = spawn_lines(&mut launch(
         &m,
         free_port(),
         &["--json", "--run-dir", run_dir.to_str().unwrap()],
     ));
     let pid = pid_of(&m, "global-planner");
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(pid as i32),
-        nix::sys::signal::Signal::SIGKILL,
-    )
-    .unwrap();
+    sigkill(pid);
     let status = wait_exit(&mut child, Duration::from_secs(120));
     let lines = drain(&rx);
     let all = lines.join("\n");
@@ -463,11 +410,7 @@ fn a_killed_clock_source_without_a_restart_policy_fails_the_launch() {
     let (mut child, rx) = spawn_lines(&mut launch(&m, free_port(), &["--clock", "realtime"]));
     let pid = pid_of(&m, "simulator");
     std::thread::sleep(Duration::from_millis(500));
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(pid as i32),
-        nix::sys::signal::Signal::SIGKILL,
-    )
-    .unwrap();
+    sigkill(pid);
     let status = wait_exit(&mut child, Duration::from_secs(30));
     let all = drain(&rx).join("\n");
     assert_eq!(status.code(), Some(1), "{all}");
@@ -694,8 +637,7 @@ fn the_learned_global_planner_flies_the_reachable_rooms_and_the_mission_ends_par
 fn killed_on_board_planner_and_control_are_restarted_in_lockstep_and_the_mission_completes() {
     // floor-12 in lockstep lasts about 6 s of wall time: long enough to kill two nodes in it.
     let m = mission("onboard-restart");
-    let run_dir = tmp("onboard-restart-run");
-    let _ = std::fs::remove_dir_all(&run_dir);
+    let run_dir = fresh_tmp("onboard-restart-run");
     let (mut child, rx) = spawn_lines(&mut launch(
         &m,
         free_port(),
@@ -711,11 +653,7 @@ fn killed_on_board_planner_and_control_are_restarted_in_lockstep_and_the_mission
     wait_journal(&run_dir, 20_000);
     for node in ["local-planner", "low-level-control"] {
         let pid = pid_of(&m, node);
-        nix::sys::signal::kill(
-            nix::unistd::Pid::from_raw(pid as i32),
-            nix::sys::signal::Signal::SIGKILL,
-        )
-        .unwrap();
+        sigkill(pid);
         wait_for(
             &rx,
             &format!("node {node} ended with signal SIGKILL"),
@@ -762,8 +700,7 @@ fn killed_on_board_planner_and_control_are_restarted_in_lockstep_and_the_mission
 #[test]
 fn a_killed_map_manager_replays_its_journal_and_the_trace_is_the_uninterrupted_one() {
     let m = mission("mm-restart");
-    let run_dir = tmp("mm-restart-run");
-    let _ = std::fs::remove_dir_all(&run_dir);
+    let run_dir = fresh_tmp("mm-restart-run");
     let launched = tmp("mm-restart.jsonl");
     let inproc = tmp("mm-restart-inproc.jsonl");
     let (mut child, rx) = spawn_lines(&mut launch(
@@ -787,11 +724,7 @@ fn a_killed_map_manager_replays_its_journal_and_the_trace_is_the_uninterrupted_o
     // About 1000 ticks in (50 simulated seconds), mid-search.
     wait_journal(&run_dir, 63_000);
     let pid = pid_of(&m, "map-manager");
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(pid as i32),
-        nix::sys::signal::Signal::SIGKILL,
-    )
-    .unwrap();
+    sigkill(pid);
     let status = wait_exit(&mut child, Duration::from_secs(120));
     seen.extend(drain(&rx));
     let all = seen.join("\n");
@@ -815,29 +748,5 @@ fn a_killed_map_manager_replays_its_journal_and_the_trace_is_the_uninterrupted_o
         .unwrap();
     assert_eq!(mm["restarts"], 1, "{r}");
     assert_nothing_left(&m);
-    let run = Command::new(exe())
-        .current_dir(root())
-        .args([
-            "run",
-            "--map",
-            "maps/floor-12.yaml",
-            "--noisy",
-            "--seed",
-            "9",
-        ])
-        .arg("--trace")
-        .arg(&inproc)
-        .output()
-        .unwrap();
-    assert!(run.status.success(), "{}", text(&run));
-    let a = std::fs::read_to_string(&inproc).unwrap();
-    let b = std::fs::read_to_string(&launched).unwrap();
-    if a != b {
-        let first = a.lines().zip(b.lines()).position(|(x, y)| x != y);
-        panic!(
-            "traces differ first at line {first:?} of {} / {}",
-            a.lines().count(),
-            b.lines().count()
-        );
-    }
+    assert_trace_is_in_process("maps/floor-12.yaml", 9, &launched, &inproc);
 }

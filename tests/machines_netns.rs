@@ -9,37 +9,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 mod common;
-use common::{Netns, free_port};
-
-fn exe() -> &'static str {
-    env!("CARGO_BIN_EXE_scoutflow")
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+use common::{Netns, assert_trace_is_in_process, exe, free_port, report, root, text};
 
 fn tmp(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("machines");
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
-}
-
-fn text(out: &Output) -> String {
-    format!(
-        "{}\n--- stderr ---\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    )
-}
-
-/// The last line of stdout that parses as JSON (`--json`).
-fn report(out: &Output) -> serde_json::Value {
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .rev()
-        .find_map(|l| serde_json::from_str(l).ok())
-        .unwrap_or_else(|| panic!("no JSON report: {}", text(out)))
 }
 
 /// The two launches of one mission: the ground here, the vehicle in `ns` (or here).
@@ -143,28 +118,8 @@ fn the_ground_and_the_vehicle_on_two_hosts_fly_one_graph() {
         g.contains("every vehicle of the mission has left (completed)"),
         "{g}"
     );
-    let run = Command::new(exe())
-        .current_dir(root())
-        .args([
-            "run",
-            "--map",
-            "maps/case3-four-rooms.yaml",
-            "--noisy",
-            "--seed",
-            "5",
-        ])
-        .arg("--trace")
-        .arg(&inproc)
-        .output()
-        .unwrap();
-    assert!(run.status.success(), "{}", text(&run));
-    let a = std::fs::read_to_string(&inproc).unwrap();
-    let b = std::fs::read_to_string(&trace).unwrap();
-    assert!(a.lines().count() > 2000);
-    if a != b {
-        let first = a.lines().zip(b.lines()).position(|(x, y)| x != y);
-        panic!("traces differ first at line {first:?}");
-    }
+    let lines = assert_trace_is_in_process("maps/case3-four-rooms.yaml", 5, &trace, &inproc);
+    assert!(lines > 2000);
 
     // Realtime, 12 simulated seconds: the mission runs across the link and both ends say it
     // did not complete (exit 2).

@@ -108,6 +108,18 @@ impl Link {
         }
     }
 
+    /// A session and a subscriber on the full key `key`, said on stderr (`topic: WHAT KEY ...`).
+    /// The session must outlive the subscriber's use.
+    fn subscribe(&self, key: &str, what: &str) -> anyhow::Result<(ZenohSession, RawSubscriber)> {
+        let session = self.session()?;
+        let sub = RawSubscriber::declare(&session, key)?;
+        eprintln!(
+            "topic: {what} {key} through {} for {} s",
+            self.connect, self.for_s
+        );
+        Ok((session, sub))
+    }
+
     fn window(&self) -> Duration {
         Duration::from_secs_f64(self.for_s)
     }
@@ -134,13 +146,8 @@ struct KeyStats {
 
 fn list(args: &ListArgs) -> anyhow::Result<ExitCode> {
     let link = &args.link;
-    let session = link.session()?;
     let all = link.key("**");
-    let sub = RawSubscriber::declare(&session, &all)?;
-    eprintln!(
-        "topic: listening on {all} through {} for {} s",
-        link.connect, link.for_s
-    );
+    let (session, sub) = link.subscribe(&all, "listening on")?;
     let mut keys: BTreeMap<String, KeyStats> = BTreeMap::new();
     let end = Instant::now() + link.window();
     while let Some(left) = end.checked_duration_since(Instant::now()) {
@@ -200,13 +207,8 @@ fn rate(n: u64, first: Option<Instant>, last: Option<Instant>, window_s: f64) ->
 
 fn echo(args: &EchoArgs) -> anyhow::Result<ExitCode> {
     let link = &args.link;
-    let session = link.session()?;
     let key = link.key(&args.key);
-    let sub = RawSubscriber::declare(&session, &key)?;
-    eprintln!(
-        "topic: echo {key} through {} for {} s",
-        link.connect, link.for_s
-    );
+    let (_session, sub) = link.subscribe(&key, "echo")?;
     let end = Instant::now() + link.window();
     let mut printed = 0;
     while let Some(left) = end.checked_duration_since(Instant::now()) {
@@ -233,13 +235,8 @@ fn echo(args: &EchoArgs) -> anyhow::Result<ExitCode> {
 
 fn hz(args: &HzArgs) -> anyhow::Result<ExitCode> {
     let link = &args.link;
-    let session = link.session()?;
     let key = link.key(&args.key);
-    let sub = RawSubscriber::declare(&session, &key)?;
-    eprintln!(
-        "topic: rate of {key} through {} for {} s",
-        link.connect, link.for_s
-    );
+    let (_session, sub) = link.subscribe(&key, "rate of")?;
     let start = Instant::now();
     let end = start + link.window();
     let (mut total, mut bytes) = (0u64, 0u64);

@@ -2,10 +2,71 @@
 #![allow(dead_code)] // each test file uses a part
 
 use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::path::Path;
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::sync::mpsc::{Receiver, channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+/// The `scoutflow` binary under test.
+pub fn exe() -> &'static str {
+    env!("CARGO_BIN_EXE_scoutflow")
+}
+
+/// The repository's root (the root package's folder).
+pub fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A command's stdout and stderr, for an assertion's message.
+pub fn text(out: &Output) -> String {
+    format!(
+        "{}\n--- stderr ---\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// The last line of stdout that parses as JSON (`--json`).
+pub fn report(out: &Output) -> serde_json::Value {
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| panic!("no JSON report:\n{}", text(out)))
+}
+
+/// Flies `scoutflow run --map MAP --noisy --seed SEED --trace INPROC` and asserts that the
+/// launched mission's trace at `launched` is the same byte for byte, naming the first line that
+/// differs; returns the trace's line count.
+pub fn assert_trace_is_in_process(map: &str, seed: u64, launched: &Path, inproc: &Path) -> usize {
+    let run = Command::new(exe())
+        .current_dir(root())
+        .args(["run", "--map", map, "--noisy", "--seed", &seed.to_string()])
+        .arg("--trace")
+        .arg(inproc)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", text(&run));
+    let a = std::fs::read_to_string(inproc).unwrap();
+    let b = std::fs::read_to_string(launched).unwrap();
+    if a != b {
+        let first = a
+            .lines()
+            .zip(b.lines())
+            .position(|(x, y)| x != y)
+            .unwrap_or(a.lines().count().min(b.lines().count()));
+        panic!(
+            "traces differ first at line {} (of {} / {}):\nin-process: {:?}\nlaunched:   {:?}",
+            first + 1,
+            a.lines().count(),
+            b.lines().count(),
+            a.lines().nth(first),
+            b.lines().nth(first)
+        );
+    }
+    a.lines().count()
+}
 
 /// A free TCP port on loopback (bound, read, released).
 pub fn free_port() -> u16 {

@@ -75,11 +75,7 @@ impl Env for AnyEnv {
             return SearchEnv::step_many_into(&mut search, actions, obs);
         }
         drop(search);
-        envs.iter_mut()
-            .zip(actions)
-            .zip(obs.iter_mut())
-            .map(|((env, action), o)| env.step_into(action, o))
-            .collect()
+        crate::step_each(envs, actions, obs)
     }
     fn observation(&self) -> &[f32] {
         self.inner().observation()

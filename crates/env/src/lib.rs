@@ -133,11 +133,7 @@ pub trait Env {
     where
         Self: Sized,
     {
-        envs.iter_mut()
-            .zip(actions)
-            .zip(obs.iter_mut())
-            .map(|((env, action), o)| env.step_into(action, o))
-            .collect()
+        step_each(envs, actions, obs)
     }
     /// The observation now.
     fn observation(&self) -> &[f32];
@@ -156,6 +152,20 @@ pub trait Env {
         let mut obs = vec![0.0; self.obs_len()];
         self.step_into(action, &mut obs)
     }
+}
+
+/// [`Env::step_into`] on each env in turn: what [`Env::step_many_into`] does unless an env
+/// overrides it, and what an override falls back to.
+pub(crate) fn step_each<E: Env + ?Sized>(
+    envs: &mut [&mut E],
+    actions: &[&[f32]],
+    obs: &mut [&mut [f32]],
+) -> Vec<Result<StepOut, EnvError>> {
+    envs.iter_mut()
+        .zip(actions)
+        .zip(obs.iter_mut())
+        .map(|((env, action), o)| env.step_into(action, o))
+        .collect()
 }
 
 pub(crate) fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), EnvError> {

@@ -180,12 +180,7 @@ impl Env for SearchEnv {
         // Only the iris model gains (its substeps interleave); the others lose a tenth to the
         // bookkeeping (basic: 367 k -> 332 k steps/s for 16 copies), so they step in turn.
         if envs.iter().any(|e| e.cfg.local.model != ModelKind::Iris) {
-            return envs
-                .iter_mut()
-                .zip(actions)
-                .zip(obs.iter_mut())
-                .map(|((env, action), o)| env.step_into(action, o))
-                .collect();
+            return crate::step_each(envs, actions, obs);
         }
         let mut results: Vec<Option<Result<StepOut, EnvError>>> =
             (0..envs.len()).map(|_| None).collect();

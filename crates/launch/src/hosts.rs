@@ -1057,13 +1057,12 @@ fn low_level_control(
     while !shutdown.requested() {
         let got = sp_in.recv_timeout(if lockstep { POLL } else { dt })?;
         match got {
-            Some(sp) if lockstep && answered.is_some_and(|c| c.pose_seq == sp.pose_seq) => {
-                // A setpoint sent again: the same command again.
-                if let Some(c) = &answered {
-                    cmd_out.send(c)?;
-                }
-            }
             Some(sp) => {
+                if lockstep && let Some(c) = answered.filter(|c| c.pose_seq == sp.pose_seq) {
+                    // A setpoint sent again: the same command again.
+                    cmd_out.send(&c)?;
+                    continue;
+                }
                 if sp.fresh != 0 {
                     llc.on_setpoint(sp.time_s, sp.velocity());
                 }

@@ -51,27 +51,19 @@ impl Journal {
         let (entries, whole) = decode(&bytes);
         let file = OpenOptions::new()
             .create(true)
-            .write(true)
-            .truncate(false)
+            .append(true)
             .open(path)
             .with_context(|| format!("opening {}", path.display()))?;
         // A cut tail goes, so that what is appended next follows a whole entry.
         file.set_len(whole as u64)
             .with_context(|| format!("trimming {}", path.display()))?;
-        let mut j = Self {
-            file,
-            path: path.to_path_buf(),
-        };
-        j.seek_end()?;
-        Ok((j, entries))
-    }
-
-    fn seek_end(&mut self) -> anyhow::Result<()> {
-        use std::io::Seek;
-        self.file
-            .seek(std::io::SeekFrom::End(0))
-            .with_context(|| format!("seeking {}", self.path.display()))?;
-        Ok(())
+        Ok((
+            Self {
+                file,
+                path: path.to_path_buf(),
+            },
+            entries,
+        ))
     }
 
     /// Appends one entry.

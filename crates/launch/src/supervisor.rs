@@ -67,10 +67,30 @@ pub const REJOIN_GRACE: Duration = Duration::from_secs(10);
 struct Follower {
     watcher: scoutflow_transport::VehicleWatcher,
     statuses: scoutflow_transport::WireSubscriber<scoutflow_transport::VehicleStatus>,
-    /// Vehicle number -> (seen, gone since, last mode done).
-    vehicles: std::collections::BTreeMap<u32, (bool, Option<Instant>, bool)>,
+    vehicles: std::collections::BTreeMap<u32, Followed>,
     since: Instant,
     last_note: Instant,
+}
+
+/// What a [`Follower`] knows of one vehicle.
+#[derive(Debug, Clone, Copy, Default)]
+struct Followed {
+    /// It joined (its token or a status came).
+    seen: bool,
+    /// When its token went, while it is gone.
+    gone_since: Option<Instant>,
+    /// Its last status said the mission is done.
+    done: bool,
+}
+
+impl Followed {
+    /// Whether it has left for good: it said it was done, or stayed away past the grace.
+    fn left(&self) -> bool {
+        self.seen
+            && self
+                .gone_since
+                .is_some_and(|since| self.done || since.elapsed() >= REJOIN_GRACE)
+    }
 }
 
 impl Follower {
@@ -88,7 +108,7 @@ impl Follower {
             )?,
             vehicles: vehicles
                 .into_iter()
-                .map(|v| (v, (false, None, false)))
+                .map(|v| (v, Followed::default()))
                 .collect(),
             since: Instant::now(),
             last_note: Instant::now(),
@@ -99,51 +119,47 @@ impl Follower {
     fn poll(&mut self, join_hint: &str) -> anyhow::Result<Option<i32>> {
         while let Some((_, st)) = self.statuses.recv_timeout(Duration::ZERO)? {
             if let Some(v) = self.vehicles.get_mut(&st.vehicle_id) {
-                v.0 = true;
-                v.2 = st.mode == scoutflow_transport::VehicleMode::Done;
+                v.seen = true;
+                v.done = st.mode == scoutflow_transport::VehicleMode::Done;
             }
         }
         while let Some(p) = self.watcher.recv_timeout(Duration::ZERO)? {
             if let Some(v) = self.vehicles.get_mut(&p.vehicle_id) {
                 if p.alive {
-                    if v.1.is_some() {
+                    if v.gone_since.is_some() {
                         eprintln!("launch: vehicle {} is back", p.vehicle_id);
                     }
-                    v.0 = true;
-                    v.1 = None;
-                } else if v.0 {
-                    v.1 = Some(Instant::now());
+                    v.seen = true;
+                    v.gone_since = None;
+                } else if v.seen {
+                    v.gone_since = Some(Instant::now());
                     eprintln!("launch: vehicle {} left the mission", p.vehicle_id);
                 }
             }
         }
-        let waiting: Vec<String> = self
-            .vehicles
-            .iter()
-            .filter(|(_, v)| !v.0)
-            .map(|(n, _)| format!("uav {n}"))
-            .collect();
-        let gone = |v: &(bool, Option<Instant>, bool)| {
-            v.0 && v
-                .1
-                .is_some_and(|since| v.2 || since.elapsed() >= REJOIN_GRACE)
-        };
-        if self.vehicles.values().all(gone) {
-            let done = self.vehicles.values().all(|v| v.2);
+        if self.vehicles.values().all(Followed::left) {
+            let done = self.vehicles.values().all(|v| v.done);
             eprintln!(
                 "launch: every vehicle of the mission has left ({})",
                 if done { "completed" } else { "not completed" }
             );
             return Ok(Some(if done { 0 } else { 2 }));
         }
-        if !waiting.is_empty() && self.last_note.elapsed() >= Duration::from_secs(10) {
+        let waiting = self.vehicles.values().filter(|v| !v.seen).count();
+        if waiting > 0 && self.last_note.elapsed() >= Duration::from_secs(10) {
             self.last_note = Instant::now();
+            let names: Vec<String> = self
+                .vehicles
+                .iter()
+                .filter(|(_, v)| !v.seen)
+                .map(|(n, _)| format!("uav {n}"))
+                .collect();
             eprintln!(
                 "launch: waiting for {} to join ({join_hint})",
-                waiting.join(", ")
+                names.join(", ")
             );
         }
-        if waiting.len() == self.vehicles.len() && self.since.elapsed() >= JOIN_TIMEOUT {
+        if waiting == self.vehicles.len() && self.since.elapsed() >= JOIN_TIMEOUT {
             eprintln!(
                 "launch: no vehicle joined in {} s ({join_hint}); stopping",
                 JOIN_TIMEOUT.as_secs()
