@@ -84,7 +84,9 @@ pub struct RunArgs {
     /// declared searched before its true area reaches the threshold (for comparison only).
     #[arg(long)]
     pub optimistic_belief: bool,
-    /// Write the run's trace (JSON Lines) here, for `scoutflow render --trace`.
+    /// Write the run's trace (JSON Lines) here, for `scoutflow render --trace`. With
+    /// `--vehicles N` the swarm's trace: every vehicle's true pose each tick, declarations,
+    /// collisions and the summary (what a launched fleet's simulator writes, byte for byte).
     #[arg(long)]
     pub trace: Option<PathBuf>,
     /// Print the summary as one JSON object.
@@ -206,13 +208,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     );
     let summary = match &args.trace {
         Some(path) => {
-            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("creating {}", dir.display()))?;
-            }
-            let file =
-                File::create(path).with_context(|| format!("creating {}", path.display()))?;
-            let mut w = BufWriter::new(file);
+            let mut w = create_trace(path)?;
             let s = run_mission_with(&cfg, planner, &name, Some(&mut w))?;
             w.flush()
                 .with_context(|| format!("writing {}", path.display()))?;
@@ -249,10 +245,6 @@ fn run_swarm(
     cfg: MissionConfig,
     first: scoutflow_local_planner::LocalPlanner,
 ) -> anyhow::Result<ExitCode> {
-    anyhow::ensure!(
-        args.trace.is_none(),
-        "--trace records one vehicle; a swarm draws its paths with --picture"
-    );
     let map = cfg.map.clone();
     let view_radius_m = cfg.world.view_radius_m;
     let mut swarm = scoutflow_runner::SwarmConfig::new(cfg, usize::from(args.vehicles));
@@ -275,7 +267,15 @@ fn run_swarm(
         }
         p
     };
-    let summary = scoutflow_runner::run_swarm(&swarm, &make)?;
+    let summary = match &args.trace {
+        Some(path) => {
+            let mut w = crate::run::create_trace(path)?;
+            let s = scoutflow_runner::run_swarm_traced(&swarm, &make, Some(&mut w), &mut |_| {})?;
+            std::io::Write::flush(&mut w).with_context(|| format!("writing {}", path.display()))?;
+            s
+        }
+        None => scoutflow_runner::run_swarm(&swarm, &make)?,
+    };
     if let Some(path) = &args.picture {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -294,4 +294,13 @@ fn run_swarm(
     } else {
         ExitCode::from(2)
     })
+}
+
+/// A buffered file for a trace at `path`, its folder made.
+pub(crate) fn create_trace(path: &std::path::Path) -> anyhow::Result<BufWriter<File>> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    Ok(BufWriter::new(file))
 }

@@ -20,7 +20,8 @@ pub use mission::{
 pub use parts::{mission_bound, room_distances};
 pub use stuck::{RoomLeft, StuckReason};
 pub use swarm::{
-    Kill, ReceiveError, Sensed, SwarmConfig, SwarmError, SwarmMessage, SwarmSummary, SwarmVehicle,
-    VehicleStep, VehicleSummary, run_swarm, run_swarm_observed,
+    Fleet, Flight, Kill, LocalFleet, ReceiveError, Sensed, SwarmConfig, SwarmError, SwarmMessage,
+    SwarmSetup, SwarmSummary, SwarmVehicle, VehicleReport, VehicleStep, VehicleSummary,
+    VehicleTick, run_fleet, run_swarm, run_swarm_observed, run_swarm_traced,
 };
 pub use trace::{TraceHeader, TraceRecord, TraceSample, read_trace};

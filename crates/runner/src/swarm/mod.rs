@@ -14,13 +14,14 @@
 //! One seed, one result: every loop runs in vehicle order, nothing draws random numbers but the
 //! simulator's pose noise.
 
+use std::io::Write;
 use std::sync::Arc;
 use std::time::Instant;
 
 use scoutflow_local_planner::LocalPlanner;
 use scoutflow_map::Vec2;
 use scoutflow_msg::{BodyVelocity, Pose2};
-use scoutflow_simulator::{SimConfig, Simulator, VehicleStatus};
+use scoutflow_simulator::{Measurement, SimConfig, Simulator, VehicleStatus};
 use scoutflow_world::{Exploration, World};
 use serde::Serialize;
 
@@ -103,6 +104,12 @@ pub enum SwarmError {
     /// A mission part refused.
     #[error(transparent)]
     Runner(#[from] RunnerError),
+    /// The vehicles of a launched fleet failed to answer (a node gone, a message refused).
+    #[error("fleet: {0}")]
+    Fleet(String),
+    /// The trace could not be written.
+    #[error("writing the swarm trace: {0}")]
+    Trace(String),
 }
 
 /// One vehicle's part of a swarm mission.
@@ -257,53 +264,332 @@ pub fn run_swarm_observed(
     make_lp: &dyn Fn() -> LocalPlanner,
     every_second: &mut dyn FnMut(f64),
 ) -> Result<SwarmSummary, SwarmError> {
+    run_swarm_traced(cfg, make_lp, None, every_second)
+}
+
+/// [`run_swarm_observed`], writing the mission's trace ([`run_fleet`]) to `trace` when given.
+pub fn run_swarm_traced(
+    cfg: &SwarmConfig,
+    make_lp: &dyn Fn() -> LocalPlanner,
+    trace: Option<&mut dyn Write>,
+    every_second: &mut dyn FnMut(f64),
+) -> Result<SwarmSummary, SwarmError> {
+    let setup = SwarmSetup::new(cfg)?;
+    let mut fleet = LocalFleet::new(&setup, cfg, make_lp)?;
+    let mut summary = run_fleet(cfg, &setup, &mut fleet, trace, every_second)?;
+    summary.killed_cells_kept = cfg.kill.map(|k| fleet.killed_cells_kept(k.vehicle));
+    Ok(summary)
+}
+
+/// What a swarm mission's vehicles and its world share before the first tick: the world, each
+/// vehicle's start pose and room, the room distances. The in-process runner and the launched
+/// fleet's nodes build it alike, so that every vehicle starts the same in both.
+#[derive(Debug, Clone)]
+pub struct SwarmSetup {
+    /// The world (map and world model).
+    pub world: Arc<World>,
+    /// Each vehicle's start pose (start pose i of the map).
+    pub starts: Vec<Pose2>,
+    /// The room each vehicle starts in.
+    pub start_rooms: Vec<usize>,
+    /// Distances between rooms, metres ([`room_distances`]).
+    pub dist_m: Vec<Vec<f64>>,
+}
+
+impl SwarmSetup {
+    /// The setup of `cfg`, or why it cannot fly (vehicle count, start poses, kill).
+    pub fn new(cfg: &SwarmConfig) -> Result<Self, SwarmError> {
+        let n = cfg.vehicles;
+        let m = &cfg.mission;
+        if n == 0 || n > MAX_VEHICLES {
+            return Err(SwarmError::BadCount(n));
+        }
+        if m.map.starts.len() < n {
+            return Err(SwarmError::TooFewStarts {
+                map: m.map.name.clone(),
+                starts: m.map.starts.len(),
+                vehicles: n,
+            });
+        }
+        if let Some(k) = cfg.kill
+            && k.vehicle >= n
+        {
+            return Err(SwarmError::NoSuchVehicle(k.vehicle, n - 1));
+        }
+        let world = Arc::new(World::new(m.map.clone(), m.world));
+        let dist_m = room_distances(&world);
+        let mut starts = Vec::with_capacity(n);
+        let mut start_rooms = Vec::with_capacity(n);
+        for s in m.map.starts.iter().take(n) {
+            let pose = Pose2::new(s.position[0], s.position[1], s.yaw_rad);
+            let room = m
+                .map
+                .room_at(pose.position())
+                .ok_or(RunnerError::StartOutside(pose.x_m, pose.y_m))?;
+            starts.push(pose);
+            start_rooms.push(room);
+        }
+        Ok(Self {
+            world,
+            starts,
+            start_rooms,
+            dist_m,
+        })
+    }
+
+    /// Vehicle `i`'s on-board operators, `lp` its local planner.
+    pub fn vehicle(
+        &self,
+        cfg: &SwarmConfig,
+        i: usize,
+        lp: LocalPlanner,
+    ) -> Result<SwarmVehicle, SwarmError> {
+        let start_xy: Vec<Vec2> = self.starts.iter().map(|p| p.position()).collect();
+        let room = *self.start_rooms.get(i).ok_or(SwarmError::NoSuchVehicle(
+            i,
+            self.starts.len().saturating_sub(1),
+        ))?;
+        Ok(SwarmVehicle::new(
+            u16::try_from(i).unwrap_or(u16::MAX),
+            self.world.clone(),
+            &cfg.mission,
+            room,
+            &start_xy,
+            self.dist_m.clone(),
+            lp,
+            cfg.share_every_ticks,
+        )?)
+    }
+}
+
+/// What the swarm's world hands one vehicle at one tick: the fleet protocol between the world
+/// ([`run_fleet`]) and the vehicles ([`Fleet`]). A vehicle applies it in this order: it takes the
+/// messages the others sent the tick before, drops the lost vehicles, then flies the tick (or
+/// hovers, with nothing measured).
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleTick {
+    /// The vehicle.
+    pub vehicle: u16,
+    /// The mission tick.
+    pub tick: u64,
+    /// Bit j: vehicle j flew the tick before, and its messages of that tick are delivered now,
+    /// in vehicle order (never the vehicle's own bit).
+    pub deliver_from: u64,
+    /// Vehicles lost (their liveliness timed out), in vehicle order, with where each one's body
+    /// stays in the flight plane (this vehicle's frame) when it does.
+    pub lose: Vec<(u16, Option<Vec2>)>,
+    /// The tick's flight: the measurement and the vehicles its range sensor sees; `None` when
+    /// the vehicle is down (collided): it answers and hovers.
+    pub fly: Option<Flight>,
+}
+
+/// One vehicle's sensors at one tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Flight {
+    /// Its measurement (pose estimate, velocity).
+    pub meas: Measurement,
+    /// The other vehicles its range sensor sees.
+    pub sensed: Vec<Sensed>,
+}
+
+/// What one vehicle answers a [`VehicleTick`] with: its command and what the world records of
+/// it (the launched fleet's simulator knows the vehicles only from these).
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleReport {
+    /// Whether it flew the tick (a [`VehicleTick::fly`] was given).
+    pub flew: bool,
+    /// Its command (zero when it did not fly).
+    pub command: BodyVelocity,
+    /// The room it finished searching this tick, if any.
+    pub searched_now: Option<usize>,
+    /// Per room, whether its belief counts the room searched (by it or the swarm).
+    pub searched: Vec<bool>,
+    /// Its task's mode: 0 idle, 1 search, 2 transit.
+    pub mode: u8,
+    /// It has nothing it can do ([`SwarmVehicle::has_nothing_to_do`]).
+    pub nothing_to_do: bool,
+    /// Per room, why it gave the room up ([`SwarmVehicle::left`]).
+    pub left: Vec<Option<StuckReason>>,
+    /// Bytes of the map delta it sent this tick (postcard), 0 with none.
+    pub delta_bytes: usize,
+    /// Map deltas it sent this tick.
+    pub deltas: usize,
+}
+
+impl VehicleReport {
+    /// The report of `v` after a tick (`step`: what it flew, if it flew).
+    pub fn of(
+        v: &SwarmVehicle,
+        step: Option<&VehicleStep>,
+        delta_bytes: usize,
+        deltas: usize,
+    ) -> Self {
+        let mm = v.map_manager();
+        Self {
+            flew: step.is_some(),
+            command: step.map_or(BodyVelocity::default(), |s| s.command),
+            searched_now: step.and_then(|s| s.searched),
+            searched: mm.global_observation().searched.to_vec(),
+            mode: mm.task().mode(),
+            nothing_to_do: v.has_nothing_to_do(),
+            left: v.left().to_vec(),
+            delta_bytes,
+            deltas,
+        }
+    }
+}
+
+/// The vehicles of a swarm mission, as the world sees them: in process ([`LocalFleet`]) or
+/// nodes of a launched graph.
+pub trait Fleet {
+    /// One tick: each entry of `ticks` to its vehicle (in vehicle order, the vehicles alive);
+    /// their reports, in the same order.
+    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<VehicleReport>, SwarmError>;
+    /// A new round of a patrol: each vehicle alive forgets its map; the messages of the last
+    /// round are not delivered.
+    fn new_round(&mut self, alive: &[bool]) -> Result<(), SwarmError>;
+}
+
+/// The in-process fleet: every vehicle's [`SwarmVehicle`] in this thread, their messages
+/// delivered the tick after they were sent.
+pub struct LocalFleet {
+    stacks: Vec<SwarmVehicle>,
+    /// Each vehicle's messages of the last tick.
+    sent: Vec<Vec<SwarmMessage>>,
+    outbox: Vec<SwarmMessage>,
+    /// The cells the killed vehicle shared (it is `killed`).
+    killed: Option<usize>,
+    killed_shared: Vec<scoutflow_msg::CellId>,
+}
+
+impl LocalFleet {
+    /// The vehicles of `cfg`, `make_lp()` each one's local planner.
+    pub fn new(
+        setup: &SwarmSetup,
+        cfg: &SwarmConfig,
+        make_lp: &dyn Fn() -> LocalPlanner,
+    ) -> Result<Self, SwarmError> {
+        let stacks = (0..cfg.vehicles)
+            .map(|i| setup.vehicle(cfg, i, make_lp()))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            sent: vec![Vec::new(); stacks.len()],
+            stacks,
+            outbox: Vec::new(),
+            killed: cfg.kill.map(|k| k.vehicle),
+            killed_shared: Vec::new(),
+        })
+    }
+
+    /// The vehicles.
+    pub fn vehicles(&self) -> &[SwarmVehicle] {
+        &self.stacks
+    }
+
+    /// Of the cells vehicle `killed` shared, how many it shared and how many every other
+    /// vehicle's map holds now.
+    pub fn killed_cells_kept(&self, killed: usize) -> (usize, usize) {
+        let kept = self
+            .killed_shared
+            .iter()
+            .filter(|c| {
+                self.stacks.iter().enumerate().all(|(i, s)| {
+                    i == killed
+                        || s.map_manager()
+                            .belief()
+                            .is_explored(usize::from(c.room), usize::from(c.cell))
+                })
+            })
+            .count();
+        (self.killed_shared.len(), kept)
+    }
+}
+
+impl Fleet for LocalFleet {
+    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<VehicleReport>, SwarmError> {
+        let mut next: Vec<Vec<SwarmMessage>> = vec![Vec::new(); self.stacks.len()];
+        let mut reports = Vec::with_capacity(ticks.len());
+        for t in ticks {
+            let i = usize::from(t.vehicle);
+            let s = &mut self.stacks[i];
+            // The emulated network carries only well-formed messages; the launched fleet
+            // checks them on arrival.
+            for (j, msgs) in self.sent.iter().enumerate() {
+                if t.deliver_from & (1u64 << j) != 0 {
+                    for msg in msgs {
+                        let _ = s.receive(msg);
+                    }
+                }
+            }
+            for &(v, at) in &t.lose {
+                s.lose(v, at);
+            }
+            let Some(f) = &t.fly else {
+                reports.push(VehicleReport::of(s, None, 0, 0));
+                continue;
+            };
+            self.outbox.clear();
+            let step = s.step(t.tick, &f.meas, &f.sensed, &mut self.outbox)?;
+            let (mut bytes, mut deltas) = (0, 0);
+            for msg in &self.outbox {
+                if let SwarmMessage::Delta(d) = msg {
+                    if self.killed == Some(i) {
+                        self.killed_shared.extend_from_slice(&d.cells);
+                    }
+                    bytes += postcard::to_allocvec(d).map_or(0, |b| b.len());
+                    deltas += 1;
+                }
+            }
+            reports.push(VehicleReport::of(s, Some(&step), bytes, deltas));
+            next[i] = std::mem::take(&mut self.outbox);
+        }
+        self.sent = next;
+        Ok(reports)
+    }
+
+    fn new_round(&mut self, alive: &[bool]) -> Result<(), SwarmError> {
+        self.sent.iter_mut().for_each(Vec::clear);
+        for (s, _) in self.stacks.iter_mut().zip(alive).filter(|(_, a)| **a) {
+            s.new_round();
+        }
+        Ok(())
+    }
+}
+
+/// A trace line's number: f64 as JSON (shortest round trip), non-finite as null.
+fn trace_line(
+    trace: &mut Option<&mut dyn Write>,
+    value: &serde_json::Value,
+) -> Result<(), SwarmError> {
+    if let Some(w) = trace.as_mut() {
+        serde_json::to_writer(&mut **w, value).map_err(|e| SwarmError::Trace(e.to_string()))?;
+        w.write_all(b"\n")
+            .map_err(|e| SwarmError::Trace(e.to_string()))?;
+    }
+    Ok(())
+}
+
+/// Runs the world of one swarm mission with `fleet` as its vehicles: the simulator (every body,
+/// noise, collisions, true coverage), the vehicles' liveliness, their range sensing and the
+/// accounting of the summary. Each tick it hands each vehicle alive a [`VehicleTick`], steps
+/// the bodies with the commands of the reports and records what the truth says.
+///
+/// `trace`, when given, gets JSON Lines: a header, one line per tick (`k` tick, `t` time after
+/// the step, `p` each vehicle's true `[x, y, yaw]`), an event line per declaration (`searched`)
+/// and collision, and the summary at the end without its wall-clock figures. No wall-clock
+/// figure is written, so one seed gives one trace, in process or launched.
+pub fn run_fleet(
+    cfg: &SwarmConfig,
+    setup: &SwarmSetup,
+    fleet: &mut dyn Fleet,
+    mut trace: Option<&mut dyn Write>,
+    every_second: &mut dyn FnMut(f64),
+) -> Result<SwarmSummary, SwarmError> {
     let wall = Instant::now();
     let n = cfg.vehicles;
     let m = &cfg.mission;
-    if n == 0 || n > MAX_VEHICLES {
-        return Err(SwarmError::BadCount(n));
-    }
-    if m.map.starts.len() < n {
-        return Err(SwarmError::TooFewStarts {
-            map: m.map.name.clone(),
-            starts: m.map.starts.len(),
-            vehicles: n,
-        });
-    }
-    if let Some(k) = cfg.kill
-        && k.vehicle >= n
-    {
-        return Err(SwarmError::NoSuchVehicle(k.vehicle, n - 1));
-    }
-    let world = Arc::new(World::new(m.map.clone(), m.world));
+    let world = setup.world.clone();
     let rooms = m.map.rooms.len();
-    let dist_m = room_distances(&world);
-    let mut starts = Vec::with_capacity(n);
-    let mut start_rooms = Vec::with_capacity(n);
-    for s in m.map.starts.iter().take(n) {
-        let pose = Pose2::new(s.position[0], s.position[1], s.yaw_rad);
-        let room = m
-            .map
-            .room_at(pose.position())
-            .ok_or(RunnerError::StartOutside(pose.x_m, pose.y_m))?;
-        starts.push(pose);
-        start_rooms.push(room);
-    }
-    let start_xy: Vec<Vec2> = starts.iter().map(|p| p.position()).collect();
-    let mut stacks = Vec::with_capacity(n);
-    for (i, &room) in start_rooms.iter().enumerate() {
-        stacks.push(SwarmVehicle::new(
-            u16::try_from(i).unwrap_or(u16::MAX),
-            world.clone(),
-            m,
-            room,
-            &start_xy,
-            dist_m.clone(),
-            make_lp(),
-            cfg.share_every_ticks,
-        )?);
-    }
-    let mut alive = vec![true; n];
     let single_bound_s = mission_bound(
         &world,
         m.map_manager.search_threshold,
@@ -325,7 +611,13 @@ pub fn run_swarm_observed(
         dt_s: m.dt_s,
         noise: m.noise,
     };
-    let mut sim = Simulator::new(world.clone(), sim_cfg, &starts, m.seed);
+    let noisy = m.noise.sigma_xy_m > 0.0 || m.noise.sigma_yaw_rad > 0.0;
+    trace_line(
+        &mut trace,
+        &serde_json::json!({"swarm": {"map": m.map.name, "vehicles": n, "noisy": noisy,
+            "seed": m.seed, "dt_s": m.dt_s, "kill": cfg.kill}}),
+    )?;
+    let mut sim = Simulator::new(world.clone(), sim_cfg, &setup.starts, m.seed);
     let mut per_vehicle: Vec<VehicleSummary> = (0..n)
         .map(|id| VehicleSummary {
             id,
@@ -349,18 +641,24 @@ pub fn run_swarm_observed(
     let mut room_true_at_declared_pct: Vec<Option<f64>> = vec![None; rooms];
     let threshold = m.map_manager.search_threshold;
     let mut truth_short = false;
-    let mut in_flight: Vec<(u16, SwarmMessage)> = Vec::new();
+    let mut alive = vec![true; n];
     let mut lost_at_s: Vec<Option<f64>> = vec![None; n];
     let (mut collisions_static, mut collisions_vehicle) = (0u32, 0u32);
     let mut tick: u64 = 0;
     let mut completed = false;
-    let mut killed_shared: Vec<scoutflow_msg::CellId> = Vec::new();
-    let mut outbox: Vec<SwarmMessage> = Vec::new();
     let mut rounds_completed = 0u32;
     let ticks_per_s = (1.0 / m.dt_s).round().max(1.0) as u64;
     // Ticks in a row in which no flying vehicle had anything it could do.
     let mut nothing_to_do_ticks = 0u64;
     let mut left: Vec<RoomLeft> = Vec::new();
+    // What the world knows of each vehicle: its last report's state, where it last believed
+    // it was (the measurement it last flew with), its task's mode, and who flew last tick.
+    let mut nothing_to_do = vec![false; n];
+    let mut gave_up: Vec<Vec<Option<StuckReason>>> = vec![vec![None; rooms]; n];
+    let mut last_est: Vec<Vec2> = setup.starts.iter().map(|p| p.position()).collect();
+    let mut mode = vec![0u8; n];
+    let mut flew_last: u64 = 0;
+    let mut ticks: Vec<VehicleTick> = Vec::with_capacity(n);
     loop {
         let t = sim.time_s();
         if tick.is_multiple_of(ticks_per_s) {
@@ -376,12 +674,8 @@ pub fn run_swarm_observed(
                 break;
             }
             // A new round of the patrol: the messages of the last one are not delivered.
-            in_flight.clear();
-            for (i, s) in stacks.iter_mut().enumerate() {
-                if alive[i] {
-                    s.new_round();
-                }
-            }
+            flew_last = 0;
+            fleet.new_round(&alive)?;
             room_searched_at_s.fill(None);
             room_true_at_declared_pct.fill(None);
             for v in per_vehicle.iter_mut() {
@@ -403,7 +697,7 @@ pub fn run_swarm_observed(
         let flying: Vec<usize> = (0..n)
             .filter(|&i| alive[i] && matches!(sim.vehicles()[i].status(), VehicleStatus::Flying))
             .collect();
-        if flying.iter().all(|&i| stacks[i].has_nothing_to_do()) {
+        if flying.iter().all(|&i| nothing_to_do[i]) {
             nothing_to_do_ticks += 1;
         } else {
             nothing_to_do_ticks = 0;
@@ -413,13 +707,15 @@ pub fn run_swarm_observed(
                 if at.is_some() {
                     continue;
                 }
-                let reason = flying.iter().find_map(|&i| stacks[i].left()[r]).unwrap_or(
-                    if flying.is_empty() {
-                        StuckReason::NoVehicle
-                    } else {
-                        StuckReason::PlannerGaveUp
-                    },
-                );
+                let reason =
+                    flying
+                        .iter()
+                        .find_map(|&i| gave_up[i][r])
+                        .unwrap_or(if flying.is_empty() {
+                            StuckReason::NoVehicle
+                        } else {
+                            StuckReason::PlannerGaveUp
+                        });
                 left.push(RoomLeft::new(&m.map.rooms[r].id, r, t, reason));
             }
             break;
@@ -432,36 +728,17 @@ pub fn run_swarm_observed(
             per_vehicle[k.vehicle].killed = true;
             lost_at_s[k.vehicle] = Some(t);
         }
-        // Deliver last tick's messages. The emulated network carries only well-formed
-        // messages; the launched swarm counts and drops the others at decode.
-        for (from, msg) in std::mem::take(&mut in_flight) {
-            for (i, s) in stacks.iter_mut().enumerate() {
-                if alive[i] && s.id() != from {
-                    let _ = s.receive(&msg);
-                }
-            }
-        }
-        // Liveliness: drop the vehicles unheard for the timeout.
+        // Liveliness: the vehicles unheard for the timeout are lost to the others.
+        let mut lost_now: Vec<(usize, Vec2, bool)> = Vec::new();
         for (v, lost) in lost_at_s.iter().enumerate() {
             if let Some(at) = *lost
                 && t - at >= cfg.liveliness_timeout_s
             {
-                let vid = u16::try_from(v).unwrap_or(u16::MAX);
                 let body = sim.vehicles()[v].state().pose.position();
                 // A collided body stays where it stopped (a killed vehicle's autopilot lands
                 // it, out of everyone's way); the others sense it there, in their own frame.
                 let stalled = matches!(sim.vehicles()[v].status(), VehicleStatus::Collided { .. });
-                for (i, s) in stacks.iter_mut().enumerate() {
-                    if !alive[i] || i == v {
-                        continue;
-                    }
-                    let at = stalled.then(|| {
-                        let me = sim.vehicles()[i].state().pose.position();
-                        let est = s.last_estimate();
-                        [est[0] + body[0] - me[0], est[1] + body[1] - me[1]]
-                    });
-                    s.lose(vid, at);
-                }
+                lost_now.push((v, body, stalled));
             }
         }
         let truths: Vec<Pose2> = sim.vehicles().iter().map(|v| v.state().pose).collect();
@@ -470,60 +747,90 @@ pub fn run_swarm_observed(
             .iter()
             .map(|v| v.status().airborne())
             .collect();
-        let mut commands: Vec<Option<BodyVelocity>> = vec![None; n];
+        ticks.clear();
         for i in 0..n {
             if !alive[i] {
                 continue;
             }
-            if !matches!(sim.vehicles()[i].status(), VehicleStatus::Flying) {
+            let me = truths[i].position();
+            let lose = lost_now
+                .iter()
+                .filter(|(v, _, _)| *v != i)
+                .map(|&(v, body, stalled)| {
+                    let at = stalled.then(|| {
+                        let est = last_est[i];
+                        [est[0] + body[0] - me[0], est[1] + body[1] - me[1]]
+                    });
+                    (u16::try_from(v).unwrap_or(u16::MAX), at)
+                })
+                .collect();
+            let fly = if matches!(sim.vehicles()[i].status(), VehicleStatus::Flying) {
                 // A collided vehicle's stack still talks (it hovers on the floor, no command
                 // moves it), so the simulator does not land it.
-                commands[i] = Some(BodyVelocity::default());
-                continue;
+                let Some(meas) = sim.measure(i) else { continue };
+                // Range sensing of the other bodies in the flight plane.
+                let range = m.world.search_ray_max_m + 1.0;
+                let sensed: Vec<Sensed> = truths
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| *j != i && airborne[*j])
+                    .map(|(j, p)| {
+                        let q = p.position();
+                        Sensed {
+                            vehicle: u16::try_from(j).unwrap_or(u16::MAX),
+                            rel: [q[0] - me[0], q[1] - me[1]],
+                        }
+                    })
+                    .filter(|s| s.rel[0].hypot(s.rel[1]) <= range)
+                    .collect();
+                Some(Flight { meas, sensed })
+            } else {
+                None
+            };
+            ticks.push(VehicleTick {
+                vehicle: u16::try_from(i).unwrap_or(u16::MAX),
+                tick,
+                deliver_from: flew_last & !(1u64 << i),
+                lose,
+                fly,
+            });
+        }
+        let reports = fleet.tick(&ticks)?;
+        if reports.len() != ticks.len() {
+            return Err(SwarmError::Fleet(format!(
+                "{} reports for {} vehicles",
+                reports.len(),
+                ticks.len()
+            )));
+        }
+        let mut commands: Vec<Option<BodyVelocity>> = vec![None; n];
+        flew_last = 0;
+        for (vt, r) in ticks.iter().zip(&reports) {
+            let i = usize::from(vt.vehicle);
+            mode[i] = r.mode;
+            commands[i] = Some(r.command);
+            let Some(f) = &vt.fly else { continue };
+            flew_last |= 1u64 << i;
+            last_est[i] = f.meas.pose_estimate.position();
+            nothing_to_do[i] = r.nothing_to_do;
+            gave_up[i].clone_from(&r.left);
+            gave_up[i].resize(rooms, None);
+            if let Some(room) = r.searched_now {
+                per_vehicle[i].searched.push(room);
+                trace_line(
+                    &mut trace,
+                    &serde_json::json!({"t": t, "event": "searched", "vehicle": i, "room": room}),
+                )?;
             }
-            let Some(meas) = sim.measure(i) else { continue };
-            // Range sensing of the other bodies in the flight plane.
-            let me_true = truths[i].position();
-            let range = m.world.search_ray_max_m + 1.0;
-            let sensed: Vec<Sensed> = truths
-                .iter()
-                .enumerate()
-                .filter(|(j, _)| *j != i && airborne[*j])
-                .map(|(j, p)| {
-                    let q = p.position();
-                    Sensed {
-                        vehicle: u16::try_from(j).unwrap_or(u16::MAX),
-                        rel: [q[0] - me_true[0], q[1] - me_true[1]],
-                    }
-                })
-                .filter(|s| s.rel[0].hypot(s.rel[1]) <= range)
-                .collect();
-            let s = &mut stacks[i];
-            outbox.clear();
-            let step = s.step(tick, &meas, &sensed, &mut outbox)?;
-            if let Some(r) = step.searched {
-                per_vehicle[i].searched.push(r);
-            }
-            let searched = s.map_manager().global_observation().searched;
-            for (r, at) in room_searched_at_s.iter_mut().enumerate() {
-                if searched[r] && at.is_none() {
+            for (room, at) in room_searched_at_s.iter_mut().enumerate() {
+                if r.searched.get(room).copied().unwrap_or(false) && at.is_none() {
                     *at = Some(t);
-                    room_true_at_declared_pct[r] = Some(100.0 * sim.truth().area_fraction(r));
+                    room_true_at_declared_pct[room] = Some(100.0 * sim.truth().area_fraction(room));
                 }
             }
-            commands[i] = Some(step.command);
-            let mode = usize::from(s.map_manager().task().mode()).min(2);
-            per_vehicle[i].task_s[mode] += m.dt_s;
-            for msg in outbox.drain(..) {
-                if let SwarmMessage::Delta(d) = &msg {
-                    if cfg.kill.is_some_and(|k| k.vehicle == i) {
-                        killed_shared.extend_from_slice(&d.cells);
-                    }
-                    per_vehicle[i].delta_bytes += postcard::to_allocvec(d).map_or(0, |b| b.len());
-                    per_vehicle[i].deltas += 1;
-                }
-                in_flight.push((s.id(), msg));
-            }
+            per_vehicle[i].task_s[usize::from(r.mode).min(2)] += m.dt_s;
+            per_vehicle[i].delta_bytes += r.delta_bytes;
+            per_vehicle[i].deltas += r.deltas;
         }
         let collided = sim.step_with(&commands);
         tick += 1;
@@ -544,15 +851,30 @@ pub fn run_swarm_observed(
             if lost_at_s[i].is_none() {
                 lost_at_s[i] = Some(sim.time_s());
             }
+            trace_line(
+                &mut trace,
+                &serde_json::json!({"t": sim.time_s(), "event": "collided", "vehicle": i,
+                    "x": p[0], "y": p[1], "vehicle_vehicle": near_other}),
+            )?;
+        }
+        if trace.is_some() {
+            let p: Vec<[f64; 3]> = sim
+                .vehicles()
+                .iter()
+                .map(|v| {
+                    let s = v.state().pose;
+                    [s.x_m, s.y_m, s.yaw_rad]
+                })
+                .collect();
+            trace_line(
+                &mut trace,
+                &serde_json::json!({"k": tick, "t": sim.time_s(), "p": p}),
+            )?;
         }
         // Who covered what, from the true poses.
         for (i, v) in sim.vehicles().iter().enumerate() {
             let p = v.state().pose.position();
-            let searching = alive[i]
-                && matches!(
-                    stacks[i].map_manager().task(),
-                    scoutflow_map_manager::Task::Search { .. }
-                );
+            let searching = alive[i] && mode[i] == 1;
             let bit = 1u64 << i;
             let am = &mut seen_mask;
             per_vehicle[i].cells_seen += own_all[i].mark_seen_with(&world, p, &mut |r, c| {
@@ -582,25 +904,11 @@ pub fn run_swarm_observed(
     let live_vehicle_s: f64 = (0..n)
         .map(|v| lost_at_s[v].unwrap_or(sim_time_s).min(sim_time_s))
         .sum();
-    let killed_cells_kept = cfg.kill.map(|k| {
-        let kept = killed_shared
-            .iter()
-            .filter(|c| {
-                stacks.iter().enumerate().all(|(i, s)| {
-                    i == k.vehicle
-                        || s.map_manager()
-                            .belief()
-                            .is_explored(usize::from(c.room), usize::from(c.cell))
-                })
-            })
-            .count();
-        (killed_shared.len(), kept)
-    });
     let bytes: usize = per_vehicle.iter().map(|v| v.delta_bytes).sum();
-    Ok(SwarmSummary {
+    let summary = SwarmSummary {
         map: m.map.name.clone(),
         vehicles: n,
-        noisy: m.noise.sigma_xy_m > 0.0 || m.noise.sigma_yaw_rad > 0.0,
+        noisy,
         seed: m.seed,
         kill: cfg.kill,
         completed: completed && !truth_short,
@@ -622,10 +930,19 @@ pub fn run_swarm_observed(
         single_bound_s,
         bound_s,
         delta_bytes_per_vehicle_s: bytes as f64 / live_vehicle_s.max(1e-9),
-        killed_cells_kept,
+        killed_cells_kept: None,
         left,
         per_vehicle,
-    })
+    };
+    if trace.is_some() {
+        let mut v = serde_json::to_value(&summary).map_err(|e| SwarmError::Trace(e.to_string()))?;
+        if let Some(o) = v.as_object_mut() {
+            o.remove("wall_time_s");
+            o.remove("realtime_factor");
+        }
+        trace_line(&mut trace, &serde_json::json!({ "summary": v }))?;
+    }
+    Ok(summary)
 }
 
 #[cfg(test)]
