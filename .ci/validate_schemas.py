@@ -36,7 +36,7 @@ def load(path):
 
 
 def validate_dataflow_graphs():
-    """The dataflow graphs (`dataflow.yaml` and the good graphs in `tests/graphs/`, not those in
+    """The dataflow graphs (`dataflow.yaml`, `dataflow-fleet.yaml` and the good graphs in `tests/graphs/`, not those in
     `broken/`) against `crates/graph/dataflow.schema.json`, as the rows of SCHEMAS are checked.
     Returns (failures, files checked)."""
     schema_path = "crates/graph/dataflow.schema.json"
@@ -45,7 +45,7 @@ def validate_dataflow_graphs():
     validator = jsonschema.Draft202012Validator(schema)
     failures = 0
     checked = 0
-    for pattern in ("dataflow.yaml", "tests/graphs/*.yaml"):
+    for pattern in ("dataflow.yaml", "dataflow-fleet.yaml", "tests/graphs/*.yaml"):
         files = sorted(glob.glob(os.path.join(ROOT, pattern)))
         if not files:
             print(f"{pattern}: no file matches (schema {schema_path})", file=sys.stderr)

@@ -40,6 +40,11 @@ pub struct OverrideArgs {
     /// Mission time limit, simulated seconds.
     #[arg(long)]
     pub time_limit: Option<f64>,
+    /// Vehicles of a fleet graph (its `fleet.vehicles`; 1 to 64, the map needs as many start
+    /// poses), for example `scoutflow launch dataflow-fleet.yaml --vehicles 8 --map
+    /// maps/floor-12.yaml`.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub vehicles: Option<u32>,
 }
 
 impl OverrideArgs {
@@ -52,6 +57,7 @@ impl OverrideArgs {
             listen: self.listen.clone(),
             clock_mode: self.clock,
             time_limit_s: self.time_limit,
+            vehicles: self.vehicles,
         }
     }
 }
@@ -71,6 +77,12 @@ impl OverrideArgs {
 ///   scoutflow launch dataflow.yaml
 ///   scoutflow launch dataflow.yaml --pose noisy --seed 3 --trace out/launched.jsonl
 ///   scoutflow launch dataflow.yaml --clock realtime
+///   scoutflow launch dataflow-fleet.yaml --pose noisy --seed 3      (four vehicles, lockstep)
+///   scoutflow launch dataflow-fleet.yaml --vehicles 8 --map maps/floor-12.yaml
+///
+/// A fleet graph (`fleet:`, dataflow-fleet.yaml) replicates its vehicle template N times; its
+/// trace in lockstep is the in-process swarm's (`scoutflow run --vehicles N --trace`) byte for
+/// byte, and summary.json holds the swarm's summary.
 #[derive(Args, Debug)]
 #[command(verbatim_doc_comment)]
 pub struct LaunchArgs {

@@ -65,6 +65,7 @@
 //! ```
 
 mod error;
+mod fleet;
 mod lines;
 mod load;
 mod mermaid;
@@ -74,6 +75,7 @@ mod raw;
 mod validate;
 
 pub use error::{GraphError, GraphProblem, ParseNameError};
+pub use fleet::{EVERY, MAX_FLEET, TEMPLATE};
 pub use load::{Overrides, load_graph, parse_graph};
 pub use mermaid::program_label;
 pub use model::{

@@ -26,6 +26,8 @@ pub struct Overrides {
     pub clock_mode: Option<ClockMode>,
     /// Replaces `world.time_limit_s`.
     pub time_limit_s: Option<f64>,
+    /// Replaces `fleet.vehicles` (a fleet graph only).
+    pub vehicles: Option<u32>,
 }
 
 /// Read and validate the graph file at `path` (and the map it names). Every problem is

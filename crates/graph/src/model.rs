@@ -195,6 +195,13 @@ pub enum NodeConfig {
         /// How often progress is printed, seconds.
         print_every_s: f64,
     },
+    /// Fleet simulator.
+    FleetSimulator {
+        /// Where the swarm's JSONL trace is written, if anywhere.
+        trace: Option<PathBuf>,
+    },
+    /// Swarm vehicle: no configuration (the scripted local planner).
+    SwarmVehicle,
 }
 
 /// What a vehicle's low-level control commands: the simulated Iris of the graph's simulator
@@ -314,7 +321,10 @@ pub struct Graph {
     pub world: WorldSpec,
     /// The network.
     pub network: Network,
-    /// The machines, in file order.
+    /// The vehicles a fleet graph replicates its template for (`fleet.vehicles`, or the
+    /// override); `None` for a graph without a `fleet:` section.
+    pub fleet: Option<u32>,
+    /// The machines, in file order (a template's replicas in vehicle order at its place).
     pub machines: Vec<Machine>,
     /// The nodes, in file order.
     pub nodes: Vec<Node>,
@@ -384,7 +394,26 @@ impl Graph {
             .collect()
     }
 
-    /// The edge into input `input` of node `node_id`.
+    /// Every edge into input `input` of node `node_id` (many for an input that takes every
+    /// vehicle's output), in source order.
+    pub fn edges_into(&self, node_id: &str, input: &str) -> Vec<Edge> {
+        self.node(node_id)
+            .map(|node| {
+                node.inputs
+                    .iter()
+                    .filter(|i| i.name == input)
+                    .map(|i| self.edge_of(node, i))
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
+    /// The nodes running `op`, in file order.
+    pub fn nodes_of(&self, op: Operator) -> Vec<&Node> {
+        self.nodes.iter().filter(|n| n.operator == op).collect()
+    }
+
+    /// The edge into input `input` of node `node_id` (the first, for an input with many).
     pub fn edge_into(&self, node_id: &str, input: &str) -> Option<Edge> {
         let node = self.node(node_id)?;
         let i = node.inputs.iter().find(|i| i.name == input)?;

@@ -22,11 +22,18 @@ pub enum MsgType {
     MapStatus,
     /// Progress of one vehicle for the ground station.
     VehicleStatus,
+    /// A fleet's tick for one vehicle: its measurement and sensed neighbours, the peers whose
+    /// messages to take, the vehicles lost (fleet simulator -> swarm vehicle).
+    FleetTick,
+    /// A swarm vehicle's answer to a tick: its command and what the world records of it.
+    FleetReport,
+    /// One swarm vehicle's messages of one tick for the others: map delta, room claims, pose.
+    SwarmFrame,
 }
 
 impl MsgType {
     /// Every message type, in table order.
-    pub const ALL: [MsgType; 7] = [
+    pub const ALL: [MsgType; 10] = [
         MsgType::Pose,
         MsgType::Observation,
         MsgType::VelocitySetpoint,
@@ -34,6 +41,9 @@ impl MsgType {
         MsgType::Plan,
         MsgType::MapStatus,
         MsgType::VehicleStatus,
+        MsgType::FleetTick,
+        MsgType::FleetReport,
+        MsgType::SwarmFrame,
     ];
 
     /// The kebab-case name used in messages and docs, for example `velocity-setpoint`.
@@ -46,13 +56,22 @@ impl MsgType {
             MsgType::Plan => "plan",
             MsgType::MapStatus => "map-status",
             MsgType::VehicleStatus => "vehicle-status",
+            MsgType::FleetTick => "fleet-tick",
+            MsgType::FleetReport => "fleet-report",
+            MsgType::SwarmFrame => "swarm-frame",
         }
     }
 
-    /// Whether the type has a fixed-size shared-memory form (iceoryx2). Only
-    /// [`MsgType::VehicleStatus`] lacks one: it travels over the network only.
+    /// Whether the type has a fixed-size shared-memory form (iceoryx2). The vehicle status and
+    /// the fleet's messages (variable length) lack one: they travel over Zenoh only.
     pub fn shared_memory(self) -> bool {
-        !matches!(self, MsgType::VehicleStatus)
+        !matches!(
+            self,
+            MsgType::VehicleStatus
+                | MsgType::FleetTick
+                | MsgType::FleetReport
+                | MsgType::SwarmFrame
+        )
     }
 }
 
@@ -94,10 +113,27 @@ pub struct PortSpec {
     pub ty: MsgType,
     /// The role of an input; [`InputRole::Trigger`] for outputs.
     pub role: InputRole,
+    /// An input that takes every vehicle's output (`source: node{*}/output` in a fleet graph):
+    /// any number of sources, none with one vehicle. Other inputs take exactly one.
+    pub many: bool,
 }
 
 const fn port(name: &'static str, ty: MsgType, role: InputRole) -> PortSpec {
-    PortSpec { name, ty, role }
+    PortSpec {
+        name,
+        ty,
+        role,
+        many: false,
+    }
+}
+
+const fn port_many(name: &'static str, ty: MsgType, role: InputRole) -> PortSpec {
+    PortSpec {
+        name,
+        ty,
+        role,
+        many: true,
+    }
 }
 
 use InputRole::{Event, Reply, Trigger};
@@ -125,6 +161,17 @@ const LOW_LEVEL_IN: &[PortSpec] = &[port("setpoint", MsgType::VelocitySetpoint, 
 const LOW_LEVEL_OUT: &[PortSpec] = &[port("command", MsgType::VelocitySetpoint, Trigger)];
 const GROUND_STATION_IN: &[PortSpec] = &[port("progress", MsgType::VehicleStatus, Event)];
 const GROUND_STATION_OUT: &[PortSpec] = &[];
+const FLEET_SIMULATOR_IN: &[PortSpec] = &[port_many("report", MsgType::FleetReport, Trigger)];
+const FLEET_SIMULATOR_OUT: &[PortSpec] = &[port("tick", MsgType::FleetTick, Trigger)];
+const SWARM_VEHICLE_IN: &[PortSpec] = &[
+    port("tick", MsgType::FleetTick, Trigger),
+    port_many("peers", MsgType::SwarmFrame, Reply),
+];
+const SWARM_VEHICLE_OUT: &[PortSpec] = &[
+    port("report", MsgType::FleetReport, Trigger),
+    port("swarm", MsgType::SwarmFrame, Trigger),
+    port("progress", MsgType::VehicleStatus, Trigger),
+];
 
 /// Which kind of machine an operator may run on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -152,17 +199,26 @@ pub enum Operator {
     LowLevelControl,
     /// The ground station: prints mission progress.
     GroundStation,
+    /// A fleet's simulator: every vehicle's body in one world (the Iris swarm backend), their
+    /// range sensing and liveliness, true coverage; the clock of a fleet graph.
+    FleetSimulator,
+    /// One vehicle of a fleet: map manager, global planner with room claims, local planner,
+    /// low-level control and the separation filter, in one process (in-memory edges between
+    /// them), talking to the other vehicles through its `swarm` output and `peers` input.
+    SwarmVehicle,
 }
 
 impl Operator {
     /// Every operator, in table order.
-    pub const ALL: [Operator; 6] = [
+    pub const ALL: [Operator; 8] = [
         Operator::Simulator,
         Operator::MapManager,
         Operator::GlobalPlanner,
         Operator::LocalPlanner,
         Operator::LowLevelControl,
         Operator::GroundStation,
+        Operator::FleetSimulator,
+        Operator::SwarmVehicle,
     ];
 
     /// The operator's name, as written after `interface:` (`map-manager`).
@@ -174,6 +230,8 @@ impl Operator {
             Operator::LocalPlanner => "local-planner",
             Operator::LowLevelControl => "low-level-control",
             Operator::GroundStation => "ground-station",
+            Operator::FleetSimulator => "fleet-simulator",
+            Operator::SwarmVehicle => "swarm-vehicle",
         }
     }
 
@@ -186,6 +244,8 @@ impl Operator {
             Operator::LocalPlanner => "scoutflow-local-planner",
             Operator::LowLevelControl => "scoutflow-low-level-control",
             Operator::GroundStation => "scoutflow-ground-station",
+            Operator::FleetSimulator => "scoutflow-fleet-simulator",
+            Operator::SwarmVehicle => "scoutflow-swarm-vehicle",
         }
     }
 
@@ -203,6 +263,8 @@ impl Operator {
             Operator::LocalPlanner => LOCAL_PLANNER_IN,
             Operator::LowLevelControl => LOW_LEVEL_IN,
             Operator::GroundStation => GROUND_STATION_IN,
+            Operator::FleetSimulator => FLEET_SIMULATOR_IN,
+            Operator::SwarmVehicle => SWARM_VEHICLE_IN,
         }
     }
 
@@ -215,6 +277,8 @@ impl Operator {
             Operator::LocalPlanner => LOCAL_PLANNER_OUT,
             Operator::LowLevelControl => LOW_LEVEL_OUT,
             Operator::GroundStation => GROUND_STATION_OUT,
+            Operator::FleetSimulator => FLEET_SIMULATOR_OUT,
+            Operator::SwarmVehicle => SWARM_VEHICLE_OUT,
         }
     }
 
@@ -228,15 +292,16 @@ impl Operator {
         self.outputs().iter().find(|p| p.name == name)
     }
 
-    /// Whether a node of this operator can be `clock.source` (only the simulator).
+    /// Whether a node of this operator can be `clock.source` (a simulator or a fleet
+    /// simulator).
     pub fn clock_capable(self) -> bool {
-        matches!(self, Operator::Simulator)
+        matches!(self, Operator::Simulator | Operator::FleetSimulator)
     }
 
     /// Which machines the operator may run on.
     pub fn placement(self) -> Placement {
         match self {
-            Operator::GlobalPlanner => Placement::Any,
+            Operator::GlobalPlanner | Operator::FleetSimulator => Placement::Any,
             Operator::GroundStation => Placement::Ground,
             _ => Placement::Vehicle,
         }
@@ -291,10 +356,15 @@ mod tests {
         assert!(Operator::Simulator.clock_capable());
         assert_eq!(
             Operator::ALL.iter().filter(|o| o.clock_capable()).count(),
-            1
+            2
         );
         assert!(!MsgType::VehicleStatus.shared_memory());
         assert_eq!(MsgType::ALL.iter().filter(|t| t.shared_memory()).count(), 6);
+        assert!(
+            Operator::SwarmVehicle
+                .input("peers")
+                .is_some_and(|p| p.many)
+        );
         assert_eq!(
             Operator::MapManager.input("plan").map(|p| p.role),
             Some(InputRole::Reply)

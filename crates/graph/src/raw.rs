@@ -14,6 +14,8 @@ pub(crate) struct RawGraph {
     pub clock: RawClock,
     pub world: RawWorld,
     pub network: RawNetwork,
+    #[serde(default)]
+    pub fleet: Option<RawFleet>,
     pub machines: Vec<RawMachine>,
     pub nodes: Vec<RawNode>,
 }
@@ -72,6 +74,12 @@ pub(crate) struct RawWorld {
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawNetwork {
     pub listen: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawFleet {
+    pub vehicles: u32,
 }
 
 #[derive(Debug, Clone, Deserialize)]

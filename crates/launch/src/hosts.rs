@@ -177,6 +177,17 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
             };
             low_level_control(&io, &cfg, timeout, wall_clock_commands, shutdown).map(|()| 0)
         }
+        Operator::FleetSimulator => {
+            let trace = crate::fleet_hosts::fleet_trace(&node, run.trace.as_deref());
+            crate::fleet_hosts::fleet_simulator(
+                &run.graph,
+                &node,
+                trace.as_deref(),
+                &run.run_dir,
+                shutdown,
+            )
+        }
+        Operator::SwarmVehicle => crate::fleet_hosts::swarm_vehicle(&run.graph, &node, shutdown),
         Operator::GroundStation => {
             let every = match node.config {
                 NodeConfig::GroundStation { print_every_s } => print_every_s,

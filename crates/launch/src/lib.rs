@@ -29,6 +29,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+pub mod fleet_hosts;
 pub mod ground;
 pub mod ground_map;
 pub mod hosts;

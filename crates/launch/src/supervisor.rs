@@ -217,6 +217,11 @@ struct Running {
     exit_code: Option<i32>,
     peak_rss_kib: Option<u64>,
     started: Instant,
+    /// A node whose work ends with the mission (a fleet's swarm vehicle): its exit with 0 or
+    /// [`crate::EXIT_NOT_COMPLETED`] is its end, not a failure.
+    ends_with_mission: bool,
+    /// It ended that way.
+    finished: bool,
     /// Its log file (`RUN/logs/NODE.log`).
     log: PathBuf,
     /// When the launch began (the logs' clock).
@@ -298,6 +303,9 @@ pub fn override_args(o: &Overrides) -> Vec<String> {
     }
     if let Some(t) = o.time_limit_s {
         push("--time-limit", t.to_string());
+    }
+    if let Some(v) = o.vehicles {
+        push("--vehicles", v.to_string());
     }
     a
 }
@@ -415,11 +423,15 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
         }
     }
     let here = |machine: &str| opts.machine.as_deref().is_none_or(|m| m == machine);
+    let starts: Vec<usize> = match graph.fleet {
+        Some(n) => (0..n as usize).collect(),
+        None => vec![graph.world.start],
+    };
     for w in scoutflow_world::reach::preflight(
         &graph.map,
         &graph.world.map.display().to_string(),
         &scoutflow_world::WorldConfig::default(),
-        Some(&[graph.world.start]),
+        Some(&starts),
         opts.allow_unreachable,
     )? {
         eprintln!("warning: {w}");
@@ -518,6 +530,8 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             exit_code: None,
             peak_rss_kib: None,
             started: Instant::now(),
+            ends_with_mission: node.operator == scoutflow_graph::Operator::SwarmVehicle,
+            finished: false,
             log: logs.join(format!("{}.log", node.id)),
             t0: wall,
         });
@@ -540,8 +554,10 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     );
     // Without the clock source here, the mission ends when its vehicles elsewhere have left.
     let clock_here = nodes.iter().any(|n| n.id == graph.clock.source);
+    // A fleet's vehicle host: its swarm vehicles end when the simulator elsewhere ends.
+    let fleet_vehicles_only = !nodes.is_empty() && nodes.iter().all(|n| n.ends_with_mission);
     let mut follow_session = None;
-    let mut follower = if clock_here {
+    let mut follower = if clock_here || fleet_vehicles_only {
         None
     } else {
         let elsewhere: Vec<u32> = graph
@@ -626,6 +642,12 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
                 eprintln!("launch: {} ended with {}", n.id, status_text(&status));
                 break;
             }
+            if n.ends_with_mission
+                && matches!(status.code(), Some(0) | Some(crate::EXIT_NOT_COMPLETED))
+            {
+                n.finished = true;
+                continue;
+            }
             let again = match n.policy {
                 RestartPolicy::Never => false,
                 RestartPolicy::OnFailure => !status.success(),
@@ -654,6 +676,16 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
                 exit_code = Some(EXIT_NODE_FAILED);
                 break;
             }
+        }
+        // A fleet's vehicle host ends when all its vehicles ended with the mission.
+        if exit_code.is_none()
+            && !clock_here
+            && fleet_vehicles_only
+            && nodes.iter().all(|n| n.finished)
+        {
+            let worst = nodes.iter().filter_map(|n| n.exit_code).max().unwrap_or(0);
+            eprintln!("launch: the fleet's mission ended (exit {worst} from this host's vehicles)");
+            exit_code = Some(worst);
         }
         if let Some(every) = opts.health_every
             && last_health.elapsed() >= every

@@ -10,6 +10,7 @@ use zenoh::Session;
 use zenoh::Wait;
 use zenoh::pubsub::Subscriber;
 
+use crate::fleet::{FleetReport, FleetTick, SwarmFrame};
 use crate::offboard::{OffboardError, zerr};
 use crate::payload::{
     ActionCommand, ClockTick, GlobalObsSample, MapStatusSample, ObservationWire, PlanSample,
@@ -52,7 +53,7 @@ pub fn kind_name(kind: u8) -> Option<&'static str> {
 }
 
 /// Every kind byte and its type, in kind order.
-pub const KINDS: [(u8, &str); 20] = [
+pub const KINDS: [(u8, &str); 23] = [
     (VehicleStatus::KIND, "VehicleStatus"),
     (MapUpdate::KIND, "MapUpdate"),
     (GlobalPlan::KIND, "GlobalPlan"),
@@ -66,6 +67,9 @@ pub const KINDS: [(u8, &str); 20] = [
     (PlanSample::KIND, "PlanSample"),
     (MapStatusSample::KIND, "MapStatusSample"),
     (ObservationWire::KIND, "Observation"),
+    (FleetTick::KIND, "FleetTick"),
+    (FleetReport::KIND, "FleetReport"),
+    (SwarmFrame::KIND, "SwarmFrame"),
     (SwarmDelta::KIND, "SwarmDelta"),
     (SwarmClaim::KIND, "SwarmClaim"),
     (SwarmPose::KIND, "SwarmPose"),
@@ -95,6 +99,9 @@ pub fn decode_any(frame: &[u8]) -> Result<AnyMessage, CodecError> {
         k if k == PlanSample::KIND => as_json::<PlanSample>(frame, name),
         k if k == MapStatusSample::KIND => as_json::<MapStatusSample>(frame, name),
         k if k == ObservationWire::KIND => as_json::<ObservationWire>(frame, name),
+        k if k == FleetTick::KIND => as_json::<FleetTick>(frame, name),
+        k if k == FleetReport::KIND => as_json::<FleetReport>(frame, name),
+        k if k == SwarmFrame::KIND => as_json::<SwarmFrame>(frame, name),
         k if k == SwarmDelta::KIND => as_json::<SwarmDelta>(frame, name),
         k if k == SwarmClaim::KIND => as_json::<SwarmClaim>(frame, name),
         k if k == SwarmPose::KIND => as_json::<SwarmPose>(frame, name),

@@ -13,6 +13,7 @@
 //! Key expressions and service names, payload layouts and codec rules: `docs/transport.md`.
 
 pub mod cleanup;
+pub mod fleet;
 pub mod inspect;
 pub mod offboard;
 pub mod onboard;

@@ -259,6 +259,21 @@ impl<T: WireMessage> WirePublisher<T> {
         })
     }
 
+    /// Declares a publisher on `key` whose puts wait for room in a full outgoing queue
+    /// instead of being dropped (Zenoh's `CongestionControl::Block`): for messages a lockstep
+    /// mission cannot lose (the fleet's ticks, reports and frames).
+    pub fn declare_blocking(session: &Session, key: &str) -> Result<Self, OffboardError> {
+        let publisher = session
+            .declare_publisher(key.to_string())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .map_err(zerr(format!("declare publisher {key}")))?;
+        Ok(Self {
+            publisher,
+            _msg: PhantomData,
+        })
+    }
+
     /// Encodes and sends one message.
     pub fn send(&self, msg: &T) -> Result<(), OffboardError> {
         let frame = encode(msg)?;
@@ -305,7 +320,17 @@ fn decode_payload<T: WireMessage>(drops: &DropCounter, sample: &Sample) -> Optio
 impl<T: WireMessage> WireSubscriber<T> {
     /// Declares a subscriber on `key` (wildcards allowed).
     pub fn declare(session: &Session, key: &str) -> Result<Self, OffboardError> {
-        let queue = Arc::new(BoundedQueue::new(SUBSCRIBER_QUEUE));
+        Self::declare_with_capacity(session, key, SUBSCRIBER_QUEUE)
+    }
+
+    /// [`Self::declare`] with a queue of `capacity` frames (a fleet's vehicle hears every
+    /// other vehicle each tick).
+    pub fn declare_with_capacity(
+        session: &Session,
+        key: &str,
+        capacity: usize,
+    ) -> Result<Self, OffboardError> {
+        let queue = Arc::new(BoundedQueue::new(capacity.max(1)));
         let q = Arc::clone(&queue);
         let subscriber = session
             .declare_subscriber(key.to_string())

@@ -414,6 +414,27 @@ impl Checker<'_> {
                     backend,
                 })
             }
+            Operator::FleetSimulator => {
+                let c: SimulatorConfig = self.typed(k, id, op, value)?;
+                let trace = match c.trace {
+                    Some(t) if t.trim().is_empty() => {
+                        self.at(
+                            &format!("{at}.trace"),
+                            format!(
+                                "node {id}: config.trace is empty; name a file or leave it out"
+                            ),
+                        );
+                        None
+                    }
+                    Some(t) => Some(self.resolve(&t)),
+                    None => None,
+                };
+                Some(NodeConfig::FleetSimulator { trace })
+            }
+            Operator::SwarmVehicle => {
+                let MapManagerConfig {} = self.typed(k, id, op, value)?;
+                Some(NodeConfig::SwarmVehicle)
+            }
             Operator::GroundStation => {
                 let c: GroundStationConfig = self.typed(k, id, op, value)?;
                 self.positive(

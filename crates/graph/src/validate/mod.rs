@@ -32,8 +32,10 @@ pub const FORMAT_VERSION: u64 = 1;
 pub(crate) struct Checker<'a> {
     ix: LineIndex,
     dir: PathBuf,
-    overrides: &'a Overrides,
+    pub(crate) overrides: &'a Overrides,
     problems: Vec<GraphProblem>,
+    /// Where each machine and node of the expanded graph came from in the file.
+    origins: Option<crate::fleet::Origins>,
 }
 
 /// Whether `s` is 1 to `max` characters from `A-Z a-z 0-9 _ -`.
@@ -54,9 +56,32 @@ fn origin(overridden: bool) -> &'static str {
 }
 
 impl<'a> Checker<'a> {
-    /// The line of `path` (or its nearest ancestor) in the file.
+    /// The line of `path` (or its nearest ancestor) in the file; `nodes[k]` and `machines[k]`
+    /// of the expanded graph are found at the entry they came from (a template's).
     pub(crate) fn line(&self, path: &str) -> Option<usize> {
-        self.ix.line(path)
+        self.ix.line(&self.in_file(path))
+    }
+
+    /// The line of exactly `path`, if the file has it.
+    pub(crate) fn exact(&self, path: &str) -> Option<usize> {
+        self.ix.exact(&self.in_file(path))
+    }
+
+    /// `path` of the expanded graph as a path of the file.
+    fn in_file(&self, path: &str) -> String {
+        let Some(o) = &self.origins else {
+            return path.to_string();
+        };
+        for (list, origin) in [("nodes[", &o.nodes), ("machines[", &o.machines)] {
+            if let Some(rest) = path.strip_prefix(list)
+                && let Some((k, tail)) = rest.split_once(']')
+                && let Ok(k) = k.parse::<usize>()
+                && let Some(from) = origin.get(k)
+            {
+                return format!("{list}{from}]{tail}");
+            }
+        }
+        path.to_string()
     }
 
     /// Record a problem at the line of `path`.
@@ -104,7 +129,10 @@ pub(crate) fn build(
         dir: dir.clone(),
         overrides,
         problems: Vec::new(),
+        origins: None,
     };
+    let (raw, fleet, origins) = c.expand(&raw);
+    c.origins = Some(origins);
 
     if raw.version != FORMAT_VERSION {
         c.at(
@@ -152,6 +180,22 @@ pub(crate) fn build(
             );
         }
     }
+    // A fleet flies in lockstep: its realtime twin is `scoutflow swarm` for now.
+    if clock.mode == ClockMode::Realtime
+        && let Some((k, d)) = nodes
+            .iter()
+            .enumerate()
+            .find(|(_, d)| d.operator == Some(crate::Operator::FleetSimulator))
+    {
+        c.at(
+            &format!("nodes[{k}]"),
+            format!(
+                "node {}: a fleet simulator keeps the lockstep clock (clock.mode: lockstep); \
+                 the realtime swarm is `scoutflow swarm`",
+                d.id
+            ),
+        );
+    }
     // Loops are judged against a valid clock source only; a bad one is reported by itself.
     if c.clock_source(&clock.source, &raw.nodes, &nodes) {
         c.cycles(&clock.source, &nodes);
@@ -168,6 +212,7 @@ pub(crate) fn build(
             clock,
             world,
             network,
+            fleet,
             machines,
             nodes,
             map,

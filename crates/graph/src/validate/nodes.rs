@@ -189,7 +189,6 @@ impl Checker<'_> {
         let mut outputs: Vec<String> = Vec::new();
         for (j, o) in n.outputs.iter().enumerate() {
             let line = self
-                .ix
                 .exact(&format!("{at}.outputs[{j}]"))
                 .or_else(|| self.line(&format!("{at}.outputs")));
             if outputs.contains(o) {
@@ -324,8 +323,16 @@ impl Checker<'_> {
         let mut seen: Vec<&str> = Vec::new();
         for (name, source) in &n.inputs.0 {
             let line = self.line(&format!("{at}.inputs.{name}"));
-            if seen.contains(&name.as_str()) {
-                self.at_line(line, format!("input {name} of node {id} is given twice"));
+            let many = op.input(name).is_some_and(|p| p.many);
+            if seen.contains(&name.as_str()) && !many {
+                self.at_line(
+                    line,
+                    format!(
+                        "input {name} of node {id} is given twice (it takes one source; \
+                         {} is for the inputs that take every vehicle's)",
+                        crate::EVERY
+                    ),
+                );
                 continue;
             }
             seen.push(name);
@@ -408,7 +415,7 @@ impl Checker<'_> {
             });
         }
         for p in op.inputs() {
-            if !seen.contains(&p.name) {
+            if !seen.contains(&p.name) && !p.many {
                 self.at(
                     &format!("{at}.inputs"),
                     format!(
@@ -445,7 +452,7 @@ impl Checker<'_> {
                     self.at(
                         "clock.source",
                         format!(
-                            "clock.source \"{source}\" is a {op} node; only a simulator node can \
+                            "clock.source \"{source}\" is a {op} node; only a simulator or fleet-simulator node can \
                              drive the clock"
                         ),
                     );

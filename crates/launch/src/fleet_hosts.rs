@@ -1,0 +1,718 @@
+//! The launched fleet's nodes (a graph with a `fleet:` section, `dataflow-fleet.yaml`):
+//!
+//! - the **fleet simulator** ([`fleet_simulator`]) runs the swarm's world, the very
+//!   [`run_fleet`] of the in-process swarm runner, with a [`RemoteFleet`] as its vehicles: each
+//!   tick it sends every vehicle its [`FleetTick`] and waits for every [`FleetReport`];
+//! - each **swarm vehicle** ([`swarm_vehicle`]) runs one [`SwarmVehicle`] (map manager, global
+//!   planner with claims, local planner, low-level control, separation: the operators of one
+//!   vehicle in one process, like a dora runtime node) and sends the others its tick's swarm
+//!   messages as one [`SwarmFrame`]; before it answers tick k it takes the frames of tick k-1
+//!   of the vehicles the tick names, in vehicle order, exactly as the in-process runner
+//!   delivers them.
+//!
+//! So a launched fleet in lockstep computes, bit for bit, what `scoutflow run --vehicles N`
+//! computes: `tests/fleet_launch.rs` compares their traces byte for byte. Every vehicle greets
+//! the others until it has heard each one (Zenoh may drop a put for a subscriber it has not yet
+//! learnt of), and the simulator starts the first tick only when every vehicle said it heard
+//! all of its peers. Ticks, reports and frames are never dropped under congestion (blocking
+//! publishers); a vehicle silent for [`TICK_TIMEOUT`] ends the mission with its name.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, anyhow, bail};
+use scoutflow_graph::{Graph, Node, NodeConfig, Operator};
+use scoutflow_local_planner::LocalPlanner;
+use scoutflow_msg::{BodyVelocity, Pose2};
+use scoutflow_runner::{
+    Fleet, Flight, Sensed, StuckReason, SwarmConfig, SwarmError, SwarmMessage, SwarmSetup,
+    SwarmVehicle, VehicleReport, VehicleTick, run_fleet,
+};
+use scoutflow_simulator::Measurement;
+use scoutflow_transport::fleet::{FleetReport, FleetTick, FlightWire, SwarmFrame, SwarmItem};
+use scoutflow_transport::swarm::{MapShape, check_claim, check_delta, check_pose};
+use scoutflow_transport::{
+    MissionKeys, SwarmClaim, SwarmDelta, SwarmPose, WirePublisher, WireSubscriber, ZenohSession,
+};
+
+use crate::Shutdown;
+use crate::hosts::{CONNECT_TIMEOUT, TICK_TIMEOUT, mission_config};
+use crate::ports::{client_options, zenoh_key};
+use crate::swarm_link::map_shape;
+
+/// How often a vehicle greets its peers (and tells the simulator it is ready) before the first
+/// tick.
+const HELLO_EVERY: Duration = Duration::from_millis(50);
+/// How long one wait for a message lasts before the stop flag and the deadline are checked.
+const POLL: Duration = Duration::from_millis(100);
+
+/// One vehicle of a fleet graph: its node and its vehicle number.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Member {
+    /// The swarm-vehicle node.
+    pub node: String,
+    /// Its machine's vehicle number (its index in the swarm).
+    pub vehicle: u16,
+}
+
+/// The swarm mission of a fleet graph and its vehicles in vehicle order: every swarm-vehicle
+/// node, whose machines' vehicle numbers must be 0 .. N-1.
+pub fn fleet_of(graph: &Graph) -> anyhow::Result<(SwarmConfig, Vec<Member>)> {
+    let mut members = Vec::new();
+    for n in graph.nodes_of(Operator::SwarmVehicle) {
+        let v = graph
+            .machine(&n.machine)
+            .and_then(|m| m.vehicle)
+            .ok_or_else(|| anyhow!("node {}: machine {} has no vehicle number", n.id, n.machine))?;
+        members.push(Member {
+            node: n.id.clone(),
+            vehicle: u16::try_from(v).map_err(|_| anyhow!("vehicle number {v} is too large"))?,
+        });
+    }
+    members.sort_by_key(|m| m.vehicle);
+    for (i, m) in members.iter().enumerate() {
+        if usize::from(m.vehicle) != i {
+            bail!(
+                "the fleet's swarm-vehicle nodes must run on vehicles 0 to {} (one each); node {} \
+                 runs on vehicle {}",
+                members.len().saturating_sub(1),
+                m.node,
+                m.vehicle
+            );
+        }
+    }
+    if members.is_empty() {
+        bail!("the graph has no swarm-vehicle node");
+    }
+    let cfg = SwarmConfig::new(mission_config(graph)?, members.len());
+    Ok((cfg, members))
+}
+
+fn tick_key(mission: &str, simulator: &str, vehicle_node: &str) -> String {
+    format!("{}/{vehicle_node}", zenoh_key(mission, simulator, "tick"))
+}
+
+fn open_session(graph: &Graph) -> anyhow::Result<ZenohSession> {
+    let opts = client_options(graph);
+    opts.open()
+        .with_context(|| format!("joining Zenoh at {:?}", opts.connect))
+}
+
+fn tick_to_wire(t: &VehicleTick) -> FleetTick {
+    FleetTick {
+        vehicle: t.vehicle,
+        tick: t.tick,
+        deliver_from: t.deliver_from,
+        lose: t.lose.clone(),
+        fly: t.fly.as_ref().map(|f| FlightWire {
+            time_s: f.meas.time_s,
+            pose: [
+                f.meas.pose_estimate.x_m,
+                f.meas.pose_estimate.y_m,
+                f.meas.pose_estimate.yaw_rad,
+            ],
+            vel: [
+                f.meas.vel.vx_mps,
+                f.meas.vel.vy_mps,
+                f.meas.vel.yaw_rate_radps,
+            ],
+            sensed: f.sensed.iter().map(|s| (s.vehicle, s.rel)).collect(),
+        }),
+        end: None,
+    }
+}
+
+fn tick_from_wire(t: &FleetTick) -> VehicleTick {
+    VehicleTick {
+        vehicle: t.vehicle,
+        tick: t.tick,
+        deliver_from: t.deliver_from,
+        lose: t.lose.clone(),
+        fly: t.fly.as_ref().map(|f| Flight {
+            meas: Measurement {
+                time_s: f.time_s,
+                pose_estimate: Pose2::new(f.pose[0], f.pose[1], f.pose[2]),
+                vel: BodyVelocity::new(f.vel[0], f.vel[1], f.vel[2]),
+            },
+            sensed: f
+                .sensed
+                .iter()
+                .map(|&(vehicle, rel)| Sensed { vehicle, rel })
+                .collect(),
+        }),
+    }
+}
+
+fn report_to_wire(vehicle: u16, tick: u64, r: &VehicleReport) -> FleetReport {
+    FleetReport {
+        vehicle,
+        tick,
+        flew: r.flew,
+        command: [r.command.vx_mps, r.command.vy_mps, r.command.yaw_rate_radps],
+        searched_now: r.searched_now.and_then(|x| u16::try_from(x).ok()),
+        searched: r.searched.clone(),
+        mode: r.mode,
+        nothing_to_do: r.nothing_to_do,
+        left: r.left.iter().map(|l| l.map_or(0, |s| s.code())).collect(),
+        delta_bytes: u32::try_from(r.delta_bytes).unwrap_or(u32::MAX),
+        deltas: u16::try_from(r.deltas).unwrap_or(u16::MAX),
+    }
+}
+
+fn report_from_wire(r: &FleetReport, rooms: usize, clearance_m: f64) -> VehicleReport {
+    let mut searched = r.searched.clone();
+    searched.resize(rooms, false);
+    VehicleReport {
+        flew: r.flew,
+        command: BodyVelocity::new(r.command[0], r.command[1], r.command[2]),
+        searched_now: r.searched_now.map(usize::from).filter(|&x| x < rooms),
+        searched,
+        mode: r.mode,
+        nothing_to_do: r.nothing_to_do,
+        left: (0..rooms)
+            .map(|i| {
+                r.left
+                    .get(i)
+                    .and_then(|&c| StuckReason::from_code(c, clearance_m))
+            })
+            .collect(),
+        delta_bytes: r.delta_bytes as usize,
+        deltas: usize::from(r.deltas),
+    }
+}
+
+/// The vehicles of a launched fleet, as [`run_fleet`] sees them: nodes reached over Zenoh.
+pub struct RemoteFleet<'a> {
+    members: Vec<Member>,
+    ticks: Vec<WirePublisher<FleetTick>>,
+    reports: WireSubscriber<FleetReport>,
+    report_keys: Vec<String>,
+    rooms: usize,
+    clearance_m: f64,
+    shutdown: &'a Shutdown,
+}
+
+impl Fleet for RemoteFleet<'_> {
+    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<VehicleReport>, SwarmError> {
+        let fail = |e: anyhow::Error| SwarmError::Fleet(format!("{e:#}"));
+        let Some(first) = ticks.first() else {
+            return Ok(Vec::new());
+        };
+        let tick = first.tick;
+        // Where each vehicle's report goes in the answer.
+        let mut slot: Vec<Option<usize>> = vec![None; self.members.len()];
+        for (k, t) in ticks.iter().enumerate() {
+            let v = usize::from(t.vehicle);
+            self.ticks
+                .get(v)
+                .ok_or_else(|| SwarmError::Fleet(format!("no vehicle {v}")))?
+                .send(&tick_to_wire(t))
+                .map_err(|e| fail(e.into()))?;
+            slot[v] = Some(k);
+        }
+        let mut got: Vec<Option<VehicleReport>> = vec![None; ticks.len()];
+        let mut missing = ticks.len();
+        let deadline = Instant::now() + TICK_TIMEOUT;
+        while missing > 0 {
+            if self.shutdown.requested() {
+                return Err(SwarmError::Fleet("stop requested".into()));
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                let names: Vec<&str> = ticks
+                    .iter()
+                    .zip(&got)
+                    .filter(|(_, g)| g.is_none())
+                    .map(|(t, _)| self.members[usize::from(t.vehicle)].node.as_str())
+                    .collect();
+                return Err(SwarmError::Fleet(format!(
+                    "no answer to tick {tick} from {} within {} s",
+                    names.join(", "),
+                    TICK_TIMEOUT.as_secs()
+                )));
+            }
+            let Some((key, r)) = self
+                .reports
+                .recv_timeout(left.min(POLL))
+                .map_err(|e| fail(e.into()))?
+            else {
+                continue;
+            };
+            let v = usize::from(r.vehicle);
+            if r.tick != tick || self.report_keys.get(v) != Some(&key) {
+                continue; // a greeting, a late answer, or a report on another's key
+            }
+            if let Some(k) = slot[v]
+                && got[k].is_none()
+            {
+                got[k] = Some(report_from_wire(&r, self.rooms, self.clearance_m));
+                missing -= 1;
+            }
+        }
+        Ok(got.into_iter().flatten().collect())
+    }
+
+    fn new_round(&mut self, _alive: &[bool]) -> Result<(), SwarmError> {
+        Err(SwarmError::Fleet(
+            "a launched fleet flies one round (a patrol runs in process: scoutflow run)".into(),
+        ))
+    }
+}
+
+/// The fleet simulator node: the clock source of a fleet graph. Writes `summary.json` (a
+/// `SwarmSummary`) into `run_dir` and the trace to `trace`; exit code 0 when the mission
+/// completed, [`crate::EXIT_NOT_COMPLETED`] when not.
+pub fn fleet_simulator(
+    graph: &Graph,
+    node: &Node,
+    trace: Option<&Path>,
+    run_dir: &Path,
+    shutdown: &Shutdown,
+) -> anyhow::Result<i32> {
+    let (cfg, members) = fleet_of(graph)?;
+    let setup = SwarmSetup::new(&cfg)?;
+    let mission = &graph.mission;
+    let session = open_session(graph)?;
+    let n = members.len();
+    let ticks = members
+        .iter()
+        .map(|m| WirePublisher::declare_blocking(&session, &tick_key(mission, &node.id, &m.node)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let reports = WireSubscriber::<FleetReport>::declare_with_capacity(
+        &session,
+        &zenoh_key(mission, "*", "report"),
+        8 * n + 64,
+    )?;
+    let report_keys: Vec<String> = members
+        .iter()
+        .map(|m| zenoh_key(mission, &m.node, "report"))
+        .collect();
+    // Start when every vehicle hears all its peers and this node's ticks reach every vehicle.
+    let mut ready = vec![false; n];
+    let deadline = Instant::now() + CONNECT_TIMEOUT;
+    let mut said = Instant::now();
+    loop {
+        if shutdown.requested() {
+            return Ok(crate::EXIT_INTERRUPTED);
+        }
+        while let Some((key, r)) = reports.recv_timeout(Duration::ZERO)? {
+            let v = usize::from(r.vehicle);
+            if r.tick == SwarmFrame::HELLO && report_keys.get(v) == Some(&key) {
+                ready[v] = true;
+            }
+        }
+        let mut reached = true;
+        for p in &ticks {
+            reached &= p.has_subscribers()?;
+        }
+        if reached && ready.iter().all(|r| *r) {
+            break;
+        }
+        let waiting: Vec<&str> = members
+            .iter()
+            .zip(&ready)
+            .filter(|(_, r)| !**r)
+            .map(|(m, _)| m.node.as_str())
+            .collect();
+        if Instant::now() >= deadline {
+            bail!(
+                "the fleet did not assemble within {} s: waiting for {} (is each vehicle's \
+                 launch running and connected to {}?)",
+                CONNECT_TIMEOUT.as_secs(),
+                if waiting.is_empty() {
+                    "the ticks' subscribers".to_string()
+                } else {
+                    waiting.join(", ")
+                },
+                graph.network.listen
+            );
+        }
+        if said.elapsed() >= Duration::from_secs(5) {
+            said = Instant::now();
+            eprintln!("fleet: waiting for {}", waiting.join(", "));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    eprintln!("fleet: {n} vehicles ready; tick 0");
+    let mut fleet = RemoteFleet {
+        members,
+        ticks,
+        reports,
+        report_keys,
+        rooms: graph.map.rooms.len(),
+        clearance_m: cfg.mission.world.transit_clearance_m(),
+        shutdown,
+    };
+    let mut writer = match trace {
+        Some(p) => {
+            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            Some(std::io::BufWriter::new(
+                std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+            ))
+        }
+        None => None,
+    };
+    let result = run_fleet(
+        &cfg,
+        &setup,
+        &mut fleet,
+        writer.as_mut().map(|w| w as &mut dyn Write),
+        &mut |_| {},
+    );
+    let completed = result.as_ref().is_ok_and(|s| s.completed);
+    for p in &fleet.ticks {
+        let _ = p.send(&FleetTick {
+            vehicle: 0,
+            tick: u64::MAX,
+            deliver_from: 0,
+            lose: Vec::new(),
+            fly: None,
+            end: Some(completed),
+        });
+    }
+    let summary = result?;
+    if let Some(mut w) = writer {
+        w.flush().context("writing the trace")?;
+    }
+    let path = run_dir.join("summary.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("{}", summary.line());
+    Ok(if summary.completed {
+        0
+    } else {
+        crate::EXIT_NOT_COMPLETED
+    })
+}
+
+/// What a vehicle keeps of the others' frames until it needs them: by (tick, sender).
+struct Inbox {
+    frames: BTreeMap<(u64, u16), Vec<SwarmMessage>>,
+    heard: u64,
+    refused: u64,
+}
+
+impl Inbox {
+    /// Takes one frame from `key`; refused ones (wrong key, bad content) are counted.
+    fn take(
+        &mut self,
+        key: &str,
+        frame: SwarmFrame,
+        peer_keys: &[(u16, String)],
+        shape: &MapShape,
+        size: u16,
+    ) {
+        let Some(&(v, _)) = peer_keys.iter().find(|(_, k)| k == key) else {
+            return; // its own, or not a peer's
+        };
+        if frame.vehicle != v {
+            self.refused += 1;
+            return;
+        }
+        self.heard |= 1u64 << v;
+        if frame.tick == SwarmFrame::HELLO {
+            return;
+        }
+        let vk = u32::from(v);
+        let mut msgs = Vec::with_capacity(frame.items.len());
+        for item in frame.items {
+            let ok = match &item {
+                SwarmItem::Delta(d) => check_delta(d, vk, shape, size).is_ok(),
+                SwarmItem::Claim(c) => check_claim(c, vk, shape.rooms(), size).is_ok(),
+                SwarmItem::Pose(p) => check_pose(p, vk, size).is_ok(),
+            };
+            if !ok {
+                self.refused += 1;
+                continue;
+            }
+            msgs.push(match item {
+                SwarmItem::Delta(d) => SwarmMessage::Delta(d.into()),
+                SwarmItem::Claim(c) => SwarmMessage::Claim(c.into()),
+                SwarmItem::Pose(p) => SwarmMessage::Pose {
+                    vehicle: p.vehicle,
+                    position: [p.x_m, p.y_m],
+                    yaw_rad: p.yaw_rad,
+                    mode: p.mode,
+                },
+            });
+        }
+        self.frames.insert((frame.tick, v), msgs);
+    }
+}
+
+fn item_of(msg: &SwarmMessage, tick: u64) -> SwarmItem {
+    match msg {
+        SwarmMessage::Delta(d) => SwarmItem::Delta(SwarmDelta::from(d.clone())),
+        SwarmMessage::Claim(c) => SwarmItem::Claim(SwarmClaim::from(*c)),
+        SwarmMessage::Pose {
+            vehicle,
+            position,
+            yaw_rad,
+            mode,
+        } => SwarmItem::Pose(SwarmPose {
+            vehicle: *vehicle,
+            tick,
+            x_m: position[0],
+            y_m: position[1],
+            yaw_rad: *yaw_rad,
+            mode: *mode,
+        }),
+    }
+}
+
+/// A swarm-vehicle node: one vehicle of a fleet graph, until the simulator ends the mission
+/// (exit 0 when it completed, [`crate::EXIT_NOT_COMPLETED`] when not) or a stop is requested.
+pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow::Result<i32> {
+    let (cfg, members) = fleet_of(graph)?;
+    let me = members
+        .iter()
+        .find(|m| m.node == node.id)
+        .ok_or_else(|| anyhow!("node {} is not a swarm vehicle", node.id))?
+        .vehicle;
+    let size = u16::try_from(members.len()).unwrap_or(u16::MAX);
+    let setup = SwarmSetup::new(&cfg)?;
+    let mut vehicle: SwarmVehicle = setup.vehicle(
+        &cfg,
+        usize::from(me),
+        LocalPlanner::scripted(cfg.mission.limits),
+    )?;
+    let shape = map_shape(&setup.world);
+    let mission = &graph.mission;
+    let simulator = graph
+        .edge_into(&node.id, "tick")
+        .map(|e| e.from_node)
+        .ok_or_else(|| anyhow!("node {} has no tick input", node.id))?;
+    // The peers this vehicle hears: the sources of its `peers` input.
+    let mut peer_keys: Vec<(u16, String)> = Vec::new();
+    for e in graph.edges_into(&node.id, "peers") {
+        let m = members
+            .iter()
+            .find(|m| m.node == e.from_node)
+            .ok_or_else(|| {
+                anyhow!(
+                    "peers of {}: {} is not a swarm vehicle",
+                    node.id,
+                    e.from_node
+                )
+            })?;
+        peer_keys.push((m.vehicle, zenoh_key(mission, &m.node, &e.output)));
+    }
+    let peers: u64 = peer_keys.iter().fold(0, |a, (v, _)| a | (1u64 << v));
+    let session = open_session(graph)?;
+    let ticks =
+        WireSubscriber::<FleetTick>::declare(&session, &tick_key(mission, &simulator, &node.id))?;
+    let frames = WireSubscriber::<SwarmFrame>::declare_with_capacity(
+        &session,
+        &zenoh_key(mission, "*", "swarm"),
+        8 * members.len() + 64,
+    )?;
+    let report = WirePublisher::<FleetReport>::declare_blocking(
+        &session,
+        &zenoh_key(mission, &node.id, "report"),
+    )?;
+    let frame_out = WirePublisher::<SwarmFrame>::declare_blocking(
+        &session,
+        &zenoh_key(mission, &node.id, "swarm"),
+    )?;
+    let keys = MissionKeys::new(mission)?;
+    let status = WirePublisher::<scoutflow_transport::VehicleStatus>::declare(
+        &session,
+        &keys.status(u32::from(me)),
+    )?;
+    let cell_area = scoutflow_map::CELL_SIZE_M * scoutflow_map::CELL_SIZE_M;
+    let mut inbox = Inbox {
+        frames: BTreeMap::new(),
+        heard: 0,
+        refused: 0,
+    };
+    let drain = |inbox: &mut Inbox| -> anyhow::Result<()> {
+        while let Some((key, f)) = frames.recv_timeout(Duration::ZERO)? {
+            inbox.take(&key, f, &peer_keys, &shape, size);
+        }
+        Ok(())
+    };
+    // Greet the peers until the first tick; say ready once every peer was heard.
+    let hello = SwarmFrame {
+        vehicle: me,
+        tick: SwarmFrame::HELLO,
+        items: Vec::new(),
+    };
+    let deadline = Instant::now() + CONNECT_TIMEOUT;
+    let mut last_hello = Instant::now() - HELLO_EVERY;
+    let mut next = loop {
+        if shutdown.requested() {
+            return Ok(crate::EXIT_INTERRUPTED);
+        }
+        if last_hello.elapsed() >= HELLO_EVERY {
+            last_hello = Instant::now();
+            frame_out.send(&hello)?;
+            if inbox.heard & peers == peers && report.has_subscribers()? {
+                report.send(&FleetReport {
+                    vehicle: me,
+                    tick: SwarmFrame::HELLO,
+                    flew: false,
+                    command: [0.0; 3],
+                    searched_now: None,
+                    searched: Vec::new(),
+                    mode: 0,
+                    nothing_to_do: false,
+                    left: Vec::new(),
+                    delta_bytes: 0,
+                    deltas: 0,
+                })?;
+            }
+        }
+        drain(&mut inbox)?;
+        if let Some((_, t)) = ticks.recv_timeout(Duration::from_millis(10))? {
+            break t;
+        }
+        if Instant::now() >= deadline {
+            let unheard: Vec<String> = peer_keys
+                .iter()
+                .filter(|(v, _)| inbox.heard & (1u64 << v) == 0)
+                .map(|(v, _)| format!("vehicle {v}"))
+                .collect();
+            bail!(
+                "{}: no first tick within {} s (unheard peers: {})",
+                node.id,
+                CONNECT_TIMEOUT.as_secs(),
+                if unheard.is_empty() {
+                    "none".to_string()
+                } else {
+                    unheard.join(", ")
+                }
+            );
+        }
+    };
+    let mut outbox: Vec<SwarmMessage> = Vec::new();
+    loop {
+        if let Some(completed) = next.end {
+            if inbox.refused > 0 {
+                eprintln!("{}: {} swarm messages refused", node.id, inbox.refused);
+            }
+            return Ok(if completed {
+                0
+            } else {
+                crate::EXIT_NOT_COMPLETED
+            });
+        }
+        let t = tick_from_wire(&next);
+        if t.vehicle != me {
+            bail!(
+                "{}: a tick for vehicle {} came on its key",
+                node.id,
+                t.vehicle
+            );
+        }
+        if t.deliver_from & !peers != 0 {
+            bail!(
+                "{}: tick {} delivers frames of vehicles {:#b}, which are not its peers in the graph",
+                node.id,
+                t.tick,
+                t.deliver_from & !peers
+            );
+        }
+        // The frames of the tick before, from the vehicles the tick names, in vehicle order.
+        let want = t.tick.wrapping_sub(1);
+        let wait_until = Instant::now() + TICK_TIMEOUT;
+        loop {
+            drain(&mut inbox)?;
+            let missing: Vec<u16> = (0..size)
+                .filter(|v| t.deliver_from & (1u64 << v) != 0)
+                .filter(|v| !inbox.frames.contains_key(&(want, *v)))
+                .collect();
+            if missing.is_empty() {
+                break;
+            }
+            if shutdown.requested() {
+                return Ok(crate::EXIT_INTERRUPTED);
+            }
+            if Instant::now() >= wait_until {
+                bail!(
+                    "{}: the frames of tick {want} from vehicles {missing:?} did not come within {} s",
+                    node.id,
+                    TICK_TIMEOUT.as_secs()
+                );
+            }
+            std::thread::sleep(Duration::from_micros(50));
+        }
+        for v in (0..size).filter(|v| t.deliver_from & (1u64 << v) != 0) {
+            if let Some(msgs) = inbox.frames.get(&(want, v)) {
+                for msg in msgs {
+                    if let Err(e) = vehicle.receive(msg) {
+                        tracing::debug!(error = %e, "swarm message refused");
+                    }
+                }
+            }
+        }
+        inbox.frames.retain(|(k, _), _| *k > want);
+        for &(v, at) in &t.lose {
+            vehicle.lose(v, at);
+        }
+        let answer = match &t.fly {
+            None => VehicleReport::of(&vehicle, None, 0, 0),
+            Some(f) => {
+                outbox.clear();
+                let step = vehicle.step(t.tick, &f.meas, &f.sensed, &mut outbox)?;
+                let (mut bytes, mut deltas) = (0, 0);
+                for msg in &outbox {
+                    if let SwarmMessage::Delta(d) = msg {
+                        bytes += postcard::to_allocvec(d).map_or(0, |b| b.len());
+                        deltas += 1;
+                    }
+                }
+                frame_out.send(&SwarmFrame {
+                    vehicle: me,
+                    tick: t.tick,
+                    items: outbox.iter().map(|m| item_of(m, t.tick)).collect(),
+                })?;
+                if t.tick.is_multiple_of(10) {
+                    let s = crate::hosts::vehicle_status(
+                        f.meas.time_s,
+                        u32::from(me),
+                        f.meas.pose_estimate,
+                        vehicle.map_manager(),
+                        vehicle.map_manager().task().mode(),
+                        None,
+                        cell_area,
+                        vehicle.last_rays(),
+                    );
+                    status.send(&s)?;
+                }
+                VehicleReport::of(&vehicle, Some(&step), bytes, deltas)
+            }
+        };
+        report.send(&report_to_wire(me, t.tick, &answer))?;
+        let wait_until = Instant::now() + TICK_TIMEOUT;
+        next = loop {
+            if shutdown.requested() {
+                return Ok(crate::EXIT_INTERRUPTED);
+            }
+            if let Some((_, t)) = ticks.recv_timeout(POLL)? {
+                break t;
+            }
+            drain(&mut inbox)?;
+            if Instant::now() >= wait_until {
+                bail!(
+                    "{}: no tick after tick {} within {} s (the fleet simulator gone?)",
+                    node.id,
+                    t.tick,
+                    TICK_TIMEOUT.as_secs()
+                );
+            }
+        };
+    }
+}
+
+/// The trace path of a fleet simulator node: the launcher's `--trace`, else its config's.
+pub fn fleet_trace(node: &Node, over: Option<&Path>) -> Option<std::path::PathBuf> {
+    over.map(Path::to_path_buf).or(match &node.config {
+        NodeConfig::FleetSimulator { trace } => trace.clone(),
+        _ => None,
+    })
+}
