@@ -13,7 +13,7 @@ use scoutflow_transport::{VehicleScope, leftover_files};
 use zenoh::Wait;
 
 mod common;
-use common::{assert_trace_is_in_process, exe, free_port, report, root, text};
+use common::{assert_trace_is_in_process, exe, free_port, report, root, sigkill, text};
 
 fn tmp(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("launch");
@@ -29,13 +29,6 @@ fn fresh_tmp(name: &str) -> PathBuf {
 }
 
 /// SIGKILL to a process.
-fn sigkill(pid: u32) {
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(pid as i32),
-        nix::sys::signal::Signal::SIGKILL,
-    )
-    .unwrap();
-}
 
 fn mission(tag: &str) -> String {
     format!("{tag}-{}", std::process::id())

@@ -38,11 +38,23 @@ pub fn report(out: &Output) -> serde_json::Value {
 
 /// Flies `scoutflow run --map MAP --noisy --seed SEED --trace INPROC` and asserts that the
 /// launched mission's trace at `launched` is the same byte for byte, naming the first line that
-/// differs; returns the trace's line count.
+/// differs; returns the number of lines.
 pub fn assert_trace_is_in_process(map: &str, seed: u64, launched: &Path, inproc: &Path) -> usize {
+    assert_same_trace_as_run(
+        &["--map", map, "--noisy", "--seed", &seed.to_string()],
+        launched,
+        inproc,
+    )
+}
+
+/// Flies `scoutflow run ARGS --trace INPROC` (one vehicle, or a swarm with `--vehicles N`) and
+/// asserts that the launched mission's trace at `launched` is the same byte for byte, naming
+/// the first line that differs; returns the number of lines.
+pub fn assert_same_trace_as_run(args: &[&str], launched: &Path, inproc: &Path) -> usize {
     let run = Command::new(exe())
         .current_dir(root())
-        .args(["run", "--map", map, "--noisy", "--seed", &seed.to_string()])
+        .arg("run")
+        .args(args)
         .arg("--trace")
         .arg(inproc)
         .output()
@@ -333,9 +345,26 @@ impl Netns {
     }
 }
 
+impl Netns {
+    /// Cuts the link (the host side of the veth pair goes down): the namespace's processes
+    /// keep running but reach nothing.
+    pub fn cut(&self) -> bool {
+        sh(&["ip", "link", "set", &self.host_if, "down"])
+    }
+}
+
 impl Drop for Netns {
     fn drop(&mut self) {
         sh(&["ip", "netns", "del", &self.name]);
         sh(&["ip", "link", "del", &self.host_if]);
     }
+}
+
+/// Sends SIGKILL to `pid`.
+pub fn sigkill(pid: u32) {
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap();
 }

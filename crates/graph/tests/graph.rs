@@ -372,6 +372,7 @@ fn overrides_replace_the_file_values() {
         listen: Some("udp/0.0.0.0:9000".into()),
         clock_mode: Some(ClockMode::Realtime),
         time_limit_s: Some(60.0),
+        vehicles: None,
     };
     let g = load_graph(&demo_path(), &ov).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(g.mission, "night-run");
@@ -774,4 +775,59 @@ fn every_documented_mavlink_field_is_read_from_the_graph() {
         (link.failsafe.link_timeout_s, link.failsafe.hold_after_s),
         (2.0, 1.5)
     );
+}
+
+/// The shipped fleet graph: its vehicle template replicated, `{*}` fanned in, the override.
+#[test]
+fn the_fleet_graph_replicates_its_vehicle_template() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../dataflow-fleet.yaml");
+    let g = load_graph(&path, &Overrides::default()).unwrap();
+    assert_eq!(g.fleet, Some(4));
+    let ids: Vec<&str> = g.nodes.iter().map(|n| n.id.as_str()).collect();
+    assert_eq!(
+        ids,
+        ["simulator", "vehicle0", "vehicle1", "vehicle2", "vehicle3"]
+    );
+    assert_eq!(g.vehicles(), [0, 1, 2, 3]);
+    assert_eq!(g.nodes_of(Operator::SwarmVehicle).len(), 4);
+    // Every vehicle reports to the simulator; each hears the three others, not itself.
+    let from: Vec<String> = g
+        .edges_into("simulator", "report")
+        .into_iter()
+        .map(|e| e.from_node)
+        .collect();
+    assert_eq!(from, ["vehicle0", "vehicle1", "vehicle2", "vehicle3"]);
+    let peers: Vec<String> = g
+        .edges_into("vehicle2", "peers")
+        .into_iter()
+        .map(|e| e.from_node)
+        .collect();
+    assert_eq!(peers, ["vehicle0", "vehicle1", "vehicle3"]);
+    // A replica is found at its template's line, and every fleet edge goes over Zenoh.
+    assert_eq!(
+        g.node("vehicle3").unwrap().line,
+        g.node("vehicle0").unwrap().line
+    );
+    assert!(g.edges().iter().all(|e| e.transport == Transport::Zenoh));
+    // --vehicles overrides the file's count; a graph without a fleet refuses it.
+    let two = Overrides {
+        vehicles: Some(2),
+        ..Overrides::default()
+    };
+    let g = load_graph(&path, &two).unwrap();
+    assert_eq!(g.nodes.len(), 3);
+    assert_eq!(g.edges_into("vehicle1", "peers").len(), 1);
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../dataflow.yaml");
+    let e = load_graph(&demo, &two).unwrap_err().to_string();
+    assert!(e.contains("has no `fleet:` section"), "{e}");
+    let e = load_graph(
+        &path,
+        &Overrides {
+            clock_mode: Some(scoutflow_graph::ClockMode::Realtime),
+            ..Overrides::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("keeps the lockstep clock"), "{e}");
 }

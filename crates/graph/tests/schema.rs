@@ -61,6 +61,7 @@ fn full(bin: &Path) -> Value {
             "seed": 3, "time_limit_s": 100.0, "threshold": 0.9, "view_radius_m": 1.5
         },
         "network": {"listen": "tcp/127.0.0.1:7447"},
+        "fleet": {"vehicles": 1},
         "machines": [
             {"id": "ground", "role": "ground"},
             {"id": "uav0", "role": "vehicle", "vehicle": 0}
@@ -252,7 +253,7 @@ fn enums_and_limits_match_the_loader() {
     );
     assert_eq!(
         def(&s, "id")["pattern"],
-        format!("^[A-Za-z0-9_-]{{1,{MAX_ID_LEN}}}$")
+        format!("^([A-Za-z0-9_-]|\\{{v\\}}){{1,{MAX_ID_LEN}}}$")
     );
     assert_eq!(s["properties"]["version"]["const"], 1);
     assert_eq!(

@@ -47,6 +47,9 @@ use crate::swarm_link::map_shape;
 const HELLO_EVERY: Duration = Duration::from_millis(50);
 /// How long one wait for a message lasts before the stop flag and the deadline are checked.
 const POLL: Duration = Duration::from_millis(100);
+/// Wall time after which a vehicle that has not answered a tick is lost (its host or its link
+/// gone): the world lands it and gives its rooms to the others, as for a killed vehicle.
+pub const SILENT_LOST: Duration = Duration::from_secs(5);
 
 /// One vehicle of a fleet graph: its node and its vehicle number.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -195,7 +198,7 @@ pub struct RemoteFleet<'a> {
 }
 
 impl Fleet for RemoteFleet<'_> {
-    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<VehicleReport>, SwarmError> {
+    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<Option<VehicleReport>>, SwarmError> {
         let fail = |e: anyhow::Error| SwarmError::Fleet(format!("{e:#}"));
         let Some(first) = ticks.first() else {
             return Ok(Vec::new());
@@ -214,7 +217,7 @@ impl Fleet for RemoteFleet<'_> {
         }
         let mut got: Vec<Option<VehicleReport>> = vec![None; ticks.len()];
         let mut missing = ticks.len();
-        let deadline = Instant::now() + TICK_TIMEOUT;
+        let deadline = Instant::now() + SILENT_LOST;
         while missing > 0 {
             if self.shutdown.requested() {
                 return Err(SwarmError::Fleet("stop requested".into()));
@@ -227,11 +230,13 @@ impl Fleet for RemoteFleet<'_> {
                     .filter(|(_, g)| g.is_none())
                     .map(|(t, _)| self.members[usize::from(t.vehicle)].node.as_str())
                     .collect();
-                return Err(SwarmError::Fleet(format!(
-                    "no answer to tick {tick} from {} within {} s",
+                eprintln!(
+                    "fleet: no answer to tick {tick} from {} within {} s: lost (landed; its rooms \
+                     go to the others)",
                     names.join(", "),
-                    TICK_TIMEOUT.as_secs()
-                )));
+                    SILENT_LOST.as_secs()
+                );
+                break;
             }
             let Some((key, r)) = self
                 .reports
@@ -251,7 +256,7 @@ impl Fleet for RemoteFleet<'_> {
                 missing -= 1;
             }
         }
-        Ok(got.into_iter().flatten().collect())
+        Ok(got)
     }
 
     fn new_round(&mut self, _alive: &[bool]) -> Result<(), SwarmError> {
@@ -650,7 +655,8 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
                 }
             }
         }
-        inbox.frames.retain(|(k, _), _| *k > want);
+        // Keep what came for this tick and later (a faster peer's frame of this tick).
+        inbox.frames.retain(|(k, _), _| *k >= t.tick);
         for &(v, at) in &t.lose {
             vehicle.lose(v, at);
         }

@@ -648,6 +648,18 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
                 n.finished = true;
                 continue;
             }
+            // A fleet's vehicle that dies is a vehicle lost: the simulator lands it after
+            // fleet_hosts::SILENT_LOST and its rooms go to the others.
+            if n.ends_with_mission && n.policy == RestartPolicy::Never {
+                eprintln!(
+                    "launch: node {} ended with {} after {:.1} s; the fleet flies on without it",
+                    n.id,
+                    status_text(&status),
+                    n.started.elapsed().as_secs_f64()
+                );
+                n.finished = true;
+                continue;
+            }
             let again = match n.policy {
                 RestartPolicy::Never => false,
                 RestartPolicy::OnFailure => !status.success(),

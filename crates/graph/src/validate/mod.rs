@@ -203,6 +203,8 @@ pub(crate) fn build(
 
     let mut problems = c.problems;
     problems.sort_by_key(|p| (p.line.is_none(), p.line));
+    // A template's replicas share its lines: one problem each.
+    problems.dedup_by(|a, b| a.line == b.line && a.message == b.message);
     let nodes: Option<Vec<_>> = nodes.into_iter().map(nodes::Draft::finish).collect();
     match (problems.is_empty(), map, nodes) {
         (true, Some(map), Some(nodes)) => Ok(Graph {

@@ -125,6 +125,10 @@ pub struct VehicleSummary {
     pub collided: Option<(f64, Vec2)>,
     /// Whether it was killed.
     pub killed: bool,
+    /// When it stopped answering (a launched fleet's vehicle whose host or link went away),
+    /// simulated seconds; from then on it is lost to the others like a killed one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub silent_at_s: Option<f64>,
     /// Simulated seconds it spent flying with each task in hand: [idle (hovering with nothing
     /// to do), search, transit] (lost or collided: not counted).
     pub task_s: [f64; 3],
@@ -209,6 +213,8 @@ impl SwarmSummary {
                 let rooms: Vec<String> = v.searched.iter().map(|r| r.to_string()).collect();
                 let fate = if v.killed {
                     " killed"
+                } else if v.silent_at_s.is_some() {
+                    " SILENT"
                 } else if v.collided.is_some() {
                     " COLLIDED"
                 } else {
@@ -443,8 +449,9 @@ impl VehicleReport {
 /// nodes of a launched graph.
 pub trait Fleet {
     /// One tick: each entry of `ticks` to its vehicle (in vehicle order, the vehicles alive);
-    /// their reports, in the same order.
-    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<VehicleReport>, SwarmError>;
+    /// their reports, in the same order: `None` for a vehicle that stopped answering (gone for
+    /// good: the world treats it as lost from this tick).
+    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<Option<VehicleReport>>, SwarmError>;
     /// A new round of a patrol: each vehicle alive forgets its map; the messages of the last
     /// round are not delivered.
     fn new_round(&mut self, alive: &[bool]) -> Result<(), SwarmError>;
@@ -506,7 +513,7 @@ impl LocalFleet {
 }
 
 impl Fleet for LocalFleet {
-    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<VehicleReport>, SwarmError> {
+    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<Option<VehicleReport>>, SwarmError> {
         let mut next: Vec<Vec<SwarmMessage>> = vec![Vec::new(); self.stacks.len()];
         let mut reports = Vec::with_capacity(ticks.len());
         for t in ticks {
@@ -525,7 +532,7 @@ impl Fleet for LocalFleet {
                 s.lose(v, at);
             }
             let Some(f) = &t.fly else {
-                reports.push(VehicleReport::of(s, None, 0, 0));
+                reports.push(Some(VehicleReport::of(s, None, 0, 0)));
                 continue;
             };
             self.outbox.clear();
@@ -540,7 +547,7 @@ impl Fleet for LocalFleet {
                     deltas += 1;
                 }
             }
-            reports.push(VehicleReport::of(s, Some(&step), bytes, deltas));
+            reports.push(Some(VehicleReport::of(s, Some(&step), bytes, deltas)));
             next[i] = std::mem::take(&mut self.outbox);
         }
         self.sent = next;
@@ -625,6 +632,7 @@ pub fn run_fleet(
             cells_seen: 0,
             collided: None,
             killed: false,
+            silent_at_s: None,
             task_s: [0.0; 3],
             delta_bytes: 0,
             deltas: 0,
@@ -807,6 +815,19 @@ pub fn run_fleet(
         flew_last = 0;
         for (vt, r) in ticks.iter().zip(&reports) {
             let i = usize::from(vt.vehicle);
+            let Some(r) = r else {
+                // Gone: no command (its autopilot holds, then lands it), lost to the others.
+                alive[i] = false;
+                per_vehicle[i].silent_at_s = Some(t);
+                if lost_at_s[i].is_none() {
+                    lost_at_s[i] = Some(t);
+                }
+                trace_line(
+                    &mut trace,
+                    &serde_json::json!({"t": t, "event": "silent", "vehicle": i}),
+                )?;
+                continue;
+            };
             mode[i] = r.mode;
             commands[i] = Some(r.command);
             let Some(f) = &vt.fly else { continue };

@@ -1,0 +1,147 @@
+//! The fleet in the graph (`dataflow-fleet.yaml`): four vehicles launched in lockstep, each
+//! vehicle a node, give the in-process swarm's trace (`scoutflow run --vehicles 4`) byte for
+//! byte with noisy pose; a vehicle killed mid-mission is lost to the others, who finish.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+mod common;
+use common::{assert_same_trace_as_run, exe, free_port, report, root, sigkill, text};
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("fleet");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn launch(mission: &str, extra: &[&str]) -> Command {
+    let mut c = Command::new(exe());
+    c.current_dir(root())
+        .args(["launch", "dataflow-fleet.yaml", "--mission", mission])
+        .args(["--listen", &format!("tcp/127.0.0.1:{}", free_port())])
+        .args(["--health-every", "0", "--quiet", "--json"])
+        .args(extra);
+    c
+}
+
+#[test]
+fn a_launched_fleet_in_lockstep_is_the_in_process_swarm_byte_for_byte() {
+    let trace = tmp("fleet4-noisy.jsonl");
+    let inproc = tmp("fleet4-noisy-inproc.jsonl");
+    let mission = format!("fleet{}", std::process::id());
+    let out = launch(
+        &mission,
+        &[
+            "--pose",
+            "noisy",
+            "--seed",
+            "3",
+            "--trace",
+            trace.to_str().unwrap(),
+        ],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    let r = report(&out);
+    let ids: Vec<&str> = r["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        ids,
+        ["simulator", "vehicle0", "vehicle1", "vehicle2", "vehicle3"]
+    );
+    let s = &r["summary"];
+    assert_eq!(s["completed"], true, "{s}");
+    assert_eq!(s["vehicles"], 4);
+    assert_eq!(s["noisy"], true);
+    let searched: usize = s["per_vehicle"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v["searched"].as_array().unwrap().len())
+        .sum();
+    assert!(searched >= 4, "{s}");
+    let lines = assert_same_trace_as_run(
+        &[
+            "--map",
+            "maps/case3-four-rooms.yaml",
+            "--vehicles",
+            "4",
+            "--noisy",
+            "--seed",
+            "3",
+        ],
+        &trace,
+        &inproc,
+    );
+    assert!(lines > 1000, "{lines} lines");
+}
+
+#[test]
+fn a_fleet_vehicle_killed_mid_mission_is_lost_and_the_others_finish() {
+    let run_dir = tmp("fleet-kill-run");
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let mission = format!("fleetk{}", std::process::id());
+    let child = launch(
+        &mission,
+        &[
+            "--pose",
+            "noisy",
+            "--seed",
+            "3",
+            "--run-dir",
+            run_dir.to_str().unwrap(),
+        ],
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    // Once the simulator has ticked for a while, vehicle 2's process dies (SIGKILL).
+    let log = run_dir.join("logs").join("simulator.log");
+    let t0 = Instant::now();
+    while !std::fs::read_to_string(&log).is_ok_and(|l| l.contains("ready; tick 0")) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(90),
+            "the fleet never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(400));
+    let victim = common::children_of(child.id())
+        .into_iter()
+        .find(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/cmdline"))
+                .is_ok_and(|c| c.split('\0').any(|a| a == "vehicle2"))
+        })
+        .expect("vehicle2's process");
+    sigkill(victim);
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    let all = text(&out);
+    assert!(
+        all.contains("node vehicle2 ended with signal SIGKILL"),
+        "{all}"
+    );
+    assert!(all.contains("the fleet flies on without it"), "{all}");
+    let s = &report(&out)["summary"];
+    assert_eq!(s["completed"], true, "{s}");
+    let v = s["per_vehicle"].as_array().unwrap();
+    let silent = v[2]["silent_at_s"].as_f64().expect("vehicle 2 went silent");
+    assert!(
+        silent > 0.0 && silent < s["sim_time_s"].as_f64().unwrap(),
+        "{s}"
+    );
+    for (i, x) in v.iter().enumerate().filter(|(i, _)| *i != 2) {
+        assert!(x["silent_at_s"].is_null(), "vehicle {i}: {x}");
+    }
+    // Every room was declared, by the three that flew on.
+    let declared = s["room_searched_at_s"].as_array().unwrap();
+    assert!(declared.iter().all(|d| d.is_number()), "{s}");
+}
