@@ -14,8 +14,11 @@
 //! computes: `tests/fleet_launch.rs` compares their traces byte for byte. Every vehicle greets
 //! the others until it has heard each one (Zenoh may drop a put for a subscriber it has not yet
 //! learnt of), and the simulator starts the first tick only when every vehicle said it heard
-//! all of its peers. Ticks, reports and frames are never dropped under congestion (blocking
-//! publishers); a vehicle silent for [`TICK_TIMEOUT`] ends the mission with its name.
+//! all of its peers. Reports (to the simulator, beside the router) are never dropped under
+//! congestion (a blocking publisher); ticks and frames, which go to vehicles that may vanish,
+//! are dropped rather than wait (Zenoh's router would otherwise stall every route for a dead
+//! link's `wait_before_close`, seconds, and close the transports of the living). A vehicle
+//! that does not answer a tick within [`SILENT_LOST`] is lost: landed, its rooms to the others.
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -93,6 +96,31 @@ pub fn fleet_of(graph: &Graph) -> anyhow::Result<(SwarmConfig, Vec<Member>)> {
     Ok((cfg, members))
 }
 
+/// A fingerprint of what every vehicle of a fleet must agree on with the simulator: the map,
+/// the vehicle model, the pose noise (it sets the conservative belief), the world model, the
+/// limits, the map manager's and the global planner's settings, the tick (FNV-1a of their
+/// `Debug` text; the seed and the time limit are the simulator's alone). A vehicle launched
+/// with other overrides than the ground's (`--pose noisy` on one host only) is refused by name.
+pub fn fingerprint(cfg: &SwarmConfig) -> u64 {
+    let m = &cfg.mission;
+    let text = format!(
+        "{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{}",
+        m.map,
+        m.model,
+        m.noise,
+        m.world,
+        m.limits,
+        m.map_manager,
+        m.global_planner,
+        m.dt_s,
+        m.goal,
+        cfg.share_every_ticks
+    );
+    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
 fn tick_key(mission: &str, simulator: &str, vehicle_node: &str) -> String {
     format!("{}/{vehicle_node}", zenoh_key(mission, simulator, "tick"))
 }
@@ -161,6 +189,7 @@ fn report_to_wire(vehicle: u16, tick: u64, r: &VehicleReport) -> FleetReport {
         left: r.left.iter().map(|l| l.map_or(0, |s| s.code())).collect(),
         delta_bytes: u32::try_from(r.delta_bytes).unwrap_or(u32::MAX),
         deltas: u16::try_from(r.deltas).unwrap_or(u16::MAX),
+        config: 0,
     }
 }
 
@@ -283,7 +312,7 @@ pub fn fleet_simulator(
     let n = members.len();
     let ticks = members
         .iter()
-        .map(|m| WirePublisher::declare_blocking(&session, &tick_key(mission, &node.id, &m.node)))
+        .map(|m| WirePublisher::declare(&session, &tick_key(mission, &node.id, &m.node)))
         .collect::<Result<Vec<_>, _>>()?;
     let reports = WireSubscriber::<FleetReport>::declare_with_capacity(
         &session,
@@ -295,6 +324,7 @@ pub fn fleet_simulator(
         .map(|m| zenoh_key(mission, &m.node, "report"))
         .collect();
     // Start when every vehicle hears all its peers and this node's ticks reach every vehicle.
+    let mine = fingerprint(&cfg);
     let mut ready = vec![false; n];
     let deadline = Instant::now() + CONNECT_TIMEOUT;
     let mut said = Instant::now();
@@ -305,6 +335,15 @@ pub fn fleet_simulator(
         while let Some((key, r)) = reports.recv_timeout(Duration::ZERO)? {
             let v = usize::from(r.vehicle);
             if r.tick == SwarmFrame::HELLO && report_keys.get(v) == Some(&key) {
+                if r.config != mine {
+                    bail!(
+                        "{} flies another mission than this simulator (its settings' fingerprint \
+                         {:016x}, here {mine:016x}): launch every host with the same graph and \
+                         the same --pose, --map, --vehicles and --clock",
+                        members[v].node,
+                        r.config
+                    );
+                }
                 ready[v] = true;
             }
         }
@@ -520,10 +559,8 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
         &session,
         &zenoh_key(mission, &node.id, "report"),
     )?;
-    let frame_out = WirePublisher::<SwarmFrame>::declare_blocking(
-        &session,
-        &zenoh_key(mission, &node.id, "swarm"),
-    )?;
+    let frame_out =
+        WirePublisher::<SwarmFrame>::declare(&session, &zenoh_key(mission, &node.id, "swarm"))?;
     let keys = MissionKeys::new(mission)?;
     let status = WirePublisher::<scoutflow_transport::VehicleStatus>::declare(
         &session,
@@ -569,6 +606,7 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
                     left: Vec::new(),
                     delta_bytes: 0,
                     deltas: 0,
+                    config: fingerprint(&cfg),
                 })?;
             }
         }

@@ -75,6 +75,9 @@ pub struct FleetReport {
     pub delta_bytes: u32,
     /// Map deltas it sent this tick.
     pub deltas: u16,
+    /// In a greeting (tick [`SwarmFrame::HELLO`]): the fingerprint of the vehicle's mission
+    /// settings, which the simulator compares with its own; 0 otherwise.
+    pub config: u64,
 }
 
 impl WireMessage for FleetReport {
