@@ -28,8 +28,6 @@ fn fresh_tmp(name: &str) -> PathBuf {
     dir
 }
 
-/// SIGKILL to a process.
-
 fn mission(tag: &str) -> String {
     format!("{tag}-{}", std::process::id())
 }

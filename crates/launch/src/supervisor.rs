@@ -840,6 +840,7 @@ mod tests {
             listen: Some("tcp/127.0.0.1:9".into()),
             clock_mode: Some(ClockMode::Realtime),
             time_limit_s: Some(12.5),
+            vehicles: Some(3),
         };
         assert_eq!(
             override_args(&o),
@@ -857,7 +858,9 @@ mod tests {
                 "--clock",
                 "realtime",
                 "--time-limit",
-                "12.5"
+                "12.5",
+                "--vehicles",
+                "3"
             ]
         );
         assert!(override_args(&Overrides::default()).is_empty());
