@@ -196,6 +196,43 @@ fn launched_lockstep_mission_matches_the_in_process_trace_and_leaves_nothing() {
     assert!(lines > 2000, "a short trace: {lines} lines");
 }
 
+/// The vehicle's four nodes as one process group (tests/graphs/onboard-group.yaml): one
+/// process, the loop's edges in memory, the same trace as the in-process runner.
+#[test]
+fn a_process_group_flies_the_same_mission_in_one_process() {
+    let m = mission("group");
+    let launched = tmp("grouped-noisy.jsonl");
+    let inproc = tmp("grouped-inproc-noisy.jsonl");
+    let out = launch_graph(
+        "tests/graphs/onboard-group.yaml",
+        &m,
+        free_port(),
+        &[
+            "--pose",
+            "noisy",
+            "--seed",
+            "6",
+            "--trace",
+            launched.to_str().unwrap(),
+            "--json",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    let r = report(&out);
+    let ids: Vec<&str> = r["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(ids, ["onboard", "global-planner", "ground-station"], "{r}");
+    assert!(r["loop_stats"]["ticks"].as_u64().unwrap() > 1000, "{r}");
+    assert_nothing_left(&m);
+    assert_trace_is_in_process("maps/case3-four-rooms.yaml", 6, &launched, &inproc);
+}
+
 #[test]
 fn sigterm_mid_mission_stops_every_node_and_a_remote_ground_station_sees_it() {
     let m = mission("term");

@@ -34,6 +34,11 @@ const ZENOH: EdgeStyle = EdgeStyle {
     color: Rgba::rgb(214, 110, 20),
     dashed: true,
 };
+/// An in-memory edge's (one process group).
+const IN_PROCESS: EdgeStyle = EdgeStyle {
+    color: Rgba::rgb(40, 150, 60),
+    dashed: false,
+};
 
 /// Runs `scoutflow graph`.
 pub fn run(args: &GraphArgs) -> anyhow::Result<ExitCode> {
@@ -88,6 +93,7 @@ pub fn diagram(graph: &Graph) -> Diagram {
             style: match e.transport {
                 Transport::SharedMemory { .. } => SHM,
                 Transport::Zenoh => ZENOH,
+                Transport::InProcess => IN_PROCESS,
             },
             from: e.from_node,
             to: e.to_node,
@@ -106,6 +112,7 @@ pub fn diagram(graph: &Graph) -> Diagram {
         legend: vec![
             ("iceoryx2 shared memory (same vehicle)".into(), SHM),
             ("Zenoh (across machines)".into(), ZENOH),
+            ("in memory (one process group)".into(), IN_PROCESS),
         ],
     }
 }

@@ -173,8 +173,11 @@ pub struct NodeArgs {
     #[arg(long)]
     pub graph: PathBuf,
     /// The node id.
+    #[arg(long, required_unless_present = "group", conflicts_with = "group")]
+    pub node: Option<String>,
+    /// A process group of the graph (`group:`): its nodes run as threads of this process.
     #[arg(long)]
-    pub node: String,
+    pub group: Option<String>,
     /// Folder for the run's files.
     #[arg(long)]
     pub run_dir: PathBuf,
@@ -192,14 +195,28 @@ pub fn run_node_cmd(args: &NodeArgs) -> anyhow::Result<ExitCode> {
     shutdown
         .stop_when_orphaned()
         .context("watching the launcher")?;
-    let graph = load_graph(&args.graph, &args.overrides.overrides())?;
-    let run = NodeRun {
-        graph: Arc::new(graph),
-        node: args.node.clone(),
-        run_dir: args.run_dir.clone(),
-        trace: args.trace.clone(),
+    let graph = Arc::new(load_graph(&args.graph, &args.overrides.overrides())?);
+    let code = match (&args.node, &args.group) {
+        (_, Some(group)) => scoutflow_launch::hosts::run_group(
+            &graph,
+            group,
+            &args.run_dir,
+            args.trace.clone(),
+            &shutdown,
+        )
+        .with_context(|| format!("group {group}"))?,
+        (Some(node), None) => {
+            let run = NodeRun {
+                graph,
+                node: node.clone(),
+                run_dir: args.run_dir.clone(),
+                trace: args.trace.clone(),
+                bus: None,
+            };
+            run_node(&run, &shutdown).with_context(|| format!("node {node}"))?
+        }
+        (None, None) => anyhow::bail!("give --node ID or --group NAME"),
     };
-    let code = run_node(&run, &shutdown).with_context(|| format!("node {}", args.node))?;
     Ok(ExitCode::from(u8::try_from(code).unwrap_or(1)))
 }
 

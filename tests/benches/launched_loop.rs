@@ -1,6 +1,7 @@
-//! The launched four-room mission, side by side: the demo graph (the on-board loop over iceoryx2)
-//! and `tests/graphs/loop-over-zenoh.yaml` (the same loop with every edge over Zenoh), each
-//! launched `RUNS` times, interleaved, in lockstep. Prints one markdown table: pose-to-command
+//! The launched four-room mission, side by side: the demo graph (the on-board loop over iceoryx2),
+//! `tests/graphs/loop-over-zenoh.yaml` (the same loop with every edge over Zenoh) and
+//! `tests/graphs/onboard-group.yaml` (the vehicle's four nodes as threads of one process, the
+//! loop's edges in memory), each launched `RUNS` times, interleaved, in lockstep. Prints one markdown table: pose-to-command
 //! latency through the loop (p50, p99), simulated seconds per wall second of the mission loop and
 //! of the whole launch (start-up included), and the peak resident memory of every node.
 //!
@@ -25,6 +26,10 @@ fn main() {
         (
             "Zenoh (loop-over-zenoh.yaml)",
             "tests/graphs/loop-over-zenoh.yaml",
+        ),
+        (
+            "memory, one process group (onboard-group.yaml)",
+            "tests/graphs/onboard-group.yaml",
         ),
     ];
     let mut results: Vec<Vec<serde_json::Value>> = vec![Vec::new(); graphs.len()];

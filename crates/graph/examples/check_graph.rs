@@ -26,6 +26,7 @@ fn main() -> ExitCode {
                             format!("shared memory, vehicle {vehicle}")
                         }
                         Transport::Zenoh => "zenoh".to_string(),
+                        Transport::InProcess => "in process".to_string(),
                     };
                     println!(
                         "  {}/{} -> {}.{} ({}): {how}",

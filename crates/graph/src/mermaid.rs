@@ -47,6 +47,7 @@ impl Graph {
             let (arrow, how) = match e.transport {
                 Transport::SharedMemory { .. } => ("==>", "shared memory"),
                 Transport::Zenoh => ("-.->", "zenoh"),
+                Transport::InProcess => ("-->", "in process"),
             };
             let _ = writeln!(
                 out,

@@ -266,6 +266,9 @@ pub struct Node {
     pub inputs: Vec<Input>,
     /// The outputs it publishes, in file order.
     pub outputs: Vec<String>,
+    /// The process group it shares a process with (`group:`), if any: the nodes of one group
+    /// run as threads of one process on one machine, and the edges between them are in memory.
+    pub group: Option<String>,
     /// What to do when its process ends.
     pub restart: RestartPolicy,
     /// How many restarts are allowed.
@@ -286,6 +289,8 @@ pub enum Transport {
     },
     /// Zenoh through the launcher's router.
     Zenoh,
+    /// In memory: both nodes are threads of one process (the same `group:`).
+    InProcess,
 }
 
 /// One edge of the graph: an output of one node feeding an input of another.
@@ -356,10 +361,17 @@ impl Graph {
             .collect()
     }
 
-    /// How messages from node `from` to node `to` of type `ty` travel: shared memory iff both
-    /// run on the same machine, that machine is a vehicle and the type has a shared-memory form;
-    /// Zenoh otherwise (also when a node is unknown).
+    /// How messages from node `from` to node `to` of type `ty` travel: in memory iff both are
+    /// in one process group; else shared memory iff both run on the same machine, that machine
+    /// is a vehicle and the type has a shared-memory form; Zenoh otherwise (also when a node is
+    /// unknown).
     pub fn transport(&self, from: &str, to: &str, ty: MsgType) -> Transport {
+        if let (Some(a), Some(b)) = (self.node(from), self.node(to))
+            && a.group.is_some()
+            && a.group == b.group
+        {
+            return Transport::InProcess;
+        }
         match (self.machine_of(from), self.machine_of(to)) {
             (Some(a), Some(b)) if a.id == b.id && ty.shared_memory() => match a.vehicle {
                 Some(vehicle) if a.role == MachineRole::Vehicle => {
@@ -406,6 +418,20 @@ impl Graph {
                     .collect()
             })
             .unwrap_or_default()
+    }
+
+    /// The process groups (`group:`), in file order of their first node, each with its nodes.
+    pub fn groups(&self) -> Vec<(String, Vec<&Node>)> {
+        let mut out: Vec<(String, Vec<&Node>)> = Vec::new();
+        for n in &self.nodes {
+            if let Some(g) = &n.group {
+                match out.iter_mut().find(|(name, _)| name == g) {
+                    Some((_, v)) => v.push(n),
+                    None => out.push((g.clone(), vec![n])),
+                }
+            }
+        }
+        out
     }
 
     /// The nodes running `op`, in file order.

@@ -106,6 +106,8 @@ pub(crate) struct RawNode {
     pub inputs: InputMap,
     #[serde(default)]
     pub outputs: Vec<String>,
+    #[serde(default)]
+    pub group: Option<String>,
     #[serde(default = "default_restart")]
     pub restart: String,
     #[serde(default = "default_max_restarts")]

@@ -663,6 +663,7 @@ fn the_edge_table_in_the_demo_comments_is_true() {
             let how = match e.transport {
                 Transport::SharedMemory { .. } => "shared memory",
                 Transport::Zenoh => "zenoh",
+                Transport::InProcess => "in memory",
             };
             format!(
                 "{}/{} -> {}.{} {} {how}",

@@ -72,6 +72,7 @@ fn full(bin: &Path) -> Value {
              "outputs": ["pose"], "restart": "always", "max_restarts": 1,
              "config": {"trace": "out/trace.jsonl"}},
             {"id": "map-manager", "crate": "scoutflow-map-manager", "machine": "uav0",
+             "group": "onboard",
              "inputs": {"pose": "simulator/pose", "plan": "global-planner/plan"},
              "outputs": ["observation", "global", "status", "progress"], "config": {}},
             {"id": "local-planner", "path": bin.display().to_string(), "interface": "local-planner",

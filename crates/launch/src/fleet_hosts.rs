@@ -47,9 +47,11 @@ use crate::swarm_link::map_shape;
 
 /// How often a vehicle greets its peers (and tells the simulator it is ready) before the first
 /// tick.
-const HELLO_EVERY: Duration = Duration::from_millis(50);
-/// How long one wait for a message lasts before the stop flag and the deadline are checked.
-const POLL: Duration = Duration::from_millis(100);
+const HELLO_EVERY: Duration = Duration::from_millis(200);
+/// How long a vehicle waits for a peer's frame, or the simulator for a vehicle's report, before
+/// it asks again (Zenoh drops a put under congestion: a fleet of 32 greeting each other lost
+/// its first tick).
+const ASK_AGAIN: Duration = Duration::from_millis(300);
 /// Wall time after which a vehicle that has not answered a tick is lost (its host or its link
 /// gone): the world lands it and gives its rooms to the others, as for a killed vehicle.
 pub const SILENT_LOST: Duration = Duration::from_secs(5);
@@ -246,8 +248,27 @@ impl Fleet for RemoteFleet<'_> {
         }
         let mut got: Vec<Option<VehicleReport>> = vec![None; ticks.len()];
         let mut missing = ticks.len();
-        let deadline = Instant::now() + SILENT_LOST;
+        // The first tick plans every vehicle's first transit: it may take long on a loaded
+        // machine, so it gets the patience of the start-up.
+        let patience = if tick == 0 {
+            CONNECT_TIMEOUT
+        } else {
+            SILENT_LOST
+        };
+        let deadline = Instant::now() + patience;
+        let mut asked = Instant::now();
         while missing > 0 {
+            // A tick or its answer lost on the way: send the tick again to the silent.
+            if asked.elapsed() >= ASK_AGAIN {
+                asked = Instant::now();
+                for (t, g) in ticks.iter().zip(&got) {
+                    if g.is_none()
+                        && let Some(p) = self.ticks.get(usize::from(t.vehicle))
+                    {
+                        p.send(&tick_to_wire(t)).map_err(|e| fail(e.into()))?;
+                    }
+                }
+            }
             if self.shutdown.requested() {
                 return Err(SwarmError::Fleet("stop requested".into()));
             }
@@ -263,13 +284,13 @@ impl Fleet for RemoteFleet<'_> {
                     "fleet: no answer to tick {tick} from {} within {} s: lost (landed; its rooms \
                      go to the others)",
                     names.join(", "),
-                    SILENT_LOST.as_secs()
+                    patience.as_secs()
                 );
                 break;
             }
             let Some((key, r)) = self
                 .reports
-                .recv_timeout(left.min(POLL))
+                .recv_timeout(left.min(ASK_AGAIN))
                 .map_err(|e| fail(e.into()))?
             else {
                 continue;
@@ -409,15 +430,19 @@ pub fn fleet_simulator(
         &mut |_| {},
     );
     let completed = result.as_ref().is_ok_and(|s| s.completed);
-    for p in &fleet.ticks {
-        let _ = p.send(&FleetTick {
-            vehicle: 0,
-            tick: u64::MAX,
-            deliver_from: 0,
-            lose: Vec::new(),
-            fly: None,
-            end: Some(completed),
-        });
+    // The end, three times (a put may be dropped; a vehicle ends at the first it gets).
+    for _ in 0..3 {
+        for p in &fleet.ticks {
+            let _ = p.send(&FleetTick {
+                vehicle: 0,
+                tick: u64::MAX,
+                deliver_from: 0,
+                lose: Vec::new(),
+                fly: None,
+                end: Some(completed),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(50));
     }
     let summary = result?;
     if let Some(mut w) = writer {
@@ -436,9 +461,12 @@ pub fn fleet_simulator(
 
 /// What a vehicle keeps of the others' frames until it needs them: by (tick, sender).
 struct Inbox {
+    me: u16,
     frames: BTreeMap<(u64, u16), Vec<SwarmMessage>>,
     heard: u64,
     refused: u64,
+    /// The ticks whose frame a peer asked this vehicle for again.
+    asked: Vec<u64>,
 }
 
 impl Inbox {
@@ -459,6 +487,12 @@ impl Inbox {
             return;
         }
         self.heard |= 1u64 << v;
+        if !frame.ask.is_empty() {
+            if frame.ask.contains(&self.me) && !self.asked.contains(&frame.tick) {
+                self.asked.push(frame.tick);
+            }
+            return;
+        }
         if frame.tick == SwarmFrame::HELLO {
             return;
         }
@@ -526,6 +560,13 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
         LocalPlanner::scripted(cfg.mission.limits),
     )?;
     let shape = map_shape(&setup.world);
+    // The transit planner's lattice and its way into every room from the start, made now, not
+    // in the first tick (32 processes each making theirs on two cores took longer than a tick
+    // may). A cache: nothing it computes depends on when.
+    let from = setup.starts[usize::from(me)].position();
+    for r in 0..graph.map.rooms.len() {
+        let _ = setup.world.transit_reaches(from, r);
+    }
     let mission = &graph.mission;
     let simulator = graph
         .edge_into(&node.id, "tick")
@@ -568,21 +609,32 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
     )?;
     let cell_area = scoutflow_map::CELL_SIZE_M * scoutflow_map::CELL_SIZE_M;
     let mut inbox = Inbox {
+        me,
         frames: BTreeMap::new(),
         heard: 0,
         refused: 0,
+        asked: Vec::new(),
     };
-    let drain = |inbox: &mut Inbox| -> anyhow::Result<()> {
-        while let Some((key, f)) = frames.recv_timeout(Duration::ZERO)? {
-            inbox.take(&key, f, &peer_keys, &shape, size);
-        }
-        Ok(())
-    };
+    // Its last frames, for a peer that asks again.
+    let mut sent: std::collections::VecDeque<SwarmFrame> = std::collections::VecDeque::new();
+    let drain =
+        |inbox: &mut Inbox, sent: &std::collections::VecDeque<SwarmFrame>| -> anyhow::Result<()> {
+            while let Some((key, f)) = frames.recv_timeout(Duration::ZERO)? {
+                inbox.take(&key, f, &peer_keys, &shape, size);
+            }
+            for k in std::mem::take(&mut inbox.asked) {
+                if let Some(f) = sent.iter().find(|f| f.tick == k) {
+                    frame_out.send(f)?;
+                }
+            }
+            Ok(())
+        };
     // Greet the peers until the first tick; say ready once every peer was heard.
     let hello = SwarmFrame {
         vehicle: me,
         tick: SwarmFrame::HELLO,
         items: Vec::new(),
+        ask: Vec::new(),
     };
     let deadline = Instant::now() + CONNECT_TIMEOUT;
     let mut last_hello = Instant::now() - HELLO_EVERY;
@@ -610,7 +662,7 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
                 })?;
             }
         }
-        drain(&mut inbox)?;
+        drain(&mut inbox, &sent)?;
         if let Some((_, t)) = ticks.recv_timeout(Duration::from_millis(10))? {
             break t;
         }
@@ -663,14 +715,25 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
         // The frames of the tick before, from the vehicles the tick names, in vehicle order.
         let want = t.tick.wrapping_sub(1);
         let wait_until = Instant::now() + TICK_TIMEOUT;
+        let mut asked = Instant::now();
         loop {
-            drain(&mut inbox)?;
+            drain(&mut inbox, &sent)?;
             let missing: Vec<u16> = (0..size)
                 .filter(|v| t.deliver_from & (1u64 << v) != 0)
                 .filter(|v| !inbox.frames.contains_key(&(want, *v)))
                 .collect();
             if missing.is_empty() {
                 break;
+            }
+            // A frame lost on the way: ask its senders for it again.
+            if asked.elapsed() >= ASK_AGAIN {
+                asked = Instant::now();
+                frame_out.send(&SwarmFrame {
+                    vehicle: me,
+                    tick: want,
+                    items: Vec::new(),
+                    ask: missing.clone(),
+                })?;
             }
             if shutdown.requested() {
                 return Ok(crate::EXIT_INTERRUPTED);
@@ -710,11 +773,17 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
                         deltas += 1;
                     }
                 }
-                frame_out.send(&SwarmFrame {
+                let frame = SwarmFrame {
                     vehicle: me,
                     tick: t.tick,
                     items: outbox.iter().map(|m| item_of(m, t.tick)).collect(),
-                })?;
+                    ask: Vec::new(),
+                };
+                frame_out.send(&frame)?;
+                sent.push_back(frame);
+                if sent.len() > 4 {
+                    sent.pop_front();
+                }
                 if t.tick.is_multiple_of(10) {
                     let s = crate::hosts::vehicle_status(
                         f.meas.time_s,
@@ -731,16 +800,25 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
                 VehicleReport::of(&vehicle, Some(&step), bytes, deltas)
             }
         };
-        report.send(&report_to_wire(me, t.tick, &answer))?;
+        let answered = report_to_wire(me, t.tick, &answer);
+        report.send(&answered)?;
         let wait_until = Instant::now() + TICK_TIMEOUT;
         next = loop {
             if shutdown.requested() {
                 return Ok(crate::EXIT_INTERRUPTED);
             }
-            if let Some((_, t)) = ticks.recv_timeout(POLL)? {
-                break t;
+            if let Some((_, again)) = ticks.recv_timeout(Duration::from_millis(1))? {
+                if again.tick != t.tick || again.end.is_some() {
+                    break again;
+                }
+                // The same tick again: its answer (or the tick) was lost; answer again, and
+                // send the tick's frame again for a peer that may lack it.
+                report.send(&answered)?;
+                if let Some(f) = sent.iter().find(|f| f.tick == t.tick) {
+                    frame_out.send(f)?;
+                }
             }
-            drain(&mut inbox)?;
+            drain(&mut inbox, &sent)?;
             if Instant::now() >= wait_until {
                 bail!(
                     "{}: no tick after tick {} within {} s (the fleet simulator gone?)",

@@ -114,6 +114,77 @@ pub struct NodeRun {
     pub run_dir: PathBuf,
     /// Where the simulator writes its trace, overriding the graph's `trace`.
     pub trace: Option<PathBuf>,
+    /// The in-memory edges of its process group, when it runs in one.
+    pub bus: Option<Arc<crate::ports::MemBus>>,
+}
+
+/// Runs the nodes of process group `group` as threads of this process, their edges to each
+/// other in memory; returns when the group's work ends: the exit code of the clock source's
+/// thread when the group holds it (the others are then stopped), else 0 when every thread
+/// ended cleanly on a stop, 1 when one failed (the others are stopped, so that the launcher
+/// restarts the group as a whole).
+pub fn run_group(
+    graph: &Arc<Graph>,
+    group: &str,
+    run_dir: &std::path::Path,
+    trace: Option<PathBuf>,
+    shutdown: &Shutdown,
+) -> anyhow::Result<i32> {
+    let members: Vec<String> = graph
+        .nodes
+        .iter()
+        .filter(|n| n.group.as_deref() == Some(group))
+        .map(|n| n.id.clone())
+        .collect();
+    if members.is_empty() {
+        anyhow::bail!("the graph has no process group {group:?}");
+    }
+    let bus = Arc::new(crate::ports::MemBus::default());
+    let clock = &graph.clock.source;
+    std::thread::scope(|scope| {
+        let threads: Vec<_> = members
+            .iter()
+            .map(|id| {
+                let run = NodeRun {
+                    graph: Arc::clone(graph),
+                    node: id.clone(),
+                    run_dir: run_dir.to_path_buf(),
+                    trace: if id == clock { trace.clone() } else { None },
+                    bus: Some(Arc::clone(&bus)),
+                };
+                let stop = shutdown.clone();
+                let handle =
+                    std::thread::Builder::new()
+                        .name(id.clone())
+                        .spawn_scoped(scope, move || {
+                            let r = run_node(&run, &stop);
+                            if let Err(e) = &r {
+                                eprintln!("node {}: {e:#}", run.node);
+                            }
+                            // The clock's end, or a failure, ends the group.
+                            if run.node == *clock || r.is_err() {
+                                stop.request();
+                            }
+                            r
+                        });
+                (id.clone(), handle)
+            })
+            .collect();
+        let mut code = 0;
+        for (id, t) in threads {
+            let t = t.with_context(|| format!("starting node {id}'s thread"))?;
+            match t.join() {
+                Ok(Ok(c)) if id == *clock => code = c,
+                Ok(Ok(_)) => {}
+                Ok(Err(_)) => code = code.max(1),
+                Err(_) => {
+                    eprintln!("node {id}: its thread panicked");
+                    code = code.max(1);
+                }
+            }
+        }
+        Ok(code)
+    })
 }
 
 /// Runs one node until its work ends or a stop is requested; returns the process exit code
@@ -148,23 +219,23 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
                 NodeConfig::Simulator { trace } => trace.clone(),
                 _ => None,
             });
-            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
+            let io = NodeIo::open_in(Arc::clone(&run.graph), &node.id, false, run.bus.clone())?;
             simulator(&io, &cfg, trace.as_deref(), &run.run_dir, shutdown)
         }
         Operator::MapManager => {
-            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, true)?;
+            let io = NodeIo::open_in(Arc::clone(&run.graph), &node.id, true, run.bus.clone())?;
             map_manager(&io, &cfg, &run.run_dir, shutdown).map(|()| 0)
         }
         Operator::GlobalPlanner => {
-            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
+            let io = NodeIo::open_in(Arc::clone(&run.graph), &node.id, false, run.bus.clone())?;
             global_planner(&io, &cfg, shutdown).map(|()| 0)
         }
         Operator::LocalPlanner => {
-            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
+            let io = NodeIo::open_in(Arc::clone(&run.graph), &node.id, false, run.bus.clone())?;
             local_planner(&io, &cfg, shutdown).map(|()| 0)
         }
         Operator::LowLevelControl => {
-            let io = NodeIo::open(Arc::clone(&run.graph), &node.id, false)?;
+            let io = NodeIo::open_in(Arc::clone(&run.graph), &node.id, false, run.bus.clone())?;
             let (timeout, wall_clock_commands) = match &node.config {
                 NodeConfig::LowLevelControl {
                     setpoint_timeout_s,

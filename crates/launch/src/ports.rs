@@ -1,11 +1,14 @@
 //! A node's inputs and outputs, over whichever transport its edges use.
 //!
 //! The graph decides the transport of every edge from where its two nodes live
-//! ([`scoutflow_graph::Transport`]): iceoryx2 shared memory between nodes of one vehicle, Zenoh
-//! everywhere else. A node asks [`NodeIo`] for its input or output by name and gets a port that
-//! hides the difference: one receive, one send, one readiness check.
+//! ([`scoutflow_graph::Transport`]): a queue in memory between the nodes of one process group,
+//! iceoryx2 shared memory between nodes of one vehicle, Zenoh everywhere else. A node asks
+//! [`NodeIo`] for its input or output by name and gets a port that hides the difference: one
+//! receive, one send, one readiness check.
 
-use std::sync::Arc;
+use std::any::Any;
+use std::collections::{HashMap, VecDeque};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow, bail};
@@ -38,14 +41,113 @@ pub fn client_options(graph: &Graph) -> ZenohOptions {
     }
 }
 
-/// The transports of one node process: its iceoryx2 node (when it has an on-board edge) and its
-/// Zenoh session (when it has an off-board edge or needs the network for itself).
+/// Samples an in-memory edge holds before the oldest is dropped (as a Zenoh subscriber does).
+pub const MEM_QUEUE: usize = 256;
+
+/// How long a receiver on an in-memory edge spins before it sleeps on the queue's condition
+/// variable: the next message of a loop usually comes within a few microseconds, and a sleeping
+/// thread takes tens of microseconds to wake.
+const MEM_SPIN: Duration = Duration::from_micros(SPIN_US);
+const SPIN_US: u64 = 50;
+
+/// One in-memory edge: a bounded queue (drop oldest) and a condition variable.
+struct MemQueue<T> {
+    items: Mutex<VecDeque<T>>,
+    ready: Condvar,
+}
+
+impl<T> MemQueue<T> {
+    fn push(&self, v: T) {
+        let mut q = self.items.lock().unwrap_or_else(|p| p.into_inner());
+        if q.len() >= MEM_QUEUE {
+            q.pop_front();
+        }
+        q.push_back(v);
+        drop(q);
+        self.ready.notify_one();
+    }
+
+    fn try_pop(&self) -> Option<T> {
+        self.items
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .pop_front()
+    }
+
+    fn pop_timeout(&self, timeout: Duration) -> Option<T> {
+        let start = Instant::now();
+        let spin = MEM_SPIN.min(timeout);
+        while start.elapsed() < spin {
+            if let Some(v) = self.try_pop() {
+                return Some(v);
+            }
+            // Yield, not spin: on a machine with fewer cores than threads the sender may need
+            // this core.
+            std::thread::yield_now();
+        }
+        let deadline = start + timeout;
+        let mut q = self.items.lock().unwrap_or_else(|p| p.into_inner());
+        loop {
+            if let Some(v) = q.pop_front() {
+                return Some(v);
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return None;
+            }
+            q = self
+                .ready
+                .wait_timeout(q, left)
+                .unwrap_or_else(|p| p.into_inner())
+                .0;
+        }
+    }
+}
+
+/// The in-memory edges of one process group: one queue per edge, made by whichever of its two
+/// ends asks first.
+#[derive(Default)]
+pub struct MemBus {
+    queues: Mutex<HashMap<String, Arc<dyn Any + Send + Sync>>>,
+}
+
+impl std::fmt::Debug for MemBus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MemBus").finish_non_exhaustive()
+    }
+}
+
+impl MemBus {
+    fn queue<T: Send + 'static>(&self, key: &str) -> anyhow::Result<Arc<MemQueue<T>>> {
+        let mut map = self.queues.lock().unwrap_or_else(|p| p.into_inner());
+        let any = map
+            .entry(key.to_string())
+            .or_insert_with(|| {
+                Arc::new(MemQueue::<T> {
+                    items: Mutex::new(VecDeque::new()),
+                    ready: Condvar::new(),
+                })
+            })
+            .clone();
+        any.downcast::<MemQueue<T>>()
+            .map_err(|_| anyhow!("in-memory edge {key}: the two ends disagree on its type"))
+    }
+}
+
+fn mem_key(from: &str, output: &str, to: &str, input: &str) -> String {
+    format!("{from}/{output}->{to}.{input}")
+}
+
+/// The transports of one node process: its iceoryx2 node (when it has an on-board edge), its
+/// Zenoh session (when it has an off-board edge or needs the network for itself) and its process
+/// group's in-memory edges.
 pub struct NodeIo {
     graph: Arc<Graph>,
     node: Node,
     vehicle: Option<u32>,
     onboard: Option<OnboardNode>,
     session: Option<zenoh::Session>,
+    bus: Option<Arc<MemBus>>,
 }
 
 impl std::fmt::Debug for NodeIo {
@@ -63,6 +165,16 @@ impl NodeIo {
     /// Opens the transports node `node_id` needs; `zenoh_always` opens a Zenoh session even
     /// without an off-board edge (for liveliness tokens and queryables).
     pub fn open(graph: Arc<Graph>, node_id: &str, zenoh_always: bool) -> anyhow::Result<Self> {
+        Self::open_in(graph, node_id, zenoh_always, None)
+    }
+
+    /// [`Self::open`] for a node of a process group, whose in-memory edges are on `bus`.
+    pub fn open_in(
+        graph: Arc<Graph>,
+        node_id: &str,
+        zenoh_always: bool,
+        bus: Option<Arc<MemBus>>,
+    ) -> anyhow::Result<Self> {
         let node = graph
             .node(node_id)
             .cloned()
@@ -92,13 +204,30 @@ impl NodeIo {
         } else {
             None
         };
+        let bus = if edges.iter().any(|e| e.transport == Transport::InProcess) {
+            Some(bus.ok_or_else(|| {
+                anyhow!(
+                    "node {node_id} is in group {:?}: run its group's process",
+                    node.group
+                )
+            })?)
+        } else {
+            None
+        };
         Ok(Self {
             graph,
             node,
             vehicle,
             onboard,
             session,
+            bus,
         })
+    }
+
+    fn bus(&self) -> anyhow::Result<&MemBus> {
+        self.bus
+            .as_deref()
+            .ok_or_else(|| anyhow!("node {} has no in-memory edges", self.node.id))
     }
 
     /// The graph.
@@ -153,6 +282,12 @@ impl NodeIo {
                 let key = zenoh_key(&self.graph.mission, &edge.from_node, &edge.output);
                 InputPort::Net(WireSubscriber::declare(self.zenoh()?, &key)?, key)
             }
+            Transport::InProcess => InputPort::Mem(self.bus()?.queue::<T>(&mem_key(
+                &edge.from_node,
+                &edge.output,
+                &edge.to_node,
+                &edge.input,
+            ))?),
         };
         Ok(Input {
             name: name.to_string(),
@@ -168,7 +303,19 @@ impl NodeIo {
             .iter()
             .filter(|e| matches!(e.transport, Transport::SharedMemory { .. }))
             .count();
-        let net_consumers = edges.len() - shm_consumers;
+        let mut mem = Vec::new();
+        for e in edges.iter().filter(|e| e.transport == Transport::InProcess) {
+            mem.push(self.bus()?.queue::<T>(&mem_key(
+                &e.from_node,
+                &e.output,
+                &e.to_node,
+                &e.input,
+            ))?);
+        }
+        let net_consumers = edges
+            .iter()
+            .filter(|e| e.transport == Transport::Zenoh)
+            .count();
         let shm = if shm_consumers > 0 {
             Some(
                 self.shm()?
@@ -187,6 +334,7 @@ impl NodeIo {
             name: name.to_string(),
             shm,
             net,
+            mem,
             shm_consumers,
         })
     }
@@ -195,6 +343,7 @@ impl NodeIo {
 enum InputPort<T: PortPayload> {
     Shm(Box<OnboardSubscriber<T>>),
     Net(WireSubscriber<T::Wire>, String),
+    Mem(Arc<MemQueue<T>>),
 }
 
 /// One input of a node.
@@ -215,6 +364,7 @@ impl<T: PortPayload> Input<T> {
     /// off-board form fails its checks are dropped, counted and logged.
     pub fn recv_timeout(&mut self, timeout: Duration) -> anyhow::Result<Option<T>> {
         match &self.port {
+            InputPort::Mem(q) => Ok(q.pop_timeout(timeout)),
             InputPort::Shm(sub) => Ok(sub.recv_timeout(timeout)?),
             InputPort::Net(sub, key) => {
                 let before = sub.drops().total();
@@ -273,7 +423,7 @@ impl<T: PortPayload> Input<T> {
     /// Frames dropped so far (off-board inputs only).
     pub fn dropped(&self) -> u64 {
         match &self.port {
-            InputPort::Shm(_) => self.bad,
+            InputPort::Shm(_) | InputPort::Mem(_) => self.bad,
             InputPort::Net(sub, _) => sub.drops().total() + self.bad,
         }
     }
@@ -290,6 +440,7 @@ pub struct Output<T: PortPayload> {
     name: String,
     shm: Option<OnboardPublisher<T>>,
     net: Option<WirePublisher<T::Wire>>,
+    mem: Vec<Arc<MemQueue<T>>>,
     shm_consumers: usize,
 }
 
@@ -302,6 +453,9 @@ impl<T: PortPayload> std::fmt::Debug for Output<T> {
 impl<T: PortPayload> Output<T> {
     /// Sends one sample to every consumer.
     pub fn send(&self, value: &T) -> anyhow::Result<()> {
+        for q in &self.mem {
+            q.push(*value);
+        }
         if let Some(p) = &self.shm {
             p.send(*value)?;
         }

@@ -222,6 +222,8 @@ struct Running {
     ends_with_mission: bool,
     /// It ended that way.
     finished: bool,
+    /// It is (or, a process group, holds) the clock source: its end is the mission's.
+    has_clock: bool,
     /// Its log file (`RUN/logs/NODE.log`).
     log: PathBuf,
     /// When the launch began (the logs' clock).
@@ -507,7 +509,50 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     ];
     common.extend(override_args(&node_overrides));
     let mut nodes: Vec<Running> = Vec::new();
-    for node in graph.nodes.iter().filter(|n| here(&n.machine)) {
+    // A process group is one process: its nodes as threads (`scoutflow node --group G`). It
+    // restarts as a whole, and only when every node in it would.
+    for (group, members) in graph.groups() {
+        if !members.iter().any(|n| here(&n.machine)) {
+            continue;
+        }
+        let has_clock = members.iter().any(|n| n.id == graph.clock.source);
+        let mut command = vec!["node".to_string(), "--group".to_string(), group.clone()];
+        command.extend(common.iter().cloned());
+        if has_clock && let Some(t) = &opts.trace {
+            command.extend(["--trace".to_string(), t.display().to_string()]);
+        }
+        let policy = members
+            .iter()
+            .map(|n| n.restart)
+            .min_by_key(|p| match p {
+                RestartPolicy::Never => 0,
+                RestartPolicy::OnFailure => 1,
+                RestartPolicy::Always => 2,
+            })
+            .unwrap_or(RestartPolicy::Never);
+        nodes.push(Running {
+            id: group.clone(),
+            command,
+            program: exe.clone(),
+            child: None,
+            restarts: 0,
+            max_restarts: members.iter().map(|n| n.max_restarts).min().unwrap_or(0),
+            policy,
+            exit_code: None,
+            peak_rss_kib: None,
+            started: Instant::now(),
+            ends_with_mission: false,
+            finished: false,
+            has_clock,
+            log: logs.join(format!("{group}.log")),
+            t0: wall,
+        });
+    }
+    for node in graph
+        .nodes
+        .iter()
+        .filter(|n| here(&n.machine) && n.group.is_none())
+    {
         let (program, mut command) = match &node.program {
             Program::BuiltIn => (exe.clone(), vec!["node".to_string()]),
             Program::External(p) => (p.clone(), Vec::new()),
@@ -532,6 +577,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             started: Instant::now(),
             ends_with_mission: node.operator == scoutflow_graph::Operator::SwarmVehicle,
             finished: false,
+            has_clock: node.id == graph.clock.source,
             log: logs.join(format!("{}.log", node.id)),
             t0: wall,
         });
@@ -553,7 +599,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
         run_dir.display()
     );
     // Without the clock source here, the mission ends when its vehicles elsewhere have left.
-    let clock_here = nodes.iter().any(|n| n.id == graph.clock.source);
+    let clock_here = nodes.iter().any(|n| n.has_clock);
     // A fleet's vehicle host: its swarm vehicles end when the simulator elsewhere ends.
     let fleet_vehicles_only = !nodes.is_empty() && nodes.iter().all(|n| n.ends_with_mission);
     let mut follow_session = None;
@@ -637,7 +683,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             };
             n.child = None;
             n.exit_code = status.code();
-            if n.id == graph.clock.source {
+            if n.has_clock {
                 exit_code = Some(status.code().unwrap_or(EXIT_NODE_FAILED));
                 eprintln!("launch: {} ended with {}", n.id, status_text(&status));
                 break;

@@ -97,15 +97,18 @@ pub enum SwarmItem {
 
 /// Every swarm message one vehicle sent at one tick, in the order it sent them.
 /// `tick` [`SwarmFrame::HELLO`] is a greeting before the first tick (no messages): a vehicle
-/// that hears every peer's knows they hear it.
+/// that hears every peer's knows they hear it. A frame with `ask` is a request: the sender
+/// lacks the frames of `tick` of the vehicles listed, and each of them sends its own again.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SwarmFrame {
     /// The sender.
     pub vehicle: u16,
-    /// The tick the messages were sent at.
+    /// The tick the messages were sent at (a request: the tick whose frames it lacks).
     pub tick: u64,
     /// The messages.
     pub items: Vec<SwarmItem>,
+    /// A request: the vehicles whose frames of `tick` the sender lacks (empty otherwise).
+    pub ask: Vec<u16>,
 }
 
 impl SwarmFrame {
@@ -152,6 +155,7 @@ mod tests {
                 yaw_rad: 0.3,
                 mode: 1,
             })],
+            ask: Vec::new(),
         };
         assert_eq!(
             decode::<SwarmFrame>(&encode(&frame).unwrap()).unwrap(),

@@ -180,6 +180,46 @@ pub(crate) fn build(
             );
         }
     }
+    // A process group is one process: on one machine.
+    let mut group_machine: HashMap<&str, (&str, &str)> = HashMap::new();
+    for (k, d) in nodes.iter().enumerate() {
+        let Some(g) = &d.group else { continue };
+        match group_machine.get(g.as_str()) {
+            Some((m, first)) if *m != d.machine => {
+                c.at(
+                    &format!("nodes[{k}].group"),
+                    format!(
+                        "node {}: group {g} runs on machine {m} (node {first}), but this node on \
+                         {}: a group is one process on one machine",
+                        d.id, d.machine
+                    ),
+                );
+            }
+            Some(_) => {}
+            None => {
+                group_machine.insert(g, (&d.machine, &d.id));
+            }
+        }
+        if matches!(d.program, Some(crate::model::Program::External(_))) {
+            c.at(
+                &format!("nodes[{k}].group"),
+                format!(
+                    "node {}: a process group runs built-in operators (`crate:`) as threads; \
+                     a `path:` program is a process of its own",
+                    d.id
+                ),
+            );
+        }
+        if nodes.iter().any(|n| n.id == *g) {
+            c.at(
+                &format!("nodes[{k}].group"),
+                format!(
+                    "node {}: group {g} has the name of a node; name it apart",
+                    d.id
+                ),
+            );
+        }
+    }
     // A fleet flies in lockstep: its realtime twin is `scoutflow swarm` for now.
     if clock.mode == ClockMode::Realtime
         && let Some((k, d)) = nodes

@@ -20,6 +20,7 @@ pub(crate) struct Draft {
     /// For the cycle check: (source node index, input line) of each trigger input.
     pub triggers: Vec<(usize, Option<usize>)>,
     pub outputs: Vec<String>,
+    pub group: Option<String>,
     pub restart: Option<RestartPolicy>,
     pub max_restarts: u32,
     pub config: Option<NodeConfig>,
@@ -36,6 +37,7 @@ impl Draft {
             machine: self.machine,
             inputs: self.inputs,
             outputs: self.outputs,
+            group: self.group,
             restart: self.restart?,
             max_restarts: self.max_restarts,
             config: self.config?,
@@ -210,6 +212,17 @@ impl Checker<'_> {
             outputs.push(o.clone());
         }
 
+        if let Some(g) = &n.group
+            && !is_name(g, MAX_ID_LEN)
+        {
+            self.at(
+                &format!("{at}.group"),
+                format!(
+                    "node {id}: group \"{g}\" must be 1 to {MAX_ID_LEN} characters from A-Z a-z \
+                     0-9 _ -"
+                ),
+            );
+        }
         let config = operator.and_then(|op| self.config(k, id, op, &n.config));
         Draft {
             id: id.clone(),
@@ -219,6 +232,7 @@ impl Checker<'_> {
             inputs: Vec::new(),
             triggers: Vec::new(),
             outputs,
+            group: n.group.clone(),
             restart,
             max_restarts: n.max_restarts,
             config,
