@@ -118,9 +118,36 @@ pub struct World {
     rooms: Vec<RoomCells>,
     /// The transit planner, built on the first transit asked for.
     planner: OnceLock<Arc<Planner>>,
+    /// Routes already planned, by start (its bits) and room.
+    routes: RouteCache,
     /// Body-frame unit directions of the 36 standard hazard rays.
     dirs_36: [Vec2; HAZARD_RAYS],
 }
+
+/// The routes [`World::transit_route`] has planned, keyed by the start's exact bits and the room:
+/// a route is a pure function of them, so a cached one is the one planning would give. The swarm's
+/// allocation asks for the route of every free vehicle to every open room, and the vehicles of one
+/// process ask for the same ones (the same broadcast positions) within a tick: 64 vehicles spent
+/// 87 % of their time planning those again. Bounded: cleared when full. A clone starts empty.
+#[derive(Debug, Default)]
+struct RouteCache(std::sync::Mutex<Routes>);
+
+type Routes = std::collections::HashMap<(u64, u64, usize), Result<TransitRoute, TransitError>>;
+
+impl RouteCache {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Routes> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+impl Clone for RouteCache {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+/// Routes a [`RouteCache`] holds before it is cleared.
+const ROUTE_CACHE: usize = 2048;
 
 /// Rays cast per batch (stack buffers).
 const RAY_BATCH: usize = 64;
@@ -145,6 +172,7 @@ impl World {
             solids,
             rooms,
             planner: OnceLock::new(),
+            routes: RouteCache::default(),
             dirs_36,
         }
     }
@@ -302,8 +330,19 @@ impl World {
     /// the view radius plus 0.6 m from each of the room's doors and the clearance inside its
     /// rectangle (else the clearance inside it, else anywhere in it). Deterministic.
     pub fn transit_route(&self, from: Vec2, to_room: usize) -> Result<TransitRoute, TransitError> {
-        self.planner()
-            .route(&self.map, &self.solids, from, to_room, &[], 0.0)
+        let key = (from[0].to_bits(), from[1].to_bits(), to_room);
+        if let Some(r) = self.routes.lock().get(&key) {
+            return r.clone();
+        }
+        let r = self
+            .planner()
+            .route(&self.map, &self.solids, from, to_room, &[], 0.0);
+        let mut cache = self.routes.lock();
+        if cache.len() >= ROUTE_CACHE {
+            cache.clear();
+        }
+        cache.insert(key, r.clone());
+        r
     }
 
     /// Whether [`World::transit_route`] finds a way from `from` into room `to_room` (without

@@ -439,7 +439,8 @@ impl Planner {
                 }
             }
         }
-        c.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        // Unstable is exact here: no two candidates share a node index.
+        c.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         c.into_iter().map(|(_, idx)| idx).collect()
     }
 

@@ -218,3 +218,23 @@ fn a_transit_ends_where_seeing_its_last_cell_means_the_body_is_past_the_door() {
     // Still a short way: the cell nearest the door that is far enough.
     assert!(to_door < 1.6 + 0.75, "{last:?}");
 }
+
+/// A route asked for again comes from the world's cache: the very route planning gives, also
+/// for a world that never planned it (a clone starts with no cache).
+#[test]
+fn a_cached_route_is_the_planned_one() {
+    let w = l_shape();
+    let fresh = w.clone();
+    let from = [1.3, 1.7];
+    for room in 0..w.map().rooms.len() {
+        let first = w.transit_route(from, room);
+        let again = w.transit_route(from, room);
+        assert_eq!(first, again);
+        assert_eq!(fresh.transit_route(from, room), first);
+    }
+    assert!(matches!(
+        w.transit_route(from, 99),
+        Err(TransitError::NoSuchRoom(99))
+    ));
+    assert_eq!(w.transit_route(from, 99), w.transit_route(from, 99));
+}
