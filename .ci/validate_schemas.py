@@ -19,6 +19,7 @@ import yaml
 SCHEMAS = [
     ("maps/map.schema.json", "maps/*.yaml"),
     ("maps/map.schema.json", "maps/generalise/*/*.yaml"),
+    ("maps/map.schema.json", "maps/fleet/*.yaml"),
     ("policies/policy.schema.json", "policies/search-*.json"),
     ("policies/policy.schema.json", "policies/transit*.json"),
     ("policies/policy.schema.json", "policies/global-*.json"),

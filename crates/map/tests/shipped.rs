@@ -260,3 +260,36 @@ fn office_and_floor() {
     let m1 = floor.room_index("m1").unwrap();
     assert!(floor.adjacency[m1].contains(&a_west) && floor.adjacency[m1].contains(&b_west));
 }
+
+/// The fleet maps (`maps/fleet/`, for fleets of up to 64): each loads with 17 to 64 start poses,
+/// every start at least 0.6 m from every wall and obstacle (the body radius 0.15 m plus the
+/// search's safe distance 0.45 m) and 0.8 m from every other start.
+#[test]
+fn fleet_maps_hold_their_fleets() {
+    let dir = maps_dir().join("fleet");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("cannot list {}: {e}", dir.display()))
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+        .collect();
+    files.sort();
+    assert!(!files.is_empty(), "no map in {}", dir.display());
+    for f in files {
+        let map = load_map(&f).unwrap_or_else(|e| panic!("{e}"));
+        let n = map.starts.len();
+        assert!((17..=64).contains(&n), "{}: {n} starts", f.display());
+        for (i, s) in map.starts.iter().enumerate() {
+            let c = map.hazard_clearance_m(s.position);
+            assert!(c >= 0.6, "{}: start {i} clearance {c}", f.display());
+            for (j, t) in map.starts.iter().enumerate().skip(i + 1) {
+                let d = (s.position[0] - t.position[0]).hypot(s.position[1] - t.position[1]);
+                assert!(
+                    d >= 0.8 - 1e-9,
+                    "{}: starts {i} and {j} {d} m apart",
+                    f.display()
+                );
+            }
+        }
+    }
+}

@@ -22,7 +22,7 @@
 # Obstacles: s2 and m3 hold one each (kind one-obstacle), n4 holds two (kind general).
 # 64 start poses (the most a map names), for fleets of up to 64: two rows 0.8 m apart along
 # each corridor, 1.85 m apart in each row (floor-12.yaml has ten, 3 m apart in corridor A).
-name: floor-12-fleet
+name: floor-12-x64
 description: >-
   Twelve 7.5 m x 6 m rooms in three rows on two 30 m corridors (each split into three sub-maps);
   obstacles in three rooms; 64 start poses in two rows along each corridor (fleets).
