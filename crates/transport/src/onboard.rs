@@ -17,6 +17,11 @@ use iceoryx2::prelude::*;
 
 use crate::payload::OnboardPayload;
 
+/// How long [`OnboardSubscriber::recv_timeout`] polls, yielding between polls, before it waits
+/// on the event.
+const POLL_YIELD: Duration = Duration::from_micros(POLL_YIELD_US);
+const POLL_YIELD_US: u64 = 200;
+
 /// The shortest wait handed to iceoryx2's timed wait (see [`OnboardSubscriber::recv_timeout`]).
 const MIN_EVENT_WAIT: Duration = Duration::from_micros(1);
 
@@ -377,7 +382,17 @@ impl<T: OnboardPayload> OnboardSubscriber<T> {
 
     /// The next sample, waiting on the event at most `timeout`; `None` when none came.
     pub fn recv_timeout(&self, timeout: Duration) -> Result<Option<T>, OnboardError> {
-        let deadline = Instant::now() + timeout;
+        let start = Instant::now();
+        let deadline = start + timeout;
+        // Poll first, yielding the core between polls: in a loop the next sample usually
+        // comes within microseconds, and a process asleep on the event takes tens to wake.
+        let poll = POLL_YIELD.min(timeout);
+        while start.elapsed() < poll {
+            if let Some(v) = self.try_recv()? {
+                return Ok(Some(v));
+            }
+            std::thread::yield_now();
+        }
         loop {
             if let Some(v) = self.try_recv()? {
                 return Ok(Some(v));
