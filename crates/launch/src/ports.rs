@@ -44,11 +44,11 @@ pub fn client_options(graph: &Graph) -> ZenohOptions {
 /// Samples an in-memory edge holds before the oldest is dropped (as a Zenoh subscriber does).
 pub const MEM_QUEUE: usize = 256;
 
-/// How long a receiver on an in-memory edge spins before it sleeps on the queue's condition
-/// variable: the next message of a loop usually comes within a few microseconds, and a sleeping
-/// thread takes tens of microseconds to wake.
-const MEM_SPIN: Duration = Duration::from_micros(SPIN_US);
-const SPIN_US: u64 = 50;
+/// How long a receiver on an in-memory edge polls, yielding its core between polls, before it
+/// sleeps on the queue's condition variable: the next message of a loop usually comes within a
+/// few microseconds, and a sleeping thread takes tens of microseconds to wake (the polling and
+/// the lengths tried: docs/measurements.md, issue 21).
+const MEM_SPIN: Duration = Duration::from_micros(200);
 
 /// One in-memory edge: a bounded queue (drop oldest) and a condition variable.
 struct MemQueue<T> {

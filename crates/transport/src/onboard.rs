@@ -19,8 +19,7 @@ use crate::payload::OnboardPayload;
 
 /// How long [`OnboardSubscriber::recv_timeout`] polls, yielding between polls, before it waits
 /// on the event.
-const POLL_YIELD: Duration = Duration::from_micros(POLL_YIELD_US);
-const POLL_YIELD_US: u64 = 200;
+const POLL_YIELD: Duration = Duration::from_micros(200);
 
 /// The shortest wait handed to iceoryx2's timed wait (see [`OnboardSubscriber::recv_timeout`]).
 const MIN_EVENT_WAIT: Duration = Duration::from_micros(1);
