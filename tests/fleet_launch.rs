@@ -145,3 +145,41 @@ fn a_fleet_vehicle_killed_mid_mission_is_lost_and_the_others_finish() {
     let declared = s["room_searched_at_s"].as_array().unwrap();
     assert!(declared.iter().all(|d| d.is_number()), "{s}");
 }
+
+/// A vehicle launched with other settings than the ground's (here clean pose on one host,
+/// noisy on the other) is refused by name before the first tick.
+#[test]
+fn a_vehicle_launched_with_other_settings_is_refused_by_name() {
+    let mission = format!("fleetfp{}", std::process::id());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let base = |machine: &str, extra: &[&str]| {
+        let mut c = Command::new(exe());
+        c.current_dir(root())
+            .args(["launch", "dataflow-fleet.yaml", "--machine", machine])
+            .args(["--mission", &mission, "--vehicles", "2"])
+            .args(["--health-every", "0"])
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        c
+    };
+    let ground = base("ground", &["--listen", &endpoint, "--pose", "noisy"])
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let mut good = base("uav0", &["--connect", &endpoint, "--pose", "noisy"])
+        .spawn()
+        .unwrap();
+    let mut odd = base("uav1", &["--connect", &endpoint]).spawn().unwrap();
+    let g = ground.wait_with_output().unwrap();
+    let _ = good.kill();
+    let _ = odd.kill();
+    let _ = good.wait();
+    let _ = odd.wait();
+    assert_eq!(g.status.code(), Some(1), "{}", text(&g));
+    let all = text(&g);
+    assert!(
+        all.contains("vehicle1 flies another mission than this simulator"),
+        "{all}"
+    );
+}
