@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 mod common;
 use common::{assert_same_trace_as_run, exe, free_port, report, root, sigkill, text};
@@ -104,15 +104,7 @@ fn a_fleet_vehicle_killed_mid_mission_is_lost_and_the_others_finish() {
     .spawn()
     .unwrap();
     // Once the simulator has ticked for a while, vehicle 2's process dies (SIGKILL).
-    let log = run_dir.join("logs").join("simulator.log");
-    let t0 = Instant::now();
-    while !std::fs::read_to_string(&log).is_ok_and(|l| l.contains("ready; tick 0")) {
-        assert!(
-            t0.elapsed() < Duration::from_secs(90),
-            "the fleet never started"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    common::wait_fleet_ticking(&run_dir);
     std::thread::sleep(Duration::from_millis(400));
     let victim = common::children_of(child.id())
         .into_iter()

@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 mod common;
 use common::{Netns, assert_same_trace_as_run, exe, free_port, report, root, text};
@@ -162,15 +162,7 @@ fn a_vehicle_whose_link_is_cut_is_lost_and_the_others_finish() {
         &["--pose", "noisy", "--seed", "7"],
         &["--run-dir", run_dir.to_str().unwrap()],
     );
-    let log = run_dir.join("logs").join("simulator.log");
-    let t0 = Instant::now();
-    while !std::fs::read_to_string(&log).is_ok_and(|l| l.contains("ready; tick 0")) {
-        assert!(
-            t0.elapsed() < Duration::from_secs(90),
-            "the fleet never started"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    common::wait_fleet_ticking(&run_dir);
     std::thread::sleep(Duration::from_millis(300));
     assert!(cut.cut(), "ip link set down");
     let g = ground.wait_with_output().unwrap();

@@ -368,3 +368,17 @@ pub fn sigkill(pid: u32) {
     )
     .unwrap();
 }
+
+/// Waits (at most 90 s) until the fleet simulator of the launch whose run folder is `run_dir`
+/// has sent its first tick (its log says so).
+pub fn wait_fleet_ticking(run_dir: &Path) {
+    let log = run_dir.join("logs").join("simulator.log");
+    let t0 = Instant::now();
+    while !std::fs::read_to_string(&log).is_ok_and(|l| l.contains("ready; tick 0")) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(90),
+            "the fleet never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

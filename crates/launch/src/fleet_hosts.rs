@@ -36,14 +36,12 @@ use scoutflow_runner::{
 use scoutflow_simulator::Measurement;
 use scoutflow_transport::fleet::{FleetReport, FleetTick, FlightWire, SwarmFrame, SwarmItem};
 use scoutflow_transport::swarm::{MapShape, check_claim, check_delta, check_pose};
-use scoutflow_transport::{
-    MissionKeys, SwarmClaim, SwarmDelta, SwarmPose, WirePublisher, WireSubscriber, ZenohSession,
-};
+use scoutflow_transport::{MissionKeys, WirePublisher, WireSubscriber, ZenohSession};
 
 use crate::Shutdown;
 use crate::hosts::{CONNECT_TIMEOUT, TICK_TIMEOUT, mission_config};
 use crate::ports::{client_options, zenoh_key};
-use crate::swarm_link::map_shape;
+use crate::swarm_link::{item_of, map_shape, message_of};
 
 /// How often a vehicle greets its peers (and tells the simulator it is ready) before the first
 /// tick.
@@ -508,38 +506,9 @@ impl Inbox {
                 self.refused += 1;
                 continue;
             }
-            msgs.push(match item {
-                SwarmItem::Delta(d) => SwarmMessage::Delta(d.into()),
-                SwarmItem::Claim(c) => SwarmMessage::Claim(c.into()),
-                SwarmItem::Pose(p) => SwarmMessage::Pose {
-                    vehicle: p.vehicle,
-                    position: [p.x_m, p.y_m],
-                    yaw_rad: p.yaw_rad,
-                    mode: p.mode,
-                },
-            });
+            msgs.push(message_of(item));
         }
         self.frames.insert((frame.tick, v), msgs);
-    }
-}
-
-fn item_of(msg: &SwarmMessage, tick: u64) -> SwarmItem {
-    match msg {
-        SwarmMessage::Delta(d) => SwarmItem::Delta(SwarmDelta::from(d.clone())),
-        SwarmMessage::Claim(c) => SwarmItem::Claim(SwarmClaim::from(*c)),
-        SwarmMessage::Pose {
-            vehicle,
-            position,
-            yaw_rad,
-            mode,
-        } => SwarmItem::Pose(SwarmPose {
-            vehicle: *vehicle,
-            tick,
-            x_m: position[0],
-            y_m: position[1],
-            yaw_rad: *yaw_rad,
-            mode: *mode,
-        }),
     }
 }
 

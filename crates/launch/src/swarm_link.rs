@@ -18,6 +18,7 @@ const POLL_STEP: Duration = Duration::from_millis(2);
 use scoutflow_map_manager::MapManager;
 use scoutflow_msg::CellId;
 use scoutflow_runner::SwarmMessage;
+use scoutflow_transport::fleet::SwarmItem;
 use scoutflow_transport::swarm::{
     LEAF_CLAIM, LEAF_DELTA, LEAF_POSE, MapShape, RejectionCounts, SwarmClaim, SwarmDelta, SwarmMap,
     SwarmPose, check_claim, check_delta, check_pose, check_snapshot,
@@ -128,22 +129,10 @@ impl SwarmLink {
 
     /// Publishes one of this vehicle's messages (`tick`: the mission tick, for poses).
     pub fn send(&self, msg: &SwarmMessage, tick: u64) -> Result<(), OffboardError> {
-        match msg {
-            SwarmMessage::Delta(d) => self.delta_out.send(&SwarmDelta::from(d.clone())),
-            SwarmMessage::Claim(c) => self.claim_out.send(&SwarmClaim::from(*c)),
-            SwarmMessage::Pose {
-                vehicle,
-                position,
-                yaw_rad,
-                mode,
-            } => self.pose_out.send(&SwarmPose {
-                vehicle: *vehicle,
-                tick,
-                x_m: position[0],
-                y_m: position[1],
-                yaw_rad: *yaw_rad,
-                mode: *mode,
-            }),
+        match item_of(msg, tick) {
+            SwarmItem::Delta(d) => self.delta_out.send(&d),
+            SwarmItem::Claim(c) => self.claim_out.send(&c),
+            SwarmItem::Pose(p) => self.pose_out.send(&p),
         }
     }
 
@@ -185,12 +174,7 @@ impl SwarmLink {
         while let Some((key, p)) = self.poses.recv_timeout(Duration::ZERO)? {
             match self.keys.vehicle_of(&key) {
                 Some(kv) if kv != me => match check_pose(&p, kv, self.swarm_size) {
-                    Ok(()) => out.push(Inbound::Message(SwarmMessage::Pose {
-                        vehicle: p.vehicle,
-                        position: [p.x_m, p.y_m],
-                        yaw_rad: p.yaw_rad,
-                        mode: p.mode,
-                    })),
+                    Ok(()) => out.push(Inbound::Message(message_of(SwarmItem::Pose(p)))),
                     Err(e) => self.rejected.count(&e),
                 },
                 _ => {}
@@ -265,5 +249,40 @@ impl SwarmLink {
             self.poses.overflowed(),
             self.watcher.overflowed(),
         ]
+    }
+}
+
+/// A vehicle's message in its wire form (`tick`: the mission tick, for poses).
+pub fn item_of(msg: &SwarmMessage, tick: u64) -> SwarmItem {
+    match msg {
+        SwarmMessage::Delta(d) => SwarmItem::Delta(SwarmDelta::from(d.clone())),
+        SwarmMessage::Claim(c) => SwarmItem::Claim(SwarmClaim::from(*c)),
+        SwarmMessage::Pose {
+            vehicle,
+            position,
+            yaw_rad,
+            mode,
+        } => SwarmItem::Pose(SwarmPose {
+            vehicle: *vehicle,
+            tick,
+            x_m: position[0],
+            y_m: position[1],
+            yaw_rad: *yaw_rad,
+            mode: *mode,
+        }),
+    }
+}
+
+/// The message of a wire item (checked by its caller).
+pub fn message_of(item: SwarmItem) -> SwarmMessage {
+    match item {
+        SwarmItem::Delta(d) => SwarmMessage::Delta(d.into()),
+        SwarmItem::Claim(c) => SwarmMessage::Claim(c.into()),
+        SwarmItem::Pose(p) => SwarmMessage::Pose {
+            vehicle: p.vehicle,
+            position: [p.x_m, p.y_m],
+            yaw_rad: p.yaw_rad,
+            mode: p.mode,
+        },
     }
 }

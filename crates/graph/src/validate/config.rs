@@ -267,6 +267,21 @@ impl Checker<'_> {
     }
 
     /// Check the `config:` of node `k` (operator `op`) and give its validated form.
+    /// A simulator's `config.trace`, resolved; an empty one is a problem at `at`.trace.
+    fn trace(&mut self, at: &str, id: &str, trace: Option<String>) -> Option<std::path::PathBuf> {
+        match trace {
+            Some(t) if t.trim().is_empty() => {
+                self.at(
+                    &format!("{at}.trace"),
+                    format!("node {id}: config.trace is empty; name a file or leave it out"),
+                );
+                None
+            }
+            Some(t) => Some(self.resolve(&t)),
+            None => None,
+        }
+    }
+
     pub(crate) fn config(
         &mut self,
         k: usize,
@@ -278,19 +293,7 @@ impl Checker<'_> {
         match op {
             Operator::Simulator => {
                 let c: SimulatorConfig = self.typed(k, id, op, value)?;
-                let trace = match c.trace {
-                    Some(t) if t.trim().is_empty() => {
-                        self.at(
-                            &format!("{at}.trace"),
-                            format!(
-                                "node {id}: config.trace is empty; name a file or leave it out"
-                            ),
-                        );
-                        None
-                    }
-                    Some(t) => Some(self.resolve(&t)),
-                    None => None,
-                };
+                let trace = self.trace(&at, id, c.trace);
                 Some(NodeConfig::Simulator { trace })
             }
             Operator::MapManager => {
@@ -416,19 +419,7 @@ impl Checker<'_> {
             }
             Operator::FleetSimulator => {
                 let c: SimulatorConfig = self.typed(k, id, op, value)?;
-                let trace = match c.trace {
-                    Some(t) if t.trim().is_empty() => {
-                        self.at(
-                            &format!("{at}.trace"),
-                            format!(
-                                "node {id}: config.trace is empty; name a file or leave it out"
-                            ),
-                        );
-                        None
-                    }
-                    Some(t) => Some(self.resolve(&t)),
-                    None => None,
-                };
+                let trace = self.trace(&at, id, c.trace);
                 Some(NodeConfig::FleetSimulator { trace })
             }
             Operator::SwarmVehicle => {
