@@ -319,12 +319,27 @@ fn sigterm_mid_mission_stops_every_node_and_a_remote_ground_station_sees_it() {
 }
 
 /// Finds the pid of node `node` of mission `m`, polling.
-/// Waits until the map manager's journal in `run_dir` holds `bytes` (it appends each tick's
-/// pose, about 63 bytes): the mission is ticking.
+/// The bytes of whole entries in a journal (each a u16 length and its body; a zero length is
+/// the zeroed room the file grows into).
+fn journal_used(path: &Path) -> u64 {
+    let bytes = std::fs::read(path).unwrap_or_default();
+    let mut at = 0usize;
+    while let Some(len) = bytes.get(at..at + 2) {
+        let n = usize::from(u16::from_le_bytes([len[0], len[1]]));
+        if n == 0 || at + 2 + n > bytes.len() {
+            break;
+        }
+        at += 2 + n;
+    }
+    at as u64
+}
+
+/// Waits until the map manager's journal in `run_dir` holds `bytes` of entries (it appends
+/// each tick's pose, about 63 bytes): the mission is ticking.
 fn wait_journal(run_dir: &Path, bytes: u64) {
     let path = run_dir.join("journal").join("map-manager.bin");
     let deadline = Instant::now() + Duration::from_secs(60);
-    while std::fs::metadata(&path).map_or(0, |m| m.len()) < bytes {
+    while journal_used(&path) < bytes {
         assert!(
             Instant::now() < deadline,
             "the mission never ticked ({})",

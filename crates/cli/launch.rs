@@ -175,7 +175,8 @@ pub struct NodeArgs {
     /// The node id.
     #[arg(long, required_unless_present = "group", conflicts_with = "group")]
     pub node: Option<String>,
-    /// A process group of the graph (`group:`): its nodes run as threads of this process.
+    /// A process group of the graph (`group:`): its nodes run in this process (its step
+    /// machines on one thread, the others on threads of their own).
     #[arg(long)]
     pub group: Option<String>,
     /// Folder for the run's files.

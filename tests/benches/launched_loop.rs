@@ -1,6 +1,6 @@
 //! The launched four-room mission, side by side: the demo graph (the on-board loop over iceoryx2),
 //! `tests/graphs/loop-over-zenoh.yaml` (the same loop with every edge over Zenoh) and
-//! `tests/graphs/onboard-group.yaml` (the vehicle's four nodes as threads of one process, the
+//! `tests/graphs/onboard-group.yaml` (the vehicle's four nodes on one thread of one process, the
 //! loop's edges in memory), each launched `RUNS` times, interleaved, in lockstep. Prints one markdown table: pose-to-command
 //! latency through the loop (p50, p99), simulated seconds per wall second of the mission loop and
 //! of the whole launch (start-up included), and the peak resident memory of every node.

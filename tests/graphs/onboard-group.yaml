@@ -1,6 +1,6 @@
 # The demo graph (dataflow.yaml) with the vehicle's four nodes in one process group: the
-# simulator, map manager, local planner and low-level control run as threads of one process
-# (`group: onboard`), the four edges of the on-board loop are queues in memory instead of
+# simulator, map manager, local planner and low-level control run in one process, on one
+# thread (`group: onboard`), the four edges of the on-board loop are queues in memory instead of
 # iceoryx2; the plan, the global observation and the progress still go over Zenoh. The launched
 # loop's latency of both layouts: `cargo bench --bench launched_loop`. A group restarts as a
 # whole, and only when every node in it would: with the simulator in it, never.

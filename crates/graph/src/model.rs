@@ -267,7 +267,8 @@ pub struct Node {
     /// The outputs it publishes, in file order.
     pub outputs: Vec<String>,
     /// The process group it shares a process with (`group:`), if any: the nodes of one group
-    /// run as threads of one process on one machine, and the edges between them are in memory.
+    /// run in one process on one machine (its step machines on one thread), and the edges
+    /// between them are in memory.
     pub group: Option<String>,
     /// What to do when its process ends.
     pub restart: RestartPolicy,
@@ -289,7 +290,7 @@ pub enum Transport {
     },
     /// Zenoh through the launcher's router.
     Zenoh,
-    /// In memory: both nodes are threads of one process (the same `group:`).
+    /// In memory: both nodes run in one process (the same `group:`).
     InProcess,
 }
 

@@ -5,16 +5,24 @@
 //! restart.
 //!
 //! Format: a sequence of entries, each a little-endian `u16` length, then a postcard body (an
-//! [`Entry`]). Appended with one `write` per entry, which a killed process cannot half-lose from
-//! the page cache; a tail cut short (a host that lost power) is dropped on reading.
+//! [`Entry`]); a zero length (the file grows in zeroed chunks of [`CHUNK`]) or a tail cut
+//! short ends it. Appended as stores into a shared mapping of the file: what a killed process
+//! stored is in the page cache, the kernel writes it out, and a tick pays no system call (a
+//! `write` per entry was a tenth of the on-board loop's time in a process group). The body is
+//! stored before its length, so a process killed mid-entry leaves a zero length: the entry is
+//! not there, and its pose had not been handled.
 
 use std::fs::{File, OpenOptions};
-use std::io::{Read, Write};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use memmap2::MmapMut;
 use scoutflow_transport::PoseSample;
 use serde::{Deserialize, Serialize};
+
+/// How much the journal's file grows at a time (about 20,000 ticks of poses).
+pub const CHUNK: u64 = 1 << 20;
 
 /// One journaled input.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -30,6 +38,11 @@ pub enum Entry {
 pub struct Journal {
     file: File,
     path: PathBuf,
+    /// The file from `base` on, mapped.
+    map: MmapMut,
+    base: u64,
+    /// Where the next entry goes, from `base`.
+    at: usize,
 }
 
 /// The journal of a node in a run folder.
@@ -51,31 +64,66 @@ impl Journal {
         let (entries, whole) = decode(&bytes);
         let file = OpenOptions::new()
             .create(true)
-            .append(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
             .open(path)
             .with_context(|| format!("opening {}", path.display()))?;
         // A cut tail goes, so that what is appended next follows a whole entry.
         file.set_len(whole as u64)
             .with_context(|| format!("trimming {}", path.display()))?;
+        let (map, base) = Self::map_from(&file, path, whole as u64)?;
+        let at = (whole as u64 - base) as usize;
         Ok((
             Self {
                 file,
                 path: path.to_path_buf(),
+                map,
+                base,
+                at,
             },
             entries,
         ))
     }
 
+    /// Grows the file by a zeroed [`CHUNK`] past `end` and maps it from the page `end` is in.
+    fn map_from(file: &File, path: &Path, end: u64) -> anyhow::Result<(MmapMut, u64)> {
+        let page = 4096;
+        let base = end / page * page;
+        file.set_len(end + CHUNK)
+            .with_context(|| format!("growing {}", path.display()))?;
+        // Safety: the file is this node's own (its run folder, its name); nothing else writes
+        // or truncates it while it is mapped (a restarted node maps it only after the one
+        // before it died).
+        #[allow(unsafe_code)]
+        let map = unsafe {
+            memmap2::MmapOptions::new()
+                .offset(base)
+                .len((end + CHUNK - base) as usize)
+                .map_mut(file)
+        }
+        .with_context(|| format!("mapping {}", path.display()))?;
+        Ok((map, base))
+    }
+
     /// Appends one entry.
     pub fn append(&mut self, e: &Entry) -> anyhow::Result<()> {
-        let body = postcard::to_allocvec(e).context("encoding a journal entry")?;
-        let len = u16::try_from(body.len()).context("a journal entry over 64 KiB")?;
-        let mut frame = Vec::with_capacity(2 + body.len());
-        frame.extend_from_slice(&len.to_le_bytes());
-        frame.extend_from_slice(&body);
-        self.file
-            .write_all(&frame)
-            .with_context(|| format!("writing {}", self.path.display()))
+        let mut buf = [0u8; 256];
+        let body = postcard::to_slice(e, &mut buf).context("encoding a journal entry")?;
+        let n = body.len();
+        let len = u16::try_from(n).context("a journal entry over 64 KiB")?;
+        if self.at + 2 + n > self.map.len() {
+            let end = self.base + self.at as u64;
+            let (map, base) = Self::map_from(&self.file, &self.path, end)?;
+            (self.map, self.base, self.at) = (map, base, (end - base) as usize);
+        }
+        let at = self.at;
+        self.map[at + 2..at + 2 + n].copy_from_slice(body);
+        // The length last: until it is stored the entry reads as the journal's end.
+        std::sync::atomic::fence(std::sync::atomic::Ordering::Release);
+        self.map[at..at + 2].copy_from_slice(&len.to_le_bytes());
+        self.at += 2 + n;
+        Ok(())
     }
 }
 
@@ -85,6 +133,10 @@ fn decode(bytes: &[u8]) -> (Vec<Entry>, usize) {
     let mut at = 0;
     while let Some(len) = bytes.get(at..at + 2) {
         let n = usize::from(u16::from_le_bytes([len[0], len[1]]));
+        if n == 0 {
+            // The zeroed room a journal grows into.
+            break;
+        }
         let Some(body) = bytes.get(at + 2..at + 2 + n) else {
             break;
         };
@@ -120,18 +172,56 @@ mod tests {
             j.append(&Entry::Plan(Some(3))).unwrap();
             j.append(&Entry::Plan(None)).unwrap();
         }
-        // A cut tail: half of a fourth entry.
-        let mut bytes = std::fs::read(&path).unwrap();
-        let whole = bytes.len();
-        bytes.extend_from_slice(&[9, 0, 1, 2]);
-        std::fs::write(&path, &bytes).unwrap();
+        // The file holds the three entries, then zeroed room to grow into.
+        let bytes = std::fs::read(&path).unwrap();
+        let (_, whole) = decode(&bytes);
+        assert!(whole > 0 && bytes[whole..].iter().all(|&b| b == 0));
+        assert!(bytes.len() as u64 >= CHUNK);
+        // A cut tail: half of a fourth entry (a host that lost power).
+        let mut cut = bytes[..whole].to_vec();
+        cut.extend_from_slice(&[9, 0, 1, 2]);
+        std::fs::write(&path, &cut).unwrap();
         let (mut j, back) = Journal::open(&path).unwrap();
         assert_eq!(back, vec![pose, Entry::Plan(Some(3)), Entry::Plan(None)]);
-        assert_eq!(std::fs::metadata(&path).unwrap().len() as usize, whole);
         j.append(&Entry::Plan(Some(1))).unwrap();
         let (_, again) = Journal::open(&path).unwrap();
         assert_eq!(again.len(), 4);
         assert_eq!(again[3], Entry::Plan(Some(1)));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_journal_grows_past_its_first_chunk() {
+        let dir = std::env::temp_dir().join(format!("sf-journal-grow-{}", std::process::id()));
+        let path = dir.join("mm.bin");
+        let _ = std::fs::remove_dir_all(&dir);
+        let pose = |k: u64| {
+            Entry::Pose(PoseSample::new(
+                k as f64 * 0.05,
+                0,
+                k,
+                scoutflow_msg::Pose2::new(k as f64, -(k as f64), 0.25),
+                scoutflow_msg::BodyVelocity::new(0.1, 0.0, -0.2),
+            ))
+        };
+        // More than two chunks of entries, over two openings (a restart in between).
+        let n = 3 * CHUNK as usize / 40;
+        {
+            let (mut j, _) = Journal::open(&path).unwrap();
+            for k in 0..n as u64 / 2 {
+                j.append(&pose(k)).unwrap();
+            }
+        }
+        {
+            let (mut j, old) = Journal::open(&path).unwrap();
+            assert_eq!(old.len(), n / 2);
+            for k in n as u64 / 2..n as u64 {
+                j.append(&pose(k)).unwrap();
+            }
+        }
+        let (_, all) = Journal::open(&path).unwrap();
+        assert_eq!(all.len(), n);
+        assert!(all.iter().enumerate().all(|(k, e)| *e == pose(k as u64)));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

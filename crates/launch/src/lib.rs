@@ -5,6 +5,8 @@
 //! - [`hosts`]: the thin `main` of each operator: it opens its ports, waits until its consumers
 //!   are connected, then moves samples between the ports and the operator's plain state machine
 //!   (the same structs the in-process runner and the learning environments use).
+//! - [`operators`]: the simulator, map manager, planners and low-level control as step machines,
+//!   and the scheduler that runs a process group's on one thread.
 //! - [`supervisor`]: `scoutflow launch`: validates the graph, runs the Zenoh router, starts every
 //!   node as a process, shows their health, restarts them per their policy, shuts everything
 //!   down on Ctrl-C or SIGTERM and removes the shared-memory files.
@@ -36,6 +38,7 @@ pub mod hosts;
 pub mod http_status;
 pub mod journal;
 pub mod mavlink_host;
+pub mod operators;
 pub mod policies;
 pub mod ports;
 pub mod supervisor;

@@ -8,6 +8,7 @@
 
 use std::any::Any;
 use std::collections::{HashMap, VecDeque};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -50,10 +51,15 @@ pub const MEM_QUEUE: usize = 256;
 /// the lengths tried: docs/measurements.md, issue 21).
 const MEM_SPIN: Duration = Duration::from_micros(200);
 
-/// One in-memory edge: a bounded queue (drop oldest) and a condition variable.
+/// One in-memory edge: a bounded queue (drop oldest), a condition variable and how many
+/// receivers sleep on it.
 struct MemQueue<T> {
     items: Mutex<VecDeque<T>>,
     ready: Condvar,
+    /// Receivers asleep on `ready`, counted under the lock: a send wakes only when one is (a
+    /// notification is a system call each time, and on a process group's one thread nobody
+    /// ever sleeps on a queue).
+    sleepers: AtomicUsize,
 }
 
 impl<T> MemQueue<T> {
@@ -64,7 +70,11 @@ impl<T> MemQueue<T> {
         }
         q.push_back(v);
         drop(q);
-        self.ready.notify_one();
+        // A receiver that found the queue empty counted itself before it released the lock
+        // this send took afterwards, so the count is seen here.
+        if self.sleepers.load(Ordering::SeqCst) > 0 {
+            self.ready.notify_one();
+        }
     }
 
     fn try_pop(&self) -> Option<T> {
@@ -75,6 +85,9 @@ impl<T> MemQueue<T> {
     }
 
     fn pop_timeout(&self, timeout: Duration) -> Option<T> {
+        if timeout.is_zero() {
+            return self.try_pop();
+        }
         let start = Instant::now();
         let spin = MEM_SPIN.min(timeout);
         while start.elapsed() < spin {
@@ -95,11 +108,13 @@ impl<T> MemQueue<T> {
             if left.is_zero() {
                 return None;
             }
+            self.sleepers.fetch_add(1, Ordering::SeqCst);
             q = self
                 .ready
                 .wait_timeout(q, left)
                 .unwrap_or_else(|p| p.into_inner())
                 .0;
+            self.sleepers.fetch_sub(1, Ordering::SeqCst);
         }
     }
 }
@@ -126,6 +141,7 @@ impl MemBus {
                 Arc::new(MemQueue::<T> {
                     items: Mutex::new(VecDeque::new()),
                     ready: Condvar::new(),
+                    sleepers: AtomicUsize::new(0),
                 })
             })
             .clone();

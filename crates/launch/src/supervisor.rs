@@ -509,7 +509,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
     ];
     common.extend(override_args(&node_overrides));
     let mut nodes: Vec<Running> = Vec::new();
-    // A process group is one process: its nodes as threads (`scoutflow node --group G`). It
+    // A process group is one process (`scoutflow node --group G`, hosts::run_group). It
     // restarts as a whole, and only when every node in it would.
     for (group, members) in graph.groups() {
         if !members.iter().any(|n| here(&n.machine)) {

@@ -114,12 +114,31 @@ fn safe_distances(hazards: &[f32], p: &AvoidanceParams) -> Vec<f64> {
         .collect()
 }
 
+/// The hazard rays' indices, nearest first, ties (and NaN) in `f32::total_cmp`'s order, then by
+/// index: the order a stable sort by distance gives, from one sort of distinct integers (the
+/// planner asks it several times a step; a stable sort of the indices was most of the step).
+fn nearest_first(hazards: &[f32]) -> Vec<usize> {
+    let mut keys: Vec<u64> = hazards
+        .iter()
+        .enumerate()
+        .map(|(i, h)| {
+            // f32::total_cmp compares these bits as i32; the sign bit flipped, as u32.
+            let b = h.to_bits() as i32;
+            let ordered = (b ^ ((((b >> 31) as u32) >> 1) as i32)) as u32 ^ 0x8000_0000;
+            (u64::from(ordered) << 32) | i as u64
+        })
+        .collect();
+    keys.sort_unstable();
+    keys.into_iter()
+        .map(|k| (k & 0xffff_ffff) as usize)
+        .collect()
+}
+
 /// Limits `v` (body frame, m/s) so that no hazard ray is approached faster than it can brake.
 pub fn avoid(v: [f64; 2], hazards: &[f32], p: &AvoidanceParams) -> [f64; 2] {
     let mut v = v;
     // Closest hazards first, so the tightest limit is applied before the looser ones.
-    let mut order: Vec<usize> = (0..hazards.len()).collect();
-    order.sort_by(|&a, &b| hazards[a].total_cmp(&hazards[b]).then(a.cmp(&b)));
+    let order = nearest_first(hazards);
     let safe = safe_distances(hazards, p);
     for _ in 0..AVOID_PASSES {
         let mut changed = false;
@@ -162,8 +181,7 @@ pub fn brake_on_motion(
     if !(moving[0].is_finite() && moving[1].is_finite() && gain > 0.0) {
         return v;
     }
-    let mut order: Vec<usize> = (0..hazards.len()).collect();
-    order.sort_by(|&a, &b| hazards[a].total_cmp(&hazards[b]).then(a.cmp(&b)));
+    let order = nearest_first(hazards);
     let safe = safe_distances(hazards, p);
     for _ in 0..AVOID_PASSES {
         let mut changed = false;
@@ -661,17 +679,23 @@ impl LocalPolicy for ScriptedSearch {
             // One value everywhere: either nothing is left or every sector is equally near.
             (0..sectors.len()).find(|&k| sectors[k].is_finite() && f64::from(sectors[k]) < 1.0)
         } else {
-            let best = candidates.iter().copied().min_by(|&a, &b| {
-                let sa = self.score(a, sectors, hazards);
-                let sb = self.score(b, sectors, hazards);
-                sa.total_cmp(&sb).then(a.cmp(&b))
-            });
+            // Each candidate scored once (a score is several hazard-limited plans).
+            let scores: Vec<(usize, f64)> = candidates
+                .iter()
+                .map(|&k| (k, self.score(k, sectors, hazards)))
+                .collect();
+            let score_of = |k: usize| scores.iter().find(|s| s.0 == k).map(|s| s.1);
+            let best = scores
+                .iter()
+                .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
+                .map(|s| s.0);
             // Hysteresis: keep the current sector unless another is clearly better.
             match (self.current, best) {
                 (Some(c), Some(b)) if c != b && candidates.contains(&c) => {
-                    let sc = self.score(c, sectors, hazards);
-                    let sb = self.score(b, sectors, hazards);
-                    if sb + 0.4 < sc { Some(b) } else { Some(c) }
+                    match (score_of(c), score_of(b)) {
+                        (Some(sc), Some(sb)) if sb + 0.4 < sc => Some(b),
+                        _ => Some(c),
+                    }
                 }
                 (_, b) => b,
             }
@@ -897,6 +921,41 @@ impl LocalPolicy for ScriptedTransit {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nearest_first_is_the_stable_sort_by_distance() {
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            rng
+        };
+        let special = [
+            0.0f32,
+            -0.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            1.5,
+            f32::MIN_POSITIVE,
+        ];
+        for round in 0..500 {
+            let n = (next() % 40) as usize;
+            let h: Vec<f32> = (0..n)
+                .map(|_| match next() % 4 {
+                    0 => special[(next() % special.len() as u64) as usize],
+                    // few distinct values: many ties
+                    1 => (next() % 3) as f32 * 0.5,
+                    _ => (next() % 10_000) as f32 / 1000.0 - 1.0,
+                })
+                .collect();
+            let mut want: Vec<usize> = (0..n).collect();
+            want.sort_by(|&a, &b| h[a].total_cmp(&h[b]));
+            assert_eq!(nearest_first(&h), want, "round {round}: {h:?}");
+        }
+    }
 
     fn obs_with(hazard_m: f32, sectors: [f32; 8]) -> Vec<f32> {
         let mut o = vec![hazard_m; HAZARD_RAYS];
