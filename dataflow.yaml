@@ -67,7 +67,8 @@ machines:
 # never), max_restarts (default 3), config (per operator; unknown fields are refused).
 nodes:
   # The swarm simulator: vehicle model, pose noise, collisions, true coverage; it drives the
-  # clock. Each tick it waits for the low-level command and the map manager's status.
+  # clock. Each tick it waits for the low-level command and the map manager's status, and
+  # journals what it took, so that a restarted simulator flies on from the tick it reached.
   - id: simulator
     crate: scoutflow-simulator
     machine: uav0                 # simulator, map-manager, local-planner and low-level-control run on a vehicle
@@ -75,7 +76,7 @@ nodes:
       command: low-level-control/command   # velocity-setpoint (trigger)
       status: map-manager/status           # map-status (trigger)
     outputs: [pose]                        # pose
-    restart: never
+    restart: on-failure           # a restarted simulator replays its journal (RUN/journal/) to the tick it reached
     config: {}                    # optional `trace: PATH` writes a JSONL trace there
 
   # Map management: belief map, tasks (search / transit), the observations of both planners.

@@ -450,7 +450,13 @@ fn a_killed_global_planner_is_restarted_and_the_mission_completes() {
 #[test]
 fn a_killed_clock_source_without_a_restart_policy_fails_the_launch() {
     let m = mission("norestart");
-    let (mut child, rx) = spawn_lines(&mut launch(&m, free_port(), &["--clock", "realtime"]));
+    // tests/graphs/realtime.yaml: the demo in realtime, its simulator `restart: never`.
+    let (mut child, rx) = spawn_lines(&mut launch_graph(
+        "tests/graphs/realtime.yaml",
+        &m,
+        free_port(),
+        &[],
+    ));
     let pid = pid_of(&m, "simulator");
     std::thread::sleep(Duration::from_millis(500));
     sigkill(pid);
@@ -792,4 +798,157 @@ fn a_killed_map_manager_replays_its_journal_and_the_trace_is_the_uninterrupted_o
     assert_eq!(mm["restarts"], 1, "{r}");
     assert_nothing_left(&m);
     assert_trace_is_in_process("maps/floor-12.yaml", 9, &launched, &inproc);
+}
+
+#[test]
+fn a_killed_simulator_replays_its_journal_and_the_trace_is_the_uninterrupted_one() {
+    let m = mission("sim-restart");
+    let run_dir = fresh_tmp("sim-restart-run");
+    let launched = tmp("sim-restart.jsonl");
+    let inproc = tmp("sim-restart-inproc.jsonl");
+    let (mut child, rx) = spawn_lines(&mut launch(
+        &m,
+        free_port(),
+        &[
+            "--map",
+            "maps/floor-12.yaml",
+            "--pose",
+            "noisy",
+            "--seed",
+            "5",
+            "--trace",
+            launched.to_str().unwrap(),
+            "--run-dir",
+            run_dir.to_str().unwrap(),
+            "--json",
+        ],
+    ));
+    let mut seen = Vec::new();
+    // About 800 ticks in (40 simulated seconds): the clock source dies mid-mission.
+    wait_journal(&run_dir, 50_000);
+    let pid = pid_of(&m, "simulator");
+    sigkill(pid);
+    let status = wait_exit(&mut child, Duration::from_secs(120));
+    seen.extend(drain(&rx));
+    let all = seen.join("\n");
+    assert_eq!(status.code(), Some(0), "{all}");
+    assert!(
+        all.contains("node simulator ended with signal SIGKILL"),
+        "{all}"
+    );
+    let r: serde_json::Value = seen
+        .iter()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap();
+    assert_eq!(r["summary"]["completed"], true, "{r}");
+    let sim = r["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["id"] == "simulator")
+        .unwrap();
+    assert_eq!(sim["restarts"], 1, "{r}");
+    let log = std::fs::read_to_string(run_dir.join("logs").join("simulator.log")).unwrap();
+    assert!(log.contains("replaying"), "{log}");
+    assert!(log.contains("recovered to tick"), "{log}");
+    assert_nothing_left(&m);
+    // The world, its record and the trace as if nothing had happened.
+    assert_trace_is_in_process("maps/floor-12.yaml", 5, &launched, &inproc);
+}
+
+/// Waits until node `node` of mission `m` runs in a process other than `old`.
+fn wait_new_process(m: &str, node: &str, old: u32) -> u32 {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        if let Some((p, _)) = processes_of(m)
+            .into_iter()
+            .find(|(p, c)| *p != old && c.contains(&format!("--node {node} ")))
+        {
+            return p;
+        }
+        assert!(Instant::now() < deadline, "{node} did not come back");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn in_realtime_every_node_killed_in_turn_is_restarted_and_the_mission_completes() {
+    // Two 5 m rooms: about half a minute of realtime mission, a kill every two seconds in it.
+    let m = mission("rt-kills");
+    let run_dir = fresh_tmp("rt-kills-run");
+    let (mut child, rx) = spawn_lines(&mut launch(
+        &m,
+        free_port(),
+        &[
+            "--clock",
+            "realtime",
+            "--map",
+            "tests/graphs/maps/two-small-rooms.yaml",
+            "--run-dir",
+            run_dir.to_str().unwrap(),
+            "--json",
+        ],
+    ));
+    let mut seen = Vec::new();
+    // About 3 s in (60 ticks of poses in the map manager's journal).
+    wait_journal(&run_dir, 60 * 60);
+    let nodes = [
+        "map-manager",
+        "local-planner",
+        "low-level-control",
+        "global-planner",
+        "ground-station",
+        "simulator",
+    ];
+    for node in nodes {
+        let pid = pid_of(&m, node);
+        let killed = Instant::now();
+        sigkill(pid);
+        wait_for(
+            &rx,
+            &format!("node {node} ended with signal SIGKILL"),
+            Duration::from_secs(20),
+            &mut seen,
+        );
+        wait_new_process(&m, node, pid);
+        println!(
+            "{node}: killed, a new process up {:.2} s later",
+            killed.elapsed().as_secs_f64()
+        );
+        std::thread::sleep(Duration::from_millis(1500));
+    }
+    let status = wait_exit(&mut child, Duration::from_secs(180));
+    seen.extend(drain(&rx));
+    let all = seen.join("\n");
+    assert_eq!(status.code(), Some(0), "{all}");
+    let r: serde_json::Value = seen
+        .iter()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap();
+    assert_eq!(r["summary"]["completed"], true, "{r}");
+    assert_eq!(r["summary"]["collisions"], 0, "{r}");
+    for node in nodes {
+        let n = r["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["id"] == node)
+            .unwrap();
+        assert_eq!(n["restarts"], 1, "{node}: {r}");
+    }
+    let log = |node: &str| {
+        std::fs::read_to_string(run_dir.join("logs").join(format!("{node}.log"))).unwrap()
+    };
+    // The stateful nodes came back where they were.
+    for node in ["map-manager", "simulator"] {
+        let l = log(node);
+        assert!(l.contains("recovered to tick"), "{node}: {l}");
+        for line in l.lines().filter(|l| l.contains("recovered to tick")) {
+            println!("{node}: {line}");
+        }
+    }
+    println!("{}", r["summary"]);
+    assert_nothing_left(&m);
 }

@@ -3,7 +3,8 @@
 # thread (`group: onboard`), the four edges of the on-board loop are queues in memory instead of
 # iceoryx2; the plan, the global observation and the progress still go over Zenoh. The launched
 # loop's latency of both layouts: `cargo bench --bench launched_loop`. A group restarts as a
-# whole, and only when every node in it would: with the simulator in it, never.
+# whole, and only when every node in it would (here: on failure; the simulator and the map
+# manager replay their journals).
 version: 1                        # the format version; only 1 exists
 mission: demo                     # [A-Za-z0-9_-], 1-32 chars: names Zenoh keys and shared-memory files
 
@@ -51,7 +52,7 @@ nodes:
       command: low-level-control/command   # velocity-setpoint (trigger)
       status: map-manager/status           # map-status (trigger)
     outputs: [pose]                        # pose
-    restart: never
+    restart: on-failure           # a restarted simulator replays its journal (RUN/journal/) to the tick it reached
     config: {}                    # optional `trace: PATH` writes a JSONL trace there
 
   # Map management: belief map, tasks (search / transit), the observations of both planners.

@@ -86,7 +86,7 @@ fn the_demo_graph_loads() {
                 "simulator",
                 Operator::Simulator,
                 "uav0",
-                RestartPolicy::Never
+                RestartPolicy::OnFailure
             ),
             (
                 "map-manager",

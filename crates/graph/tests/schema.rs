@@ -283,6 +283,7 @@ fn schema_defaults_are_the_loader_defaults() {
                 "  threshold:",
                 "  view_radius_m:",
                 "      planner:",
+                "    restart:",
                 "    max_restarts:",
             ]
             .iter()

@@ -1,8 +1,9 @@
 //! A node's journal of its inputs (`RUN/journal/NODE.bin`): what a restarted stateful node
 //! replays to be where it was. The map manager is a deterministic function of the poses it was
-//! given and the plans it was answered, so replaying them rebuilds its belief and task exactly:
-//! the restarted node's outputs, and so the whole mission, are the ones of a run without the
-//! restart.
+//! given and the plans it was answered, the simulator of the statuses and commands each tick
+//! took (and its seed), so replaying them rebuilds the belief and task, or the world and its
+//! record, exactly: the restarted node's outputs, and so the whole mission, are the ones of a
+//! run without the restart.
 //!
 //! Format: a sequence of entries, each a little-endian `u16` length, then a postcard body (an
 //! [`Entry`]); a zero length (the file grows in zeroed chunks of [`CHUNK`]) or a tail cut
@@ -18,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use memmap2::MmapMut;
-use scoutflow_transport::PoseSample;
+use scoutflow_transport::{MapStatusSample, PoseSample, VelocitySetpoint};
 use serde::{Deserialize, Serialize};
 
 /// How much the journal's file grows at a time (about 20,000 ticks of poses).
@@ -31,6 +32,10 @@ pub enum Entry {
     Pose(PoseSample),
     /// The global planner's answer to the node's next plan request (a room, or none).
     Plan(Option<u32>),
+    /// A map status the simulator took within a tick (journaled at the tick's end).
+    Status(MapStatusSample),
+    /// The command the simulator stepped a tick with: the tick's end.
+    Command(VelocitySetpoint),
 }
 
 /// An open journal, appending.
@@ -53,6 +58,16 @@ pub fn journal_path(run_dir: &Path, node: &str) -> PathBuf {
 impl Journal {
     /// Opens (or creates) the journal at `path`; returns it and the entries already in it.
     pub fn open(path: &Path) -> anyhow::Result<(Self, Vec<Entry>)> {
+        Self::open_keeping(path, <[Entry]>::len)
+    }
+
+    /// Opens (or creates) the journal at `path`, keeping the first `keep(entries)` of the
+    /// entries already in it (the rest, an unfinished unit of its node's work, goes); returns
+    /// it and the entries kept.
+    pub fn open_keeping(
+        path: &Path,
+        keep: impl FnOnce(&[Entry]) -> usize,
+    ) -> anyhow::Result<(Self, Vec<Entry>)> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
@@ -61,7 +76,10 @@ impl Journal {
             f.read_to_end(&mut bytes)
                 .with_context(|| format!("reading {}", path.display()))?;
         }
-        let (entries, whole) = decode(&bytes);
+        let (mut entries, ends) = decode(&bytes);
+        let kept = keep(&entries).min(entries.len());
+        entries.truncate(kept);
+        let whole = if kept == 0 { 0 } else { ends[kept - 1] };
         let file = OpenOptions::new()
             .create(true)
             .truncate(false)
@@ -108,8 +126,15 @@ impl Journal {
 
     /// Appends one entry.
     pub fn append(&mut self, e: &Entry) -> anyhow::Result<()> {
-        let mut buf = [0u8; 256];
-        let body = postcard::to_slice(e, &mut buf).context("encoding a journal entry")?;
+        let mut buf = [0u8; 1024];
+        let long;
+        let body: &[u8] = match postcard::to_slice(e, &mut buf) {
+            Ok(b) => b,
+            Err(_) => {
+                long = postcard::to_allocvec(e).context("encoding a journal entry")?;
+                &long
+            }
+        };
         let n = body.len();
         let len = u16::try_from(n).context("a journal entry over 64 KiB")?;
         if self.at + 2 + n > self.map.len() {
@@ -127,9 +152,10 @@ impl Journal {
     }
 }
 
-/// The whole entries of a journal's bytes, and how many bytes they take.
-fn decode(bytes: &[u8]) -> (Vec<Entry>, usize) {
+/// The whole entries of a journal's bytes, and where each ends.
+fn decode(bytes: &[u8]) -> (Vec<Entry>, Vec<usize>) {
     let mut out = Vec::new();
+    let mut ends = Vec::new();
     let mut at = 0;
     while let Some(len) = bytes.get(at..at + 2) {
         let n = usize::from(u16::from_le_bytes([len[0], len[1]]));
@@ -145,8 +171,9 @@ fn decode(bytes: &[u8]) -> (Vec<Entry>, usize) {
             Err(_) => break,
         }
         at += 2 + n;
+        ends.push(at);
     }
-    (out, at)
+    (out, ends)
 }
 
 #[cfg(test)]
@@ -174,7 +201,7 @@ mod tests {
         }
         // The file holds the three entries, then zeroed room to grow into.
         let bytes = std::fs::read(&path).unwrap();
-        let (_, whole) = decode(&bytes);
+        let whole = *decode(&bytes).1.last().unwrap();
         assert!(whole > 0 && bytes[whole..].iter().all(|&b| b == 0));
         assert!(bytes.len() as u64 >= CHUNK);
         // A cut tail: half of a fourth entry (a host that lost power).
@@ -222,6 +249,46 @@ mod tests {
         let (_, all) = Journal::open(&path).unwrap();
         assert_eq!(all.len(), n);
         assert!(all.iter().enumerate().all(|(k, e)| *e == pose(k as u64)));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_journal_opened_keeping_whole_ticks_drops_an_unfinished_one() {
+        let dir = std::env::temp_dir().join(format!("sf-journal-keep-{}", std::process::id()));
+        let path = dir.join("sim.bin");
+        let _ = std::fs::remove_dir_all(&dir);
+        let status = |k: u64| {
+            Entry::Status(MapStatusSample {
+                pose_seq: k,
+                ..MapStatusSample::default()
+            })
+        };
+        let command = |k: u64| {
+            Entry::Command(VelocitySetpoint {
+                pose_seq: k,
+                ..VelocitySetpoint::default()
+            })
+        };
+        let whole_ticks = |e: &[Entry]| {
+            e.iter()
+                .rposition(|e| matches!(e, Entry::Command(_)))
+                .map_or(0, |i| i + 1)
+        };
+        {
+            let (mut j, _) = Journal::open(&path).unwrap();
+            for e in [status(0), command(0), status(1), command(1), status(2)] {
+                j.append(&e).unwrap();
+            }
+        }
+        // Tick 2 has its status but not its command: it goes, and what follows is tick 2 again.
+        let (mut j, kept) = Journal::open_keeping(&path, whole_ticks).unwrap();
+        assert_eq!(kept, vec![status(0), command(0), status(1), command(1)]);
+        j.append(&status(2)).unwrap();
+        j.append(&command(2)).unwrap();
+        drop(j);
+        let (_, all) = Journal::open_keeping(&path, whole_ticks).unwrap();
+        assert_eq!(all.len(), 6);
+        assert_eq!(all[4..], [status(2), command(2)]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

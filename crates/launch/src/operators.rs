@@ -292,14 +292,14 @@ impl MapManagerOp {
             .iter()
             .filter_map(|e| match e {
                 JournalEntry::Pose(p) => Some(*p),
-                JournalEntry::Plan(_) => None,
+                _ => None,
             })
             .collect();
         let plans: VecDeque<Option<usize>> = journaled
             .iter()
             .filter_map(|e| match e {
                 JournalEntry::Plan(p) => Some(p.map(|r| r as usize)),
-                JournalEntry::Pose(_) => None,
+                _ => None,
             })
             .collect();
         let recovering = !replay.is_empty();
@@ -465,7 +465,11 @@ impl Step for MapManagerOp {
         }
         self.answered = Some((k, obs, status));
         if self.recovering && !live && self.replay.is_empty() {
-            tracing::info!("map manager: recovered to tick {k} (t = {t:.2} s)");
+            let mm = self.side.map_manager();
+            let cells: usize = (0..n_rooms).map(|r| mm.belief().explored_count(r)).sum();
+            tracing::info!(
+                "map manager: recovered to tick {k} (t = {t:.2} s): {cells} cells believed explored"
+            );
         }
         if tick.action == Some(MapAction::Partial) {
             for (r, why) in self.side.left().iter().enumerate() {
@@ -890,6 +894,11 @@ enum SimPhase {
 
 /// The simulator node: the clock source. [`Step::finish`] writes `summary.json` and
 /// `loop.json` into the run folder and gives the exit code.
+///
+/// It journals each tick as it ends (the map statuses it took, then the command it stepped
+/// with): a restarted simulator replays its journal (the same seed, so the same noise) to the
+/// world, the record and the trace of the last whole tick, then goes on live from the next;
+/// the other nodes answer that tick's pose, sent again, with what they answered before.
 pub struct SimulatorOp<'a> {
     io: NodeIo,
     run_dir: std::path::PathBuf,
@@ -918,6 +927,26 @@ pub struct SimulatorOp<'a> {
     resent: Instant,
     deadline: Instant,
     loop_us: Vec<f64>,
+    n_rooms: usize,
+    journal: Journal,
+    /// The statuses taken this tick, journaled at its end.
+    taken: Vec<MapStatusSample>,
+    /// Whether the next tick is the first it flies live (after the replay, if any).
+    first_live: bool,
+}
+
+/// The whole ticks of a simulator's journal: the statuses each took and its command.
+fn journaled_ticks(entries: &[JournalEntry]) -> Vec<(Vec<MapStatusSample>, VelocitySetpoint)> {
+    let mut ticks = Vec::new();
+    let mut statuses = Vec::new();
+    for e in entries {
+        match e {
+            JournalEntry::Status(s) => statuses.push(*s),
+            JournalEntry::Command(c) => ticks.push((std::mem::take(&mut statuses), *c)),
+            JournalEntry::Pose(_) | JournalEntry::Plan(_) => {}
+        }
+    }
+    ticks
 }
 
 impl<'a> SimulatorOp<'a> {
@@ -965,8 +994,15 @@ impl<'a> SimulatorOp<'a> {
             cfg.model,
             graph.clock.mode
         );
+        // Only whole ticks are kept: a tick cut short is flown again.
+        let (journal, journaled) =
+            Journal::open_keeping(&journal_path(run_dir, &io.node().id), |e| {
+                e.iter()
+                    .rposition(|e| matches!(e, JournalEntry::Command(_)))
+                    .map_or(0, |i| i + 1)
+            })?;
         let now = Instant::now();
-        Ok(Self {
+        let mut op = Self {
             vehicle: io.vehicle().unwrap_or(0),
             lockstep: graph.clock.mode == ClockMode::Lockstep,
             io,
@@ -991,7 +1027,74 @@ impl<'a> SimulatorOp<'a> {
             resent: now,
             deadline: now,
             loop_us: Vec::new(),
-        })
+            n_rooms: cfg.map.rooms.len(),
+            journal,
+            taken: Vec::new(),
+            first_live: true,
+        };
+        let ticks = journaled_ticks(&journaled);
+        if !ticks.is_empty() {
+            tracing::info!(
+                "simulator: restarted; replaying {} ticks from its journal",
+                ticks.len()
+            );
+            op.replay(&ticks)?;
+            let truth: Vec<String> = (0..op.n_rooms)
+                .map(|r| format!("{:.1} %", 100.0 * op.sim.truth().area_fraction(r)))
+                .collect();
+            tracing::info!(
+                "simulator: recovered to tick {} (t = {:.2} s): true area per room {}",
+                op.k,
+                op.sim.time_s(),
+                truth.join(", ")
+            );
+        }
+        Ok(op)
+    }
+
+    /// Flies the journaled ticks again, sending nothing: the world, the record and the trace
+    /// as they were after the last of them.
+    fn replay(&mut self, ticks: &[(Vec<MapStatusSample>, VelocitySetpoint)]) -> anyhow::Result<()> {
+        for (statuses, command) in ticks {
+            if !self.begin()? {
+                break;
+            }
+            for s in statuses {
+                let t = if self.lockstep {
+                    self.pose.time_s
+                } else {
+                    s.time_s
+                };
+                self.take_status(*s, t)?;
+            }
+            if matches!(self.phase, SimPhase::Ended) {
+                break;
+            }
+            self.command = *command;
+            self.inference_errors = self.inference_errors.max(command.inference_errors);
+            self.taken.clear();
+            self.end_tick(false)?;
+            if matches!(self.phase, SimPhase::Ended) {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Begins the next tick: its measurement and pose (not sent); `false` when the mission is
+    /// over.
+    fn begin(&mut self) -> anyhow::Result<bool> {
+        let Self { rec, sim, .. } = self;
+        let begun = rec.as_mut().is_some_and(|r| r.begin_tick(sim));
+        let Some(m) = begun.then(|| self.sim.measure(0)).flatten() else {
+            self.phase = SimPhase::Ended;
+            return Ok(false);
+        };
+        self.k = self.rec()?.tick();
+        let t = self.sim.time_s();
+        self.estimate = m.pose_estimate;
+        self.pose = PoseSample::new(t, self.vehicle, self.k, m.pose_estimate, m.vel);
+        Ok(true)
     }
 
     fn rec(&mut self) -> anyhow::Result<&mut Recorder<'a>> {
@@ -1003,6 +1106,7 @@ impl<'a> SimulatorOp<'a> {
     /// Takes the map manager's status: its events may end the mission.
     fn take_status(&mut self, s: MapStatusSample, t: f64) -> anyhow::Result<()> {
         self.status = s;
+        self.taken.push(s);
         let left = left_of(&s, self.clearance_m);
         if self
             .rec()?
@@ -1013,8 +1117,14 @@ impl<'a> SimulatorOp<'a> {
         Ok(())
     }
 
-    /// The tick's end: the sample, the step, collisions.
-    fn end_tick(&mut self) -> anyhow::Result<()> {
+    /// The tick's end: the sample, the step, collisions; journaled when `live`.
+    fn end_tick(&mut self, live: bool) -> anyhow::Result<()> {
+        if live {
+            for s in self.taken.drain(..) {
+                self.journal.append(&JournalEntry::Status(s))?;
+            }
+            self.journal.append(&JournalEntry::Command(self.command))?;
+        }
         let (est, v) = (self.estimate, self.command.velocity());
         let (room, mode) = (self.status.room as usize, self.status.mode);
         let Self { rec, sim, .. } = self;
@@ -1066,22 +1176,23 @@ impl Step for SimulatorOp<'_> {
             match self.phase {
                 SimPhase::Ended => return Ok(Flow::Ended),
                 SimPhase::Begin => {
-                    let Self { rec, sim, .. } = self;
-                    let begun = rec.as_mut().is_some_and(|r| r.begin_tick(sim));
-                    let Some(m) = begun.then(|| self.sim.measure(0)).flatten() else {
-                        self.phase = SimPhase::Ended;
+                    if !self.begin()? {
                         return Ok(Flow::Ended);
-                    };
-                    self.k = self.rec()?.tick();
-                    let t = self.sim.time_s();
-                    self.estimate = m.pose_estimate;
-                    self.pose = PoseSample::new(t, self.vehicle, self.k, m.pose_estimate, m.vel);
+                    }
                     let now = Instant::now();
                     (self.sent, self.resent) = (now, now);
                     self.deadline = now + TICK_TIMEOUT;
                     self.pose_out.send(&self.pose)?;
-                    if self.k == 0 {
-                        self.wall = now;
+                    if self.first_live {
+                        // The wall clock of the mission loop; after a replay, realtime goes on
+                        // from the tick it reached.
+                        self.first_live = false;
+                        self.wall = if self.lockstep {
+                            now
+                        } else {
+                            now.checked_sub(self.dt.mul_f64(self.k as f64))
+                                .unwrap_or(now)
+                        };
                     }
                     self.phase = if self.lockstep {
                         SimPhase::Status
@@ -1116,7 +1227,7 @@ impl Step for SimulatorOp<'_> {
                     self.loop_us.push(self.sent.elapsed().as_secs_f64() * 1e6);
                     self.command = c;
                     self.inference_errors = self.inference_errors.max(c.inference_errors);
-                    self.end_tick()?;
+                    self.end_tick(true)?;
                     worked = true;
                 }
                 SimPhase::Realtime(deadline) => {
@@ -1140,7 +1251,7 @@ impl Step for SimulatorOp<'_> {
                     if Instant::now() < deadline {
                         break;
                     }
-                    self.end_tick()?;
+                    self.end_tick(true)?;
                     worked = true;
                     // One tick per step: the thread's other operators answer in between.
                     break;

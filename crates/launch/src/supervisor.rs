@@ -683,7 +683,14 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
             };
             n.child = None;
             n.exit_code = status.code();
-            if n.has_clock {
+            // The clock source's end is the mission's, unless it failed (a signal, an error)
+            // and its policy restarts it: a restarted simulator replays its journal.
+            let failed = matches!(status.code(), None | Some(EXIT_NODE_FAILED));
+            let clock_again = failed
+                && n.policy != RestartPolicy::Never
+                && n.restarts < n.max_restarts
+                && !shutdown.requested();
+            if n.has_clock && !clock_again {
                 exit_code = Some(status.code().unwrap_or(EXIT_NODE_FAILED));
                 eprintln!("launch: {} ended with {}", n.id, status_text(&status));
                 break;

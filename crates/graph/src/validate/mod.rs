@@ -11,7 +11,8 @@ use crate::error::GraphProblem;
 use crate::lines::LineIndex;
 use crate::load::Overrides;
 use crate::model::{
-    Clock, ClockMode, Graph, MODELS, Machine, MachineRole, Network, NodeConfig, PoseKind, WorldSpec,
+    Clock, ClockMode, Graph, MODELS, Machine, MachineRole, Network, NodeConfig, PoseKind,
+    RestartPolicy, WorldSpec,
 };
 use crate::raw::{RawGraph, RawMachine, RawWorld};
 
@@ -232,6 +233,19 @@ pub(crate) fn build(
             format!(
                 "node {}: a fleet simulator keeps the lockstep clock (clock.mode: lockstep); \
                  the realtime swarm is `scoutflow swarm`",
+                d.id
+            ),
+        );
+    }
+    // A fleet simulator keeps no journal: restarted, it would fly the mission from its start.
+    if let Some((k, d)) = nodes.iter().enumerate().find(|(_, d)| {
+        d.operator == Some(crate::Operator::FleetSimulator)
+            && d.restart.is_some_and(|r| r != RestartPolicy::Never)
+    }) {
+        c.at(
+            &format!("nodes[{k}].restart"),
+            format!(
+                "node {}: a fleet simulator is not restarted (it keeps no journal to recover                  the world from); restart: never",
                 d.id
             ),
         );
