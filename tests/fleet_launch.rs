@@ -175,3 +175,61 @@ fn a_vehicle_launched_with_other_settings_is_refused_by_name() {
         "{all}"
     );
 }
+
+#[test]
+fn a_fleet_flies_in_realtime_and_a_vehicle_killed_there_is_lost_to_the_other() {
+    // Two vehicles, two 5 m rooms, the wall clock: some 20 s. Vehicle 1 dies 3 s in; vehicle 0
+    // is given its room and searches both.
+    let run_dir = tmp("fleet-realtime-run");
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let mission = format!("fleetrt{}", std::process::id());
+    let child = launch(
+        &mission,
+        &[
+            "--clock",
+            "realtime",
+            "--vehicles",
+            "2",
+            "--map",
+            "tests/graphs/maps/two-small-rooms.yaml",
+            "--run-dir",
+            run_dir.to_str().unwrap(),
+        ],
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    common::wait_fleet_ticking(&run_dir);
+    std::thread::sleep(Duration::from_secs(3));
+    let victim = common::children_of(child.id())
+        .into_iter()
+        .find(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/cmdline"))
+                .is_ok_and(|c| c.split('\0').any(|a| a == "vehicle1"))
+        })
+        .expect("vehicle1's process");
+    sigkill(victim);
+    let out = child.wait_with_output().unwrap();
+    let all = text(&out);
+    assert_eq!(out.status.code(), Some(0), "{all}");
+    assert!(all.contains("the fleet flies on without it"), "{all}");
+    let log = std::fs::read_to_string(run_dir.join("logs").join("simulator.log")).unwrap();
+    assert!(log.contains("fleet: realtime:"), "{log}");
+    let s = &report(&out)["summary"];
+    assert_eq!(s["completed"], true, "{s}");
+    assert_eq!(s["collisions_static"], 0, "{s}");
+    assert_eq!(s["collisions_vehicle"], 0, "{s}");
+    // On the wall clock: a simulated second took about a second.
+    let rt = s["realtime_factor"].as_f64().unwrap();
+    assert!((0.8..1.05).contains(&rt), "{s}");
+    let v = s["per_vehicle"].as_array().unwrap();
+    assert!(v[1]["silent_at_s"].as_f64().is_some(), "{s}");
+    assert!(v[0]["silent_at_s"].is_null(), "{s}");
+    let clock = &s["realtime"];
+    assert!(clock["ticks"].as_u64().unwrap() > 100, "{s}");
+    println!(
+        "realtime fleet: {clock}, {:.1} s simulated",
+        s["sim_time_s"]
+    );
+}

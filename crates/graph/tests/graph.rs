@@ -821,14 +821,14 @@ fn the_fleet_graph_replicates_its_vehicle_template() {
     let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../dataflow.yaml");
     let e = load_graph(&demo, &two).unwrap_err().to_string();
     assert!(e.contains("has no `fleet:` section"), "{e}");
-    let e = load_graph(
+    // A fleet flies in realtime too.
+    let g = load_graph(
         &path,
         &Overrides {
             clock_mode: Some(scoutflow_graph::ClockMode::Realtime),
             ..Overrides::default()
         },
     )
-    .unwrap_err()
-    .to_string();
-    assert!(e.contains("keeps the lockstep clock"), "{e}");
+    .unwrap();
+    assert_eq!(g.clock.mode, scoutflow_graph::ClockMode::Realtime);
 }

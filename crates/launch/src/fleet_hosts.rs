@@ -26,7 +26,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow, bail};
-use scoutflow_graph::{Graph, Node, NodeConfig, Operator};
+use scoutflow_graph::{ClockMode, Graph, Node, NodeConfig, Operator};
 use scoutflow_local_planner::LocalPlanner;
 use scoutflow_msg::{BodyVelocity, Pose2};
 use scoutflow_runner::{
@@ -101,10 +101,10 @@ pub fn fleet_of(graph: &Graph) -> anyhow::Result<(SwarmConfig, Vec<Member>)> {
 /// limits, the map manager's and the global planner's settings, the tick (FNV-1a of their
 /// `Debug` text; the seed and the time limit are the simulator's alone). A vehicle launched
 /// with other overrides than the ground's (`--pose noisy` on one host only) is refused by name.
-pub fn fingerprint(cfg: &SwarmConfig) -> u64 {
+pub fn fingerprint(cfg: &SwarmConfig, clock: ClockMode) -> u64 {
     let m = &cfg.mission;
     let text = format!(
-        "{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{}",
+        "{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{}|{clock}",
         m.map,
         m.model,
         m.noise,
@@ -314,6 +314,168 @@ impl Fleet for RemoteFleet<'_> {
     }
 }
 
+/// The vehicles of a launched fleet on the wall clock: each tick goes out to every vehicle and
+/// lasts `dt` of wall time; each vehicle flies its newest answer (an answer that comes late is
+/// flown from when it comes, its events counted then); a vehicle unheard for
+/// [`scoutflow_simulator::OFFBOARD_LOSS_S`] is held by its autopilot (no velocity), one unheard
+/// for [`SILENT_LOST`] is lost. Nothing waits for anything: what a vehicle has heard when it decides depends on the
+/// network, as in `scoutflow swarm`.
+pub struct RealtimeFleet<'a> {
+    remote: RemoteFleet<'a>,
+    dt: Duration,
+    start: Option<Instant>,
+    /// Per vehicle: its newest answer, the tick it answered, when it was heard, the rooms it
+    /// reported searched not yet passed on, its map-delta bytes and deltas not yet counted.
+    last: Vec<Option<VehicleReport>>,
+    newest: Vec<Option<u64>>,
+    heard: Vec<Instant>,
+    searched: Vec<std::collections::VecDeque<usize>>,
+    shared: Vec<(usize, usize)>,
+    /// Ticks flown; ticks that began after their wall-clock slot had ended; answers not there
+    /// by the end of their tick.
+    ticks_flown: u64,
+    late: u64,
+    stale: u64,
+}
+
+impl<'a> RealtimeFleet<'a> {
+    fn new(remote: RemoteFleet<'a>, dt: Duration) -> Self {
+        let n = remote.members.len();
+        Self {
+            remote,
+            dt,
+            start: None,
+            last: vec![None; n],
+            newest: vec![None; n],
+            heard: vec![Instant::now(); n],
+            searched: vec![std::collections::VecDeque::new(); n],
+            shared: vec![(0, 0); n],
+            ticks_flown: 0,
+            late: 0,
+            stale: 0,
+        }
+    }
+
+    /// Takes one answer from `key`.
+    fn take(&mut self, key: &str, r: &FleetReport) {
+        let v = usize::from(r.vehicle);
+        if r.tick == SwarmFrame::HELLO
+            || self.remote.report_keys.get(v).map(String::as_str) != Some(key)
+        {
+            return;
+        }
+        if self.newest[v].is_some_and(|t| r.tick <= t) {
+            return; // an answer already taken, sent again
+        }
+        self.newest[v] = Some(r.tick);
+        self.heard[v] = Instant::now();
+        let rep = report_from_wire(r, self.remote.rooms, self.remote.clearance_m);
+        if let Some(room) = rep.searched_now {
+            self.searched[v].push_back(room);
+        }
+        self.shared[v].0 += rep.delta_bytes;
+        self.shared[v].1 += rep.deltas;
+        self.last[v] = Some(rep);
+    }
+}
+
+impl Fleet for RealtimeFleet<'_> {
+    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<Option<VehicleReport>>, SwarmError> {
+        let fail = |e: anyhow::Error| SwarmError::Fleet(format!("{e:#}"));
+        let Some(first) = ticks.first() else {
+            return Ok(Vec::new());
+        };
+        let tick = first.tick;
+        let start = *self.start.get_or_insert_with(Instant::now);
+        let slot = |k: u64| start + self.dt.mul_f64(k as f64);
+        if Instant::now() > slot(tick + 1) {
+            self.late += 1;
+        }
+        self.ticks_flown += 1;
+        for t in ticks {
+            let v = usize::from(t.vehicle);
+            self.remote
+                .ticks
+                .get(v)
+                .ok_or_else(|| SwarmError::Fleet(format!("no vehicle {v}")))?
+                .send(&tick_to_wire(t))
+                .map_err(|e| fail(e.into()))?;
+        }
+        let deadline = slot(tick + 1);
+        loop {
+            if self.remote.shutdown.requested() {
+                return Err(SwarmError::Fleet("stop requested".into()));
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            let got = self
+                .remote
+                .reports
+                .recv_timeout(left.min(Duration::from_millis(2)))
+                .map_err(|e| fail(e.into()))?;
+            if let Some((key, r)) = got {
+                self.take(&key, &r);
+            } else if left.is_zero() {
+                break;
+            }
+        }
+        let rooms = self.remote.rooms;
+        let mut out = Vec::with_capacity(ticks.len());
+        for t in ticks {
+            let v = usize::from(t.vehicle);
+            if self.heard[v].elapsed() >= SILENT_LOST {
+                eprintln!(
+                    "fleet: nothing from {} for {} s (tick {tick}): lost (landed; its rooms go \
+                     to the others)",
+                    self.remote.members[v].node,
+                    SILENT_LOST.as_secs()
+                );
+                out.push(None);
+                continue;
+            }
+            if self.newest[v] != Some(tick) {
+                self.stale += 1;
+            }
+            let (bytes, deltas) = std::mem::take(&mut self.shared[v]);
+            // Its autopilot holds a vehicle whose commands stopped (PX4's offboard loss).
+            let held =
+                self.heard[v].elapsed().as_secs_f64() >= scoutflow_simulator::OFFBOARD_LOSS_S;
+            let report = match &self.last[v] {
+                Some(last) => VehicleReport {
+                    searched_now: self.searched[v].pop_front(),
+                    delta_bytes: bytes,
+                    deltas,
+                    command: if held {
+                        BodyVelocity::new(0.0, 0.0, 0.0)
+                    } else {
+                        last.command
+                    },
+                    ..last.clone()
+                },
+                // Not heard yet: it hovers.
+                None => VehicleReport {
+                    flew: false,
+                    command: BodyVelocity::new(0.0, 0.0, 0.0),
+                    searched_now: None,
+                    searched: vec![false; rooms],
+                    mode: 0,
+                    nothing_to_do: false,
+                    left: vec![None; rooms],
+                    delta_bytes: 0,
+                    deltas: 0,
+                },
+            };
+            out.push(Some(report));
+        }
+        Ok(out)
+    }
+
+    fn new_round(&mut self, _alive: &[bool]) -> Result<(), SwarmError> {
+        Err(SwarmError::Fleet(
+            "a launched fleet flies one round (a patrol runs in process: scoutflow run)".into(),
+        ))
+    }
+}
+
 /// The fleet simulator node: the clock source of a fleet graph. Writes `summary.json` (a
 /// `SwarmSummary`) into `run_dir` and the trace to `trace`; exit code 0 when the mission
 /// completed, [`crate::EXIT_NOT_COMPLETED`] when not.
@@ -343,7 +505,8 @@ pub fn fleet_simulator(
         .map(|m| zenoh_key(mission, &m.node, "report"))
         .collect();
     // Start when every vehicle hears all its peers and this node's ticks reach every vehicle.
-    let mine = fingerprint(&cfg);
+    let realtime = graph.clock.mode == ClockMode::Realtime;
+    let mine = fingerprint(&cfg, graph.clock.mode);
     let mut ready = vec![false; n];
     let deadline = Instant::now() + CONNECT_TIMEOUT;
     let mut said = Instant::now();
@@ -399,7 +562,7 @@ pub fn fleet_simulator(
         std::thread::sleep(Duration::from_millis(10));
     }
     eprintln!("fleet: {n} vehicles ready; tick 0");
-    let mut fleet = RemoteFleet {
+    let remote = RemoteFleet {
         members,
         ticks,
         reports,
@@ -407,6 +570,21 @@ pub fn fleet_simulator(
         rooms: graph.map.rooms.len(),
         clearance_m: cfg.mission.world.transit_clearance_m(),
         shutdown,
+    };
+    let mut lockstep_fleet = None;
+    let mut realtime_fleet = None;
+    if realtime {
+        realtime_fleet = Some(RealtimeFleet::new(
+            remote,
+            Duration::from_secs_f64(cfg.mission.dt_s),
+        ));
+    } else {
+        lockstep_fleet = Some(remote);
+    }
+    let fleet: &mut dyn Fleet = match (&mut realtime_fleet, &mut lockstep_fleet) {
+        (Some(r), _) => r,
+        (None, Some(l)) => l,
+        (None, None) => bail!("the fleet has no clock"),
     };
     let mut writer = match trace {
         Some(p) => {
@@ -423,14 +601,31 @@ pub fn fleet_simulator(
     let result = run_fleet(
         &cfg,
         &setup,
-        &mut fleet,
+        fleet,
         writer.as_mut().map(|w| w as &mut dyn Write),
         &mut |_| {},
     );
     let completed = result.as_ref().is_ok_and(|s| s.completed);
+    let (publishers, clock) = if let Some(r) = &realtime_fleet {
+        let clock = serde_json::json!({
+            "ticks": r.ticks_flown,
+            "late_ticks": r.late,
+            "stale_answers": r.stale,
+        });
+        eprintln!(
+            "fleet: realtime: {} of {} ticks began late; {} answers were not there by their \
+             tick's end (the vehicle's last one flown)",
+            r.late, r.ticks_flown, r.stale
+        );
+        (&r.remote.ticks, Some(clock))
+    } else if let Some(l) = &lockstep_fleet {
+        (&l.ticks, None)
+    } else {
+        bail!("the fleet has no clock")
+    };
     // The end, three times (a put may be dropped; a vehicle ends at the first it gets).
     for _ in 0..3 {
-        for p in &fleet.ticks {
+        for p in publishers {
             let _ = p.send(&FleetTick {
                 vehicle: 0,
                 tick: u64::MAX,
@@ -447,7 +642,11 @@ pub fn fleet_simulator(
         w.flush().context("writing the trace")?;
     }
     let path = run_dir.join("summary.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
+    let mut value = serde_json::to_value(&summary)?;
+    if let (Some(clock), Some(obj)) = (clock, value.as_object_mut()) {
+        obj.insert("realtime".into(), clock);
+    }
+    std::fs::write(&path, serde_json::to_string_pretty(&value)?)
         .with_context(|| format!("writing {}", path.display()))?;
     println!("{}", summary.line());
     Ok(if summary.completed {
@@ -557,6 +756,8 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
         peer_keys.push((m.vehicle, zenoh_key(mission, &m.node, &e.output)));
     }
     let peers: u64 = peer_keys.iter().fold(0, |a, (v, _)| a | (1u64 << v));
+    // In realtime nothing waits: a tick delivers whatever frames have come.
+    let realtime = graph.clock.mode == ClockMode::Realtime;
     let session = open_session(graph)?;
     let ticks =
         WireSubscriber::<FleetTick>::declare(&session, &tick_key(mission, &simulator, &node.id))?;
@@ -627,7 +828,7 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
                     left: Vec::new(),
                     delta_bytes: 0,
                     deltas: 0,
-                    config: fingerprint(&cfg),
+                    config: fingerprint(&cfg, graph.clock.mode),
                 })?;
             }
         }
@@ -681,11 +882,25 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
                 t.deliver_from & !peers
             );
         }
-        // The frames of the tick before, from the vehicles the tick names, in vehicle order.
+        // The frames of the tick before, from the vehicles the tick names, in vehicle order
+        // (realtime: every frame come so far of the ticks before, by tick, then sender).
         let want = t.tick.wrapping_sub(1);
         let wait_until = Instant::now() + TICK_TIMEOUT;
         let mut asked = Instant::now();
+        if realtime {
+            drain(&mut inbox, &sent)?;
+            for msgs in inbox.frames.range(..(t.tick, 0)).map(|(_, m)| m) {
+                for msg in msgs {
+                    if let Err(e) = vehicle.receive(msg) {
+                        tracing::debug!(error = %e, "swarm message refused");
+                    }
+                }
+            }
+        }
         loop {
+            if realtime {
+                break;
+            }
             drain(&mut inbox, &sent)?;
             let missing: Vec<u16> = (0..size)
                 .filter(|v| t.deliver_from & (1u64 << v) != 0)
@@ -716,7 +931,7 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
             }
             std::thread::sleep(Duration::from_micros(50));
         }
-        for v in (0..size).filter(|v| t.deliver_from & (1u64 << v) != 0) {
+        for v in (0..size).filter(|v| !realtime && t.deliver_from & (1u64 << v) != 0) {
             if let Some(msgs) = inbox.frames.get(&(want, v)) {
                 for msg in msgs {
                     if let Err(e) = vehicle.receive(msg) {
@@ -776,7 +991,18 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
             if shutdown.requested() {
                 return Ok(crate::EXIT_INTERRUPTED);
             }
-            if let Some((_, again)) = ticks.recv_timeout(Duration::from_millis(1))? {
+            if let Some((_, mut again)) = ticks.recv_timeout(Duration::from_millis(1))? {
+                if realtime {
+                    // Behind the clock: the newest tick come (an end is never passed over).
+                    while again.end.is_none()
+                        && let Some((_, newer)) = ticks.recv_timeout(Duration::ZERO)?
+                    {
+                        again = newer;
+                    }
+                    if again.tick == t.tick && again.end.is_none() {
+                        continue;
+                    }
+                }
                 if again.tick != t.tick || again.end.is_some() {
                     break again;
                 }

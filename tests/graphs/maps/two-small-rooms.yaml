@@ -1,6 +1,7 @@
 # A test map: two 5 m x 5 m rooms side by side, one 1.5 m door between them. A search of both
 # lasts about half a minute of simulated time: short enough to fly in realtime in a test
-# (tests/launch.rs kills every node of the demo graph in turn during one realtime mission).
+# (tests/launch.rs kills every node of the demo graph in turn during one realtime mission;
+# tests/fleet_launch.rs flies two vehicles in realtime and kills one).
 #
 #     y=5 +-----------+-----------+
 #         |    r0     d01    r1   |
@@ -17,4 +18,5 @@ rooms:
 doors:
   - {id: d01, rooms: [r0, r1], center: [5, 2.5], width_m: 1.5}
 starts:
-  - {position: [2.5, 2.5], yaw_rad: 0}
+  - {position: [2.5, 2.5], yaw_rad: 0}     # the single vehicle's
+  - {position: [7.5, 2.5], yaw_rad: 3.14}  # a second vehicle's (tests/fleet_launch.rs)

@@ -221,22 +221,6 @@ pub(crate) fn build(
             );
         }
     }
-    // A fleet flies in lockstep: its realtime twin is `scoutflow swarm` for now.
-    if clock.mode == ClockMode::Realtime
-        && let Some((k, d)) = nodes
-            .iter()
-            .enumerate()
-            .find(|(_, d)| d.operator == Some(crate::Operator::FleetSimulator))
-    {
-        c.at(
-            &format!("nodes[{k}]"),
-            format!(
-                "node {}: a fleet simulator keeps the lockstep clock (clock.mode: lockstep); \
-                 the realtime swarm is `scoutflow swarm`",
-                d.id
-            ),
-        );
-    }
     // A fleet simulator keeps no journal: restarted, it would fly the mission from its start.
     if let Some((k, d)) = nodes.iter().enumerate().find(|(_, d)| {
         d.operator == Some(crate::Operator::FleetSimulator)
