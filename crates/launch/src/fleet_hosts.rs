@@ -422,12 +422,19 @@ impl Fleet for RealtimeFleet<'_> {
         let mut out = Vec::with_capacity(ticks.len());
         for t in ticks {
             let v = usize::from(t.vehicle);
-            if self.heard[v].elapsed() >= SILENT_LOST {
+            // The first answer plans the vehicle's first transit: it gets the patience of the
+            // start-up, as in lockstep.
+            let patience = if self.newest[v].is_none() {
+                CONNECT_TIMEOUT
+            } else {
+                SILENT_LOST
+            };
+            if self.heard[v].elapsed() >= patience {
                 eprintln!(
                     "fleet: nothing from {} for {} s (tick {tick}): lost (landed; its rooms go \
                      to the others)",
                     self.remote.members[v].node,
-                    SILENT_LOST.as_secs()
+                    patience.as_secs()
                 );
                 out.push(None);
                 continue;
