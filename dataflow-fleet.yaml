@@ -67,6 +67,7 @@ nodes:
     inputs:
       report: vehicle{*}/report   # {*}: every vehicle's report
     outputs: [tick]
+    restart: on-failure           # a restarted fleet simulator replays its journal of the answers
     config: {}                    # optional `trace: PATH` writes the swarm's JSONL trace there
 
   - id: vehicle{v}
@@ -76,3 +77,5 @@ nodes:
       tick: simulator/tick
       peers: vehicle{*}/swarm     # in a template node, {*} is every OTHER vehicle
     outputs: [report, swarm, progress]
+    restart: on-failure           # a restarted vehicle replays its journal and rejoins (within 5 s,
+                                  # or the simulator has landed it and given its rooms away)

@@ -1,6 +1,8 @@
 //! The fleet in the graph (`dataflow-fleet.yaml`): four vehicles launched in lockstep, each
 //! vehicle a node, give the in-process swarm's trace (`scoutflow run --vehicles 4`) byte for
-//! byte with noisy pose; a vehicle killed mid-mission is lost to the others, who finish.
+//! byte with noisy pose; a vehicle killed mid-mission is lost to the others, who finish; the
+//! fleet simulator killed mid-mission is restarted and the trace is still the in-process one;
+//! in realtime two vehicles fly, one is killed, the other searches both rooms.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
@@ -17,9 +19,13 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn launch(mission: &str, extra: &[&str]) -> Command {
+    launch_graph("dataflow-fleet.yaml", mission, extra)
+}
+
+fn launch_graph(graph: &str, mission: &str, extra: &[&str]) -> Command {
     let mut c = Command::new(exe());
     c.current_dir(root())
-        .args(["launch", "dataflow-fleet.yaml", "--mission", mission])
+        .args(["launch", graph, "--mission", mission])
         .args(["--listen", &format!("tcp/127.0.0.1:{}", free_port())])
         .args(["--health-every", "0", "--quiet", "--json"])
         .args(extra);
@@ -88,7 +94,9 @@ fn a_fleet_vehicle_killed_mid_mission_is_lost_and_the_others_finish() {
     let run_dir = tmp("fleet-kill-run");
     let _ = std::fs::remove_dir_all(&run_dir);
     let mission = format!("fleetk{}", std::process::id());
-    let child = launch(
+    // Vehicles that are not restarted (the shipped graph restarts them).
+    let child = launch_graph(
+        "tests/graphs/fleet-lose.yaml",
         &mission,
         &[
             "--pose",
@@ -177,9 +185,9 @@ fn a_vehicle_launched_with_other_settings_is_refused_by_name() {
 }
 
 #[test]
-fn a_fleet_flies_in_realtime_and_a_vehicle_killed_there_is_lost_to_the_other() {
-    // Two vehicles, two 5 m rooms, the wall clock: some 20 s. Vehicle 1 dies 3 s in; vehicle 0
-    // is given its room and searches both.
+fn a_fleet_flies_in_realtime_and_a_vehicle_killed_there_rejoins() {
+    // Two vehicles, two 5 m rooms, the wall clock: some 20 s. Vehicle 1 dies 3 s in; it is
+    // restarted, replays its journal and flies on, held by its autopilot meanwhile.
     let run_dir = tmp("fleet-realtime-run");
     let _ = std::fs::remove_dir_all(&run_dir);
     let mission = format!("fleetrt{}", std::process::id());
@@ -213,9 +221,14 @@ fn a_fleet_flies_in_realtime_and_a_vehicle_killed_there_is_lost_to_the_other() {
     let out = child.wait_with_output().unwrap();
     let all = text(&out);
     assert_eq!(out.status.code(), Some(0), "{all}");
-    assert!(all.contains("the fleet flies on without it"), "{all}");
+    assert!(
+        all.contains("node vehicle1 ended with signal SIGKILL") && all.contains("restarting"),
+        "{all}"
+    );
     let log = std::fs::read_to_string(run_dir.join("logs").join("simulator.log")).unwrap();
     assert!(log.contains("fleet: realtime:"), "{log}");
+    let log = std::fs::read_to_string(run_dir.join("logs").join("vehicle1.log")).unwrap();
+    assert!(log.contains("recovered to tick"), "{log}");
     let s = &report(&out)["summary"];
     assert_eq!(s["completed"], true, "{s}");
     assert_eq!(s["collisions_static"], 0, "{s}");
@@ -224,12 +237,155 @@ fn a_fleet_flies_in_realtime_and_a_vehicle_killed_there_is_lost_to_the_other() {
     let rt = s["realtime_factor"].as_f64().unwrap();
     assert!((0.8..1.05).contains(&rt), "{s}");
     let v = s["per_vehicle"].as_array().unwrap();
-    assert!(v[1]["silent_at_s"].as_f64().is_some(), "{s}");
-    assert!(v[0]["silent_at_s"].is_null(), "{s}");
+    assert!(v.iter().all(|v| v["silent_at_s"].is_null()), "{s}");
     let clock = &s["realtime"];
     assert!(clock["ticks"].as_u64().unwrap() > 100, "{s}");
     println!(
         "realtime fleet: {clock}, {:.1} s simulated",
         s["sim_time_s"]
+    );
+}
+
+#[test]
+fn a_killed_fleet_simulator_replays_its_journal_and_the_trace_is_the_uninterrupted_one() {
+    let run_dir = tmp("fleet-sim-kill-run");
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let trace = tmp("fleet-sim-kill.jsonl");
+    let inproc = tmp("fleet-sim-kill-inproc.jsonl");
+    let mission = format!("fleetsk{}", std::process::id());
+    let child = launch(
+        &mission,
+        &[
+            "--pose",
+            "noisy",
+            "--seed",
+            "4",
+            "--trace",
+            trace.to_str().unwrap(),
+            "--run-dir",
+            run_dir.to_str().unwrap(),
+        ],
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    // Mid-mission (the 4-vehicle lockstep mission lasts about 2 s of wall time), the world's
+    // process dies.
+    common::wait_fleet_ticking(&run_dir);
+    std::thread::sleep(Duration::from_millis(400));
+    let victim = common::children_of(child.id())
+        .into_iter()
+        .find(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
+                c.split('\0').any(|a| a == "simulator") && c.split('\0').any(|a| a == "--node")
+            })
+        })
+        .expect("the fleet simulator's process");
+    sigkill(victim);
+    let out = child.wait_with_output().unwrap();
+    let all = text(&out);
+    assert_eq!(out.status.code(), Some(0), "{all}");
+    assert!(
+        all.contains("node simulator ended with signal SIGKILL"),
+        "{all}"
+    );
+    let r = report(&out);
+    assert_eq!(r["summary"]["completed"], true, "{r}");
+    assert_eq!(r["nodes"][0]["id"], "simulator");
+    assert_eq!(r["nodes"][0]["restarts"], 1, "{r}");
+    let log = std::fs::read_to_string(run_dir.join("logs").join("simulator.log")).unwrap();
+    assert!(log.contains("replaying"), "{log}");
+    assert!(log.contains("recovered to tick"), "{log}");
+    // The world, its record and the trace as if nothing had happened.
+    assert_same_trace_as_run(
+        &[
+            "--map",
+            "maps/case3-four-rooms.yaml",
+            "--vehicles",
+            "4",
+            "--noisy",
+            "--seed",
+            "4",
+        ],
+        &trace,
+        &inproc,
+    );
+}
+
+#[test]
+fn a_killed_fleet_vehicle_rejoins_and_the_trace_is_the_uninterrupted_one() {
+    let run_dir = tmp("fleet-rejoin-run");
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let trace = tmp("fleet-rejoin.jsonl");
+    let inproc = tmp("fleet-rejoin-inproc.jsonl");
+    let mission = format!("fleetrj{}", std::process::id());
+    let child = launch(
+        &mission,
+        &[
+            "--pose",
+            "noisy",
+            "--seed",
+            "6",
+            "--trace",
+            trace.to_str().unwrap(),
+            "--run-dir",
+            run_dir.to_str().unwrap(),
+        ],
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    common::wait_fleet_ticking(&run_dir);
+    std::thread::sleep(Duration::from_millis(400));
+    let victim = common::children_of(child.id())
+        .into_iter()
+        .find(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/cmdline"))
+                .is_ok_and(|c| c.split('\0').any(|a| a == "vehicle2"))
+        })
+        .expect("vehicle2's process");
+    sigkill(victim);
+    let out = child.wait_with_output().unwrap();
+    let all = text(&out);
+    assert_eq!(out.status.code(), Some(0), "{all}");
+    assert!(
+        all.contains("node vehicle2 ended with signal SIGKILL"),
+        "{all}"
+    );
+    let r = report(&out);
+    let s = &r["summary"];
+    assert_eq!(s["completed"], true, "{s}");
+    let v2 = r["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["id"] == "vehicle2")
+        .unwrap();
+    assert_eq!(v2["restarts"], 1, "{r}");
+    assert!(
+        s["per_vehicle"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|v| v["silent_at_s"].is_null()),
+        "{s}"
+    );
+    let log = std::fs::read_to_string(run_dir.join("logs").join("vehicle2.log")).unwrap();
+    assert!(log.contains("recovered to tick"), "{log}");
+    // Back within the simulator's patience, where it was: the mission of no kill.
+    assert_same_trace_as_run(
+        &[
+            "--map",
+            "maps/case3-four-rooms.yaml",
+            "--vehicles",
+            "4",
+            "--noisy",
+            "--seed",
+            "6",
+        ],
+        &trace,
+        &inproc,
     );
 }

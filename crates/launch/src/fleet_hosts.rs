@@ -40,6 +40,7 @@ use scoutflow_transport::{MissionKeys, WirePublisher, WireSubscriber, ZenohSessi
 
 use crate::Shutdown;
 use crate::hosts::{CONNECT_TIMEOUT, TICK_TIMEOUT, mission_config};
+use crate::journal::{Entry as JournalEntry, Journal, journal_path};
 use crate::ports::{client_options, zenoh_key};
 use crate::swarm_link::{item_of, map_shape, message_of};
 
@@ -336,6 +337,8 @@ pub struct RealtimeFleet<'a> {
     ticks_flown: u64,
     late: u64,
     stale: u64,
+    /// The first tick it flies (after a replay, the tick reached): the wall clock starts there.
+    first_tick: u64,
 }
 
 impl<'a> RealtimeFleet<'a> {
@@ -353,6 +356,7 @@ impl<'a> RealtimeFleet<'a> {
             ticks_flown: 0,
             late: 0,
             stale: 0,
+            first_tick: 0,
         }
     }
 
@@ -386,8 +390,9 @@ impl Fleet for RealtimeFleet<'_> {
             return Ok(Vec::new());
         };
         let tick = first.tick;
+        let first_tick = self.first_tick;
         let start = *self.start.get_or_insert_with(Instant::now);
-        let slot = |k: u64| start + self.dt.mul_f64(k as f64);
+        let slot = |k: u64| start + self.dt.mul_f64(k.saturating_sub(first_tick) as f64);
         if Instant::now() > slot(tick + 1) {
             self.late += 1;
         }
@@ -483,6 +488,49 @@ impl Fleet for RealtimeFleet<'_> {
     }
 }
 
+/// A fleet whose answers are journaled (`RUN/journal/NODE.bin`, one entry a tick): a restarted
+/// fleet simulator flies the journaled ticks again with these answers, sending nothing (the
+/// same seed, so the same world, record and trace), then goes on live with `inner`.
+pub struct JournaledFleet<'a> {
+    inner: &'a mut dyn Fleet,
+    journal: Journal,
+    replay: std::collections::VecDeque<Vec<Option<FleetReport>>>,
+    rooms: usize,
+    clearance_m: f64,
+}
+
+impl Fleet for JournaledFleet<'_> {
+    fn tick(&mut self, ticks: &[VehicleTick]) -> Result<Vec<Option<VehicleReport>>, SwarmError> {
+        if let Some(reports) = self.replay.pop_front() {
+            if self.replay.is_empty() {
+                let tick = ticks.first().map_or(0, |t| t.tick);
+                eprintln!("fleet: recovered to tick {tick} from the journal; live from the next");
+            }
+            return Ok(reports
+                .iter()
+                .map(|r| {
+                    r.as_ref()
+                        .map(|r| report_from_wire(r, self.rooms, self.clearance_m))
+                })
+                .collect());
+        }
+        let reports = self.inner.tick(ticks)?;
+        let wire = ticks
+            .iter()
+            .zip(&reports)
+            .map(|(t, r)| r.as_ref().map(|r| report_to_wire(t.vehicle, t.tick, r)))
+            .collect();
+        self.journal
+            .append(&JournalEntry::Reports(wire))
+            .map_err(|e| SwarmError::Fleet(format!("journal: {e:#}")))?;
+        Ok(reports)
+    }
+
+    fn new_round(&mut self, alive: &[bool]) -> Result<(), SwarmError> {
+        self.inner.new_round(alive)
+    }
+}
+
 /// The fleet simulator node: the clock source of a fleet graph. Writes `summary.json` (a
 /// `SwarmSummary`) into `run_dir` and the trace to `trace`; exit code 0 when the mission
 /// completed, [`crate::EXIT_NOT_COMPLETED`] when not.
@@ -514,7 +562,21 @@ pub fn fleet_simulator(
     // Start when every vehicle hears all its peers and this node's ticks reach every vehicle.
     let realtime = graph.clock.mode == ClockMode::Realtime;
     let mine = fingerprint(&cfg, graph.clock.mode);
-    let mut ready = vec![false; n];
+    // A restarted simulator: the fleet is assembled, mid-mission; it replays its journal.
+    let (journal, journaled) = Journal::open(&journal_path(run_dir, &node.id))?;
+    let replay: std::collections::VecDeque<Vec<Option<FleetReport>>> = journaled
+        .into_iter()
+        .filter_map(|e| match e {
+            JournalEntry::Reports(r) => Some(r),
+            _ => None,
+        })
+        .collect();
+    let resumed = replay.len() as u64;
+    if resumed > 0 {
+        eprintln!("fleet: restarted; replaying {resumed} ticks from the journal");
+    }
+    // Vehicles greet only before tick 0: a restarted simulator waits for its ticks' subscribers.
+    let mut ready = vec![resumed > 0; n];
     let deadline = Instant::now() + CONNECT_TIMEOUT;
     let mut said = Instant::now();
     loop {
@@ -581,17 +643,24 @@ pub fn fleet_simulator(
     let mut lockstep_fleet = None;
     let mut realtime_fleet = None;
     if realtime {
-        realtime_fleet = Some(RealtimeFleet::new(
-            remote,
-            Duration::from_secs_f64(cfg.mission.dt_s),
-        ));
+        let mut r = RealtimeFleet::new(remote, Duration::from_secs_f64(cfg.mission.dt_s));
+        // After a replay the wall clock goes on from the tick reached.
+        r.first_tick = resumed;
+        realtime_fleet = Some(r);
     } else {
         lockstep_fleet = Some(remote);
     }
-    let fleet: &mut dyn Fleet = match (&mut realtime_fleet, &mut lockstep_fleet) {
+    let inner: &mut dyn Fleet = match (&mut realtime_fleet, &mut lockstep_fleet) {
         (Some(r), _) => r,
         (None, Some(l)) => l,
         (None, None) => bail!("the fleet has no clock"),
+    };
+    let mut fleet = JournaledFleet {
+        inner,
+        journal,
+        replay,
+        rooms: graph.map.rooms.len(),
+        clearance_m: cfg.mission.world.transit_clearance_m(),
     };
     let mut writer = match trace {
         Some(p) => {
@@ -608,10 +677,11 @@ pub fn fleet_simulator(
     let result = run_fleet(
         &cfg,
         &setup,
-        fleet,
+        &mut fleet,
         writer.as_mut().map(|w| w as &mut dyn Write),
         &mut |_| {},
     );
+    drop(fleet);
     let completed = result.as_ref().is_ok_and(|s| s.completed);
     let (publishers, clock) = if let Some(r) = &realtime_fleet {
         let clock = serde_json::json!({
@@ -666,7 +736,7 @@ pub fn fleet_simulator(
 /// What a vehicle keeps of the others' frames until it needs them: by (tick, sender).
 struct Inbox {
     me: u16,
-    frames: BTreeMap<(u64, u16), Vec<SwarmMessage>>,
+    frames: BTreeMap<(u64, u16), Vec<SwarmItem>>,
     heard: u64,
     refused: u64,
     /// The ticks whose frame a peer asked this vehicle for again.
@@ -712,7 +782,7 @@ impl Inbox {
                 self.refused += 1;
                 continue;
             }
-            msgs.push(message_of(item));
+            msgs.push(item);
         }
         self.frames.insert((frame.tick, v), msgs);
     }
@@ -720,7 +790,12 @@ impl Inbox {
 
 /// A swarm-vehicle node: one vehicle of a fleet graph, until the simulator ends the mission
 /// (exit 0 when it completed, [`crate::EXIT_NOT_COMPLETED`] when not) or a stop is requested.
-pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow::Result<i32> {
+pub fn swarm_vehicle(
+    graph: &Graph,
+    node: &Node,
+    run_dir: &Path,
+    shutdown: &Shutdown,
+) -> anyhow::Result<i32> {
     let (cfg, members) = fleet_of(graph)?;
     let me = members
         .iter()
@@ -806,7 +881,41 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
             }
             Ok(())
         };
-    // Greet the peers until the first tick; say ready once every peer was heard.
+    // A restarted vehicle flies its journaled ticks again, sending nothing, to be where it was
+    // (belief, task, claims, its own last frames), then answers the tick it is asked again.
+    let (mut journal, journaled) = Journal::open(&journal_path(run_dir, &node.id))?;
+    let flown: Vec<(FleetTick, Vec<SwarmItem>)> = journaled
+        .into_iter()
+        .filter_map(|e| match e {
+            JournalEntry::Flown(t, items) => Some((t, items)),
+            _ => None,
+        })
+        .collect();
+    let mut outbox: Vec<SwarmMessage> = Vec::new();
+    let mut resume: Option<(u64, FleetReport)> = None;
+    if !flown.is_empty() {
+        eprintln!(
+            "{}: restarted; replaying {} ticks from its journal",
+            node.id,
+            flown.len()
+        );
+        for (wire, items) in &flown {
+            let t = tick_from_wire(wire);
+            let (answer, frame) = fly(&mut vehicle, me, &t, items, &mut outbox)?;
+            if let Some(frame) = frame {
+                sent.push_back(frame);
+                if sent.len() > 4 {
+                    sent.pop_front();
+                }
+            }
+            resume = Some((t.tick, report_to_wire(me, t.tick, &answer)));
+        }
+        if let Some((k, _)) = &resume {
+            eprintln!("{}: recovered to tick {k}", node.id);
+        }
+    }
+    // Greet the peers until the first tick; say ready once every peer was heard (a restarted
+    // vehicle joins a fleet in flight: no greeting).
     let hello = SwarmFrame {
         vehicle: me,
         tick: SwarmFrame::HELLO,
@@ -815,7 +924,8 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
     };
     let deadline = Instant::now() + CONNECT_TIMEOUT;
     let mut last_hello = Instant::now() - HELLO_EVERY;
-    let mut next = loop {
+    let mut next: Option<FleetTick> = None;
+    while resume.is_none() && next.is_none() {
         if shutdown.requested() {
             return Ok(crate::EXIT_INTERRUPTED);
         }
@@ -841,7 +951,8 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
         }
         drain(&mut inbox, &sent)?;
         if let Some((_, t)) = ticks.recv_timeout(Duration::from_millis(10))? {
-            break t;
+            next = Some(t);
+            break;
         }
         if Instant::now() >= deadline {
             let unheard: Vec<String> = peer_keys
@@ -860,122 +971,107 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
                 }
             );
         }
-    };
-    let mut outbox: Vec<SwarmMessage> = Vec::new();
+    }
     loop {
-        if let Some(completed) = next.end {
-            if inbox.refused > 0 {
-                eprintln!("{}: {} swarm messages refused", node.id, inbox.refused);
-            }
-            return Ok(if completed {
-                0
-            } else {
-                crate::EXIT_NOT_COMPLETED
-            });
-        }
-        let t = tick_from_wire(&next);
-        if t.vehicle != me {
-            bail!(
-                "{}: a tick for vehicle {} came on its key",
-                node.id,
-                t.vehicle
-            );
-        }
-        if t.deliver_from & !peers != 0 {
-            bail!(
-                "{}: tick {} delivers frames of vehicles {:#b}, which are not its peers in the graph",
-                node.id,
-                t.tick,
-                t.deliver_from & !peers
-            );
-        }
-        // The frames of the tick before, from the vehicles the tick names, in vehicle order
-        // (realtime: every frame come so far of the ticks before, by tick, then sender).
-        let want = t.tick.wrapping_sub(1);
-        let wait_until = Instant::now() + TICK_TIMEOUT;
-        let mut asked = Instant::now();
-        if realtime {
-            drain(&mut inbox, &sent)?;
-            for msgs in inbox.frames.range(..(t.tick, 0)).map(|(_, m)| m) {
-                for msg in msgs {
-                    if let Err(e) = vehicle.receive(msg) {
-                        tracing::debug!(error = %e, "swarm message refused");
-                    }
-                }
-            }
-        }
-        loop {
-            if realtime {
-                break;
-            }
-            drain(&mut inbox, &sent)?;
-            let missing: Vec<u16> = (0..size)
-                .filter(|v| t.deliver_from & (1u64 << v) != 0)
-                .filter(|v| !inbox.frames.contains_key(&(want, *v)))
-                .collect();
-            if missing.is_empty() {
-                break;
-            }
-            // A frame lost on the way: ask its senders for it again.
-            if asked.elapsed() >= ASK_AGAIN {
-                asked = Instant::now();
-                frame_out.send(&SwarmFrame {
-                    vehicle: me,
-                    tick: want,
-                    items: Vec::new(),
-                    ask: missing.clone(),
-                })?;
-            }
-            if shutdown.requested() {
-                return Ok(crate::EXIT_INTERRUPTED);
-            }
-            if Instant::now() >= wait_until {
-                bail!(
-                    "{}: the frames of tick {want} from vehicles {missing:?} did not come within {} s",
-                    node.id,
-                    TICK_TIMEOUT.as_secs()
-                );
-            }
-            std::thread::sleep(Duration::from_micros(50));
-        }
-        for v in (0..size).filter(|v| !realtime && t.deliver_from & (1u64 << v) != 0) {
-            if let Some(msgs) = inbox.frames.get(&(want, v)) {
-                for msg in msgs {
-                    if let Err(e) = vehicle.receive(msg) {
-                        tracing::debug!(error = %e, "swarm message refused");
-                    }
-                }
-            }
-        }
-        // Keep what came for this tick and later (a faster peer's frame of this tick).
-        inbox.frames.retain(|(k, _), _| *k >= t.tick);
-        for &(v, at) in &t.lose {
-            vehicle.lose(v, at);
-        }
-        let answer = match &t.fly {
-            None => VehicleReport::of(&vehicle, None, 0, 0),
-            Some(f) => {
-                outbox.clear();
-                let step = vehicle.step(t.tick, &f.meas, &f.sensed, &mut outbox)?;
-                let (mut bytes, mut deltas) = (0, 0);
-                for msg in &outbox {
-                    if let SwarmMessage::Delta(d) = msg {
-                        bytes += postcard::to_allocvec(d).map_or(0, |b| b.len());
-                        deltas += 1;
-                    }
-                }
-                let frame = SwarmFrame {
-                    vehicle: me,
-                    tick: t.tick,
-                    items: outbox.iter().map(|m| item_of(m, t.tick)).collect(),
-                    ask: Vec::new(),
+        let (tick_now, answered) = match resume.take() {
+            Some(r) => r,
+            None => {
+                let Some(next) = next.take() else {
+                    bail!("{}: no tick to fly", node.id);
                 };
-                frame_out.send(&frame)?;
-                sent.push_back(frame);
-                if sent.len() > 4 {
-                    sent.pop_front();
+                if let Some(completed) = next.end {
+                    if inbox.refused > 0 {
+                        eprintln!("{}: {} swarm messages refused", node.id, inbox.refused);
+                    }
+                    return Ok(if completed {
+                        0
+                    } else {
+                        crate::EXIT_NOT_COMPLETED
+                    });
                 }
-                if t.tick.is_multiple_of(10) {
+                let t = tick_from_wire(&next);
+                if t.vehicle != me {
+                    bail!(
+                        "{}: a tick for vehicle {} came on its key",
+                        node.id,
+                        t.vehicle
+                    );
+                }
+                if t.deliver_from & !peers != 0 {
+                    bail!(
+                        "{}: tick {} delivers frames of vehicles {:#b}, which are not its peers in the graph",
+                        node.id,
+                        t.tick,
+                        t.deliver_from & !peers
+                    );
+                }
+                // The frames of the tick before, from the vehicles the tick names, in vehicle
+                // order (realtime: every frame come so far of the ticks before, by tick, then
+                // sender).
+                let want = t.tick.wrapping_sub(1);
+                let wait_until = Instant::now() + TICK_TIMEOUT;
+                let mut asked = Instant::now();
+                let mut items: Vec<SwarmItem> = Vec::new();
+                if realtime {
+                    drain(&mut inbox, &sent)?;
+                    for frame in inbox.frames.range(..(t.tick, 0)).map(|(_, m)| m) {
+                        items.extend(frame.iter().cloned());
+                    }
+                }
+                loop {
+                    if realtime {
+                        break;
+                    }
+                    drain(&mut inbox, &sent)?;
+                    let missing: Vec<u16> = (0..size)
+                        .filter(|v| t.deliver_from & (1u64 << v) != 0)
+                        .filter(|v| !inbox.frames.contains_key(&(want, *v)))
+                        .collect();
+                    if missing.is_empty() {
+                        break;
+                    }
+                    // A frame lost on the way: ask its senders for it again.
+                    if asked.elapsed() >= ASK_AGAIN {
+                        asked = Instant::now();
+                        frame_out.send(&SwarmFrame {
+                            vehicle: me,
+                            tick: want,
+                            items: Vec::new(),
+                            ask: missing.clone(),
+                        })?;
+                    }
+                    if shutdown.requested() {
+                        return Ok(crate::EXIT_INTERRUPTED);
+                    }
+                    if Instant::now() >= wait_until {
+                        bail!(
+                            "{}: the frames of tick {want} from vehicles {missing:?} did not come within {} s",
+                            node.id,
+                            TICK_TIMEOUT.as_secs()
+                        );
+                    }
+                    std::thread::sleep(Duration::from_micros(50));
+                }
+                for v in (0..size).filter(|v| !realtime && t.deliver_from & (1u64 << v) != 0) {
+                    if let Some(frame) = inbox.frames.get(&(want, v)) {
+                        items.extend(frame.iter().cloned());
+                    }
+                }
+                // Keep what came for this tick and later (a faster peer's frame of this tick).
+                inbox.frames.retain(|(k, _), _| *k >= t.tick);
+                // Journaled before it is flown: a vehicle killed mid-tick flies it again.
+                journal.append(&JournalEntry::Flown(next.clone(), items.clone()))?;
+                let (answer, frame) = fly(&mut vehicle, me, &t, &items, &mut outbox)?;
+                if let Some(frame) = frame {
+                    frame_out.send(&frame)?;
+                    sent.push_back(frame);
+                    if sent.len() > 4 {
+                        sent.pop_front();
+                    }
+                }
+                if let Some(f) = &t.fly
+                    && t.tick.is_multiple_of(10)
+                {
                     let s = crate::hosts::vehicle_status(
                         f.meas.time_s,
                         u32::from(me),
@@ -988,13 +1084,13 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
                     );
                     status.send(&s)?;
                 }
-                VehicleReport::of(&vehicle, Some(&step), bytes, deltas)
+                let answered = report_to_wire(me, t.tick, &answer);
+                report.send(&answered)?;
+                (t.tick, answered)
             }
         };
-        let answered = report_to_wire(me, t.tick, &answer);
-        report.send(&answered)?;
         let wait_until = Instant::now() + TICK_TIMEOUT;
-        next = loop {
+        next = Some(loop {
             if shutdown.requested() {
                 return Ok(crate::EXIT_INTERRUPTED);
             }
@@ -1006,31 +1102,76 @@ pub fn swarm_vehicle(graph: &Graph, node: &Node, shutdown: &Shutdown) -> anyhow:
                     {
                         again = newer;
                     }
-                    if again.tick == t.tick && again.end.is_none() {
+                    if again.tick == tick_now && again.end.is_none() {
                         continue;
                     }
                 }
-                if again.tick != t.tick || again.end.is_some() {
+                if again.tick != tick_now || again.end.is_some() {
                     break again;
                 }
                 // The same tick again: its answer (or the tick) was lost; answer again, and
                 // send the tick's frame again for a peer that may lack it.
                 report.send(&answered)?;
-                if let Some(f) = sent.iter().find(|f| f.tick == t.tick) {
+                if let Some(f) = sent.iter().find(|f| f.tick == tick_now) {
                     frame_out.send(f)?;
                 }
             }
             drain(&mut inbox, &sent)?;
             if Instant::now() >= wait_until {
-                bail!(
-                    "{}: no tick after tick {} within {} s (the fleet simulator gone?)",
+                // Out of the mission (the simulator gone, or it lost this vehicle: a cut link,
+                // a restart too late): a restart would not bring it back.
+                eprintln!(
+                    "{}: no tick after tick {tick_now} within {} s (the fleet simulator gone, or \
+                     this vehicle lost to it); it leaves the mission",
                     node.id,
-                    t.tick,
                     TICK_TIMEOUT.as_secs()
                 );
+                return Ok(crate::EXIT_NOT_COMPLETED);
             }
-        };
+        });
     }
+}
+
+/// Flies tick `t` on `vehicle` (number `me`): takes the peers' swarm `items` in order, drops the
+/// vehicles lost, steps; returns its report and, when it flew, the frame of what it sends the
+/// others.
+fn fly(
+    vehicle: &mut SwarmVehicle,
+    me: u16,
+    t: &VehicleTick,
+    items: &[SwarmItem],
+    outbox: &mut Vec<SwarmMessage>,
+) -> anyhow::Result<(VehicleReport, Option<SwarmFrame>)> {
+    for item in items {
+        if let Err(e) = vehicle.receive(&message_of(item.clone())) {
+            tracing::debug!(error = %e, "swarm message refused");
+        }
+    }
+    for &(v, at) in &t.lose {
+        vehicle.lose(v, at);
+    }
+    let Some(f) = &t.fly else {
+        return Ok((VehicleReport::of(vehicle, None, 0, 0), None));
+    };
+    outbox.clear();
+    let step = vehicle.step(t.tick, &f.meas, &f.sensed, outbox)?;
+    let (mut bytes, mut deltas) = (0, 0);
+    for msg in outbox.iter() {
+        if let SwarmMessage::Delta(d) = msg {
+            bytes += postcard::to_allocvec(d).map_or(0, |b| b.len());
+            deltas += 1;
+        }
+    }
+    let frame = SwarmFrame {
+        vehicle: me,
+        tick: t.tick,
+        items: outbox.iter().map(|m| item_of(m, t.tick)).collect(),
+        ask: Vec::new(),
+    };
+    Ok((
+        VehicleReport::of(vehicle, Some(&step), bytes, deltas),
+        Some(frame),
+    ))
 }
 
 /// The trace path of a fleet simulator node: the launcher's `--trace`, else its config's.

@@ -306,7 +306,9 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
                 shutdown,
             )
         }
-        Operator::SwarmVehicle => crate::fleet_hosts::swarm_vehicle(&run.graph, &node, shutdown),
+        Operator::SwarmVehicle => {
+            crate::fleet_hosts::swarm_vehicle(&run.graph, &node, &run.run_dir, shutdown)
+        }
         Operator::GroundStation => {
             let every = match node.config {
                 NodeConfig::GroundStation { print_every_s } => print_every_s,

@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 pub const CHUNK: u64 = 1 << 20;
 
 /// One journaled input.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Entry {
     /// A pose sample, before it was handled.
     Pose(PoseSample),
@@ -36,6 +36,15 @@ pub enum Entry {
     Status(MapStatusSample),
     /// The command the simulator stepped a tick with: the tick's end.
     Command(VelocitySetpoint),
+    /// What a fleet simulator's vehicles answered one tick, in the tick's order (`None`: that
+    /// vehicle lost).
+    Reports(Vec<Option<scoutflow_transport::fleet::FleetReport>>),
+    /// A tick a fleet vehicle flew, with the peers' swarm messages delivered before it, in
+    /// delivery order (journaled before it is flown).
+    Flown(
+        scoutflow_transport::fleet::FleetTick,
+        Vec<scoutflow_transport::fleet::SwarmItem>,
+    ),
 }
 
 /// An open journal, appending.

@@ -943,7 +943,7 @@ fn journaled_ticks(entries: &[JournalEntry]) -> Vec<(Vec<MapStatusSample>, Veloc
         match e {
             JournalEntry::Status(s) => statuses.push(*s),
             JournalEntry::Command(c) => ticks.push((std::mem::take(&mut statuses), *c)),
-            JournalEntry::Pose(_) | JournalEntry::Plan(_) => {}
+            _ => {}
         }
     }
     ticks

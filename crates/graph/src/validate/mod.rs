@@ -11,8 +11,7 @@ use crate::error::GraphProblem;
 use crate::lines::LineIndex;
 use crate::load::Overrides;
 use crate::model::{
-    Clock, ClockMode, Graph, MODELS, Machine, MachineRole, Network, NodeConfig, PoseKind,
-    RestartPolicy, WorldSpec,
+    Clock, ClockMode, Graph, MODELS, Machine, MachineRole, Network, NodeConfig, PoseKind, WorldSpec,
 };
 use crate::raw::{RawGraph, RawMachine, RawWorld};
 
@@ -220,19 +219,6 @@ pub(crate) fn build(
                 ),
             );
         }
-    }
-    // A fleet simulator keeps no journal: restarted, it would fly the mission from its start.
-    if let Some((k, d)) = nodes.iter().enumerate().find(|(_, d)| {
-        d.operator == Some(crate::Operator::FleetSimulator)
-            && d.restart.is_some_and(|r| r != RestartPolicy::Never)
-    }) {
-        c.at(
-            &format!("nodes[{k}].restart"),
-            format!(
-                "node {}: a fleet simulator is not restarted (it keeps no journal to recover                  the world from); restart: never",
-                d.id
-            ),
-        );
     }
     // Loops are judged against a valid clock source only; a bad one is reported by itself.
     if c.clock_source(&clock.source, &raw.nodes, &nodes) {
