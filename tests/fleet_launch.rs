@@ -185,9 +185,10 @@ fn a_vehicle_launched_with_other_settings_is_refused_by_name() {
 }
 
 #[test]
-fn a_fleet_flies_in_realtime_and_a_vehicle_killed_there_rejoins() {
-    // Two vehicles, two 5 m rooms, the wall clock: some 20 s. Vehicle 1 dies 3 s in; it is
-    // restarted, replays its journal and flies on, held by its autopilot meanwhile.
+fn in_realtime_a_killed_fleet_vehicle_and_simulator_come_back_and_the_mission_completes() {
+    // Two vehicles, two 5 m rooms, the wall clock: some 12-20 s. Vehicle 1 dies 3 s in; it is
+    // restarted, replays its journal and flies on, held by its autopilot meanwhile. Two seconds
+    // later the fleet simulator dies: restarted, it replays its journal and the clock goes on.
     let run_dir = tmp("fleet-realtime-run");
     let _ = std::fs::remove_dir_all(&run_dir);
     let mission = format!("fleetrt{}", std::process::id());
@@ -218,15 +219,33 @@ fn a_fleet_flies_in_realtime_and_a_vehicle_killed_there_rejoins() {
         })
         .expect("vehicle1's process");
     sigkill(victim);
+    std::thread::sleep(Duration::from_secs(2));
+    let world = common::children_of(child.id())
+        .into_iter()
+        .find(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
+                c.split('\0').any(|a| a == "simulator") && c.split('\0').any(|a| a == "--node")
+            })
+        })
+        .expect("the fleet simulator's process");
+    sigkill(world);
     let out = child.wait_with_output().unwrap();
     let all = text(&out);
     assert_eq!(out.status.code(), Some(0), "{all}");
     assert!(
-        all.contains("node vehicle1 ended with signal SIGKILL") && all.contains("restarting"),
+        all.contains("node vehicle1 ended with signal SIGKILL")
+            && all.contains("node simulator ended with signal SIGKILL"),
         "{all}"
     );
     let log = std::fs::read_to_string(run_dir.join("logs").join("simulator.log")).unwrap();
     assert!(log.contains("fleet: realtime:"), "{log}");
+    assert!(log.contains("recovered to tick"), "{log}");
+    for line in log
+        .lines()
+        .filter(|l| l.contains("launch restarted") || l.contains("recovered"))
+    {
+        println!("simulator: {line}");
+    }
     let log = std::fs::read_to_string(run_dir.join("logs").join("vehicle1.log")).unwrap();
     assert!(log.contains("recovered to tick"), "{log}");
     let s = &report(&out)["summary"];
@@ -239,7 +258,8 @@ fn a_fleet_flies_in_realtime_and_a_vehicle_killed_there_rejoins() {
     let v = s["per_vehicle"].as_array().unwrap();
     assert!(v.iter().all(|v| v["silent_at_s"].is_null()), "{s}");
     let clock = &s["realtime"];
-    assert!(clock["ticks"].as_u64().unwrap() > 100, "{s}");
+    // Ticks flown live by the restarted simulator.
+    assert!(clock["ticks"].as_u64().unwrap() > 50, "{s}");
     println!(
         "realtime fleet: {clock}, {:.1} s simulated",
         s["sim_time_s"]

@@ -714,7 +714,12 @@ pub fn fleet_simulator(
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    let summary = result?;
+    let mut summary = result?;
+    if realtime && resumed > 0 {
+        // The replayed ticks lasted dt each on the wall clock before the restart.
+        summary.wall_time_s += resumed as f64 * cfg.mission.dt_s;
+        summary.realtime_factor = summary.sim_time_s / summary.wall_time_s.max(1e-9);
+    }
     if let Some(mut w) = writer {
         w.flush().context("writing the trace")?;
     }
