@@ -406,8 +406,28 @@ fn bench_native(
 }
 
 /// The native module.
+/// Decodes one off-board frame (any Scoutflow message, from any Zenoh key) by its kind byte,
+/// with the Rust code every node uses: `(kind, type name, the message as JSON text)`. A frame
+/// that is not one (truncated, another version, an unknown kind, trailing bytes, a field out of
+/// range) raises `ValueError` saying why.
+#[pyfunction]
+fn decode_wire(frame: &[u8]) -> PyResult<(u8, &'static str, String)> {
+    let m = scoutflow_transport::inspect::decode_any(frame).map_err(|e| {
+        pyo3::exceptions::PyValueError::new_err(format!("not a Scoutflow frame: {e}"))
+    })?;
+    Ok((m.kind, m.name, m.json.to_string()))
+}
+
+/// Every kind byte of the wire and its message type's name.
+#[pyfunction]
+fn wire_kinds() -> Vec<(u8, &'static str)> {
+    scoutflow_transport::inspect::KINDS.to_vec()
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(decode_wire, m)?)?;
+    m.add_function(wrap_pyfunction!(wire_kinds, m)?)?;
     m.add_class::<PyEnv>()?;
     m.add_class::<PyVecEnv>()?;
     m.add_function(wrap_pyfunction!(render_chart, m)?)?;

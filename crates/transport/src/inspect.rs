@@ -2,21 +2,28 @@
 //! its second byte ([`WireMessage::KIND`]), so any frame on any key decodes to its message
 //! (`scoutflow topic list|echo|hz`).
 
+#[cfg(feature = "io")]
 use std::sync::Arc;
+#[cfg(feature = "io")]
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
+#[cfg(feature = "io")]
 use zenoh::Session;
+#[cfg(feature = "io")]
 use zenoh::Wait;
+#[cfg(feature = "io")]
 use zenoh::pubsub::Subscriber;
 
 use crate::fleet::{FleetReport, FleetTick, SwarmFrame};
+#[cfg(feature = "io")]
 use crate::offboard::{OffboardError, zerr};
 use crate::payload::{
     ActionCommand, ClockTick, GlobalObsSample, MapStatusSample, ObservationWire, PlanSample,
     PoseSample, TickAck, VelocitySetpoint,
 };
-use crate::probe::{ProbeCommand, ProbePose};
+use crate::probe_msg::{ProbeCommand, ProbePose};
+#[cfg(feature = "io")]
 use crate::queue::BoundedQueue;
 use crate::swarm::{MissionCommand, SwarmClaim, SwarmDelta, SwarmMap, SwarmPose};
 use crate::wire::{
@@ -117,6 +124,7 @@ pub fn decode_any(frame: &[u8]) -> Result<AnyMessage, CodecError> {
 }
 
 /// One sample as it arrived: its key, its bytes, when.
+#[cfg(feature = "io")]
 #[derive(Debug, Clone)]
 pub struct RawSample {
     /// The key it was put on.
@@ -128,15 +136,18 @@ pub struct RawSample {
 }
 
 /// Frames a [`RawSubscriber`] holds before the oldest is dropped.
+#[cfg(feature = "io")]
 pub const RAW_QUEUE: usize = 4096;
 
 /// Receives every sample on a key expression, undecoded.
+#[cfg(feature = "io")]
 #[derive(Debug)]
 pub struct RawSubscriber {
     _subscriber: Subscriber<()>,
     queue: Arc<BoundedQueue<RawSample>>,
 }
 
+#[cfg(feature = "io")]
 impl RawSubscriber {
     /// Declares a subscriber on `key` (wildcards allowed).
     pub fn declare(session: &Session, key: &str) -> Result<Self, OffboardError> {
@@ -166,6 +177,7 @@ impl RawSubscriber {
 }
 
 /// The keys of the liveliness tokens alive now under `key` (wildcards allowed).
+#[cfg(feature = "io")]
 pub fn alive_tokens(
     session: &Session,
     key: &str,

@@ -11,24 +11,37 @@
 //! - [`probe`]: pose-to-command round trips over both, for the latency bench and health checks.
 //!
 //! Key expressions and service names, payload layouts and codec rules: `docs/transport.md`.
+//!
+//! Feature `io` (default): the transports themselves. Without it the crate is the message types,
+//! their one strict codec and [`inspect::decode_any`] alone, with neither Zenoh nor iceoryx2 (the
+//! Python binding's `scoutflow.wire` decodes the wire with it).
 
+#[cfg(feature = "io")]
 pub mod cleanup;
 pub mod fleet;
 pub mod inspect;
+#[cfg(feature = "io")]
 pub mod offboard;
+#[cfg(feature = "io")]
 pub mod onboard;
 pub mod payload;
+#[cfg(feature = "io")]
 pub mod probe;
+pub mod probe_msg;
 pub mod queue;
+#[cfg(feature = "io")]
 pub mod secure;
 pub mod swarm;
 pub mod wire;
 
+#[cfg(feature = "io")]
 pub use cleanup::{CleanupError, CleanupReport, clean_domain, leftover_files};
+#[cfg(feature = "io")]
 pub use offboard::{
     MissionKeys, OffboardError, Presence, SWARM_LEASE_MS, StateQueryable, VehicleWatcher,
     WirePublisher, WireSubscriber, ZenohMode, ZenohOptions, declare_alive, query_all, query_state,
 };
+#[cfg(feature = "io")]
 pub use onboard::{
     OnboardError, OnboardNode, OnboardPublisher, OnboardSubscriber, VehicleScope,
     init_iceoryx2_logging,
@@ -40,6 +53,7 @@ pub use payload::{
     VelocitySetpoint,
 };
 pub use queue::BoundedQueue;
+#[cfg(feature = "io")]
 pub use secure::{AccessPolicy, LinkRole, SecureLink, SecureLinkError};
 pub use swarm::{
     MAX_DELTA_CELLS, MAX_SNAPSHOT_ROOMS, MapShape, MissionCommand, MissionOrder, RejectionCounts,
@@ -51,4 +65,5 @@ pub use wire::{
     RoomProgress, VehicleMode, VehicleStatus, WireMessage, decode, encode,
 };
 /// The Zenoh session type, for callers that open one through [`ZenohOptions::open`].
+#[cfg(feature = "io")]
 pub use zenoh::Session as ZenohSession;

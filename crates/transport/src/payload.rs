@@ -9,6 +9,7 @@
 #![allow(unsafe_code)]
 
 use crate::wire::WireMessage;
+#[cfg(feature = "io")]
 use iceoryx2::prelude::ZeroCopySend;
 use scoutflow_map::RoomKind;
 use scoutflow_msg::{
@@ -20,15 +21,29 @@ use serde::{Deserialize, Serialize};
 /// Capacity of [`ObservationSample::values`] (the longer of the two observation vectors).
 pub const OBSERVATION_CAPACITY: usize = TRANSIT_OBS_LEN;
 
+/// What iceoryx2 needs of a payload to move it through shared memory untouched
+/// (`ZeroCopySend`); without the `io` feature (the wire types alone, as the Python binding
+/// decodes them) nothing.
+#[cfg(feature = "io")]
+pub trait ShmSafe: ZeroCopySend {}
+#[cfg(feature = "io")]
+impl<T: ZeroCopySend> ShmSafe for T {}
+/// What iceoryx2 needs of a payload (nothing without the `io` feature).
+#[cfg(not(feature = "io"))]
+pub trait ShmSafe {}
+#[cfg(not(feature = "io"))]
+impl<T> ShmSafe for T {}
+
 /// A type that can be sent over an on-board (iceoryx2) service.
-pub trait OnboardPayload: ZeroCopySend + Copy + core::fmt::Debug + Send + 'static {
+pub trait OnboardPayload: ShmSafe + Copy + core::fmt::Debug + Send + 'static {
     /// The topic this payload uses by default (last part of the service name).
     const TOPIC: &'static str;
 }
 
 /// One pose sample: the pose estimate and the measured body velocity of a vehicle at a time.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("scoutflow::PoseSample")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "io", derive(ZeroCopySend))]
+#[cfg_attr(feature = "io", type_name("scoutflow::PoseSample"))]
 #[repr(C)]
 pub struct PoseSample {
     /// Time of the sample (simulated or real), seconds.
@@ -117,8 +132,9 @@ pub fn room_kind_from_code(code: u8) -> Option<RoomKind> {
 }
 
 /// The local planner's input: a search or transit observation vector, or hover.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("scoutflow::ObservationSample")]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "io", derive(ZeroCopySend))]
+#[cfg_attr(feature = "io", type_name("scoutflow::ObservationSample"))]
 #[repr(C)]
 pub struct ObservationSample {
     /// Time the observation was made, seconds.
@@ -263,8 +279,9 @@ impl OnboardPayload for ObservationSample {
 }
 
 /// The local planner's command: the change of the velocity setpoint (SPEC.md's action).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("scoutflow::ActionCommand")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "io", derive(ZeroCopySend))]
+#[cfg_attr(feature = "io", type_name("scoutflow::ActionCommand"))]
 #[repr(C)]
 pub struct ActionCommand {
     /// Time the command was made, seconds.
@@ -309,8 +326,9 @@ impl OnboardPayload for ActionCommand {
 }
 
 /// The absolute velocity setpoint that low-level control flies (body frame).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("scoutflow::VelocitySetpoint")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "io", derive(ZeroCopySend))]
+#[cfg_attr(feature = "io", type_name("scoutflow::VelocitySetpoint"))]
 #[repr(C)]
 pub struct VelocitySetpoint {
     /// Time the setpoint was set, seconds.
@@ -366,8 +384,9 @@ pub const MAX_NEIGHBOURS: usize = 8;
 
 /// The other vehicles a swarm vehicle's range sensor sees this tick, nearest first: the
 /// simulator plays that sensor and sends it with each pose sample.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("scoutflow::NeighbourSample")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "io", derive(ZeroCopySend))]
+#[cfg_attr(feature = "io", type_name("scoutflow::NeighbourSample"))]
 #[repr(C)]
 pub struct NeighbourSample {
     /// Sequence number: the pose sample's it goes with.
@@ -421,8 +440,9 @@ impl OnboardPayload for NeighbourSample {
 
 /// A tick of the clock: in lockstep mode the simulator advances only when every node has
 /// answered the tick with a [`TickAck`].
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("scoutflow::ClockTick")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "io", derive(ZeroCopySend))]
+#[cfg_attr(feature = "io", type_name("scoutflow::ClockTick"))]
 #[repr(C)]
 pub struct ClockTick {
     /// Tick number, counting from 0.
@@ -442,8 +462,9 @@ impl OnboardPayload for ClockTick {
 }
 
 /// A node's answer to a [`ClockTick`]: it has consumed that tick's inputs and sent its outputs.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("scoutflow::TickAck")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "io", derive(ZeroCopySend))]
+#[cfg_attr(feature = "io", type_name("scoutflow::TickAck"))]
 #[repr(C)]
 pub struct TickAck {
     /// The tick answered.
@@ -463,8 +484,9 @@ impl OnboardPayload for TickAck {
 pub const MAX_ROOMS: usize = 32;
 
 /// The global planner's input (SPEC.md's global observation), sent when a macro action is due.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("scoutflow::GlobalObsSample")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "io", derive(ZeroCopySend))]
+#[cfg_attr(feature = "io", type_name("scoutflow::GlobalObsSample"))]
 #[repr(C)]
 pub struct GlobalObsSample {
     /// Request number, counting from 1 per map manager; the plan answering it carries it back.
@@ -534,8 +556,9 @@ impl OnboardPayload for GlobalObsSample {
 }
 
 /// The global planner's answer to a [`GlobalObsSample`].
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("scoutflow::PlanSample")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "io", derive(ZeroCopySend))]
+#[cfg_attr(feature = "io", type_name("scoutflow::PlanSample"))]
 #[repr(C)]
 pub struct PlanSample {
     /// The request answered ([`GlobalObsSample::seq`]).
@@ -579,8 +602,9 @@ impl OnboardPayload for PlanSample {
 
 /// The map manager's answer to a tick, for the clock source: what completed, what was done
 /// about the plan, the task in hand, and the believed explored cells per room.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("scoutflow::MapStatusSample")]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "io", derive(ZeroCopySend))]
+#[cfg_attr(feature = "io", type_name("scoutflow::MapStatusSample"))]
 #[repr(C)]
 pub struct MapStatusSample {
     /// Time of the tick, seconds.

@@ -6,14 +6,11 @@
 use std::time::{Duration, Instant};
 
 use scoutflow_msg::{BodyVelocity, LocalAction, Pose2};
-use serde::{Deserialize, Serialize};
-
 use zenoh::Session;
 
 use crate::offboard::{OffboardError, WirePublisher, WireSubscriber};
 use crate::onboard::{OnboardError, OnboardNode, VehicleScope};
 use crate::payload::{ActionCommand, PoseSample};
-use crate::wire::WireMessage;
 
 /// The pose sequence number that tells an echo side to stop.
 pub const STOP_SEQ: u64 = u64::MAX;
@@ -46,35 +43,7 @@ pub struct EchoReport {
     pub dropped: u64,
 }
 
-/// The pose message of the Zenoh probe (postcard, like every off-board message).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ProbePose {
-    /// Sequence number.
-    pub seq: u64,
-    /// Time, seconds.
-    pub time_s: f64,
-    /// Pose.
-    pub pose: Pose2,
-    /// Measured body velocity.
-    pub vel: BodyVelocity,
-}
-
-impl WireMessage for ProbePose {
-    const KIND: u8 = 0xF0;
-}
-
-/// The command message of the Zenoh probe.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ProbeCommand {
-    /// Sequence number of the pose answered.
-    pub pose_seq: u64,
-    /// The action.
-    pub action: LocalAction,
-}
-
-impl WireMessage for ProbeCommand {
-    const KIND: u8 = 0xF1;
-}
+pub use crate::probe_msg::{ProbeCommand, ProbePose};
 
 /// The echo side's stand-in planner: steer back towards the origin (0.1 per metre).
 pub fn answer(pose: Pose2) -> LocalAction {

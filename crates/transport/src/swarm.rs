@@ -1269,6 +1269,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "io")]
     fn swarm_keys() {
         let keys = crate::MissionKeys::new("demo").unwrap();
         assert_eq!(keys.swarm_delta(3), "scoutflow/demo/uav/3/delta");
@@ -1287,6 +1288,7 @@ mod tests {
     /// Two Zenoh sessions on loopback: a delta on vehicle 2's key is taken, one that claims to
     /// be vehicle 1's on the same key is refused as forged.
     #[test]
+    #[cfg(feature = "io")]
     fn deltas_over_zenoh_are_checked_by_key() {
         use std::time::{Duration, Instant};
 
