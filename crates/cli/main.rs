@@ -12,6 +12,7 @@ mod launch;
 mod logs;
 mod map_cmd;
 mod policies;
+mod record;
 mod render;
 mod run;
 mod sidecars;

@@ -89,6 +89,13 @@ pub struct RunArgs {
     /// collisions and the summary (what a launched fleet's simulator writes, byte for byte).
     #[arg(long)]
     pub trace: Option<PathBuf>,
+    /// Record every edge between the operators, tick by tick, as MCAP here (one vehicle): the
+    /// poses, the planners' questions and answers, observations, setpoints, commands, the true
+    /// pose (as foxglove.PoseInFrame) and per-room progress, JSON with JSON Schemas, with the
+    /// map, the settings, the stack and the policies' sha256 as metadata. Foxglove, the `mcap`
+    /// CLI and PyPI `mcap` open it.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -200,22 +207,85 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         name
     };
     if args.vehicles > 1 || args.kill.is_some() {
+        anyhow::ensure!(
+            args.record.is_none(),
+            "--record records one vehicle's mission for now; a swarm's recording is not built yet"
+        );
         return run_swarm(args, cfg, planner);
     }
     anyhow::ensure!(
         args.picture.is_none(),
         "--picture draws a swarm (--vehicles 2 or more); for one vehicle use --trace and `scoutflow render`"
     );
-    let summary = match &args.trace {
+    let mut tap = match &args.record {
         Some(path) => {
-            let mut w = create_trace(path)?;
-            let s = run_mission_with(&cfg, planner, &name, Some(&mut w))?;
-            w.flush()
-                .with_context(|| format!("writing {}", path.display()))?;
-            s
+            let mut meta = std::collections::BTreeMap::new();
+            meta.insert("map".into(), cfg.map.name.clone());
+            meta.insert("map_file".into(), args.map.display().to_string());
+            meta.insert("map_sha256".into(), crate::record::sha256_of(&args.map)?);
+            meta.insert("model".into(), cfg.model.to_string());
+            meta.insert("noisy".into(), args.noisy.to_string());
+            meta.insert("seed".into(), cfg.seed.to_string());
+            meta.insert("dt_s".into(), cfg.dt_s.to_string());
+            meta.insert("start".into(), cfg.start.to_string());
+            meta.insert(
+                "threshold".into(),
+                cfg.map_manager.search_threshold.to_string(),
+            );
+            meta.insert("view_radius_m".into(), cfg.world.view_radius_m.to_string());
+            meta.insert("time_limit_s".into(), cfg.time_limit_s.to_string());
+            meta.insert(
+                "global_planner".into(),
+                format!("{:?}", cfg.global_planner).to_lowercase(),
+            );
+            meta.insert("local_planner".into(), name.clone());
+            for (i, p) in args
+                .search_policy
+                .iter()
+                .chain(args.transit_policy.iter())
+                .enumerate()
+            {
+                meta.insert(
+                    format!("policy_{i}"),
+                    format!("{} sha256:{}", p.display(), crate::record::sha256_of(p)?),
+                );
+            }
+            Some(crate::record::McapTap::create(path, &meta)?)
         }
-        None => run_mission_with(&cfg, planner, &name, None)?,
+        None => None,
     };
+    let mut trace = args.trace.as_deref().map(create_trace).transpose()?;
+    let summary = match tap.as_mut() {
+        Some(tap) => scoutflow_runner::run_mission_tapped(
+            &cfg,
+            planner,
+            &name,
+            trace.as_mut().map(|w| w as &mut dyn Write),
+            &mut |_| {},
+            tap,
+        )?,
+        None => run_mission_with(
+            &cfg,
+            planner,
+            &name,
+            trace.as_mut().map(|w| w as &mut dyn Write),
+        )?,
+    };
+    if let (Some(w), Some(path)) = (trace.as_mut(), &args.trace) {
+        w.flush()
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let (Some(tap), Some(path)) = (tap, &args.record) {
+        let (stats, _) = tap.finish()?;
+        let total: u64 = stats.messages.iter().map(|(_, n)| n).sum();
+        let per_min = stats.bytes as f64 / 1024.0 / (summary.sim_time_s / 60.0).max(1e-9);
+        eprintln!(
+            "recorded {}: {total} messages on {} channels, {:.1} KiB ({per_min:.1} KiB per simulated minute)",
+            path.display(),
+            stats.messages.len(),
+            stats.bytes as f64 / 1024.0
+        );
+    }
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {

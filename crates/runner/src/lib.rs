@@ -14,8 +14,8 @@ pub mod swarm;
 mod trace;
 
 pub use mission::{
-    Goal, MissionConfig, MissionSummary, Outcome, RoomSummary, RunnerError, Watched, local_input,
-    run_mission, run_mission_watched, run_mission_with,
+    Goal, MissionConfig, MissionSummary, MissionTap, NoTap, Outcome, RoomSummary, RunnerError,
+    Watched, local_input, run_mission, run_mission_tapped, run_mission_watched, run_mission_with,
 };
 pub use parts::{mission_bound, room_distances};
 pub use stuck::{RoomLeft, StuckReason};

@@ -8,7 +8,7 @@ use scoutflow_local_planner::{LocalInput, LocalPlanner, LocalPlannerError};
 use scoutflow_low_level_control::{LowLevelConfig, LowLevelControl};
 use scoutflow_map::Map;
 use scoutflow_map_manager::{LocalObservation, MapManager, MapManagerConfig};
-use scoutflow_msg::Pose2;
+use scoutflow_msg::{BodyVelocity, GlobalObservation, Pose2};
 use scoutflow_simulator::{SimConfig, Simulator};
 use scoutflow_vehicle::{Limits, ModelKind, PoseNoise};
 use scoutflow_world::{Exploration, WorldConfig};
@@ -329,10 +329,87 @@ pub struct Watched<'a> {
 /// ([`crate::cover`]), learns what it needs. Nothing the watcher does changes the mission.
 pub fn run_mission_watched(
     cfg: &MissionConfig,
+    lp: LocalPlanner,
+    planner_name: &str,
+    trace: Option<&mut dyn Write>,
+    watch: &mut dyn FnMut(&Watched<'_>),
+) -> Result<MissionSummary, RunnerError> {
+    run_mission_tapped(cfg, lp, planner_name, trace, watch, &mut NoTap)
+}
+
+/// What passes along each edge between the operators of one in-process mission, tick `k` at
+/// simulated time `t` (a recording: `scoutflow run --record`). Every method does nothing unless
+/// overridden; an error ends the mission with [`RunnerError::Trace`].
+pub trait MissionTap {
+    /// Simulator -> map manager: the pose estimate and measured velocity (and, for the
+    /// record, the true pose, which no operator sees).
+    fn pose(
+        &mut self,
+        _k: u64,
+        _t: f64,
+        _estimate: &Pose2,
+        _vel: &BodyVelocity,
+        _truth: &Pose2,
+    ) -> std::io::Result<()> {
+        Ok(())
+    }
+    /// Map manager -> global planner and back: the question and the answer (`None`: finish).
+    fn plan(
+        &mut self,
+        _k: u64,
+        _t: f64,
+        _obs: &GlobalObservation,
+        _decision: Option<usize>,
+    ) -> std::io::Result<()> {
+        Ok(())
+    }
+    /// Map manager -> local planner: the observation of this tick.
+    fn observation(&mut self, _k: u64, _t: f64, _local: &LocalObservation) -> std::io::Result<()> {
+        Ok(())
+    }
+    /// Local planner -> low-level control: a new setpoint (every second tick).
+    fn setpoint(&mut self, _k: u64, _t: f64, _sp: &BodyVelocity) -> std::io::Result<()> {
+        Ok(())
+    }
+    /// Low-level control -> simulator: the command the vehicle flies this tick, with the
+    /// map manager's room and mode.
+    fn command(
+        &mut self,
+        _k: u64,
+        _t: f64,
+        _cmd: &BodyVelocity,
+        _room: usize,
+        _mode: u8,
+    ) -> std::io::Result<()> {
+        Ok(())
+    }
+    /// Once a simulated second: per room, the true area fraction seen and the map manager's
+    /// believed explored cells and explorable cells.
+    fn progress(
+        &mut self,
+        _k: u64,
+        _t: f64,
+        _rooms: &[(f64, usize, usize)],
+    ) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// A tap that records nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoTap;
+
+impl MissionTap for NoTap {}
+
+/// [`run_mission_watched`] that also shows `tap` every edge's message ([`MissionTap`]).
+/// Nothing the tap does changes the mission.
+pub fn run_mission_tapped(
+    cfg: &MissionConfig,
     mut lp: LocalPlanner,
     planner_name: &str,
     trace: Option<&mut dyn Write>,
     watch: &mut dyn FnMut(&Watched<'_>),
+    tap: &mut dyn MissionTap,
 ) -> Result<MissionSummary, RunnerError> {
     let wall = Instant::now();
     let setup = MissionSetup::new(cfg)?;
@@ -360,12 +437,27 @@ pub fn run_mission_watched(
         }
         let Some(m) = sim.measure(0) else { break };
         let t = sim.time_s();
+        let k = rec.tick();
+        if let Some(v) = sim.vehicles().first() {
+            tap.pose(k, t, &m.pose_estimate, &m.vel, &v.state().pose)?;
+        }
+        let mut tapped: std::io::Result<()> = Ok(());
         let tick = map
-            .on_pose(&m.pose_estimate, &m.vel, &mut |obs| gp.decide(obs))
+            .on_pose(&m.pose_estimate, &m.vel, &mut |obs| {
+                let d = gp.decide(obs);
+                if let Ok(d) = &d
+                    && tapped.is_ok()
+                {
+                    tapped = tap.plan(k, t, obs, *d);
+                }
+                d
+            })
             .map_err(|e| match e {
                 MapSideError::Planner(e) => RunnerError::Global(e),
                 MapSideError::Transit(e) => RunnerError::Transit(e),
             })?;
+        tapped?;
+        tap.observation(k, t, &tick.local)?;
         if rec.map_events(t, tick.completed, tick.action, map.left())? {
             break;
         }
@@ -379,9 +471,23 @@ pub fn run_mission_watched(
                 });
             }
             let sp = lp.step(&local_input(&tick.local))?;
+            tap.setpoint(k, t, &sp)?;
             llc.on_setpoint(t, sp);
         }
         let cmd = llc.command(t);
+        tap.command(k, t, &cmd.setpoint, tick.room, tick.mode)?;
+        if k.is_multiple_of((1.0 / cfg.dt_s).round().max(1.0) as u64) {
+            let rooms: Vec<(f64, usize, usize)> = (0..cfg.map.rooms.len())
+                .map(|r| {
+                    (
+                        sim.truth().area_fraction(r),
+                        map.map_manager().belief().explored_count(r),
+                        setup.world.explorable_count(r),
+                    )
+                })
+                .collect();
+            tap.progress(k, t, &rooms)?;
+        }
         rec.sample(&sim, &m.pose_estimate, &cmd.setpoint, tick.room, tick.mode)?;
         let collided = sim.step(&[cmd.setpoint]);
         if rec.after_step(&sim, &collided)? {
