@@ -32,6 +32,19 @@ fn launch_graph(graph: &str, mission: &str, extra: &[&str]) -> Command {
     c
 }
 
+/// The pid of node `node`'s process (`scoutflow node --node NODE ...`) under `launch`.
+fn node_process(launch: &std::process::Child, node: &str) -> u32 {
+    common::children_of(launch.id())
+        .into_iter()
+        .find(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
+                let args: Vec<&str> = c.split('\0').collect();
+                args.windows(2).any(|w| w == ["--node", node])
+            })
+        })
+        .unwrap_or_else(|| panic!("{node}'s process"))
+}
+
 #[test]
 fn a_launched_fleet_in_lockstep_is_the_in_process_swarm_byte_for_byte() {
     let trace = tmp("fleet4-noisy.jsonl");
@@ -114,13 +127,7 @@ fn a_fleet_vehicle_killed_mid_mission_is_lost_and_the_others_finish() {
     // Once the simulator has ticked for a while, vehicle 2's process dies (SIGKILL).
     common::wait_fleet_ticking(&run_dir);
     std::thread::sleep(Duration::from_millis(400));
-    let victim = common::children_of(child.id())
-        .into_iter()
-        .find(|p| {
-            std::fs::read_to_string(format!("/proc/{p}/cmdline"))
-                .is_ok_and(|c| c.split('\0').any(|a| a == "vehicle2"))
-        })
-        .expect("vehicle2's process");
+    let victim = node_process(&child, "vehicle2");
     sigkill(victim);
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", text(&out));
@@ -211,23 +218,10 @@ fn in_realtime_a_killed_fleet_vehicle_and_simulator_come_back_and_the_mission_co
     .unwrap();
     common::wait_fleet_ticking(&run_dir);
     std::thread::sleep(Duration::from_secs(3));
-    let victim = common::children_of(child.id())
-        .into_iter()
-        .find(|p| {
-            std::fs::read_to_string(format!("/proc/{p}/cmdline"))
-                .is_ok_and(|c| c.split('\0').any(|a| a == "vehicle1"))
-        })
-        .expect("vehicle1's process");
+    let victim = node_process(&child, "vehicle1");
     sigkill(victim);
     std::thread::sleep(Duration::from_secs(2));
-    let world = common::children_of(child.id())
-        .into_iter()
-        .find(|p| {
-            std::fs::read_to_string(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
-                c.split('\0').any(|a| a == "simulator") && c.split('\0').any(|a| a == "--node")
-            })
-        })
-        .expect("the fleet simulator's process");
+    let world = node_process(&child, "simulator");
     sigkill(world);
     let out = child.wait_with_output().unwrap();
     let all = text(&out);
@@ -294,14 +288,7 @@ fn a_killed_fleet_simulator_replays_its_journal_and_the_trace_is_the_uninterrupt
     // process dies.
     common::wait_fleet_ticking(&run_dir);
     std::thread::sleep(Duration::from_millis(400));
-    let victim = common::children_of(child.id())
-        .into_iter()
-        .find(|p| {
-            std::fs::read_to_string(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
-                c.split('\0').any(|a| a == "simulator") && c.split('\0').any(|a| a == "--node")
-            })
-        })
-        .expect("the fleet simulator's process");
+    let victim = node_process(&child, "simulator");
     sigkill(victim);
     let out = child.wait_with_output().unwrap();
     let all = text(&out);
@@ -359,13 +346,7 @@ fn a_killed_fleet_vehicle_rejoins_and_the_trace_is_the_uninterrupted_one() {
     .unwrap();
     common::wait_fleet_ticking(&run_dir);
     std::thread::sleep(Duration::from_millis(400));
-    let victim = common::children_of(child.id())
-        .into_iter()
-        .find(|p| {
-            std::fs::read_to_string(format!("/proc/{p}/cmdline"))
-                .is_ok_and(|c| c.split('\0').any(|a| a == "vehicle2"))
-        })
-        .expect("vehicle2's process");
+    let victim = node_process(&child, "vehicle2");
     sigkill(victim);
     let out = child.wait_with_output().unwrap();
     let all = text(&out);

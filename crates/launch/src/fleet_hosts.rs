@@ -662,18 +662,7 @@ pub fn fleet_simulator(
         rooms: graph.map.rooms.len(),
         clearance_m: cfg.mission.world.transit_clearance_m(),
     };
-    let mut writer = match trace {
-        Some(p) => {
-            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("creating {}", dir.display()))?;
-            }
-            Some(std::io::BufWriter::new(
-                std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
-            ))
-        }
-        None => None,
-    };
+    let mut writer = crate::operators::create_trace(trace)?;
     let result = run_fleet(
         &cfg,
         &setup,

@@ -15,22 +15,9 @@ import os
 import subprocess
 
 import pytest
+from _scoutflow_bin import ROOT, scoutflow_binary
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
 REQUIRE = os.environ.get("SCOUTFLOW_REQUIRE_MCAP") == "1"
-
-
-def _binary() -> str | None:
-    for path in [
-        os.environ.get("SCOUTFLOW_BIN"),
-        os.path.join(os.environ["CARGO_TARGET_DIR"], "debug", "scoutflow")
-        if os.environ.get("CARGO_TARGET_DIR")
-        else None,
-        os.path.join(ROOT, "target", "debug", "scoutflow"),
-    ]:
-        if path and os.access(path, os.X_OK):
-            return path
-    return None
 
 
 def test_a_recording_opens_in_the_mcap_reader_with_its_channels_schemas_and_counts(tmp_path):
@@ -40,7 +27,7 @@ def test_a_recording_opens_in_the_mcap_reader_with_its_channels_schemas_and_coun
         if REQUIRE:
             pytest.fail("SCOUTFLOW_REQUIRE_MCAP=1 but PyPI mcap is not installed")
         pytest.skip("PyPI mcap is not installed")
-    exe = _binary()
+    exe = scoutflow_binary()
     if exe is None:
         if REQUIRE:
             pytest.fail("SCOUTFLOW_REQUIRE_MCAP=1 but no scoutflow binary")

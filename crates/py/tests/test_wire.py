@@ -19,10 +19,10 @@ import threading
 import time
 
 import pytest
+from _scoutflow_bin import ROOT, scoutflow_binary
 
 from scoutflow import wire
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
 REQUIRE = os.environ.get("SCOUTFLOW_REQUIRE_ZENOH") == "1"
 
 
@@ -34,19 +34,6 @@ def test_every_kind_has_a_name_and_garbage_is_refused_saying_why():
         with pytest.raises(ValueError, match="not a Scoutflow frame") as e:
             wire.decode(bad)
         assert why in str(e.value).lower(), str(e.value)
-
-
-def _binary() -> str | None:
-    for path in [
-        os.environ.get("SCOUTFLOW_BIN"),
-        os.path.join(os.environ.get("CARGO_TARGET_DIR", ""), "debug", "scoutflow")
-        if os.environ.get("CARGO_TARGET_DIR")
-        else None,
-        os.path.join(ROOT, "target", "debug", "scoutflow"),
-    ]:
-        if path and os.access(path, os.X_OK):
-            return path
-    return None
 
 
 def _needs(what: str):
@@ -66,7 +53,7 @@ def _follow(args: list[str], mission: str, done, timeout_s: float) -> list[tuple
     until ``done(decoded)`` holds (or the launch ends), stops the launch; every sample decoded,
     as (key, decoded)."""
     zenoh = pytest.importorskip("zenoh") if not REQUIRE else __import__("zenoh")
-    exe = _binary()
+    exe = scoutflow_binary()
     if exe is None:
         _needs("no scoutflow binary (build it, or set SCOUTFLOW_BIN)")
     port = _free_port()
