@@ -6,6 +6,7 @@ mod check_map;
 mod collect;
 mod eval;
 mod eval_cover;
+mod foxglove;
 mod graph;
 mod identify;
 mod launch;
@@ -14,6 +15,7 @@ mod map_cmd;
 mod policies;
 mod record;
 mod render;
+mod replay;
 mod run;
 mod sidecars;
 mod swarm;
@@ -107,6 +109,8 @@ enum Command {
     Graph(graph::GraphArgs),
     /// Fly one whole search mission in process (simulated time, as fast as the machine allows).
     Run(run::RunArgs),
+    /// Replay a recording (run --record): each node fed its recorded inputs, outputs compared.
+    Replay(replay::ReplayArgs),
     /// Draw the map-management view of a map, or of a run from its trace, as PNG.
     Render(render::RenderArgs),
     /// Identify the approximate model's response table from the iris model's step responses.
@@ -208,6 +212,7 @@ fn main() -> std::process::ExitCode {
         Command::Logs(args) => logs::run(args),
         Command::Topic(args) => topic::run(args),
         Command::Run(args) => run::run(args),
+        Command::Replay(args) => replay::run(args),
         Command::Render(args) => render::run(args),
         Command::Identify(args) => identify::run(args).map(|()| std::process::ExitCode::SUCCESS),
         Command::Launch(args) => launch::run_launch(args),

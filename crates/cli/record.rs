@@ -13,9 +13,15 @@
 //! | `/uav0/setpoint` | local planner -> low-level control | `scoutflow.Velocity` |
 //! | `/uav0/command` | low-level control -> simulator | `scoutflow.Command` |
 //! | `/mission/progress` | per room, true and believed area, once a simulated second | `scoutflow.Progress` |
+//! | `/uav0/explored` | believed and true explored cells, once a simulated second | `foxglove.Grid` |
+//! | `/uav0/hazards` | the observation's hazard rays, every second tick | `foxglove.LaserScan` |
 //!
+//! [`EdgeTap`] makes each message once and hands it to its sinks: [`McapSink`] (a file) and
+//! the live view (`foxglove.rs`).
 //! A metadata record `scoutflow` holds the map (name and its file's sha256), the mission's
-//! settings, the planner stack and each policy file's sha256.
+//! settings ([`Settings`], also whole as JSON under `settings`), the planner stack and each
+//! policy file's sha256; the map file itself is attached as `map.yaml`. The messages are made
+//! by `scoutflow_runner::replay::message`, the functions `scoutflow replay` compares with.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -27,51 +33,65 @@ use mcap::records::MessageHeader;
 use scoutflow_map_manager::LocalObservation;
 use scoutflow_msg::{BodyVelocity, GlobalObservation, Pose2};
 use scoutflow_runner::MissionTap;
-use serde_json::json;
+use scoutflow_runner::replay::{message, topic};
+use scoutflow_world::{Exploration, World};
 
 /// The channels, in the order above: (topic, schema name, JSON Schema).
-const CHANNELS: [(&str, &str, &str); 8] = [
+pub const CHANNELS: [(&str, &str, &str); 10] = [
     (
-        "/uav0/pose",
+        topic::POSE,
         "scoutflow.Pose",
         r#"{"type":"object","properties":{"tick":{"type":"integer"},"t":{"type":"number"},"x":{"type":"number"},"y":{"type":"number"},"yaw":{"type":"number"},"vx":{"type":"number"},"vy":{"type":"number"},"yaw_rate":{"type":"number"}}}"#,
     ),
     (
-        "/uav0/truth",
+        topic::TRUTH,
         "foxglove.PoseInFrame",
         r#"{"title":"foxglove.PoseInFrame","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"pose":{"type":"object","properties":{"position":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}}}"#,
     ),
     (
-        "/uav0/global",
+        topic::GLOBAL,
         "scoutflow.GlobalObservation",
         r#"{"type":"object","properties":{"tick":{"type":"integer"},"t":{"type":"number"},"location":{"type":"integer"},"searched":{"type":"array","items":{"type":"boolean"}}}}"#,
     ),
     (
-        "/uav0/plan",
+        topic::PLAN,
         "scoutflow.Plan",
         r#"{"type":"object","properties":{"tick":{"type":"integer"},"t":{"type":"number"},"room":{"type":["integer","null"]}}}"#,
     ),
     (
-        "/uav0/observation",
+        topic::OBSERVATION,
         "scoutflow.Observation",
         r#"{"type":"object","properties":{"tick":{"type":"integer"},"t":{"type":"number"},"kind":{"type":"string"},"values":{"type":"array","items":{"type":"number"}}}}"#,
     ),
     (
-        "/uav0/setpoint",
+        topic::SETPOINT,
         "scoutflow.Velocity",
         r#"{"type":"object","properties":{"tick":{"type":"integer"},"t":{"type":"number"},"vx":{"type":"number"},"vy":{"type":"number"},"yaw_rate":{"type":"number"}}}"#,
     ),
     (
-        "/uav0/command",
+        topic::COMMAND,
         "scoutflow.Command",
         r#"{"type":"object","properties":{"tick":{"type":"integer"},"t":{"type":"number"},"vx":{"type":"number"},"vy":{"type":"number"},"yaw_rate":{"type":"number"},"room":{"type":"integer"},"mode":{"type":"integer"}}}"#,
     ),
     (
-        "/mission/progress",
+        topic::PROGRESS,
         "scoutflow.Progress",
         r#"{"type":"object","properties":{"tick":{"type":"integer"},"t":{"type":"number"},"rooms":{"type":"array","items":{"type":"object","properties":{"room":{"type":"integer"},"true_pct":{"type":"number"},"belief_pct":{"type":"number"}}}}}}"#,
     ),
+    (
+        topic::EXPLORED,
+        "foxglove.Grid",
+        r#"{"title":"foxglove.Grid","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"pose":{"type":"object","properties":{"position":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}},"column_count":{"type":"integer"},"cell_size":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"}}},"row_stride":{"type":"integer"},"cell_stride":{"type":"integer"},"fields":{"type":"array","items":{"type":"object","properties":{"name":{"type":"string"},"offset":{"type":"integer"},"type":{"type":"integer"}}}},"data":{"type":"string","contentEncoding":"base64"}}}"#,
+    ),
+    (
+        topic::HAZARDS,
+        "foxglove.LaserScan",
+        r#"{"title":"foxglove.LaserScan","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"pose":{"type":"object","properties":{"position":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}},"start_angle":{"type":"number"},"end_angle":{"type":"number"},"ranges":{"type":"array","items":{"type":"number"}},"intensities":{"type":"array","items":{"type":"number"}}}}"#,
+    ),
 ];
+
+/// The attachment that holds the map file.
+pub const MAP_ATTACHMENT: &str = "map.yaml";
 
 const POSE: usize = 0;
 const TRUTH: usize = 1;
@@ -81,21 +101,117 @@ const OBSERVATION: usize = 4;
 const SETPOINT: usize = 5;
 const COMMAND: usize = 6;
 const PROGRESS: usize = 7;
+const EXPLORED: usize = 8;
+const HAZARDS: usize = 9;
 
-/// What went into a recording.
-#[derive(Debug, Clone)]
-pub struct RecordStats {
-    /// Messages per channel, in [`CHANNELS`] order, with their topics.
-    pub messages: Vec<(&'static str, u64)>,
-    /// The file's size, bytes.
-    pub bytes: u64,
+/// Everything that defines a recorded one-vehicle mission (metadata key `settings`, JSON): what
+/// `scoutflow replay` builds the operators again from. The map file itself is attached
+/// (`map.yaml`), so that a recording replays without the checkout it was made in.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Settings {
+    /// The map's name.
+    pub map: String,
+    /// The map file flown.
+    pub map_file: String,
+    /// Its sha256.
+    pub map_sha256: String,
+    /// Vehicle model.
+    pub model: scoutflow_vehicle::ModelKind,
+    /// Pose noise.
+    pub noisy: bool,
+    /// Seed.
+    pub seed: u64,
+    /// Clock tick, seconds.
+    pub dt_s: f64,
+    /// Start pose of the map.
+    pub start: usize,
+    /// Search threshold.
+    pub threshold: f64,
+    /// View radius, metres.
+    pub view_radius_m: f64,
+    /// Time limit, simulated seconds.
+    pub time_limit_s: f64,
+    /// The optimistic belief rule.
+    pub optimistic_belief: bool,
+    /// Global planner.
+    pub global_planner: scoutflow_global_planner::GlobalPlannerKind,
+    /// The local planner stack's name.
+    pub local_planner: String,
+    /// Search policies, with their sha256.
+    pub search_policy: Vec<PolicyFile>,
+    /// Transit policy, with its sha256.
+    pub transit_policy: Option<PolicyFile>,
+    /// The guard.
+    pub guard: bool,
+    /// The lane search for rooms without a policy.
+    pub lanes: bool,
 }
 
-/// A [`MissionTap`] that writes every edge to an MCAP file.
-pub struct McapTap<W: Write + Seek> {
-    writer: mcap::Writer<W>,
-    ids: Vec<u16>,
-    counts: Vec<u64>,
+/// A policy file and its sha256.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyFile {
+    /// The path flown.
+    pub path: String,
+    /// Its sha256.
+    pub sha256: String,
+}
+
+impl PolicyFile {
+    /// The file at `path`, hashed.
+    pub fn of(path: &Path) -> anyhow::Result<Self> {
+        Ok(Self {
+            path: path.display().to_string(),
+            sha256: sha256_of(path)?,
+        })
+    }
+
+    /// Its path, checked to hold what was recorded.
+    pub fn checked(&self) -> anyhow::Result<std::path::PathBuf> {
+        let now = sha256_of(Path::new(&self.path)).with_context(|| {
+            format!(
+                "the recording flew policy {}; replay needs it (run from the checkout it was recorded in)",
+                self.path
+            )
+        })?;
+        anyhow::ensure!(
+            now == self.sha256,
+            "policy {} is not the one recorded (sha256 {now}, recorded {}); to compare another policy, replay with --replace local-planner",
+            self.path,
+            self.sha256
+        );
+        Ok(self.path.clone().into())
+    }
+}
+
+impl Settings {
+    /// The metadata record: every setting as its own key (what a reader sees at a glance) and
+    /// the whole as JSON under `settings`.
+    pub fn metadata(&self) -> anyhow::Result<BTreeMap<String, String>> {
+        let mut meta = BTreeMap::new();
+        let json = serde_json::to_value(self)?;
+        for (k, v) in json.as_object().into_iter().flatten() {
+            let text = match v {
+                serde_json::Value::String(s) => s.clone(),
+                other => other.to_string(),
+            };
+            meta.insert(k.clone(), text);
+        }
+        for (i, p) in self
+            .search_policy
+            .iter()
+            .chain(self.transit_policy.iter())
+            .enumerate()
+        {
+            meta.insert(
+                format!("policy_{i}"),
+                format!("{} sha256:{}", p.path, p.sha256),
+            );
+        }
+        meta.insert("settings".into(), serde_json::to_string(self)?);
+        Ok(meta)
+    }
 }
 
 /// The sha256 of a file, hex.
@@ -104,9 +220,23 @@ pub fn sha256_of(path: &Path) -> anyhow::Result<String> {
     Ok(scoutflow_policy::sha256_hex(&bytes))
 }
 
-impl McapTap<BufWriter<File>> {
-    /// Creates the recording at `path`, its metadata record `scoutflow` from `meta`.
-    pub fn create(path: &Path, meta: &BTreeMap<String, String>) -> anyhow::Result<Self> {
+/// Where an [`EdgeTap`] sends each message: channel `ch` of [`CHANNELS`], tick `k`, simulated
+/// time `t`, the JSON bytes.
+pub trait EdgeSink {
+    /// Takes one message.
+    fn put(&mut self, ch: usize, k: u64, t: f64, data: &[u8]) -> std::io::Result<()>;
+}
+
+/// An MCAP file of every edge.
+pub struct McapSink<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    ids: Vec<u16>,
+}
+
+impl McapSink<BufWriter<File>> {
+    /// Creates the recording at `path`: its metadata record `scoutflow` from `settings`, the
+    /// map file `map_text` attached as `map.yaml`.
+    pub fn create(path: &Path, settings: &Settings, map_text: &[u8]) -> anyhow::Result<Self> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
@@ -123,20 +253,32 @@ impl McapTap<BufWriter<File>> {
         }
         writer.write_metadata(&mcap::records::Metadata {
             name: "scoutflow".into(),
-            metadata: meta.clone(),
+            metadata: settings.metadata()?,
         })?;
-        Ok(Self {
-            writer,
-            ids,
-            counts: vec![0; CHANNELS.len()],
-        })
+        writer.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: MAP_ATTACHMENT.into(),
+            media_type: "application/yaml".into(),
+            data: std::borrow::Cow::Borrowed(map_text),
+        })?;
+        Ok(Self { writer, ids })
     }
 }
 
-impl<W: Write + Seek> McapTap<W> {
-    fn put(&mut self, ch: usize, k: u64, t: f64, msg: serde_json::Value) -> std::io::Result<()> {
+impl<W: Write + Seek> McapSink<W> {
+    /// Ends the recording (its summary and index); its size in bytes.
+    pub fn finish(mut self) -> anyhow::Result<u64> {
+        self.writer.finish().context("ending the recording")?;
+        let mut w = self.writer.into_inner();
+        w.flush()?;
+        Ok(w.stream_position()?)
+    }
+}
+
+impl<W: Write + Seek> EdgeSink for McapSink<W> {
+    fn put(&mut self, ch: usize, k: u64, t: f64, data: &[u8]) -> std::io::Result<()> {
         let ns = (t.max(0.0) * 1e9).round() as u64;
-        let data = serde_json::to_vec(&msg).map_err(std::io::Error::other)?;
         self.writer
             .write_to_known_channel(
                 &MessageHeader {
@@ -145,29 +287,52 @@ impl<W: Write + Seek> McapTap<W> {
                     log_time: ns,
                     publish_time: ns,
                 },
-                &data,
+                data,
             )
-            .map_err(std::io::Error::other)?;
-        self.counts[ch] += 1;
-        Ok(())
-    }
-
-    /// Ends the recording (its summary and index); what went into it.
-    pub fn finish(mut self) -> anyhow::Result<(RecordStats, W)> {
-        self.writer.finish().context("ending the recording")?;
-        let messages = CHANNELS
-            .iter()
-            .zip(&self.counts)
-            .map(|((topic, _, _), n)| (*topic, *n))
-            .collect();
-        let mut w = self.writer.into_inner();
-        w.flush()?;
-        let bytes = w.stream_position()?;
-        Ok((RecordStats { messages, bytes }, w))
+            .map_err(std::io::Error::other)
     }
 }
 
-impl<W: Write + Seek> MissionTap for McapTap<W> {
+/// A [`MissionTap`] that makes every edge's message once and gives it to each sink; with a
+/// speed, it paces the mission on the wall clock (a live view at that many times real time).
+pub struct EdgeTap<'a> {
+    sinks: Vec<&'a mut dyn EdgeSink>,
+    counts: Vec<u64>,
+    estimate: Option<Pose2>,
+    pace: Option<(f64, std::time::Instant)>,
+}
+
+impl<'a> EdgeTap<'a> {
+    /// A tap over these sinks; `speed`: simulated seconds per wall second, none: unpaced.
+    pub fn new(sinks: Vec<&'a mut dyn EdgeSink>, speed: Option<f64>) -> Self {
+        Self {
+            sinks,
+            counts: vec![0; CHANNELS.len()],
+            estimate: None,
+            pace: speed.map(|s| (s, std::time::Instant::now())),
+        }
+    }
+
+    /// Messages per channel so far, with their topics.
+    pub fn counts(&self) -> Vec<(&'static str, u64)> {
+        CHANNELS
+            .iter()
+            .zip(&self.counts)
+            .map(|((topic, _, _), n)| (*topic, *n))
+            .collect()
+    }
+
+    fn put(&mut self, ch: usize, k: u64, t: f64, msg: &serde_json::Value) -> std::io::Result<()> {
+        let data = serde_json::to_vec(msg).map_err(std::io::Error::other)?;
+        for s in &mut self.sinks {
+            s.put(ch, k, t, &data)?;
+        }
+        self.counts[ch] += 1;
+        Ok(())
+    }
+}
+
+impl MissionTap for EdgeTap<'_> {
     fn pose(
         &mut self,
         k: u64,
@@ -176,24 +341,15 @@ impl<W: Write + Seek> MissionTap for McapTap<W> {
         vel: &BodyVelocity,
         truth: &Pose2,
     ) -> std::io::Result<()> {
-        self.put(
-            POSE,
-            k,
-            t,
-            json!({"tick": k, "t": t, "x": estimate.x_m, "y": estimate.y_m, "yaw": estimate.yaw_rad,
-                "vx": vel.vx_mps, "vy": vel.vy_mps, "yaw_rate": vel.yaw_rate_radps}),
-        )?;
-        let ns = (t.max(0.0) * 1e9).round() as u64;
-        let half = 0.5 * truth.yaw_rad;
-        self.put(
-            TRUTH,
-            k,
-            t,
-            json!({"timestamp": {"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000},
-                "frame_id": "map",
-                "pose": {"position": {"x": truth.x_m, "y": truth.y_m, "z": 0.0},
-                         "orientation": {"x": 0.0, "y": 0.0, "z": half.sin(), "w": half.cos()}}}),
-        )
+        if let Some((speed, start)) = self.pace {
+            let due = std::time::Duration::from_secs_f64((t / speed).max(0.0));
+            if let Some(wait) = due.checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        self.estimate = Some(*estimate);
+        self.put(POSE, k, t, &message::pose(k, t, estimate, vel))?;
+        self.put(TRUTH, k, t, &message::truth(t, truth))
     }
 
     fn plan(
@@ -203,38 +359,24 @@ impl<W: Write + Seek> MissionTap for McapTap<W> {
         obs: &GlobalObservation,
         decision: Option<usize>,
     ) -> std::io::Result<()> {
-        self.put(
-            GLOBAL,
-            k,
-            t,
-            json!({"tick": k, "t": t, "location": obs.location, "searched": obs.searched}),
-        )?;
-        self.put(PLAN, k, t, json!({"tick": k, "t": t, "room": decision}))
+        self.put(GLOBAL, k, t, &message::global(k, t, obs))?;
+        self.put(PLAN, k, t, &message::plan(k, t, decision))
     }
 
     fn observation(&mut self, k: u64, t: f64, local: &LocalObservation) -> std::io::Result<()> {
-        let (kind, values): (String, &[f32]) = match local {
-            LocalObservation::Search { kind, obs } => {
-                (format!("search-{kind:?}").to_lowercase(), obs)
-            }
-            LocalObservation::Transit { obs } => ("transit".into(), obs),
-            LocalObservation::Hover => ("hover".into(), &[]),
-        };
-        self.put(
-            OBSERVATION,
-            k,
-            t,
-            json!({"tick": k, "t": t, "kind": kind, "values": values}),
-        )
+        self.put(OBSERVATION, k, t, &message::observation(k, t, local))?;
+        let rays = local.hazard_rays();
+        if k.is_multiple_of(2)
+            && !rays.is_empty()
+            && let Some(est) = self.estimate
+        {
+            self.put(HAZARDS, k, t, &message::hazards(t, &est, rays))?;
+        }
+        Ok(())
     }
 
     fn setpoint(&mut self, k: u64, t: f64, sp: &BodyVelocity) -> std::io::Result<()> {
-        self.put(
-            SETPOINT,
-            k,
-            t,
-            json!({"tick": k, "t": t, "vx": sp.vx_mps, "vy": sp.vy_mps, "yaw_rate": sp.yaw_rate_radps}),
-        )
+        self.put(SETPOINT, k, t, &message::setpoint(k, t, sp))
     }
 
     fn command(
@@ -245,24 +387,23 @@ impl<W: Write + Seek> MissionTap for McapTap<W> {
         room: usize,
         mode: u8,
     ) -> std::io::Result<()> {
-        self.put(
-            COMMAND,
-            k,
-            t,
-            json!({"tick": k, "t": t, "vx": cmd.vx_mps, "vy": cmd.vy_mps,
-                "yaw_rate": cmd.yaw_rate_radps, "room": room, "mode": mode}),
-        )
+        self.put(COMMAND, k, t, &message::command(k, t, cmd, room, mode))
     }
 
-    fn progress(&mut self, k: u64, t: f64, rooms: &[(f64, usize, usize)]) -> std::io::Result<()> {
-        let rooms: Vec<serde_json::Value> = rooms
-            .iter()
-            .enumerate()
-            .map(|(r, &(truth, believed, explorable))| {
-                json!({"room": r, "true_pct": 100.0 * truth,
-                    "belief_pct": 100.0 * believed as f64 / explorable.max(1) as f64})
-            })
-            .collect();
-        self.put(PROGRESS, k, t, json!({"tick": k, "t": t, "rooms": rooms}))
+    fn progress(
+        &mut self,
+        k: u64,
+        t: f64,
+        world: &World,
+        belief: &Exploration,
+        truth: &Exploration,
+    ) -> std::io::Result<()> {
+        self.put(
+            PROGRESS,
+            k,
+            t,
+            &message::progress(k, t, world, belief, truth),
+        )?;
+        self.put(EXPLORED, k, t, &message::explored(t, world, belief, truth))
     }
 }

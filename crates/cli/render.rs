@@ -18,12 +18,23 @@ use scoutflow_world::{Exploration, TransitCells, World, WorldConfig};
 /// circle (blue), heading, exploration rays (grey, to the nearest unexplored cell of each
 /// sector) and hazard rays (red). Without a trace: the vehicle at start pose 0, nothing
 /// explored. With `--trace`: the flown path and the true coverage, at the end of the run or at
-/// `--at` seconds.
+/// `--at` seconds. With `--mcap`: a recording (`scoutflow run --record`) at `--at` seconds, its
+/// map the one attached to it, the transit sub-map the map manager's own, rebuilt from the
+/// recorded poses and plans.
+///
+/// Examples:
+///   scoutflow render --map maps/case3-four-rooms.yaml --out out/start.png
+///   scoutflow render --map maps/case1-one-obstacle.yaml --trace out/run.jsonl --at 60 --out out/60s.png
+///   scoutflow render --mcap out/case1.mcap --at 30 --out out/case1-30s.png
 #[derive(clap::Args, Debug)]
+#[command(verbatim_doc_comment)]
 pub struct RenderArgs {
-    /// Map file.
-    #[arg(long)]
-    pub map: PathBuf,
+    /// Map file (with --mcap: the recording's own).
+    #[arg(long, required_unless_present = "mcap", conflicts_with = "mcap")]
+    pub map: Option<PathBuf>,
+    /// A recording (`scoutflow run --record FILE.mcap`).
+    #[arg(long, value_name = "FILE.mcap", conflicts_with = "trace")]
+    pub mcap: Option<PathBuf>,
     /// Output PNG file.
     #[arg(long)]
     pub out: PathBuf,
@@ -31,7 +42,7 @@ pub struct RenderArgs {
     #[arg(long)]
     pub trace: Option<PathBuf>,
     /// Draw the run as it was at this simulated time, seconds (default: its end).
-    #[arg(long, requires = "trace")]
+    #[arg(long)]
     pub at: Option<f64>,
     /// Without a trace: also draw the transit sub-map from start pose 0 to this room (by id).
     #[arg(long, conflicts_with = "trace")]
@@ -43,7 +54,18 @@ pub struct RenderArgs {
 
 /// Runs the subcommand.
 pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
-    let map = scoutflow_map::load_map(&args.map)?;
+    anyhow::ensure!(
+        args.at.is_none() || args.trace.is_some() || args.mcap.is_some(),
+        "--at draws a run at a time: give --trace or --mcap"
+    );
+    if let Some(path) = &args.mcap {
+        return run_mcap(args, path);
+    }
+    let map_path = args
+        .map
+        .as_ref()
+        .context("--map is required without --mcap")?;
+    let map = scoutflow_map::load_map(map_path)?;
     let mut config = WorldConfig::default();
     let records = match &args.trace {
         Some(path) => {
@@ -72,8 +94,86 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
     } else {
         at_start(&world, args.transit_to.as_deref())?
     };
-    let (truth, transit, vehicle, path, title) = scene_parts;
-    let cells = cell_marks(&world, &truth);
+    draw(args, &world, scene_parts)
+}
+
+/// `render --mcap FILE`: the recording at `--at` (default its end).
+fn run_mcap(args: &RenderArgs, path: &std::path::Path) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(
+        args.transit_to.is_none(),
+        "--transit-to draws a map without a run; with --mcap the transit is the recording's"
+    );
+    let loaded = crate::replay::load(path)?;
+    let map = scoutflow_map::parse_map(&loaded.map_text, crate::record::MAP_ATTACHMENT)
+        .with_context(|| format!("{}: the attached map", path.display()))?;
+    let cfg = crate::run::mission_config(map, &loaded.settings);
+    let until = args.at.unwrap_or(f64::INFINITY);
+    let side = scoutflow_runner::replay::map_side_at(&cfg, &loaded.recording, until)
+        .with_context(|| format!("replaying the map manager of {}", path.display()))?;
+    let world = side.map_manager().world().clone();
+    let mut truth = Exploration::new(&world);
+    let mut path_pts = Vec::new();
+    let mut last = None;
+    for tick in loaded
+        .recording
+        .ticks
+        .iter()
+        .take_while(|t| t.t <= until + 1e-9)
+    {
+        let Some(p) = tick.truth.as_ref().and_then(|v| v.get("pose")) else {
+            continue;
+        };
+        let (x, y) = (
+            p["position"]["x"].as_f64().unwrap_or(f64::NAN),
+            p["position"]["y"].as_f64().unwrap_or(f64::NAN),
+        );
+        let yaw = 2.0
+            * p["orientation"]["z"]
+                .as_f64()
+                .unwrap_or(0.0)
+                .atan2(p["orientation"]["w"].as_f64().unwrap_or(1.0));
+        anyhow::ensure!(
+            x.is_finite() && y.is_finite(),
+            "{}: tick {}: the true pose has no position",
+            path.display(),
+            tick.k
+        );
+        truth.mark_seen(&world, [x, y]);
+        path_pts.push([x, y]);
+        last = Some((tick.t, Pose2::new(x, y, yaw)));
+    }
+    let Some((t, pose)) = last else {
+        bail!("{}: no true pose at or before {until} s", path.display())
+    };
+    let (room, transit) = match side.map_manager().task() {
+        scoutflow_map_manager::Task::Transit { cells } => {
+            (cells.target_room(), Some(cells.clone()))
+        }
+        scoutflow_map_manager::Task::Search { room } => (*room, None),
+        scoutflow_map_manager::Task::Idle => {
+            (side.map_manager().global_observation().location, None)
+        }
+    };
+    let map = world.map();
+    let areas: Vec<String> = (0..map.rooms.len())
+        .map(|r| format!("{} {:.0}%", map.rooms[r].id, 100.0 * truth.area_fraction(r)))
+        .collect();
+    let title = format!(
+        "{}  t = {t:.1} s  true area: {}",
+        map.name,
+        areas.join("  ")
+    );
+    draw(
+        args,
+        &world,
+        (truth, transit, (pose, room), path_pts, title),
+    )
+}
+
+/// Draws the scene and writes the PNG.
+fn draw(args: &RenderArgs, world: &World, parts: Parts) -> anyhow::Result<ExitCode> {
+    let (truth, transit, vehicle, path, title) = parts;
+    let cells = cell_marks(world, &truth);
     let scene = MapScene {
         map: world.map(),
         cells,
@@ -81,7 +181,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
             .as_ref()
             .map(|t| t.remaining_cells())
             .unwrap_or_default(),
-        vehicles: vec![vehicle_mark(&world, &truth, transit.as_ref(), &vehicle)],
+        vehicles: vec![vehicle_mark(world, &truth, transit.as_ref(), &vehicle)],
         paths: if path.is_empty() {
             vec![]
         } else {

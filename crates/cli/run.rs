@@ -96,6 +96,15 @@ pub struct RunArgs {
     /// CLI and PyPI `mcap` open it.
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// Serve the mission live over Foxglove's WebSocket protocol at HOST:PORT (the channels of
+    /// --record; open Foxglove, "Open connection", ws://HOST:PORT). Loopback unless you name
+    /// another address. The mission then flies at --speed (default 1: real time).
+    #[arg(long, value_name = "HOST:PORT", value_parser = crate::foxglove::parse_addr)]
+    pub foxglove: Option<(std::net::IpAddr, u16)>,
+    /// Fly at this many times real time (simulated seconds per wall second); without it the
+    /// mission runs as fast as the machine allows, or at real time with --foxglove.
+    #[arg(long, value_parser = positive)]
+    pub speed: Option<f64>,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -159,19 +168,101 @@ fn positive(s: &str) -> Result<f64, String> {
     }
 }
 
+/// The mission a recording's settings define (what `run` flies and `replay` builds again).
+pub(crate) fn mission_config(
+    map: scoutflow_map::Map,
+    s: &crate::record::Settings,
+) -> MissionConfig {
+    let mut cfg = MissionConfig::new(map);
+    cfg.start = s.start;
+    cfg.model = s.model;
+    cfg.noise = PoseNoise::when(s.noisy);
+    cfg.seed = s.seed;
+    cfg.dt_s = s.dt_s;
+    cfg.global_planner = s.global_planner;
+    cfg.map_manager.search_threshold = s.threshold;
+    cfg.map_manager.belief.optimistic = s.optimistic_belief;
+    cfg.world.view_radius_m = s.view_radius_m;
+    cfg.time_limit_s = s.time_limit_s;
+    cfg
+}
+
+/// The local planner of these policies, guard and lane search, with its stack's name.
+pub(crate) fn local_planner(
+    search_policy: &[PathBuf],
+    transit_policy: Option<&std::path::Path>,
+    guard: bool,
+    lanes: bool,
+    limits: scoutflow_vehicle::Limits,
+    view_radius_m: f64,
+) -> anyhow::Result<(scoutflow_local_planner::LocalPlanner, String)> {
+    let (mut planner, name) = crate::policies::planner(search_policy, transit_policy, limits)?;
+    planner.set_guard(guard.then(scoutflow_local_planner::guard::GuardConfig::default));
+    if lanes {
+        planner.set_fallback_search(lane_search(limits, view_radius_m));
+    }
+    let name = match (lanes, search_policy.is_empty()) {
+        (false, _) => name,
+        (true, true) => "lanes".to_string(),
+        (true, false) => format!("{name}+lanes"),
+    };
+    let name = if guard { format!("{name}+guard") } else { name };
+    Ok((planner, name))
+}
+
+impl RunArgs {
+    /// This run's settings (the map and policies hashed), as a recording keeps them.
+    fn settings(
+        &self,
+        map: &scoutflow_map::Map,
+        local_planner: &str,
+    ) -> anyhow::Result<crate::record::Settings> {
+        let defaults = MissionConfig::new(map.clone());
+        Ok(crate::record::Settings {
+            map: map.name.clone(),
+            map_file: self.map.display().to_string(),
+            map_sha256: crate::record::sha256_of(&self.map)?,
+            model: self.model,
+            noisy: self.noisy,
+            seed: self.seed,
+            dt_s: defaults.dt_s,
+            start: self.start,
+            threshold: self.threshold,
+            view_radius_m: self.view_radius,
+            time_limit_s: self.time_limit,
+            optimistic_belief: self.optimistic_belief,
+            global_planner: self.global,
+            local_planner: local_planner.to_string(),
+            search_policy: self
+                .search_policy
+                .iter()
+                .map(|p| crate::record::PolicyFile::of(p))
+                .collect::<anyhow::Result<_>>()?,
+            transit_policy: self
+                .transit_policy
+                .as_deref()
+                .map(crate::record::PolicyFile::of)
+                .transpose()?,
+            guard: self.guard,
+            lanes: self.lanes,
+        })
+    }
+}
+
 /// Runs the subcommand.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let map = scoutflow_map::load_map(&args.map)?;
-    let mut cfg = MissionConfig::new(map);
-    cfg.start = args.start;
-    cfg.model = args.model;
-    cfg.noise = PoseNoise::when(args.noisy);
-    cfg.seed = args.seed;
-    cfg.global_planner = args.global;
-    cfg.map_manager.search_threshold = args.threshold;
-    cfg.map_manager.belief.optimistic = args.optimistic_belief;
-    cfg.world.view_radius_m = args.view_radius;
-    cfg.time_limit_s = args.time_limit;
+    let limits = MissionConfig::new(map.clone()).limits;
+    let (planner, name) = local_planner(
+        &args.search_policy,
+        args.transit_policy.as_deref(),
+        args.guard,
+        args.lanes,
+        limits,
+        args.view_radius,
+    )?;
+    let settings = args.settings(&map, &name)?;
+    let cfg = mission_config(map, &settings);
     let flown: Vec<usize> = if args.vehicles > 1 || args.kill.is_some() {
         (0..usize::from(args.vehicles)).collect()
     } else {
@@ -184,32 +275,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         Some(&flown),
         args.allow_unreachable,
     )?;
-    let (mut planner, name) = crate::policies::planner(
-        &args.search_policy,
-        args.transit_policy.as_deref(),
-        cfg.limits,
-    )?;
-    let guard = args
-        .guard
-        .then(scoutflow_local_planner::guard::GuardConfig::default);
-    planner.set_guard(guard);
-    if args.lanes {
-        planner.set_fallback_search(lane_search(cfg.limits, args.view_radius));
-    }
-    let name = match (args.lanes, args.search_policy.is_empty()) {
-        (false, _) => name,
-        (true, true) => "lanes".to_string(),
-        (true, false) => format!("{name}+lanes"),
-    };
-    let name = if args.guard {
-        format!("{name}+guard")
-    } else {
-        name
-    };
     if args.vehicles > 1 || args.kill.is_some() {
         anyhow::ensure!(
-            args.record.is_none(),
-            "--record records one vehicle's mission for now; a swarm's recording is not built yet"
+            args.record.is_none() && args.foxglove.is_none() && args.speed.is_none(),
+            "--record, --foxglove and --speed are for one vehicle's mission for now; a swarm's recording and live view are not built yet"
         );
         return run_swarm(args, cfg, planner);
     }
@@ -217,73 +286,63 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         args.picture.is_none(),
         "--picture draws a swarm (--vehicles 2 or more); for one vehicle use --trace and `scoutflow render`"
     );
-    let mut tap = match &args.record {
+    let mut mcap = match &args.record {
         Some(path) => {
-            let mut meta = std::collections::BTreeMap::new();
-            meta.insert("map".into(), cfg.map.name.clone());
-            meta.insert("map_file".into(), args.map.display().to_string());
-            meta.insert("map_sha256".into(), crate::record::sha256_of(&args.map)?);
-            meta.insert("model".into(), cfg.model.to_string());
-            meta.insert("noisy".into(), args.noisy.to_string());
-            meta.insert("seed".into(), cfg.seed.to_string());
-            meta.insert("dt_s".into(), cfg.dt_s.to_string());
-            meta.insert("start".into(), cfg.start.to_string());
-            meta.insert(
-                "threshold".into(),
-                cfg.map_manager.search_threshold.to_string(),
-            );
-            meta.insert("view_radius_m".into(), cfg.world.view_radius_m.to_string());
-            meta.insert("time_limit_s".into(), cfg.time_limit_s.to_string());
-            meta.insert(
-                "global_planner".into(),
-                format!("{:?}", cfg.global_planner).to_lowercase(),
-            );
-            meta.insert("local_planner".into(), name.clone());
-            for (i, p) in args
-                .search_policy
-                .iter()
-                .chain(args.transit_policy.iter())
-                .enumerate()
-            {
-                meta.insert(
-                    format!("policy_{i}"),
-                    format!("{} sha256:{}", p.display(), crate::record::sha256_of(p)?),
-                );
-            }
-            Some(crate::record::McapTap::create(path, &meta)?)
+            let text = std::fs::read(&args.map)
+                .with_context(|| format!("reading {}", args.map.display()))?;
+            Some(crate::record::McapSink::create(path, &settings, &text)?)
         }
         None => None,
     };
+    let mut live = args
+        .foxglove
+        .map(crate::foxglove::FoxgloveSink::start)
+        .transpose()?;
     let mut trace = args.trace.as_deref().map(create_trace).transpose()?;
-    let summary = match tap.as_mut() {
-        Some(tap) => scoutflow_runner::run_mission_tapped(
+    let trace_w = trace.as_mut().map(|w| w as &mut dyn Write);
+    let speed = args.speed.or(live.as_ref().map(|_| 1.0));
+    let (summary, counts) = if mcap.is_some() || live.is_some() || speed.is_some() {
+        let mut sinks: Vec<&mut dyn crate::record::EdgeSink> = Vec::new();
+        if let Some(m) = mcap.as_mut() {
+            sinks.push(m);
+        }
+        if let Some(l) = live.as_mut() {
+            sinks.push(l);
+        }
+        let mut tap = crate::record::EdgeTap::new(sinks, speed);
+        let summary = scoutflow_runner::run_mission_tapped(
             &cfg,
             planner,
             &name,
-            trace.as_mut().map(|w| w as &mut dyn Write),
+            trace_w,
             &mut |_| {},
-            tap,
-        )?,
-        None => run_mission_with(
-            &cfg,
-            planner,
-            &name,
-            trace.as_mut().map(|w| w as &mut dyn Write),
-        )?,
+            &mut tap,
+        )?;
+        (summary, tap.counts())
+    } else {
+        (run_mission_with(&cfg, planner, &name, trace_w)?, Vec::new())
     };
     if let (Some(w), Some(path)) = (trace.as_mut(), &args.trace) {
         w.flush()
             .with_context(|| format!("writing {}", path.display()))?;
     }
-    if let (Some(tap), Some(path)) = (tap, &args.record) {
-        let (stats, _) = tap.finish()?;
-        let total: u64 = stats.messages.iter().map(|(_, n)| n).sum();
-        let per_min = stats.bytes as f64 / 1024.0 / (summary.sim_time_s / 60.0).max(1e-9);
+    if let (Some(m), Some(path)) = (mcap, &args.record) {
+        let bytes = m.finish()?;
+        let total: u64 = counts.iter().map(|(_, n)| n).sum();
+        let per_min = bytes as f64 / 1024.0 / (summary.sim_time_s / 60.0).max(1e-9);
         eprintln!(
             "recorded {}: {total} messages on {} channels, {:.1} KiB ({per_min:.1} KiB per simulated minute)",
             path.display(),
-            stats.messages.len(),
-            stats.bytes as f64 / 1024.0
+            counts.len(),
+            bytes as f64 / 1024.0
+        );
+    }
+    if let Some(l) = live {
+        let total: u64 = counts.iter().map(|(_, n)| n).sum();
+        eprintln!(
+            "foxglove: {total} messages served on {} channels; {} clients connected at the end",
+            counts.len(),
+            l.clients()
         );
     }
     if args.json {

@@ -47,7 +47,8 @@ def test_a_recording_opens_in_the_mcap_reader_with_its_channels_schemas_and_coun
         topics = {c.topic: c for c in s.channels.values()}
         assert set(topics) == {
             "/uav0/pose", "/uav0/truth", "/uav0/global", "/uav0/plan", "/uav0/observation",
-            "/uav0/setpoint", "/uav0/command", "/mission/progress",
+            "/uav0/setpoint", "/uav0/command", "/mission/progress", "/uav0/explored",
+            "/uav0/hazards",
         }, sorted(topics)
         for c in topics.values():
             assert c.message_encoding == "json"
@@ -55,6 +56,8 @@ def test_a_recording_opens_in_the_mcap_reader_with_its_channels_schemas_and_coun
             assert schema.encoding == "jsonschema"
             json.loads(schema.data)
         assert s.schemas[topics["/uav0/truth"].schema_id].name == "foxglove.PoseInFrame"
+        assert s.schemas[topics["/uav0/explored"].schema_id].name == "foxglove.Grid"
+        assert s.schemas[topics["/uav0/hazards"].schema_id].name == "foxglove.LaserScan"
         counts = {t: s.statistics.channel_message_counts[c.id] for t, c in topics.items()}
         ticks = counts["/uav0/pose"]
         # The recorded ticks are the mission's: 20 a simulated second.
@@ -66,7 +69,14 @@ def test_a_recording_opens_in_the_mcap_reader_with_its_channels_schemas_and_coun
         assert abs(counts["/uav0/setpoint"] - (ticks + 1) // 2) <= 1, counts
         assert counts["/uav0/plan"] == counts["/uav0/global"] >= 1, counts
         assert abs(counts["/mission/progress"] - ticks / 20) <= 1, counts
+        assert counts["/uav0/explored"] == counts["/mission/progress"], counts
+        # The hazard rays every second tick (none while hovering with no task).
+        assert 0 < counts["/uav0/hazards"] <= (ticks + 1) // 2, counts
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        # The map file travels with the recording; the settings are whole as JSON.
+        maps = [a for a in reader.iter_attachments() if a.name == "map.yaml"]
+        assert len(maps) == 1 and b"case1-one-obstacle" in maps[0].data, maps
+        assert json.loads(meta["scoutflow"]["settings"])["seed"] == 2, meta
         assert meta["scoutflow"]["map"] == "case1-one-obstacle", meta
         assert meta["scoutflow"]["seed"] == "2" and meta["scoutflow"]["noisy"] == "true", meta
         assert len(meta["scoutflow"]["map_sha256"]) == 64, meta

@@ -8,6 +8,7 @@
 
 mod mission;
 pub mod parts;
+pub mod replay;
 pub mod seeds;
 pub mod stuck;
 pub mod swarm;

@@ -11,7 +11,7 @@ use scoutflow_map_manager::{LocalObservation, MapManager, MapManagerConfig};
 use scoutflow_msg::{BodyVelocity, GlobalObservation, Pose2};
 use scoutflow_simulator::{SimConfig, Simulator};
 use scoutflow_vehicle::{Limits, ModelKind, PoseNoise};
-use scoutflow_world::{Exploration, WorldConfig};
+use scoutflow_world::{Exploration, World, WorldConfig};
 use serde::Serialize;
 
 use crate::parts::{MapSide, MapSideError, MissionSetup, Recorder};
@@ -383,13 +383,14 @@ pub trait MissionTap {
     ) -> std::io::Result<()> {
         Ok(())
     }
-    /// Once a simulated second: per room, the true area fraction seen and the map manager's
-    /// believed explored cells and explorable cells.
+    /// Once a simulated second: the map manager's belief and the true coverage.
     fn progress(
         &mut self,
         _k: u64,
         _t: f64,
-        _rooms: &[(f64, usize, usize)],
+        _world: &World,
+        _belief: &Exploration,
+        _truth: &Exploration,
     ) -> std::io::Result<()> {
         Ok(())
     }
@@ -477,16 +478,7 @@ pub fn run_mission_tapped(
         let cmd = llc.command(t);
         tap.command(k, t, &cmd.setpoint, tick.room, tick.mode)?;
         if k.is_multiple_of((1.0 / cfg.dt_s).round().max(1.0) as u64) {
-            let rooms: Vec<(f64, usize, usize)> = (0..cfg.map.rooms.len())
-                .map(|r| {
-                    (
-                        sim.truth().area_fraction(r),
-                        map.map_manager().belief().explored_count(r),
-                        setup.world.explorable_count(r),
-                    )
-                })
-                .collect();
-            tap.progress(k, t, &rooms)?;
+            tap.progress(k, t, &setup.world, map.map_manager().belief(), sim.truth())?;
         }
         rec.sample(&sim, &m.pose_estimate, &cmd.setpoint, tick.room, tick.mode)?;
         let collided = sim.step(&[cmd.setpoint]);
