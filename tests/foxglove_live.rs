@@ -16,6 +16,8 @@ use base64::Engine as _;
 use serde_json::Value;
 use tungstenite::client::IntoClientRequest;
 
+mod common;
+
 struct Mission(Child);
 
 impl Drop for Mission {
@@ -50,7 +52,8 @@ fn start(args: &[&str]) -> (Mission, u16, mpsc::Receiver<String>) {
         let line = rx
             .recv_timeout(deadline.saturating_duration_since(Instant::now()))
             .expect("the run says where it serves Foxglove");
-        if let Some(url) = line.strip_prefix("foxglove: serving ws://127.0.0.1:") {
+        // `run` says it itself; a launch relays its ground-station node's line, prefixed.
+        if let Some((_, url)) = line.split_once("foxglove: serving ws://127.0.0.1:") {
             return (mission, url.trim().parse().unwrap(), rx);
         }
     }
@@ -196,6 +199,72 @@ fn a_websocket_client_subscribes_to_a_live_mission_and_receives_its_messages() {
         truth.len(),
         got[&1].len(),
         scans.len()
+    );
+}
+
+/// Reads until `topic` is advertised; every channel advertised so far by topic.
+fn advertised(ws: &mut tungstenite::WebSocket<TcpStream>, topic: &str) -> HashMap<String, Value> {
+    let mut channels: HashMap<String, Value> = HashMap::new();
+    while !channels.contains_key(topic) {
+        let tungstenite::Message::Text(text) = ws.read().unwrap() else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(text.as_str()).unwrap();
+        if v["op"] == "advertise" {
+            for c in v["channels"].as_array().unwrap() {
+                channels.insert(c["topic"].as_str().unwrap().to_string(), c.clone());
+            }
+        }
+    }
+    channels
+}
+
+#[test]
+fn a_launched_missions_ground_station_serves_each_vehicles_pose_live() {
+    let (mut launch, port, _stderr) = start(&[
+        "launch",
+        "dataflow.yaml",
+        "--mission",
+        &format!("fox-{}", std::process::id()),
+        "--listen",
+        &format!("tcp/127.0.0.1:{}", common::free_port()),
+        "--health-every",
+        "0",
+        "--map",
+        "tests/graphs/maps/two-small-rooms.yaml",
+        "--clock",
+        "realtime",
+        "--time-limit",
+        "12",
+        "--foxglove",
+        "127.0.0.1:0",
+    ]);
+    let mut ws = connect(port);
+    // The vehicle's channels appear with its first status.
+    let channels = advertised(&mut ws, "/uav0/pose");
+    assert_eq!(channels["/uav0/pose"]["schemaName"], "foxglove.PoseInFrame");
+    ws.send(tungstenite::Message::text(
+        serde_json::json!({"op": "subscribe", "subscriptions": [
+            {"id": 7, "channelId": channels["/uav0/pose"]["id"]}]})
+        .to_string(),
+    ))
+    .unwrap();
+    let mut poses = Vec::new();
+    while poses.len() < 2 {
+        let tungstenite::Message::Binary(data) = ws.read().unwrap() else {
+            continue;
+        };
+        assert_eq!(data[0], 1);
+        assert_eq!(u32::from_le_bytes(data[1..5].try_into().unwrap()), 7);
+        let body: Value = serde_json::from_slice(&data[13..]).unwrap();
+        assert_eq!(body["frame_id"], "map");
+        poses.push(body["pose"]["position"]["x"].as_f64().unwrap());
+    }
+    let status = launch.0.wait().unwrap();
+    assert!(matches!(status.code(), Some(0 | 2)), "{status:?}");
+    println!(
+        "ground station live: {} poses of uav0 received",
+        poses.len()
     );
 }
 

@@ -1197,6 +1197,8 @@ fn launched_row(args: &EvalArgs, world: &str, seed: u64, pose: &str) -> anyhow::
         allow_unreachable: args.allow_unreachable,
         machine: None,
         connect: None,
+        record: false,
+        foxglove: None,
     };
     let shutdown = Shutdown::on_signals().context("installing the signal handlers")?;
     let report = launch(&opts, &shutdown)?;

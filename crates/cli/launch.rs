@@ -120,6 +120,18 @@ pub struct LaunchArgs {
     /// --listen) instead of opening one here; needs --machine.
     #[arg(long, value_name = "ENDPOINT", requires = "machine")]
     pub connect: Option<String>,
+    /// Record what every built-in node's outputs send (in memory, iceoryx2 or Zenoh: each
+    /// process logs its own sends), merged at the end into this MCAP file: one channel per
+    /// output (`/<node>/<output>`), JSON decoded from the wire with the kind's name as schema,
+    /// stamped with the send's wall time; the graph and map files attached. With --machine,
+    /// this host's nodes.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    /// The graph's ground-station node serves the mission live over Foxglove's WebSocket
+    /// protocol at HOST:PORT (each vehicle's status, pose and hazard rays; open Foxglove,
+    /// "Open connection", ws://HOST:PORT). Loopback unless you name another address.
+    #[arg(long, value_name = "HOST:PORT", value_parser = scoutflow_launch::live::parse_addr)]
+    pub foxglove: Option<(std::net::IpAddr, u16)>,
 }
 
 /// Runs `launch`.
@@ -136,8 +148,17 @@ pub fn run_launch(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         allow_unreachable: args.allow_unreachable,
         machine: args.machine.clone(),
         connect: args.connect.clone(),
+        record: args.record.is_some(),
+        foxglove: args.foxglove.map(|(ip, port)| match ip {
+            std::net::IpAddr::V6(_) => format!("[{ip}]:{port}"),
+            std::net::IpAddr::V4(_) => format!("{ip}:{port}"),
+        }),
     };
     let report = launch(&opts, &shutdown)?;
+    if let Some(path) = &args.record {
+        let graph = load_graph(&args.graph, &args.overrides.overrides())?;
+        crate::record::write_launch(path, &report, &args.graph, &graph)?;
+    }
     let mem: Vec<String> = report
         .nodes
         .iter()
@@ -187,6 +208,12 @@ pub struct NodeArgs {
     pub trace: Option<PathBuf>,
     #[command(flatten)]
     pub overrides: OverrideArgs,
+    /// Log every send of this node's outputs to RUN/record/ (`launch --record`).
+    #[arg(long)]
+    pub record: bool,
+    /// A ground-station node: serve its live view over Foxglove's protocol at HOST:PORT.
+    #[arg(long, value_name = "HOST:PORT", value_parser = scoutflow_launch::live::parse_addr)]
+    pub foxglove: Option<(std::net::IpAddr, u16)>,
 }
 
 /// Runs `node`.
@@ -197,6 +224,14 @@ pub fn run_node_cmd(args: &NodeArgs) -> anyhow::Result<ExitCode> {
         .stop_when_orphaned()
         .context("watching the launcher")?;
     let graph = Arc::new(load_graph(&args.graph, &args.overrides.overrides())?);
+    if args.record {
+        let name = args
+            .group
+            .as_ref()
+            .or(args.node.as_ref())
+            .map_or("node", |s| s.as_str());
+        scoutflow_launch::sendlog::start(&scoutflow_launch::sendlog::dir(&args.run_dir), name)?;
+    }
     let code = match (&args.node, &args.group) {
         (_, Some(group)) => scoutflow_launch::hosts::run_group(
             &graph,
@@ -205,7 +240,7 @@ pub fn run_node_cmd(args: &NodeArgs) -> anyhow::Result<ExitCode> {
             args.trace.clone(),
             &shutdown,
         )
-        .with_context(|| format!("group {group}"))?,
+        .with_context(|| format!("group {group}")),
         (Some(node), None) => {
             let run = NodeRun {
                 graph,
@@ -213,12 +248,14 @@ pub fn run_node_cmd(args: &NodeArgs) -> anyhow::Result<ExitCode> {
                 run_dir: args.run_dir.clone(),
                 trace: args.trace.clone(),
                 bus: None,
+                foxglove: args.foxglove,
             };
-            run_node(&run, &shutdown).with_context(|| format!("node {node}"))?
+            run_node(&run, &shutdown).with_context(|| format!("node {node}"))
         }
-        (None, None) => anyhow::bail!("give --node ID or --group NAME"),
+        (None, None) => Err(anyhow::anyhow!("give --node ID or --group NAME")),
     };
-    Ok(ExitCode::from(u8::try_from(code).unwrap_or(1)))
+    scoutflow_launch::sendlog::flush();
+    Ok(ExitCode::from(u8::try_from(code?).unwrap_or(1)))
 }
 
 /// Follow a mission from anywhere on the network: vehicles coming and going, per-room progress.
@@ -270,6 +307,12 @@ pub struct GroundStationArgs {
     /// the one member allowed to send mission orders. `--connect` must be `quic/HOST:PORT`.
     #[arg(long, value_name = "DIR")]
     pub tls: Option<PathBuf>,
+    /// Serve what the station hears live over Foxglove's WebSocket protocol at HOST:PORT:
+    /// each vehicle's status (`/uav<id>/status`), pose estimate (`/uav<id>/pose`,
+    /// foxglove.PoseInFrame) and hazard rays (`/uav<id>/hazards`, foxglove.LaserScan).
+    /// Loopback unless you name another address.
+    #[arg(long, value_name = "HOST:PORT", value_parser = scoutflow_launch::live::parse_addr)]
+    pub foxglove: Option<(std::net::IpAddr, u16)>,
 }
 
 /// `--http-token`'s check.
@@ -342,6 +385,10 @@ pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> 
         }
         None => None,
     };
+    let mut live = args
+        .foxglove
+        .map(scoutflow_launch::live::LiveServer::start)
+        .transpose()?;
     let session = match &args.tls {
         Some(dir) => scoutflow_transport::SecureLink::in_dir(
             dir,
@@ -361,6 +408,7 @@ pub fn run_ground_station(args: &GroundStationArgs) -> anyhow::Result<ExitCode> 
         &shutdown,
         swarm.as_ref(),
         http.as_ref(),
+        live.as_mut(),
     )?;
     println!(
         "ground station: saw {} vehicle(s){}",

@@ -6,7 +6,6 @@ mod check_map;
 mod collect;
 mod eval;
 mod eval_cover;
-mod foxglove;
 mod graph;
 mod identify;
 mod launch;

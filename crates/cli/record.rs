@@ -26,7 +26,7 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use mcap::records::MessageHeader;
@@ -293,6 +293,38 @@ impl<W: Write + Seek> EdgeSink for McapSink<W> {
     }
 }
 
+/// The live view of every edge (`run --foxglove`): the channels of a recording, served.
+pub struct LiveSink {
+    server: scoutflow_launch::live::LiveServer,
+    ids: Vec<usize>,
+}
+
+impl LiveSink {
+    /// Starts the server at `addr` with every channel of [`CHANNELS`].
+    pub fn start(addr: (std::net::IpAddr, u16)) -> anyhow::Result<Self> {
+        let mut server = scoutflow_launch::live::LiveServer::start(addr)?;
+        let ids = CHANNELS
+            .iter()
+            .map(|(topic, schema, text)| server.channel(topic, schema, text))
+            .collect::<anyhow::Result<_>>()?;
+        Ok(Self { server, ids })
+    }
+
+    /// Clients connected now.
+    pub fn clients(&self) -> usize {
+        self.server.clients()
+    }
+}
+
+impl EdgeSink for LiveSink {
+    fn put(&mut self, ch: usize, _k: u64, t: f64, data: &[u8]) -> std::io::Result<()> {
+        if let Some(&id) = self.ids.get(ch) {
+            self.server.log(id, t, data);
+        }
+        Ok(())
+    }
+}
+
 /// A [`MissionTap`] that makes every edge's message once and gives it to each sink; with a
 /// speed, it paces the mission on the wall clock (a live view at that many times real time).
 pub struct EdgeTap<'a> {
@@ -406,4 +438,194 @@ impl MissionTap for EdgeTap<'_> {
         )?;
         self.put(EXPLORED, k, t, &message::explored(t, world, belief, truth))
     }
+}
+
+/// `launch --record FILE.mcap`: the run's send logs ([`scoutflow_launch::sendlog`]) merged
+/// into one MCAP: a channel per output (`/<node>/<output>`), each message the JSON of its wire
+/// frame (schema named `scoutflow.<Kind>`), log and publish time the send's wall time, sequence
+/// the channel's count; the metadata `scoutflow` (graph, its sha256, exit code, summary) and
+/// the graph file attached (`graph.yaml`), the map (`map.yaml`); the settings, the planners
+/// and each policy's sha256 as metadata.
+pub fn write_launch(
+    path: &Path,
+    report: &scoutflow_launch::supervisor::LaunchReport,
+    graph: &Path,
+    loaded: &scoutflow_graph::Graph,
+) -> anyhow::Result<()> {
+    let dir = scoutflow_launch::sendlog::dir(&report.run_dir);
+    let (sent, mut bad) = scoutflow_launch::sendlog::read(&dir)
+        .with_context(|| format!("reading the nodes' send logs in {}", dir.display()))?;
+    if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
+    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut writer = mcap::WriteOptions::new()
+        .compression(None)
+        .profile("")
+        .create(BufWriter::new(file))
+        .with_context(|| format!("starting the recording {}", path.display()))?;
+    let mut schemas: BTreeMap<&'static str, u16> = BTreeMap::new();
+    let mut channels: BTreeMap<String, (u16, u32)> = BTreeMap::new();
+    for s in &sent {
+        let Ok(m) = scoutflow_transport::inspect::decode_any(&s.frame) else {
+            bad += 1;
+            continue;
+        };
+        let schema = match schemas.get(m.name) {
+            Some(id) => *id,
+            None => {
+                let text = format!(r#"{{"title":"scoutflow.{}","type":"object"}}"#, m.name);
+                let id = writer.add_schema(
+                    &format!("scoutflow.{}", m.name),
+                    "jsonschema",
+                    text.as_bytes(),
+                )?;
+                schemas.insert(m.name, id);
+                id
+            }
+        };
+        let (channel, seq) = match channels.get_mut(&s.topic) {
+            Some(c) => c,
+            None => {
+                let id = writer.add_channel(schema, &s.topic, "json", &BTreeMap::new())?;
+                channels.entry(s.topic.clone()).or_insert((id, 0))
+            }
+        };
+        let data = serde_json::to_vec(&m.json)?;
+        writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id: *channel,
+                sequence: *seq,
+                log_time: s.ns,
+                publish_time: s.ns,
+            },
+            &data,
+        )?;
+        *seq += 1;
+    }
+    let mut meta = BTreeMap::new();
+    meta.insert("graph".to_string(), graph.display().to_string());
+    meta.insert("graph_sha256".to_string(), sha256_of(graph)?);
+    meta.insert("exit_code".to_string(), report.exit_code.to_string());
+    if let Some(s) = &report.summary {
+        meta.insert("summary".to_string(), s.to_string());
+    }
+    meta.insert("cut_entries".to_string(), bad.to_string());
+    let w = &loaded.world;
+    meta.insert("mission".to_string(), loaded.mission.clone());
+    meta.insert(
+        "clock".to_string(),
+        format!("{:?}", loaded.clock.mode).to_lowercase(),
+    );
+    meta.insert("dt_s".to_string(), loaded.clock.dt_s.to_string());
+    meta.insert("map".to_string(), loaded.map.name.clone());
+    meta.insert("map_file".to_string(), w.map.display().to_string());
+    meta.insert("map_sha256".to_string(), sha256_of(&w.map)?);
+    meta.insert("model".to_string(), w.model.clone());
+    meta.insert(
+        "noisy".to_string(),
+        (w.pose == scoutflow_graph::PoseKind::Noisy).to_string(),
+    );
+    meta.insert("seed".to_string(), w.seed.to_string());
+    meta.insert("start".to_string(), w.start.to_string());
+    meta.insert("threshold".to_string(), w.threshold.to_string());
+    meta.insert("view_radius_m".to_string(), w.view_radius_m.to_string());
+    meta.insert("time_limit_s".to_string(), w.time_limit_s.to_string());
+    if let Some(n) = loaded.fleet {
+        meta.insert("vehicles".to_string(), n.to_string());
+    }
+    let mut policies: Vec<(String, PathBuf)> = Vec::new();
+    for n in &loaded.nodes {
+        match &n.config {
+            scoutflow_graph::NodeConfig::LocalPlanner {
+                search_policies,
+                transit_policy,
+                guard,
+            } => {
+                let mut stack: Vec<String> = Vec::new();
+                for p in search_policies.iter().chain(transit_policy.iter()) {
+                    policies.push((n.id.clone(), p.clone()));
+                    stack.push(p.display().to_string());
+                }
+                if stack.is_empty() {
+                    stack.push("scripted".into());
+                }
+                if *guard {
+                    stack.push("guard".into());
+                }
+                meta.insert(format!("{}.stack", n.id), stack.join("+"));
+            }
+            scoutflow_graph::NodeConfig::GlobalPlanner { planner, policy } => {
+                meta.insert(format!("{}.planner", n.id), planner.clone());
+                if let Some(p) = policy {
+                    policies.push((n.id.clone(), p.clone()));
+                }
+            }
+            _ => {}
+        }
+    }
+    for (i, (node, p)) in policies.iter().enumerate() {
+        let file = if p.is_absolute() {
+            p.clone()
+        } else {
+            loaded.dir.join(p)
+        };
+        let sha = sha256_of(&file).or_else(|_| sha256_of(p))?;
+        meta.insert(
+            format!("policy_{i}"),
+            format!("{node} {} sha256:{sha}", p.display()),
+        );
+    }
+    writer.write_metadata(&mcap::records::Metadata {
+        name: "scoutflow".into(),
+        metadata: meta,
+    })?;
+    let graph_text =
+        std::fs::read(graph).with_context(|| format!("reading {}", graph.display()))?;
+    writer.attach(&mcap::Attachment {
+        log_time: 0,
+        create_time: 0,
+        name: "graph.yaml".into(),
+        media_type: "application/yaml".into(),
+        data: std::borrow::Cow::Borrowed(&graph_text),
+    })?;
+    let map_text = std::fs::read(&w.map).with_context(|| format!("reading {}", w.map.display()))?;
+    writer.attach(&mcap::Attachment {
+        log_time: 0,
+        create_time: 0,
+        name: MAP_ATTACHMENT.into(),
+        media_type: "application/yaml".into(),
+        data: std::borrow::Cow::Borrowed(&map_text),
+    })?;
+    writer.finish().context("ending the recording")?;
+    let mut w = writer.into_inner();
+    w.flush()?;
+    let bytes = w.stream_position()?;
+    let total: u32 = channels.values().map(|(_, n)| n).sum();
+    let sim_s = report
+        .summary
+        .as_ref()
+        .and_then(|s| s["sim_time_s"].as_f64())
+        .unwrap_or(0.0);
+    let vehicles = loaded.fleet.map_or(1, |n| n as usize).max(1);
+    let per = if sim_s > 0.0 {
+        format!(
+            ", {:.1} KiB per simulated minute per vehicle ({vehicles})",
+            bytes as f64 / 1024.0 / (sim_s / 60.0) / vehicles as f64
+        )
+    } else {
+        String::new()
+    };
+    eprintln!(
+        "recorded {}: {total} messages on {} channels, {:.1} KiB{per}{}",
+        path.display(),
+        channels.len(),
+        bytes as f64 / 1024.0,
+        if bad > 0 {
+            format!("; {bad} cut or unreadable entries left out")
+        } else {
+            String::new()
+        }
+    );
+    Ok(())
 }

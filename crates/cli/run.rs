@@ -99,7 +99,7 @@ pub struct RunArgs {
     /// Serve the mission live over Foxglove's WebSocket protocol at HOST:PORT (the channels of
     /// --record; open Foxglove, "Open connection", ws://HOST:PORT). Loopback unless you name
     /// another address. The mission then flies at --speed (default 1: real time).
-    #[arg(long, value_name = "HOST:PORT", value_parser = crate::foxglove::parse_addr)]
+    #[arg(long, value_name = "HOST:PORT", value_parser = scoutflow_launch::live::parse_addr)]
     pub foxglove: Option<(std::net::IpAddr, u16)>,
     /// Fly at this many times real time (simulated seconds per wall second); without it the
     /// mission runs as fast as the machine allows, or at real time with --foxglove.
@@ -296,7 +296,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     };
     let mut live = args
         .foxglove
-        .map(crate::foxglove::FoxgloveSink::start)
+        .map(crate::record::LiveSink::start)
         .transpose()?;
     let mut trace = args.trace.as_deref().map(create_trace).transpose()?;
     let trace_w = trace.as_mut().map(|w| w as &mut dyn Write);

@@ -212,7 +212,8 @@ const MAP_LINE_EVERY: Duration = Duration::from_secs(1);
 /// printing what happens, until
 /// a stop is requested or `until` passes; returns what it saw. With `swarm`, it also holds the
 /// swarm's merged map ([`GroundMap`]): gathered whole from the vehicles when it starts (and when
-/// a vehicle comes back), followed from the deltas, answered on `swarm/map`.
+/// a vehicle comes back), followed from the deltas, answered on `swarm/map`. With `live`, each
+/// vehicle's status, pose and hazard rays go out live over Foxglove's protocol ([`crate::live`]).
 #[allow(clippy::too_many_arguments)]
 pub fn follow(
     session: zenoh::Session,
@@ -223,6 +224,7 @@ pub fn follow(
     shutdown: &Shutdown,
     swarm: Option<&SwarmMapOptions>,
     http: Option<&StatusServer>,
+    mut live: Option<&mut crate::live::LiveServer>,
 ) -> anyhow::Result<GroundStation> {
     let keys = MissionKeys::new(mission)?;
     let watcher = VehicleWatcher::declare(&session, &keys)?;
@@ -290,6 +292,9 @@ pub fn follow(
         }
         if let Some((_, s)) = status.recv_timeout(Duration::from_millis(100))? {
             heard.insert(s.vehicle_id, Instant::now());
+            if let Some(l) = live.as_deref_mut() {
+                l.vehicle_status(&s)?;
+            }
             for r in gs.on_status(s) {
                 println!("{r}");
             }

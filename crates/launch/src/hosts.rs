@@ -107,6 +107,8 @@ pub struct NodeRun {
     pub trace: Option<PathBuf>,
     /// The in-memory edges of its process group, when it runs in one.
     pub bus: Option<Arc<crate::ports::MemBus>>,
+    /// A ground station's live view over Foxglove's protocol, served here (`launch --foxglove`).
+    pub foxglove: Option<(std::net::IpAddr, u16)>,
 }
 
 /// Runs the nodes of process group `group` in this process, their edges to each other in
@@ -139,6 +141,7 @@ pub fn run_group(
         run_dir: run_dir.to_path_buf(),
         trace: if id == clock { trace.clone() } else { None },
         bus: Some(Arc::clone(&bus)),
+        foxglove: None,
     };
     let (steps, own): (Vec<_>, Vec<_>) = members
         .into_iter()
@@ -318,6 +321,10 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
             let session = opts
                 .open()
                 .with_context(|| format!("joining Zenoh at {:?}", opts.connect))?;
+            let mut live = run
+                .foxglove
+                .map(crate::live::LiveServer::start)
+                .transpose()?;
             crate::ground::follow(
                 session,
                 &opts,
@@ -327,6 +334,7 @@ pub fn run_node(run: &NodeRun, shutdown: &Shutdown) -> anyhow::Result<i32> {
                 shutdown,
                 None,
                 None,
+                live.as_mut(),
             )
             .map(|_| 0)
         }

@@ -7,6 +7,9 @@
 //!   (the same structs the in-process runner and the learning environments use).
 //! - [`operators`]: the simulator, map manager, planners and low-level control as step machines,
 //!   and the scheduler that runs a process group's on one thread.
+//! - [`live`]: `--foxglove HOST:PORT`, the live view over Foxglove's WebSocket protocol.
+//! - [`sendlog`]: `launch --record`: each process logs what its outputs send, the launcher
+//!   merges the logs into one MCAP.
 //! - [`supervisor`]: `scoutflow launch`: validates the graph, runs the Zenoh router, starts every
 //!   node as a process, shows their health, restarts them per their policy, shuts everything
 //!   down on Ctrl-C or SIGTERM and removes the shared-memory files.
@@ -37,10 +40,12 @@ pub mod ground_map;
 pub mod hosts;
 pub mod http_status;
 pub mod journal;
+pub mod live;
 pub mod mavlink_host;
 pub mod operators;
 pub mod policies;
 pub mod ports;
+pub mod sendlog;
 pub mod supervisor;
 pub mod swarm_hosts;
 pub mod swarm_link;

@@ -342,7 +342,8 @@ impl NodeIo {
         };
         let net = if net_consumers > 0 {
             let key = zenoh_key(&self.graph.mission, &self.node.id, name);
-            Some(WirePublisher::declare(self.zenoh()?, &key)?)
+            // Its sends are logged by the output itself, once for every transport.
+            Some(WirePublisher::declare(self.zenoh()?, &key)?.unhooked())
         } else {
             None
         };
@@ -352,6 +353,7 @@ impl NodeIo {
             net,
             mem,
             shm_consumers,
+            log_topic: crate::sendlog::enabled().then(|| format!("/{}/{name}", self.node.id)),
         })
     }
 }
@@ -458,6 +460,8 @@ pub struct Output<T: PortPayload> {
     net: Option<WirePublisher<T::Wire>>,
     mem: Vec<Arc<MemQueue<T>>>,
     shm_consumers: usize,
+    /// `launch --record`: the topic under which each send is logged ([`crate::sendlog`]).
+    log_topic: Option<String>,
 }
 
 impl<T: PortPayload> std::fmt::Debug for Output<T> {
@@ -469,6 +473,11 @@ impl<T: PortPayload> std::fmt::Debug for Output<T> {
 impl<T: PortPayload> Output<T> {
     /// Sends one sample to every consumer.
     pub fn send(&self, value: &T) -> anyhow::Result<()> {
+        if let Some(topic) = &self.log_topic
+            && let Ok(frame) = scoutflow_transport::wire::encode(&value.to_wire())
+        {
+            crate::sendlog::log(topic, frame);
+        }
         for q in &self.mem {
             q.push(*value);
         }

@@ -50,6 +50,11 @@ pub struct LaunchOptions {
     /// Join the router of another host's launch at this endpoint instead of opening one here
     /// (with `machine`): this host's nodes connect to it.
     pub connect: Option<String>,
+    /// Every built-in node logs what its outputs send to `RUN/record/` ([`crate::sendlog`]).
+    pub record: bool,
+    /// The graph's ground-station node serves its live view over Foxglove's protocol here
+    /// (`HOST:PORT`, [`crate::live`]).
+    pub foxglove: Option<String>,
 }
 
 /// How long a launch that runs no clock source waits for the vehicles of its mission to join
@@ -508,6 +513,12 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
         run_dir.display().to_string(),
     ];
     common.extend(override_args(&node_overrides));
+    // Built-in nodes log their sends; an external program is not asked to.
+    let record: Vec<String> = if opts.record {
+        vec!["--record".to_string()]
+    } else {
+        Vec::new()
+    };
     let mut nodes: Vec<Running> = Vec::new();
     // A process group is one process (`scoutflow node --group G`, hosts::run_group). It
     // restarts as a whole, and only when every node in it would.
@@ -518,6 +529,7 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
         let has_clock = members.iter().any(|n| n.id == graph.clock.source);
         let mut command = vec!["node".to_string(), "--group".to_string(), group.clone()];
         command.extend(common.iter().cloned());
+        command.extend(record.iter().cloned());
         if has_clock && let Some(t) = &opts.trace {
             command.extend(["--trace".to_string(), t.display().to_string()]);
         }
@@ -559,6 +571,14 @@ pub fn launch(opts: &LaunchOptions, shutdown: &Shutdown) -> anyhow::Result<Launc
         };
         command.extend(["--node".to_string(), node.id.clone()]);
         command.extend(common.iter().cloned());
+        if node.program == Program::BuiltIn {
+            command.extend(record.iter().cloned());
+            if node.operator == scoutflow_graph::Operator::GroundStation
+                && let Some(addr) = &opts.foxglove
+            {
+                command.extend(["--foxglove".to_string(), addr.clone()]);
+            }
+        }
         if node.id == graph.clock.source
             && let Some(t) = &opts.trace
         {

@@ -38,8 +38,9 @@ pub mod wire;
 pub use cleanup::{CleanupError, CleanupReport, clean_domain, leftover_files};
 #[cfg(feature = "io")]
 pub use offboard::{
-    MissionKeys, OffboardError, Presence, SWARM_LEASE_MS, StateQueryable, VehicleWatcher,
+    MissionKeys, OffboardError, Presence, SWARM_LEASE_MS, SendHook, StateQueryable, VehicleWatcher,
     WirePublisher, WireSubscriber, ZenohMode, ZenohOptions, declare_alive, query_all, query_state,
+    set_send_hook,
 };
 #[cfg(feature = "io")]
 pub use onboard::{

@@ -239,10 +239,23 @@ impl MissionKeys {
     }
 }
 
+/// What a process does with each frame its [`WirePublisher`]s send, besides sending it: its
+/// key and the frame (`launch --record` logs them). Set once per process.
+pub type SendHook = fn(&str, &[u8]);
+
+static SEND_HOOK: std::sync::OnceLock<SendHook> = std::sync::OnceLock::new();
+
+/// Sets this process's [`SendHook`]; false if one was set before.
+pub fn set_send_hook(hook: SendHook) -> bool {
+    SEND_HOOK.set(hook).is_ok()
+}
+
 /// Publishes `T` frames on one key.
 #[derive(Debug)]
 pub struct WirePublisher<T: WireMessage> {
     publisher: Publisher<'static>,
+    /// Whether its frames go to the process's [`SendHook`].
+    hooked: bool,
     _msg: PhantomData<T>,
 }
 
@@ -255,6 +268,7 @@ impl<T: WireMessage> WirePublisher<T> {
             .map_err(zerr(format!("declare publisher {key}")))?;
         Ok(Self {
             publisher,
+            hooked: true,
             _msg: PhantomData,
         })
     }
@@ -270,13 +284,25 @@ impl<T: WireMessage> WirePublisher<T> {
             .map_err(zerr(format!("declare publisher {key}")))?;
         Ok(Self {
             publisher,
+            hooked: true,
             _msg: PhantomData,
         })
+    }
+
+    /// This publisher without the [`SendHook`] (its sends are seen elsewhere).
+    pub fn unhooked(mut self) -> Self {
+        self.hooked = false;
+        self
     }
 
     /// Encodes and sends one message.
     pub fn send(&self, msg: &T) -> Result<(), OffboardError> {
         let frame = encode(msg)?;
+        if self.hooked
+            && let Some(hook) = SEND_HOOK.get()
+        {
+            hook(self.publisher.key_expr().as_str(), &frame);
+        }
         self.publisher
             .put(frame)
             .wait()
