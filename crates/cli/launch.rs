@@ -129,8 +129,9 @@ pub struct LaunchArgs {
     pub record: Option<PathBuf>,
     /// The graph's ground-station node serves the mission live over Foxglove's WebSocket
     /// protocol at HOST:PORT (each vehicle's status, pose and hazard rays; open Foxglove,
-    /// "Open connection", ws://HOST:PORT). Loopback unless you name another address.
-    #[arg(long, value_name = "HOST:PORT", value_parser = scoutflow_launch::live::parse_addr)]
+    /// "Open connection", ws://HOST:PORT). Loopback unless you name another address; bare
+    /// --foxglove is 127.0.0.1:8765.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_parser = scoutflow_launch::live::parse_addr)]
     pub foxglove: Option<(std::net::IpAddr, u16)>,
 }
 
@@ -310,8 +311,8 @@ pub struct GroundStationArgs {
     /// Serve what the station hears live over Foxglove's WebSocket protocol at HOST:PORT:
     /// each vehicle's status (`/uav<id>/status`), pose estimate (`/uav<id>/pose`,
     /// foxglove.PoseInFrame) and hazard rays (`/uav<id>/hazards`, foxglove.LaserScan).
-    /// Loopback unless you name another address.
-    #[arg(long, value_name = "HOST:PORT", value_parser = scoutflow_launch::live::parse_addr)]
+    /// Loopback unless you name another address; bare --foxglove is 127.0.0.1:8765.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_parser = scoutflow_launch::live::parse_addr)]
     pub foxglove: Option<(std::net::IpAddr, u16)>,
 }
 

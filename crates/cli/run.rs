@@ -98,8 +98,9 @@ pub struct RunArgs {
     pub record: Option<PathBuf>,
     /// Serve the mission live over Foxglove's WebSocket protocol at HOST:PORT (the channels of
     /// --record; open Foxglove, "Open connection", ws://HOST:PORT). Loopback unless you name
-    /// another address. The mission then flies at --speed (default 1: real time).
-    #[arg(long, value_name = "HOST:PORT", value_parser = scoutflow_launch::live::parse_addr)]
+    /// another address; bare --foxglove is 127.0.0.1:8765. The mission then flies at --speed
+    /// (default 1: real time).
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_parser = scoutflow_launch::live::parse_addr)]
     pub foxglove: Option<(std::net::IpAddr, u16)>,
     /// Fly at this many times real time (simulated seconds per wall second); without it the
     /// mission runs as fast as the machine allows, or at real time with --foxglove.
