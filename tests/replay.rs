@@ -2,8 +2,8 @@
 //!
 //! The committed recordings (tests/recordings/README.md says how they were made) are the
 //! regression test: every operator, fed its recorded inputs, must give its recorded outputs bit
-//! for bit on this machine, whatever machine recorded them; a learned policy among them, so that
-//! ONNX inference is held to it too.
+//! for bit on this machine, whatever machine recorded them; a learned policy among them (on the
+//! policy runtime's exact path, the same bits on every CPU), so that inference is held to it too.
 // Helpers outside `#[test]` functions are test code too; clippy.toml only covers `#[test]` bodies.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
