@@ -258,6 +258,38 @@ fn bad_recordings_and_flags_get_clear_errors() {
         err.contains("\"camera\" is not a node; the nodes are simulator"),
         "{err}"
     );
+    // Replayed away from the checkout it was made in, a recording that flew a policy says which
+    // file it needs (the map travels with it; a policy does not).
+    let elsewhere = tmp("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let learned =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/recordings/case1-noisy-learned.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_scoutflow"))
+        .arg("replay")
+        .arg(&learned)
+        .current_dir(&elsewhere)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the recording flew policy policies/search-iris-cover-obstacle.onnx"),
+        "{err}"
+    );
+    // The scripted one needs nothing but itself.
+    let scripted =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/recordings/case1-noisy-scripted.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_scoutflow"))
+        .arg("replay")
+        .arg(&scripted)
+        .current_dir(&elsewhere)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     // A truncated recording (its summary cut off) is refused, not half read.
     let whole = std::fs::read("tests/recordings/case1-noisy-scripted.mcap").unwrap();
     let cut = tmp("cut.mcap");
