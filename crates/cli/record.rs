@@ -220,6 +220,15 @@ pub fn sha256_of(path: &Path) -> anyhow::Result<String> {
     Ok(scoutflow_policy::sha256_hex(&bytes))
 }
 
+/// An MCAP writer at `path` (its folder made): uncompressed, no profile.
+fn mcap_writer(path: &Path) -> anyhow::Result<mcap::Writer<BufWriter<File>>> {
+    mcap::WriteOptions::new()
+        .compression(None)
+        .profile("")
+        .create(crate::run::create_file(path)?)
+        .with_context(|| format!("starting the recording {}", path.display()))
+}
+
 /// Where an [`EdgeTap`] sends each message: channel `ch` of [`CHANNELS`], tick `k`, simulated
 /// time `t`, the JSON bytes.
 pub trait EdgeSink {
@@ -237,15 +246,7 @@ impl McapSink<BufWriter<File>> {
     /// Creates the recording at `path`: its metadata record `scoutflow` from `settings`, the
     /// map file `map_text` attached as `map.yaml`.
     pub fn create(path: &Path, settings: &Settings, map_text: &[u8]) -> anyhow::Result<Self> {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        }
-        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let mut writer = mcap::WriteOptions::new()
-            .compression(None)
-            .profile("")
-            .create(BufWriter::new(file))
-            .with_context(|| format!("starting the recording {}", path.display()))?;
+        let mut writer = mcap_writer(path)?;
         let mut ids = Vec::new();
         for (topic, schema, text) in CHANNELS {
             let schema_id = writer.add_schema(schema, "jsonschema", text.as_bytes())?;
@@ -455,15 +456,7 @@ pub fn write_launch(
     let dir = scoutflow_launch::sendlog::dir(&report.run_dir);
     let (sent, mut bad) = scoutflow_launch::sendlog::read(&dir)
         .with_context(|| format!("reading the nodes' send logs in {}", dir.display()))?;
-    if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
-    }
-    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut writer = mcap::WriteOptions::new()
-        .compression(None)
-        .profile("")
-        .create(BufWriter::new(file))
-        .with_context(|| format!("starting the recording {}", path.display()))?;
+    let mut writer = mcap_writer(path)?;
     let mut schemas: BTreeMap<&'static str, u16> = BTreeMap::new();
     let mut channels: BTreeMap<String, (u16, u32)> = BTreeMap::new();
     for s in &sent {

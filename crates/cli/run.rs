@@ -299,7 +299,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         .foxglove
         .map(crate::record::LiveSink::start)
         .transpose()?;
-    let mut trace = args.trace.as_deref().map(create_trace).transpose()?;
+    let mut trace = args.trace.as_deref().map(create_file).transpose()?;
     let trace_w = trace.as_mut().map(|w| w as &mut dyn Write);
     let speed = args.speed.or(live.as_ref().map(|_| 1.0));
     let (summary, counts) = if mcap.is_some() || live.is_some() || speed.is_some() {
@@ -399,7 +399,7 @@ fn run_swarm(
     };
     let summary = match &args.trace {
         Some(path) => {
-            let mut w = crate::run::create_trace(path)?;
+            let mut w = create_file(path)?;
             let s = scoutflow_runner::run_swarm_traced(&swarm, &make, Some(&mut w), &mut |_| {})?;
             std::io::Write::flush(&mut w).with_context(|| format!("writing {}", path.display()))?;
             s
@@ -407,12 +407,12 @@ fn run_swarm(
         None => scoutflow_runner::run_swarm(&swarm, &make)?,
     };
     if let Some(path) = &args.picture {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        }
         let png = scoutflow_eval::swarm_picture(&map, &summary, view_radius_m)
             .map_err(|e| anyhow::anyhow!(e))?;
-        std::fs::write(path, png).with_context(|| format!("writing {}", path.display()))?;
+        let mut w = create_file(path)?;
+        w.write_all(&png)
+            .and_then(|()| w.flush())
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
@@ -426,8 +426,8 @@ fn run_swarm(
     })
 }
 
-/// A buffered file for a trace at `path`, its folder made.
-pub(crate) fn create_trace(path: &std::path::Path) -> anyhow::Result<BufWriter<File>> {
+/// A buffered file at `path` (a trace, a recording, a picture), its folder made.
+pub(crate) fn create_file(path: &std::path::Path) -> anyhow::Result<BufWriter<File>> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
