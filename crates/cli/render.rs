@@ -154,15 +154,7 @@ fn run_mcap(args: &RenderArgs, path: &std::path::Path) -> anyhow::Result<ExitCod
             (side.map_manager().global_observation().location, None)
         }
     };
-    let map = world.map();
-    let areas: Vec<String> = (0..map.rooms.len())
-        .map(|r| format!("{} {:.0}%", map.rooms[r].id, 100.0 * truth.area_fraction(r)))
-        .collect();
-    let title = format!(
-        "{}  t = {t:.1} s  true area: {}",
-        map.name,
-        areas.join("  ")
-    );
+    let title = title_at(&world, &truth, t);
     draw(
         args,
         &world,
@@ -285,17 +277,21 @@ fn from_trace(world: &World, records: &[TraceRecord], at: Option<f64>) -> anyhow
         }
     }
     let pose = Pose2::new(last.pose[0], last.pose[1], last.pose[2]);
+    let title = title_at(world, &truth, last.t);
+    Ok((truth, transit, (pose, last.room), path, title))
+}
+
+/// The picture's title at `t`: the map and each room's true area.
+fn title_at(world: &World, truth: &Exploration, t: f64) -> String {
     let map = world.map();
     let areas: Vec<String> = (0..map.rooms.len())
         .map(|r| format!("{} {:.0}%", map.rooms[r].id, 100.0 * truth.area_fraction(r)))
         .collect();
-    let title = format!(
-        "{}  t = {:.1} s  true area: {}",
+    format!(
+        "{}  t = {t:.1} s  true area: {}",
         map.name,
-        last.t,
         areas.join("  ")
-    );
-    Ok((truth, transit, (pose, last.room), path, title))
+    )
 }
 
 fn cell_marks(world: &World, ex: &Exploration) -> Vec<CellMark> {
