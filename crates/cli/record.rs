@@ -16,8 +16,8 @@
 //! | `/uav0/explored` | believed and true explored cells, once a simulated second | `foxglove.Grid` |
 //! | `/uav0/hazards` | the observation's hazard rays, every second tick | `foxglove.LaserScan` |
 //!
-//! [`EdgeTap`] makes each message once and hands it to its sinks: [`McapSink`] (a file) and
-//! the live view (`foxglove.rs`).
+//! `scoutflow_runner::replay::MessageTap` makes each message; [`EdgeSinks`] writes it once and
+//! hands it to its sinks: [`McapSink`] (a file) and [`LiveSink`] (the live view).
 //! A metadata record `scoutflow` holds the map (name and its file's sha256), the mission's
 //! settings ([`Settings`], also whole as JSON under `settings`), the planner stack and each
 //! policy file's sha256; the map file itself is attached as `map.yaml`. The messages are made
@@ -30,11 +30,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use mcap::records::MessageHeader;
-use scoutflow_map_manager::LocalObservation;
-use scoutflow_msg::{BodyVelocity, GlobalObservation, Pose2};
-use scoutflow_runner::MissionTap;
-use scoutflow_runner::replay::{message, topic};
-use scoutflow_world::{Exploration, World};
+use scoutflow_runner::replay::{MessageSink, topic};
 
 /// The channels, in the order above: (topic, schema name, JSON Schema).
 pub const CHANNELS: [(&str, &str, &str); 10] = [
@@ -46,7 +42,7 @@ pub const CHANNELS: [(&str, &str, &str); 10] = [
     (
         topic::TRUTH,
         "foxglove.PoseInFrame",
-        r#"{"title":"foxglove.PoseInFrame","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"pose":{"type":"object","properties":{"position":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}}}"#,
+        scoutflow_launch::live::POSE_IN_FRAME,
     ),
     (
         topic::GLOBAL,
@@ -86,23 +82,12 @@ pub const CHANNELS: [(&str, &str, &str); 10] = [
     (
         topic::HAZARDS,
         "foxglove.LaserScan",
-        r#"{"title":"foxglove.LaserScan","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"pose":{"type":"object","properties":{"position":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}},"start_angle":{"type":"number"},"end_angle":{"type":"number"},"ranges":{"type":"array","items":{"type":"number"}},"intensities":{"type":"array","items":{"type":"number"}}}}"#,
+        scoutflow_launch::live::LASER_SCAN,
     ),
 ];
 
 /// The attachment that holds the map file.
 pub const MAP_ATTACHMENT: &str = "map.yaml";
-
-const POSE: usize = 0;
-const TRUTH: usize = 1;
-const GLOBAL: usize = 2;
-const PLAN: usize = 3;
-const OBSERVATION: usize = 4;
-const SETPOINT: usize = 5;
-const COMMAND: usize = 6;
-const PROGRESS: usize = 7;
-const EXPLORED: usize = 8;
-const HAZARDS: usize = 9;
 
 /// Everything that defines a recorded one-vehicle mission (metadata key `settings`, JSON): what
 /// `scoutflow replay` builds the operators again from. The map file itself is attached
@@ -229,7 +214,7 @@ fn mcap_writer(path: &Path) -> anyhow::Result<mcap::Writer<BufWriter<File>>> {
         .with_context(|| format!("starting the recording {}", path.display()))
 }
 
-/// Where an [`EdgeTap`] sends each message: channel `ch` of [`CHANNELS`], tick `k`, simulated
+/// Where [`EdgeSinks`] send each message: channel `ch` of [`CHANNELS`], tick `k`, simulated
 /// time `t`, the JSON bytes.
 pub trait EdgeSink {
     /// Takes one message.
@@ -326,22 +311,21 @@ impl EdgeSink for LiveSink {
     }
 }
 
-/// A [`MissionTap`] that makes every edge's message once and gives it to each sink; with a
-/// speed, it paces the mission on the wall clock (a live view at that many times real time).
-pub struct EdgeTap<'a> {
+/// The sinks of a [`MessageTap`] (`run --record`, `run --foxglove`): each message written once
+/// to JSON and handed to every sink on its channel of [`CHANNELS`]; with a speed, the mission
+/// is paced on the wall clock (a live view at that many times real time).
+pub struct EdgeSinks<'a> {
     sinks: Vec<&'a mut dyn EdgeSink>,
     counts: Vec<u64>,
-    estimate: Option<Pose2>,
     pace: Option<(f64, std::time::Instant)>,
 }
 
-impl<'a> EdgeTap<'a> {
-    /// A tap over these sinks; `speed`: simulated seconds per wall second, none: unpaced.
+impl<'a> EdgeSinks<'a> {
+    /// These sinks; `speed`: simulated seconds per wall second, none: unpaced.
     pub fn new(sinks: Vec<&'a mut dyn EdgeSink>, speed: Option<f64>) -> Self {
         Self {
             sinks,
             counts: vec![0; CHANNELS.len()],
-            estimate: None,
             pace: speed.map(|s| (s, std::time::Instant::now())),
         }
     }
@@ -354,90 +338,35 @@ impl<'a> EdgeTap<'a> {
             .map(|((topic, _, _), n)| (*topic, *n))
             .collect()
     }
+}
 
-    fn put(&mut self, ch: usize, k: u64, t: f64, msg: &serde_json::Value) -> std::io::Result<()> {
+impl MessageSink for EdgeSinks<'_> {
+    fn put(
+        &mut self,
+        topic: &'static str,
+        k: u64,
+        t: f64,
+        msg: &serde_json::Value,
+    ) -> std::io::Result<()> {
+        // The pose opens each tick: the tick waits here for its time.
+        if topic == topic::POSE
+            && let Some((speed, start)) = self.pace
+        {
+            let due = std::time::Duration::from_secs_f64((t / speed).max(0.0));
+            if let Some(wait) = due.checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        let ch = CHANNELS
+            .iter()
+            .position(|(c, _, _)| *c == topic)
+            .ok_or_else(|| std::io::Error::other(format!("{topic} is not a recorded channel")))?;
         let data = serde_json::to_vec(msg).map_err(std::io::Error::other)?;
         for s in &mut self.sinks {
             s.put(ch, k, t, &data)?;
         }
         self.counts[ch] += 1;
         Ok(())
-    }
-}
-
-impl MissionTap for EdgeTap<'_> {
-    fn pose(
-        &mut self,
-        k: u64,
-        t: f64,
-        estimate: &Pose2,
-        vel: &BodyVelocity,
-        truth: &Pose2,
-    ) -> std::io::Result<()> {
-        if let Some((speed, start)) = self.pace {
-            let due = std::time::Duration::from_secs_f64((t / speed).max(0.0));
-            if let Some(wait) = due.checked_sub(start.elapsed()) {
-                std::thread::sleep(wait);
-            }
-        }
-        self.estimate = Some(*estimate);
-        self.put(POSE, k, t, &message::pose(k, t, estimate, vel))?;
-        self.put(TRUTH, k, t, &message::truth(t, truth))
-    }
-
-    fn plan(
-        &mut self,
-        k: u64,
-        t: f64,
-        obs: &GlobalObservation,
-        decision: Option<usize>,
-    ) -> std::io::Result<()> {
-        self.put(GLOBAL, k, t, &message::global(k, t, obs))?;
-        self.put(PLAN, k, t, &message::plan(k, t, decision))
-    }
-
-    fn observation(&mut self, k: u64, t: f64, local: &LocalObservation) -> std::io::Result<()> {
-        self.put(OBSERVATION, k, t, &message::observation(k, t, local))?;
-        let rays = local.hazard_rays();
-        if k.is_multiple_of(2)
-            && !rays.is_empty()
-            && let Some(est) = self.estimate
-        {
-            self.put(HAZARDS, k, t, &message::hazards(t, &est, rays))?;
-        }
-        Ok(())
-    }
-
-    fn setpoint(&mut self, k: u64, t: f64, sp: &BodyVelocity) -> std::io::Result<()> {
-        self.put(SETPOINT, k, t, &message::setpoint(k, t, sp))
-    }
-
-    fn command(
-        &mut self,
-        k: u64,
-        t: f64,
-        cmd: &BodyVelocity,
-        room: usize,
-        mode: u8,
-    ) -> std::io::Result<()> {
-        self.put(COMMAND, k, t, &message::command(k, t, cmd, room, mode))
-    }
-
-    fn progress(
-        &mut self,
-        k: u64,
-        t: f64,
-        world: &World,
-        belief: &Exploration,
-        truth: &Exploration,
-    ) -> std::io::Result<()> {
-        self.put(
-            PROGRESS,
-            k,
-            t,
-            &message::progress(k, t, world, belief, truth),
-        )?;
-        self.put(EXPLORED, k, t, &message::explored(t, world, belief, truth))
     }
 }
 

@@ -310,7 +310,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         if let Some(l) = live.as_mut() {
             sinks.push(l);
         }
-        let mut tap = crate::record::EdgeTap::new(sinks, speed);
+        let mut tap =
+            scoutflow_runner::replay::MessageTap::new(crate::record::EdgeSinks::new(sinks, speed));
         let summary = scoutflow_runner::run_mission_tapped(
             &cfg,
             planner,
@@ -319,7 +320,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             &mut |_| {},
             &mut tap,
         )?;
-        (summary, tap.counts())
+        (summary, tap.sink().counts())
     } else {
         (run_mission_with(&cfg, planner, &name, trace_w)?, Vec::new())
     };

@@ -13,8 +13,8 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
+use scoutflow_runner::replay::message;
 use scoutflow_transport::VehicleStatus;
-use serde_json::json;
 
 /// Where to serve: `HOST:PORT` (port 0: any free port).
 pub fn parse_addr(s: &str) -> Result<(IpAddr, u16), String> {
@@ -121,12 +121,7 @@ impl LiveServer {
             "foxglove.PoseInFrame",
             POSE_IN_FRAME,
         )?;
-        let ns = (s.time_s.max(0.0) * 1e9).round() as u64;
-        let half = 0.5 * s.pose.yaw_rad;
-        let frame = json!({"timestamp": {"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000},
-            "frame_id": "map",
-            "pose": {"position": {"x": s.pose.x_m, "y": s.pose.y_m, "z": 0.0},
-                     "orientation": {"x": 0.0, "y": 0.0, "z": half.sin(), "w": half.cos()}}});
+        let frame = message::truth(s.time_s, &s.pose);
         self.log(pose, s.time_s, &serde_json::to_vec(&frame)?);
         if !s.rays_m.is_empty() {
             let scan = self.channel(
@@ -134,12 +129,7 @@ impl LiveServer {
                 "foxglove.LaserScan",
                 LASER_SCAN,
             )?;
-            let ranges: Vec<f64> = s.rays_m.iter().map(|&r| f64::from(r)).collect();
-            let step = 10f64.to_radians();
-            let msg = json!({"timestamp": frame["timestamp"], "frame_id": "map",
-                "pose": frame["pose"], "start_angle": 0.0,
-                "end_angle": step * (ranges.len() - 1) as f64,
-                "ranges": ranges, "intensities": []});
+            let msg = message::hazards(s.time_s, &s.pose, &s.rays_m);
             self.log(scan, s.time_s, &serde_json::to_vec(&msg)?);
         }
         Ok(())

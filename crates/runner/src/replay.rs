@@ -940,25 +940,44 @@ pub fn map_side_at(
     Ok(map)
 }
 
-/// A [`crate::MissionTap`] that keeps every edge's message in a [`Recording`], each written
-/// to JSON text and read back as a file's reader would (what `replay` reads from a file).
-#[derive(Debug, Default)]
-pub struct RecordingTap {
-    /// What was recorded.
-    pub recording: Recording,
+/// Where a [`MessageTap`] sends each edge's message: its topic ([`topic`]), tick, simulated time
+/// and the JSON.
+pub trait MessageSink {
+    /// Takes one message.
+    fn put(&mut self, topic: &'static str, k: u64, t: f64, msg: &Value) -> std::io::Result<()>;
 }
 
-impl RecordingTap {
-    fn put(&mut self, topic: &str, k: u64, t: f64, msg: Value) -> std::io::Result<()> {
-        let text = serde_json::to_vec(&msg).map_err(std::io::Error::other)?;
-        let back: Value = serde_json::from_slice(&text).map_err(std::io::Error::other)?;
-        self.recording
-            .push(topic, k, t, back)
-            .map_err(std::io::Error::other)
+/// A [`crate::MissionTap`] that makes every edge's message with [`message`] and gives it to its
+/// sink: the one mapping from the mission's edges to a recording's messages (`run --record`,
+/// `run --foxglove`, and in memory for the tests). Besides the edges: the hazard rays of every
+/// second tick's observation (from the tick's pose estimate) and, with the progress, the grid.
+#[derive(Debug, Default)]
+pub struct MessageTap<S> {
+    sink: S,
+    estimate: Option<Pose2>,
+}
+
+impl<S: MessageSink> MessageTap<S> {
+    /// A tap into `sink`.
+    pub fn new(sink: S) -> Self {
+        Self {
+            sink,
+            estimate: None,
+        }
+    }
+
+    /// Its sink.
+    pub fn sink(&self) -> &S {
+        &self.sink
+    }
+
+    /// Its sink, the tap done.
+    pub fn into_sink(self) -> S {
+        self.sink
     }
 }
 
-impl crate::MissionTap for RecordingTap {
+impl<S: MessageSink> crate::MissionTap for MessageTap<S> {
     fn pose(
         &mut self,
         k: u64,
@@ -967,8 +986,10 @@ impl crate::MissionTap for RecordingTap {
         vel: &BodyVelocity,
         truth: &Pose2,
     ) -> std::io::Result<()> {
-        self.put(topic::POSE, k, t, message::pose(k, t, estimate, vel))?;
-        self.put(topic::TRUTH, k, t, message::truth(t, truth))
+        self.estimate = Some(*estimate);
+        self.sink
+            .put(topic::POSE, k, t, &message::pose(k, t, estimate, vel))?;
+        self.sink.put(topic::TRUTH, k, t, &message::truth(t, truth))
     }
     fn plan(
         &mut self,
@@ -977,14 +998,27 @@ impl crate::MissionTap for RecordingTap {
         obs: &GlobalObservation,
         decision: Option<usize>,
     ) -> std::io::Result<()> {
-        self.put(topic::GLOBAL, k, t, message::global(k, t, obs))?;
-        self.put(topic::PLAN, k, t, message::plan(k, t, decision))
+        self.sink
+            .put(topic::GLOBAL, k, t, &message::global(k, t, obs))?;
+        self.sink
+            .put(topic::PLAN, k, t, &message::plan(k, t, decision))
     }
     fn observation(&mut self, k: u64, t: f64, local: &LocalObservation) -> std::io::Result<()> {
-        self.put(topic::OBSERVATION, k, t, message::observation(k, t, local))
+        self.sink
+            .put(topic::OBSERVATION, k, t, &message::observation(k, t, local))?;
+        let rays = local.hazard_rays();
+        if k.is_multiple_of(2)
+            && !rays.is_empty()
+            && let Some(est) = self.estimate
+        {
+            self.sink
+                .put(topic::HAZARDS, k, t, &message::hazards(t, &est, rays))?;
+        }
+        Ok(())
     }
     fn setpoint(&mut self, k: u64, t: f64, sp: &BodyVelocity) -> std::io::Result<()> {
-        self.put(topic::SETPOINT, k, t, message::setpoint(k, t, sp))
+        self.sink
+            .put(topic::SETPOINT, k, t, &message::setpoint(k, t, sp))
     }
     fn command(
         &mut self,
@@ -994,12 +1028,43 @@ impl crate::MissionTap for RecordingTap {
         room: usize,
         mode: u8,
     ) -> std::io::Result<()> {
-        self.put(
+        self.sink.put(
             topic::COMMAND,
             k,
             t,
-            message::command(k, t, cmd, room, mode),
+            &message::command(k, t, cmd, room, mode),
         )
+    }
+    fn progress(
+        &mut self,
+        k: u64,
+        t: f64,
+        world: &World,
+        belief: &Exploration,
+        truth: &Exploration,
+    ) -> std::io::Result<()> {
+        self.sink.put(
+            topic::PROGRESS,
+            k,
+            t,
+            &message::progress(k, t, world, belief, truth),
+        )?;
+        self.sink.put(
+            topic::EXPLORED,
+            k,
+            t,
+            &message::explored(t, world, belief, truth),
+        )
+    }
+}
+
+/// A recording kept in memory: each message written to JSON text and read back as a file's
+/// reader would (what `replay` reads from a file).
+impl MessageSink for Recording {
+    fn put(&mut self, topic: &'static str, k: u64, t: f64, msg: &Value) -> std::io::Result<()> {
+        let text = serde_json::to_vec(msg).map_err(std::io::Error::other)?;
+        let back: Value = serde_json::from_slice(&text).map_err(std::io::Error::other)?;
+        self.push(topic, k, t, back).map_err(std::io::Error::other)
     }
 }
 
@@ -1023,7 +1088,7 @@ mod tests {
     }
 
     fn record(cfg: &MissionConfig) -> Recording {
-        let mut tap = RecordingTap::default();
+        let mut tap = MessageTap::new(Recording::default());
         run_mission_tapped(
             cfg,
             LocalPlanner::scripted(cfg.limits),
@@ -1033,7 +1098,7 @@ mod tests {
             &mut tap,
         )
         .unwrap();
-        tap.recording
+        tap.into_sink()
     }
 
     #[test]
